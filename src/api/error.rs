@@ -1,0 +1,204 @@
+//! The one place where errors become HTTP: RFC 9457 `application/problem+json`.
+
+use axum::http::{header, StatusCode};
+use axum::response::{IntoResponse, Response};
+use serde::Serialize;
+use utoipa::ToSchema;
+
+use crate::kinematics::KinematicsError;
+use crate::model::UrdfError;
+use crate::store::StoreError;
+
+/// The media type of every error body.
+pub const PROBLEM_JSON: &str = "application/problem+json";
+
+/// One bad field or element of a request.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct InvalidParam {
+    /// The request field (e.g. `q`) or URDF element (e.g. `joint 'elbow'`) at fault.
+    pub name: String,
+    pub reason: String,
+}
+
+/// An RFC 9457 problem document.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(example = json!({
+    "type": "/problems/dimension_mismatch",
+    "title": "Wrong number of joint values",
+    "status": 422,
+    "detail": "expected 6 joint values, got 5",
+    "code": "dimension_mismatch"
+}))]
+pub struct Problem {
+    /// A URI reference naming the problem type: `/problems/{code}`.
+    #[serde(rename = "type")]
+    pub problem_type: String,
+    /// Short summary of the problem type.
+    pub title: String,
+    /// The HTTP status code.
+    pub status: u16,
+    /// What went wrong in this request.
+    pub detail: String,
+    /// Stable machine-readable code (see the README's table).
+    pub code: String,
+    /// For validation errors: the fields or elements at fault.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub errors: Vec<InvalidParam>,
+}
+
+/// Everything a handler can fail with.
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    #[error(transparent)]
+    Urdf(#[from] UrdfError),
+    #[error(transparent)]
+    Kinematics(#[from] KinematicsError),
+    /// A kinematics error about one entry of a batch.
+    #[error("{field}[{index}]: {source}")]
+    InBatch {
+        field: &'static str,
+        index: usize,
+        source: KinematicsError,
+    },
+    #[error("no robot with id '{0}'")]
+    RobotNotFound(String),
+    #[error("{0}")]
+    MalformedJson(String),
+    /// The JSON body has `NaN`, `Infinity` or a number beyond the range of f64.
+    #[error("numbers must be finite: {0}")]
+    NonFiniteNumber(String),
+    #[error("{field}: {message}")]
+    InvalidRequest { field: String, message: String },
+    #[error("the request body exceeds the limit of {limit} bytes")]
+    BodyTooLarge { limit: usize },
+    #[error("{0}")]
+    UnsupportedMediaType(String),
+    #[error("{0}")]
+    BadBody(String),
+    #[error("no route for {0}")]
+    NoRoute(String),
+    #[error("method {0} is not allowed here")]
+    MethodNotAllowed(String),
+    #[error("the request took too long")]
+    Timeout,
+    /// A server-side failure; the cause is logged once, never sent.
+    #[error("internal error")]
+    Internal(String),
+}
+
+impl ApiError {
+    /// An invalid request field.
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        ApiError::InvalidRequest {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// Status, stable code and title.
+    fn classify(&self) -> (StatusCode, &'static str, &'static str) {
+        use StatusCode as S;
+        match self {
+            ApiError::Urdf(e) => match e {
+                UrdfError::NotUtf8 { .. } | UrdfError::Xml { .. } => (S::BAD_REQUEST, "malformed_xml", "Malformed XML"),
+                UrdfError::Forbidden { .. } => (
+                    S::UNPROCESSABLE_ENTITY,
+                    "urdf_forbidden",
+                    "Construct not accepted in a URDF",
+                ),
+                UrdfError::LimitExceeded { .. } => (
+                    S::UNPROCESSABLE_ENTITY,
+                    "urdf_too_complex",
+                    "URDF exceeds a structural limit",
+                ),
+                UrdfError::BadNumber { .. } | UrdfError::Invalid { .. } => {
+                    (S::UNPROCESSABLE_ENTITY, "invalid_urdf", "Invalid URDF")
+                }
+            },
+            ApiError::Kinematics(e) | ApiError::InBatch { source: e, .. } => match e {
+                KinematicsError::UnknownLink(_) => (S::NOT_FOUND, "link_not_found", "Unknown link"),
+                KinematicsError::BaseNotAbove { .. } | KinematicsError::Disconnected => {
+                    (S::UNPROCESSABLE_ENTITY, "invalid_chain", "Invalid chain")
+                }
+                KinematicsError::UnsupportedJoint { .. } => (
+                    S::UNPROCESSABLE_ENTITY,
+                    "unsupported_joint",
+                    "Unsupported joint in chain",
+                ),
+                KinematicsError::DimensionMismatch { .. } => (
+                    S::UNPROCESSABLE_ENTITY,
+                    "dimension_mismatch",
+                    "Wrong number of joint values",
+                ),
+                KinematicsError::NonFinite { .. } => (S::UNPROCESSABLE_ENTITY, "non_finite", "Non-finite number"),
+            },
+            ApiError::RobotNotFound(_) => (S::NOT_FOUND, "robot_not_found", "Unknown robot"),
+            ApiError::MalformedJson(_) => (S::BAD_REQUEST, "malformed_json", "Malformed JSON"),
+            ApiError::InvalidRequest { .. } => (S::UNPROCESSABLE_ENTITY, "invalid_request", "Invalid request"),
+            ApiError::NonFiniteNumber(_) => (S::UNPROCESSABLE_ENTITY, "non_finite", "Non-finite number"),
+            ApiError::BodyTooLarge { .. } => (S::PAYLOAD_TOO_LARGE, "body_too_large", "Request body too large"),
+            ApiError::UnsupportedMediaType(_) => (
+                S::UNSUPPORTED_MEDIA_TYPE,
+                "unsupported_media_type",
+                "Unsupported media type",
+            ),
+            ApiError::BadBody(_) => (S::BAD_REQUEST, "bad_body", "Unreadable request body"),
+            ApiError::NoRoute(_) => (S::NOT_FOUND, "not_found", "Not found"),
+            ApiError::MethodNotAllowed(_) => (S::METHOD_NOT_ALLOWED, "method_not_allowed", "Method not allowed"),
+            ApiError::Timeout => (S::SERVICE_UNAVAILABLE, "timeout", "Request timed out"),
+            ApiError::Internal(_) => (S::INTERNAL_SERVER_ERROR, "internal", "Internal error"),
+        }
+    }
+
+    /// The problem document for this error.
+    pub fn problem(&self) -> Problem {
+        let (status, code, title) = self.classify();
+        let errors = match self {
+            ApiError::Urdf(e) => {
+                let reason = match e {
+                    UrdfError::Invalid { message, .. } => message.clone(),
+                    _ => e.to_string(),
+                };
+                e.element()
+                    .map(|name| vec![InvalidParam { name, reason }])
+                    .unwrap_or_default()
+            }
+            ApiError::InvalidRequest { field, message } => {
+                vec![InvalidParam {
+                    name: field.clone(),
+                    reason: message.clone(),
+                }]
+            }
+            _ => Vec::new(),
+        };
+        Problem {
+            problem_type: format!("/problems/{code}"),
+            title: title.to_string(),
+            status: status.as_u16(),
+            detail: self.to_string(),
+            code: code.to_string(),
+            errors,
+        }
+    }
+}
+
+impl From<StoreError> for ApiError {
+    fn from(e: StoreError) -> Self {
+        match e {
+            StoreError::Urdf(e) => ApiError::Urdf(e),
+            StoreError::Io(e) => ApiError::Internal(format!("store: {e}")),
+        }
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        if let ApiError::Internal(cause) = &self {
+            tracing::error!(%cause, "internal error");
+        }
+        let problem = self.problem();
+        let status = StatusCode::from_u16(problem.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+        let body = serde_json::to_vec(&problem).unwrap_or_else(|_| b"{\"title\":\"Internal error\"}".to_vec());
+        (status, [(header::CONTENT_TYPE, PROBLEM_JSON)], body).into_response()
+    }
+}

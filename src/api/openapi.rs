@@ -1,0 +1,41 @@
+//! The OpenAPI document, generated from the handlers.
+
+use utoipa::OpenApi;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+use super::routes::{fk, health, robots};
+use super::AppState;
+
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "urdfkin",
+        description = "Forward kinematics for any URDF robot over HTTP/JSON.\n\n\
+            Units: metres, radians, kilograms. Matrices are row-major arrays of rows; quaternions are \
+            `{\"w\",\"x\",\"y\",\"z\"}`; RPY is `[roll, pitch, yaw]` with R = Rz(yaw)·Ry(pitch)·Rx(roll). \
+            Errors are RFC 9457 `application/problem+json` documents with a stable `code`.",
+        license(name = "MIT OR Apache-2.0")
+    ),
+    tags(
+        (name = "robots", description = "Upload and inspect URDF robots"),
+        (name = "kinematics", description = "Forward kinematics"),
+        (name = "service", description = "Health"),
+    )
+)]
+struct ApiDoc;
+
+/// The API routes with their OpenAPI description.
+pub fn router() -> OpenApiRouter<AppState> {
+    OpenApiRouter::with_openapi(ApiDoc::openapi())
+        .routes(routes!(robots::create_robot, robots::list_robots))
+        .routes(routes!(robots::get_robot))
+        .routes(routes!(robots::get_robot_urdf))
+        .routes(routes!(fk::compute_fk))
+        .routes(routes!(health::get_health))
+}
+
+/// The OpenAPI document as served at `/openapi.json`.
+pub fn document() -> utoipa::openapi::OpenApi {
+    router().split_for_parts().1
+}

@@ -1,0 +1,5 @@
+//! One module per resource; each handler carries its `#[utoipa::path]`.
+
+pub mod fk;
+pub mod health;
+pub mod robots;

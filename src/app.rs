@@ -1,0 +1,148 @@
+//! Configuration, the router with its layers, and `serve`.
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::extract::{DefaultBodyLimit, Request};
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use axum::{Extension, Router};
+use clap::Parser;
+use tokio::net::TcpListener;
+use tokio::sync::Semaphore;
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::TraceLayer;
+use utoipa_swagger_ui::SwaggerUi;
+
+use crate::api::extract::BodyLimit;
+use crate::api::{openapi, ApiError, ApiLimits, AppState};
+use crate::model::ScanLimits;
+use crate::store::{Store, StoreError};
+
+/// Service configuration: command-line flags, each with an environment fallback.
+#[derive(Debug, Clone, Parser)]
+#[command(
+    name = "urdfkin",
+    version,
+    about = "Forward kinematics for any URDF robot over HTTP/JSON"
+)]
+pub struct Config {
+    /// Address to listen on.
+    #[arg(long, env = "URDFKIN_ADDR", default_value = "127.0.0.1:8080")]
+    pub addr: SocketAddr,
+    /// Directory where uploaded robots are stored.
+    #[arg(long, env = "URDFKIN_DATA_DIR", default_value = "./data")]
+    pub data_dir: PathBuf,
+    /// Largest URDF accepted, in bytes.
+    #[arg(long, env = "URDFKIN_MAX_URDF_BYTES", default_value_t = 1 << 20)]
+    pub max_urdf_bytes: usize,
+    /// Largest JSON request body accepted, in bytes.
+    #[arg(long, env = "URDFKIN_MAX_JSON_BYTES", default_value_t = 8 << 20)]
+    pub max_json_bytes: usize,
+    /// Most configurations in one batch request.
+    #[arg(long, env = "URDFKIN_MAX_BATCH", default_value_t = 10_000)]
+    pub max_batch: usize,
+    /// Seconds before a request is abandoned with 503.
+    #[arg(long, env = "URDFKIN_REQUEST_TIMEOUT_SECS", default_value_t = 30)]
+    pub request_timeout_secs: u64,
+    /// Deepest XML nesting accepted in a URDF.
+    #[arg(long, env = "URDFKIN_MAX_XML_DEPTH", default_value_t = 32)]
+    pub max_xml_depth: usize,
+    /// Most XML elements accepted in a URDF.
+    #[arg(long, env = "URDFKIN_MAX_XML_ELEMENTS", default_value_t = 50_000)]
+    pub max_xml_elements: usize,
+    /// Longest XML start tag accepted, in bytes.
+    #[arg(long, env = "URDFKIN_MAX_XML_TAG_BYTES", default_value_t = 4096)]
+    pub max_xml_tag_bytes: usize,
+    /// Most attributes accepted on one XML element.
+    #[arg(long, env = "URDFKIN_MAX_XML_ATTRIBUTES", default_value_t = 32)]
+    pub max_xml_attributes: usize,
+    /// Print the OpenAPI document and exit.
+    #[arg(long)]
+    pub print_openapi: bool,
+}
+
+impl Config {
+    /// The defaults, with `data_dir` set (environment variables still apply).
+    pub fn with_data_dir(data_dir: impl Into<PathBuf>) -> Config {
+        let mut config = Config::parse_from(["urdfkin"]);
+        config.data_dir = data_dir.into();
+        config
+    }
+
+    /// The URDF pre-scan limits.
+    pub fn scan_limits(&self) -> ScanLimits {
+        ScanLimits {
+            max_depth: self.max_xml_depth,
+            max_elements: self.max_xml_elements,
+            max_tag_bytes: self.max_xml_tag_bytes,
+            max_attributes: self.max_xml_attributes,
+        }
+    }
+}
+
+async fn no_route(request: Request) -> ApiError {
+    ApiError::NoRoute(format!("{} {}", request.method(), request.uri().path()))
+}
+
+async fn method_not_allowed(request: Request) -> ApiError {
+    ApiError::MethodNotAllowed(request.method().to_string())
+}
+
+/// Gives the timeout layer's empty 503 a problem body like every other error.
+async fn problem_for_timeout(response: Response) -> Response {
+    if response.status() == StatusCode::SERVICE_UNAVAILABLE && response.headers().get("content-type").is_none() {
+        return ApiError::Timeout.into_response();
+    }
+    response
+}
+
+/// The application: API routes, `/openapi.json`, Swagger UI at `/docs`, and every layer.
+pub fn build_app(state: AppState, config: &Config) -> Router {
+    let (api, doc) = openapi::router().split_for_parts();
+    api.with_state(state)
+        .merge(SwaggerUi::new("/docs").url("/openapi.json", doc))
+        .fallback(no_route)
+        .method_not_allowed_fallback(method_not_allowed)
+        .layer(DefaultBodyLimit::max(config.max_json_bytes))
+        .layer(Extension(BodyLimit(config.max_json_bytes)))
+        .layer(axum::middleware::map_response(problem_for_timeout))
+        .layer(TimeoutLayer::with_status_code(
+            StatusCode::SERVICE_UNAVAILABLE,
+            Duration::from_secs(config.request_timeout_secs),
+        ))
+        .layer(TraceLayer::new_for_http())
+}
+
+/// Opens the store and builds the shared state.
+pub fn build_state(config: &Config) -> Result<AppState, StoreError> {
+    let store = Store::open(&config.data_dir, config.scan_limits())?;
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    Ok(AppState {
+        store: Arc::new(store),
+        limits: ApiLimits {
+            max_urdf_bytes: config.max_urdf_bytes,
+            max_json_bytes: config.max_json_bytes,
+            max_batch: config.max_batch,
+            max_frames: 1_000_000,
+        },
+        cpu: Arc::new(Semaphore::new(cores)),
+    })
+}
+
+/// Serves on an already-bound listener until `shutdown` completes, then drains open
+/// requests.
+pub async fn serve(
+    listener: TcpListener,
+    config: Config,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> Result<(), StoreError> {
+    let state = build_state(&config)?;
+    let app = build_app(state, &config);
+    tracing::info!(addr = %listener.local_addr()?, "urdfkin listening");
+    axum::serve(listener, app).with_graceful_shutdown(shutdown).await?;
+    Ok(())
+}

@@ -1,0 +1,247 @@
+//! Serial chains between two links of a [`Robot`], with constant transforms folded.
+//!
+//! A chain runs from `base` to `tip`. `base` is normally an ancestor of `tip`; it may also
+//! hang off the path by fixed joints only (like UR's `base` frame, a child of `base_link`
+//! rotated by π), since its pose relative to the chain is then constant.
+//!
+//! At construction every joint frame is rotated so that its motion axis is the local Z
+//! axis (`A_i·ẑ = axis_i`); the rotation `A_i` and its inverse are folded into the
+//! neighbouring constant transforms. Forward kinematics then only needs
+//! `T = T·pre_i·Rz(q_i)` (or `·Tz(q_i)` for prismatic joints) per moving joint.
+
+use std::collections::HashMap;
+
+use nalgebra::{IsometryMatrix3, Rotation3, Translation3, Vector3};
+
+use super::KinematicsError;
+use crate::model::{JointId, JointKind, LinkId, Robot};
+
+/// How a moving step of the chain moves along its (local Z) axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Motion {
+    /// Rotation about local Z by the joint value (rad).
+    Rotation,
+    /// Translation along local Z by the joint value (m).
+    Translation,
+}
+
+/// Where a step's joint value comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Source {
+    /// `q[index]`.
+    Independent(usize),
+    /// `multiplier · q[index] + offset` (a mimic joint whose leader is on the chain).
+    Mimic { index: usize, multiplier: f64, offset: f64 },
+}
+
+impl Source {
+    /// The joint value for configuration `q`.
+    #[inline]
+    pub fn value(&self, q: &[f64]) -> f64 {
+        match *self {
+            Source::Independent(i) => q[i],
+            Source::Mimic {
+                index,
+                multiplier,
+                offset,
+            } => multiplier * q[index] + offset,
+        }
+    }
+}
+
+/// One moving joint of the chain with the constant transform before it.
+#[derive(Debug, Clone)]
+pub struct Step {
+    /// Constant transform from the previous step's moving frame (or the base) to this
+    /// joint's axis-aligned frame.
+    pub pre: IsometryMatrix3<f64>,
+    /// Kind of motion along local Z.
+    pub motion: Motion,
+    /// Joint value source.
+    pub source: Source,
+    /// The URDF joint.
+    pub joint: JointId,
+}
+
+/// A serial chain from `base` to `tip`.
+#[derive(Debug, Clone)]
+pub struct Chain {
+    /// Base link; poses are expressed in its frame.
+    pub base: LinkId,
+    /// Tip link.
+    pub tip: LinkId,
+    /// Moving steps from base to tip (independent and mimic joints).
+    pub steps: Vec<Step>,
+    /// Constant transform from the last step's moving frame to the tip link frame.
+    pub tail: IsometryMatrix3<f64>,
+    /// The joints that make up `q`, base to tip (moving, non-mimic).
+    pub joints: Vec<JointId>,
+    /// Position limits of each entry of `q` (`None` = unlimited).
+    pub limits: Vec<Option<(f64, f64)>>,
+    /// Whether each entry of `q` is rotational (rad) rather than prismatic (m).
+    pub rotational: Vec<bool>,
+}
+
+/// Rotation taking local Z onto `axis` (identity when the axis already is +Z).
+fn align_z_to(axis: &Vector3<f64>) -> Rotation3<f64> {
+    if *axis == Vector3::z() {
+        return Rotation3::identity();
+    }
+    Rotation3::rotation_between(&Vector3::z(), axis)
+        .unwrap_or_else(|| Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
+}
+
+/// The constant motion of a joint held at `value` (mimic joints whose leader is off the chain).
+fn joint_motion(kind: JointKind, axis: &Vector3<f64>, value: f64) -> IsometryMatrix3<f64> {
+    match kind {
+        JointKind::Revolute | JointKind::Continuous => {
+            IsometryMatrix3::from_parts(Translation3::identity(), Rotation3::new(axis * value))
+        }
+        JointKind::Prismatic => IsometryMatrix3::from_parts(Translation3::from(axis * value), Rotation3::identity()),
+        _ => IsometryMatrix3::identity(),
+    }
+}
+
+impl Chain {
+    /// Builds the chain from `base` to `tip`.
+    ///
+    /// Fails when the path from `base` up to the common ancestor has a moving joint, or when
+    /// the path down to `tip` crosses a floating, planar or spherical joint.
+    pub fn between(robot: &Robot, base: LinkId, tip: LinkId) -> Result<Chain, KinematicsError> {
+        // Up from base to the lowest common ancestor: fixed joints only.
+        let mut base_up: HashMap<LinkId, IsometryMatrix3<f64>> = HashMap::new();
+        let mut lca_to_base = IsometryMatrix3::identity(); // T_link_base while walking up
+        let mut link = base;
+        let mut up_joints = Vec::new();
+        loop {
+            base_up.insert(link, lca_to_base);
+            match robot.links[link].parent_joint {
+                Some(j) => {
+                    up_joints.push(j);
+                    lca_to_base = robot.joints[j].origin.transform * lca_to_base;
+                    link = robot.joints[j].parent;
+                }
+                None => break,
+            }
+        }
+        // Down from the common ancestor to tip.
+        let mut down = Vec::new();
+        let mut link = tip;
+        let lca_to_base = loop {
+            if let Some(t) = base_up.get(&link) {
+                break *t;
+            }
+            let j = robot.links[link].parent_joint.ok_or(KinematicsError::Disconnected)?;
+            down.push(j);
+            link = robot.joints[j].parent;
+        };
+        let lca = link;
+        for &j in &up_joints {
+            if robot.joints[j].child == lca {
+                break;
+            }
+            if robot.joints[j].kind != JointKind::Fixed {
+                return Err(KinematicsError::BaseNotAbove {
+                    base: robot.links[base].name.clone(),
+                    tip: robot.links[tip].name.clone(),
+                    joint: robot.joints[j].name.clone(),
+                });
+            }
+        }
+        down.reverse();
+
+        // Independent joints in chain order first, so mimic sources can refer to them.
+        let mut joints = Vec::new();
+        let mut index_of = HashMap::new();
+        for &j in &down {
+            let joint = &robot.joints[j];
+            match joint.kind {
+                JointKind::Floating | JointKind::Planar | JointKind::Spherical => {
+                    return Err(KinematicsError::UnsupportedJoint {
+                        joint: joint.name.clone(),
+                        kind: joint.kind.as_str(),
+                    })
+                }
+                JointKind::Revolute | JointKind::Continuous | JointKind::Prismatic if joint.mimic.is_none() => {
+                    index_of.insert(j, joints.len());
+                    joints.push(j);
+                }
+                _ => {}
+            }
+        }
+
+        let mut steps = Vec::new();
+        let mut pending = lca_to_base.inverse();
+        for &j in &down {
+            let joint = &robot.joints[j];
+            pending *= joint.origin.transform;
+            if !joint.kind.is_single_dof() {
+                continue;
+            }
+            let source = if joint.mimic.is_some() {
+                let (leader, multiplier, offset) = robot.mimic_source(j);
+                match index_of.get(&leader) {
+                    Some(&index) => Source::Mimic {
+                        index,
+                        multiplier,
+                        offset,
+                    },
+                    None => {
+                        // The leader is not driven by this chain: it stays at zero.
+                        pending *= joint_motion(joint.kind, &joint.axis, offset);
+                        continue;
+                    }
+                }
+            } else {
+                Source::Independent(index_of[&j])
+            };
+            let align = align_z_to(&joint.axis);
+            pending *= IsometryMatrix3::from_parts(Translation3::identity(), align);
+            let motion = if joint.kind == JointKind::Prismatic {
+                Motion::Translation
+            } else {
+                Motion::Rotation
+            };
+            steps.push(Step {
+                pre: pending,
+                motion,
+                source,
+                joint: j,
+            });
+            pending = IsometryMatrix3::from_parts(Translation3::identity(), align.inverse());
+        }
+        let limits = joints
+            .iter()
+            .map(|&j| robot.joints[j].limits.and_then(|l| l.position))
+            .collect();
+        let rotational = joints.iter().map(|&j| robot.joints[j].kind.is_rotational()).collect();
+        Ok(Chain {
+            base,
+            tip,
+            steps,
+            tail: pending,
+            joints,
+            limits,
+            rotational,
+        })
+    }
+
+    /// Number of entries of `q`.
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Checks that `q` has one finite value per degree of freedom.
+    pub fn check_q(&self, q: &[f64]) -> Result<(), KinematicsError> {
+        if q.len() != self.dof() {
+            return Err(KinematicsError::DimensionMismatch {
+                expected: self.dof(),
+                got: q.len(),
+            });
+        }
+        match q.iter().position(|v| !v.is_finite()) {
+            Some(index) => Err(KinematicsError::NonFinite { index }),
+            None => Ok(()),
+        }
+    }
+}

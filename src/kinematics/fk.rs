@@ -1,0 +1,280 @@
+//! Forward kinematics: the pose of the tip, and of every link, in the chain's base frame.
+
+use nalgebra::{IsometryMatrix3, Rotation3, Translation3};
+
+use super::chain::{Chain, Motion};
+use crate::model::{JointKind, Robot};
+
+/// Post-multiplies `t` by `Rz(angle)`: only the first two rotation columns change.
+#[inline(always)]
+fn rotate_z(t: &mut IsometryMatrix3<f64>, angle: f64) {
+    let (s, c) = angle.sin_cos();
+    let m = t.rotation.matrix_mut_unchecked();
+    for row in 0..3 {
+        let x = m[(row, 0)];
+        let y = m[(row, 1)];
+        m[(row, 0)] = c * x + s * y;
+        m[(row, 1)] = c * y - s * x;
+    }
+}
+
+/// Post-multiplies `t` by `Tz(distance)`.
+#[inline(always)]
+fn translate_z(t: &mut IsometryMatrix3<f64>, distance: f64) {
+    let z = t.rotation.matrix().column(2).into_owned();
+    t.translation.vector += z * distance;
+}
+
+impl Chain {
+    /// `T_base_tip(q)`: pose of the tip link frame in the base link frame.
+    ///
+    /// `q`: joint values (rad or m), dim [`Chain::dof`], base to tip; the caller has checked
+    /// it with [`Chain::check_q`] (a short `q` panics).
+    pub fn tip_pose(&self, q: &[f64]) -> IsometryMatrix3<f64> {
+        let mut t = IsometryMatrix3::identity();
+        for step in &self.steps {
+            t *= step.pre;
+            let value = step.source.value(q);
+            match step.motion {
+                Motion::Rotation => rotate_z(&mut t, value),
+                Motion::Translation => translate_z(&mut t, value),
+            }
+        }
+        t * self.tail
+    }
+}
+
+/// The value of every joint of the robot when the chain is at `q`: chain joints from `q`,
+/// mimic joints from their leaders, every other joint at zero (or the limit nearest zero).
+pub fn joint_values(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<f64> {
+    let mut values: Vec<f64> = robot
+        .joints
+        .iter()
+        .map(|j| match j.limits.and_then(|l| l.position) {
+            Some((lower, upper)) => 0.0f64.clamp(lower, upper),
+            None => 0.0,
+        })
+        .collect();
+    for (&j, &v) in chain.joints.iter().zip(q) {
+        values[j] = v;
+    }
+    for j in 0..robot.joints.len() {
+        if robot.joints[j].mimic.is_some() {
+            let (leader, multiplier, offset) = robot.mimic_source(j);
+            values[j] = multiplier * values[leader] + offset;
+        }
+    }
+    values
+}
+
+/// Pose of every link (indexed by `LinkId`) in the chain's base frame at `q`.
+pub fn link_poses(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<IsometryMatrix3<f64>> {
+    let values = joint_values(robot, chain, q);
+    let mut root_poses = vec![IsometryMatrix3::identity(); robot.links.len()];
+    for &j in robot.joints_top_down() {
+        let joint = &robot.joints[j];
+        let motion = match joint.kind {
+            JointKind::Revolute | JointKind::Continuous => IsometryMatrix3::from_parts(
+                Translation3::identity(),
+                Rotation3::from_axis_angle(&joint.axis, values[j]),
+            ),
+            JointKind::Prismatic => IsometryMatrix3::from_parts(
+                Translation3::from(joint.axis.into_inner() * values[j]),
+                Rotation3::identity(),
+            ),
+            JointKind::Fixed | JointKind::Floating | JointKind::Planar | JointKind::Spherical => {
+                IsometryMatrix3::identity()
+            }
+        };
+        root_poses[joint.child] = root_poses[joint.parent] * joint.origin.transform * motion;
+    }
+    let base_inv = root_poses[chain.base].inverse();
+    root_poses.iter().map(|p| base_inv * p).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use std::f64::consts::FRAC_PI_2;
+
+    use nalgebra::{Matrix4, Vector3};
+
+    use super::*;
+    use crate::kinematics::RobotKinematics;
+    use crate::model::{urdf, ScanLimits};
+
+    const COBOT: &str = include_str!("../store/Cobot.urdf");
+    const COURSE_Q: [f64; 6] = [0.5, 1.0, -0.8, 0.2, -0.4, 0.6];
+
+    fn load(text: &str) -> RobotKinematics {
+        RobotKinematics::new(urdf::parse(text.as_bytes(), &ScanLimits::default()).unwrap())
+    }
+
+    fn assert_matrix_near(got: &IsometryMatrix3<f64>, want: &Matrix4<f64>, tol: f64) {
+        let got = got.to_homogeneous();
+        let err = (got - want).abs().max();
+        assert!(err <= tol, "error {err:e} > {tol:e}\ngot {got}\nwant {want}");
+    }
+
+    #[test]
+    fn course_robot_matches_the_course_table_and_the_exact_product() {
+        let kin = load(COBOT);
+        let chain = kin.default_chain().unwrap();
+        let names: Vec<&str> = chain
+            .joints
+            .iter()
+            .map(|&j| kin.robot().joints[j].name.as_str())
+            .collect();
+        assert_eq!(
+            names,
+            ["joint_0", "joint_1", "joint_2", "joint_3", "joint_4", "joint_5"]
+        );
+        let pose = chain.tip_pose(&COURSE_Q);
+        #[rustfmt::skip]
+        let course = Matrix4::new(
+            0.2674, -0.5970, 0.7563, 1.0555,
+            0.5123, -0.5767, -0.6363, 0.3742,
+            0.8161, 0.5577, 0.1516, 0.7578,
+            0.0, 0.0, 0.0, 1.0,
+        );
+        assert_matrix_near(&pose, &course, 1e-4);
+        // Π Trans(origin_i)·Rx(roll_i)·Rz(q_i) evaluated independently (plain float products).
+        #[rustfmt::skip]
+        let exact = Matrix4::new(
+            0.2674099639954899, -0.5970150330873609, 0.756349761303346, 1.055526270073332,
+            0.5123210166073315, -0.5767051600082507, -0.6363476521228693, 0.3741808984272504,
+            0.8160999247018474, 0.5576595813644337, 0.15164664260735697, 0.7578362647425538,
+            0.0, 0.0, 0.0, 1.0,
+        );
+        assert_matrix_near(&pose, &exact, 1e-12);
+    }
+
+    fn robot_with(joints: &str, links: &[&str]) -> RobotKinematics {
+        let links: String = links.iter().map(|l| format!(r#"<link name="{l}"/>"#)).collect();
+        load(&format!(r#"<robot name="t">{links}{joints}</robot>"#))
+    }
+
+    #[test]
+    fn prismatic_joint_translates_along_its_axis() {
+        let kin = robot_with(
+            r#"<joint name="slide" type="prismatic"><parent link="a"/><child link="b"/>
+               <origin xyz="1 0 0"/><axis xyz="0 1 0"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint>"#,
+            &["a", "b"],
+        );
+        let pose = kin.default_chain().unwrap().tip_pose(&[0.3]);
+        assert!((pose.translation.vector - Vector3::new(1.0, 0.3, 0.0)).norm() < 1e-15);
+        assert!((pose.rotation.matrix() - nalgebra::Matrix3::identity()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn revolute_about_x_rotates_the_child_frame() {
+        let kin = robot_with(
+            r#"<joint name="roll" type="revolute"><parent link="a"/><child link="b"/>
+               <origin xyz="0 0 1"/><axis xyz="1 0 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+               <joint name="tool" type="fixed"><parent link="b"/><child link="c"/><origin xyz="0 1 0"/></joint>"#,
+            &["a", "b", "c"],
+        );
+        let pose = kin.default_chain().unwrap().tip_pose(&[FRAC_PI_2]);
+        assert!((pose.translation.vector - Vector3::new(0.0, 0.0, 2.0)).norm() < 1e-15);
+        // y of the tip now points along base z.
+        assert!((pose.rotation * Vector3::y() - Vector3::z()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn origin_with_pitch_and_yaw_composes_as_rz_ry_rx() {
+        let kin = robot_with(
+            r#"<joint name="mount" type="fixed"><parent link="a"/><child link="b"/>
+               <origin xyz="1 2 3" rpy="0 1.5707963267948966 1.5707963267948966"/></joint>
+               <joint name="spin" type="continuous"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/></joint>
+               <joint name="tool" type="fixed"><parent link="c"/><child link="d"/><origin xyz="1 0 0"/></joint>"#,
+            &["a", "b", "c", "d"],
+        );
+        let chain = kin.default_chain().unwrap();
+        #[rustfmt::skip]
+        let want = Matrix4::new(
+            0.0, -1.0, 0.0, 1.0,
+            0.0, 0.0, 1.0, 2.0,
+            -1.0, 0.0, 0.0, 2.0,
+            0.0, 0.0, 0.0, 1.0,
+        );
+        assert_matrix_near(&chain.tip_pose(&[0.0]), &want, 1e-15);
+        // Spinning about the mount's z (base y) by π/2 moves the tool from base -z to base -x.
+        let pose = chain.tip_pose(&[FRAC_PI_2]);
+        assert!((pose.translation.vector - Vector3::new(0.0, 2.0, 3.0)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn mimic_joint_follows_its_leader_and_is_not_in_q() {
+        let kin = robot_with(
+            r#"<joint name="j1" type="continuous"><parent link="a"/><child link="b"/></joint>
+               <joint name="j2" type="continuous"><parent link="b"/><child link="c"/><origin xyz="1 0 0"/>
+                 <mimic joint="j1" multiplier="2" offset="0.1"/></joint>
+               <joint name="tool" type="fixed"><parent link="c"/><child link="d"/><origin xyz="1 0 0"/></joint>"#
+                .replace("continuous\"><parent", "continuous\"><axis xyz=\"0 0 1\"/><parent")
+                .as_str(),
+            &["a", "b", "c", "d"],
+        );
+        let chain = kin.default_chain().unwrap();
+        assert_eq!(chain.dof(), 1);
+        let q = 0.2f64;
+        let pose = chain.tip_pose(&[q]);
+        let total = q + (2.0 * q + 0.1);
+        let want = Vector3::new(q.cos() + total.cos(), q.sin() + total.sin(), 0.0);
+        assert!((pose.translation.vector - want).norm() < 1e-15);
+        assert!((pose.rotation.angle() - total).abs() < 1e-15);
+    }
+
+    #[test]
+    fn continuous_joint_accepts_any_angle() {
+        let kin = robot_with(
+            r#"<joint name="spin" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>
+               <joint name="tool" type="fixed"><parent link="b"/><child link="c"/><origin xyz="1 0 0"/></joint>"#,
+            &["a", "b", "c"],
+        );
+        let pose = kin.default_chain().unwrap().tip_pose(&[7.0]);
+        assert!((pose.translation.vector - Vector3::new(7f64.cos(), 7f64.sin(), 0.0)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn link_poses_agree_with_the_chain() {
+        let ur5 =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/ur5_robot.urdf")).unwrap();
+        for text in [COBOT, ur5.as_str()] {
+            let kin = load(text);
+            let chain = kin.default_chain().unwrap().clone();
+            let q = [0.3, -1.2, 0.7, 2.0, -0.4, 1.1];
+            let poses = link_poses(kin.robot(), &chain, &q);
+            let want = chain.tip_pose(&q).to_homogeneous();
+            assert!((poses[chain.tip].to_homogeneous() - want).abs().max() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn base_may_hang_off_by_fixed_joints_but_not_by_moving_ones() {
+        let ur5 =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/ur5_robot.urdf")).unwrap();
+        let kin = load(&ur5);
+        let from_base = kin.chain(Some("base"), Some("tool0")).unwrap();
+        let from_base_link = kin.chain(Some("base_link"), Some("tool0")).unwrap();
+        let q = [0.1, -0.5, 0.9, -1.0, 0.4, 0.2];
+        // `base` is `base_link` turned by π about z.
+        let turn = IsometryMatrix3::from_parts(
+            Translation3::identity(),
+            Rotation3::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
+        );
+        let want = turn.inverse() * from_base_link.tip_pose(&q);
+        assert!(
+            (from_base.tip_pose(&q).to_homogeneous() - want.to_homogeneous())
+                .abs()
+                .max()
+                < 1e-12
+        );
+        assert!(matches!(
+            kin.chain(Some("tool0"), Some("base_link")),
+            Err(crate::kinematics::KinematicsError::BaseNotAbove { .. })
+        ));
+        assert!(matches!(
+            kin.chain(Some("nope"), None),
+            Err(crate::kinematics::KinematicsError::UnknownLink(_))
+        ));
+    }
+}

@@ -1,0 +1,194 @@
+use serde_json::json;
+
+use crate::helpers::{expect_problem, fixture, spawn_app, spawn_app_with};
+
+#[tokio::test]
+async fn each_error_class_is_a_problem_document() {
+    let (app, _dir) = spawn_app().await;
+    let fk = |body: &'static str| {
+        app.client
+            .post(app.url("/fk"))
+            .header("content-type", "application/json")
+            .body(body)
+            .send()
+    };
+
+    // 400: malformed JSON and XML.
+    expect_problem(fk("{\"q\": [1, 2").await.unwrap(), 400, "malformed_json").await;
+    expect_problem(
+        app.post_urdf("<robot name='r'><link name='a'></robot>").await,
+        400,
+        "malformed_xml",
+    )
+    .await;
+    expect_problem(app.post_urdf(vec![0xffu8, 0xfe, 0x00]).await, 400, "malformed_xml").await;
+
+    // 404: unknown robot, link, route.
+    expect_problem(
+        app.post_json("/fk", &json!({"robot": "nope", "q": []})).await,
+        404,
+        "robot_not_found",
+    )
+    .await;
+    expect_problem(app.get("/robots/nope").await, 404, "robot_not_found").await;
+    expect_problem(app.get("/robots/nope/urdf").await, 404, "robot_not_found").await;
+    let body = expect_problem(
+        app.post_json("/fk", &json!({"tip": "link_9", "q": [0, 0, 0, 0, 0, 0]}))
+            .await,
+        404,
+        "link_not_found",
+    )
+    .await;
+    assert!(body["detail"].as_str().unwrap().contains("link_9"));
+    expect_problem(app.get("/nowhere").await, 404, "not_found").await;
+
+    // 405.
+    expect_problem(
+        app.client.delete(app.url("/fk")).send().await.unwrap(),
+        405,
+        "method_not_allowed",
+    )
+    .await;
+
+    // 415: wrong content types.
+    let form = app
+        .client
+        .post(app.url("/robots"))
+        .header("content-type", "application/x-www-form-urlencoded")
+        .body("x=1")
+        .send();
+    expect_problem(form.await.unwrap(), 415, "unsupported_media_type").await;
+    let text = app
+        .client
+        .post(app.url("/fk"))
+        .header("content-type", "text/plain")
+        .body("{}")
+        .send();
+    expect_problem(text.await.unwrap(), 415, "unsupported_media_type").await;
+
+    // 422: invalid URDF names the element.
+    let bad = r#"<robot name="r"><link name="a"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/></joint></robot>"#;
+    let body = expect_problem(app.post_urdf(bad).await, 422, "invalid_urdf").await;
+    assert_eq!(body["errors"][0]["name"], "joint 'j'");
+    let body = expect_problem(
+        app.post_urdf(r#"<robot name="r"><link name="a"><visual><origin xyz="1 foo 2 3"/><geometry><sphere radius="1"/></geometry></visual></link></robot>"#).await,
+        422,
+        "invalid_urdf",
+    )
+    .await;
+    assert_eq!(body["errors"][0]["name"], "<origin>");
+    expect_problem(
+        app.post_urdf("<!DOCTYPE r [<!ENTITY x 'y'>]><robot name='r'/>").await,
+        422,
+        "urdf_forbidden",
+    )
+    .await;
+    expect_problem(
+        app.post_json(
+            "/robots",
+            &json!({"urdf": "<robot name='r'><xacro:include filename='a'/></robot>"}),
+        )
+        .await,
+        422,
+        "urdf_forbidden",
+    )
+    .await;
+    expect_problem(
+        app.post_json("/robots", &json!({"text": "x"})).await,
+        422,
+        "invalid_request",
+    )
+    .await;
+
+    // 422: bad requests.
+    let body = expect_problem(
+        app.post_json("/fk", &json!({"q": [1, 2, 3]})).await,
+        422,
+        "dimension_mismatch",
+    )
+    .await;
+    assert_eq!(body["detail"], "expected 6 joint values, got 3");
+    let body = expect_problem(
+        app.post_json("/fk", &json!({"qs": [[0, 0, 0, 0, 0, 0], [1]]})).await,
+        422,
+        "dimension_mismatch",
+    )
+    .await;
+    assert!(body["detail"].as_str().unwrap().starts_with("qs[1]"));
+    expect_problem(app.post_json("/fk", &json!({})).await, 422, "invalid_request").await;
+    expect_problem(
+        app.post_json("/fk", &json!({"q": [0, 0, 0, 0, 0, 0], "qs": []})).await,
+        422,
+        "invalid_request",
+    )
+    .await;
+    expect_problem(
+        app.post_json("/fk", &json!({"q": "zero"})).await,
+        422,
+        "invalid_request",
+    )
+    .await;
+    expect_problem(
+        app.post_json("/fk", &json!({"q": [0, 0, 0, 0, 0, 0], "tipp": "x"}))
+            .await,
+        422,
+        "invalid_request",
+    )
+    .await;
+    expect_problem(fk(r#"{"q": [1e400, 0, 0, 0, 0, 0]}"#).await.unwrap(), 422, "non_finite").await;
+    expect_problem(fk(r#"{"q": [NaN, 0, 0, 0, 0, 0]}"#).await.unwrap(), 422, "non_finite").await;
+    expect_problem(
+        fk(r#"{"q": [-Infinity, 0, 0, 0, 0, 0]}"#).await.unwrap(),
+        422,
+        "non_finite",
+    )
+    .await;
+    let body = expect_problem(
+        app.post_json("/fk", &json!({"base": "link_6", "tip": "base_link", "q": []}))
+            .await,
+        422,
+        "invalid_chain",
+    )
+    .await;
+    assert!(body["detail"].as_str().unwrap().contains("not above"));
+    let floating = r#"<robot name="f"><link name="w"/><link name="b"/><link name="c"/>
+        <joint name="free" type="floating"><parent link="w"/><child link="b"/></joint>
+        <joint name="j" type="continuous"><parent link="b"/><child link="c"/></joint></robot>"#;
+    let id = app.post_urdf(floating).await.json::<serde_json::Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    expect_problem(
+        app.post_json("/fk", &json!({"robot": id, "q": [0]})).await,
+        422,
+        "unsupported_joint",
+    )
+    .await;
+    let ok = app
+        .post_json("/fk", &json!({"robot": id, "base": "b", "q": [0.5]}))
+        .await;
+    assert_eq!(ok.status(), 200, "a floating joint elsewhere in the tree is fine");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn bodies_over_the_limits_get_413() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = urdfkin::app::Config::with_data_dir(dir.path());
+    config.max_urdf_bytes = 4096;
+    config.max_json_bytes = 64 * 1024;
+    let app = spawn_app_with(config).await;
+    let big_urdf = format!("<robot name='r'><link name='a'/><!-- {} --></robot>", "x".repeat(5000));
+    let body = expect_problem(app.post_urdf(big_urdf.clone()).await, 413, "body_too_large").await;
+    assert!(body["detail"].as_str().unwrap().contains("4096"));
+    expect_problem(
+        app.post_json("/robots", &json!({"urdf": big_urdf})).await,
+        413,
+        "body_too_large",
+    )
+    .await;
+    let huge = json!({"qs": vec![vec![0.0; 6]; 5000]});
+    expect_problem(app.post_json("/fk", &huge).await, 413, "body_too_large").await;
+    expect_problem(app.post_urdf(fixture("ur5_robot.urdf")).await, 413, "body_too_large").await;
+    app.stop().await;
+}

@@ -1,0 +1,182 @@
+use serde_json::{json, Value};
+
+use crate::helpers::{fixture, matrix, max_abs_diff, spawn_app, Lcg};
+use crate::reference::Reference;
+
+const COURSE_Q: [f64; 6] = [0.5, 1.0, -0.8, 0.2, -0.4, 0.6];
+
+#[rustfmt::skip]
+const COURSE_TABLE: [[f64; 4]; 4] = [
+    [0.2674, -0.5970, 0.7563, 1.0555],
+    [0.5123, -0.5767, -0.6363, 0.3742],
+    [0.8161, 0.5577, 0.1516, 0.7578],
+    [0.0, 0.0, 0.0, 1.0],
+];
+
+/// Checks that the quaternion and RPY of an answer describe its matrix.
+fn assert_pose_forms_agree(answer: &Value) {
+    let m = matrix(&answer["pose"]);
+    let q = &answer["quaternion"];
+    let (w, x, y, z) = (
+        q["w"].as_f64().unwrap(),
+        q["x"].as_f64().unwrap(),
+        q["y"].as_f64().unwrap(),
+        q["z"].as_f64().unwrap(),
+    );
+    assert!(w >= 0.0);
+    #[rustfmt::skip]
+    let from_q = [
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+    ];
+    let rpy: Vec<f64> = answer["rpy"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let (sr, cr) = rpy[0].sin_cos();
+    let (sp, cp) = rpy[1].sin_cos();
+    let (sy, cy) = rpy[2].sin_cos();
+    #[rustfmt::skip]
+    let from_rpy = [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ];
+    for r in 0..3 {
+        for c in 0..3 {
+            assert!(
+                (from_q[r][c] - m[r][c]).abs() < 1e-12,
+                "quaternion disagrees with the matrix"
+            );
+            assert!(
+                (from_rpy[r][c] - m[r][c]).abs() < 1e-12,
+                "rpy disagrees with the matrix"
+            );
+        }
+        assert_eq!(answer["position"][r].as_f64().unwrap(), m[r][3]);
+    }
+}
+
+#[tokio::test]
+async fn course_fk_returns_the_course_matrix() {
+    let (app, _dir) = spawn_app().await;
+    let response = app.post_json("/fk", &json!({ "q": COURSE_Q })).await;
+    assert_eq!(response.status(), 200);
+    let answer: Value = response.json().await.unwrap();
+    assert_eq!(answer["robot"], "cobot");
+    assert_eq!(answer["base"], "base_link");
+    assert_eq!(answer["tip"], "link_6");
+    assert_eq!(
+        answer["joints"],
+        json!(["joint_0", "joint_1", "joint_2", "joint_3", "joint_4", "joint_5"])
+    );
+    let pose = matrix(&answer["pose"]);
+    assert!(max_abs_diff(&pose, &COURSE_TABLE) < 1e-4);
+    let cobot = Reference::new(urdfkin::store::COBOT_URDF);
+    assert!(max_abs_diff(&pose, &cobot.fk("base_link", "link_6", &COURSE_Q)) < 1e-12);
+    assert_pose_forms_agree(&answer);
+    app.stop().await;
+}
+
+async fn upload(app: &crate::helpers::TestApp, name: &str) -> String {
+    let response = app.post_urdf(fixture(name)).await;
+    assert_eq!(response.status(), 201, "{name}");
+    let summary: Value = response.json().await.unwrap();
+    summary["id"].as_str().unwrap().to_string()
+}
+
+/// FK of (base, tip) at random q, one by one and as a batch, against the reference.
+async fn check_against_reference(
+    app: &crate::helpers::TestApp,
+    robot: &str,
+    text: &str,
+    base: &str,
+    tip: &str,
+    seed: u64,
+) {
+    let reference = Reference::new(text);
+    let joints = reference.moving_joints(base, tip);
+    let mut rng = Lcg(seed);
+    let qs: Vec<Vec<f64>> = (0..25)
+        .map(|_| joints.iter().map(|_| rng.uniform(-3.0, 3.0)).collect())
+        .collect();
+    for q in qs.iter().take(5) {
+        let response = app
+            .post_json("/fk", &json!({"robot": robot, "base": base, "tip": tip, "q": q}))
+            .await;
+        assert_eq!(response.status(), 200);
+        let answer: Value = response.json().await.unwrap();
+        assert_eq!(answer["joints"], json!(joints));
+        let err = max_abs_diff(&matrix(&answer["pose"]), &reference.fk(base, tip, q));
+        assert!(err < 1e-9, "{robot} {base}->{tip} q={q:?}: error {err:e}");
+        assert_pose_forms_agree(&answer);
+    }
+    let response = app
+        .post_json("/fk", &json!({"robot": robot, "base": base, "tip": tip, "qs": qs}))
+        .await;
+    assert_eq!(response.status(), 200);
+    let answer: Value = response.json().await.unwrap();
+    let poses = answer["poses"].as_array().unwrap();
+    assert_eq!(poses.len(), qs.len());
+    assert!(answer.get("pose").is_none());
+    for (q, pose) in qs.iter().zip(poses) {
+        let err = max_abs_diff(&matrix(&pose["pose"]), &reference.fk(base, tip, q));
+        assert!(err < 1e-9, "{robot} batch {base}->{tip}: error {err:e}");
+    }
+}
+
+#[tokio::test]
+async fn fk_of_real_urdfs_matches_an_independent_product() {
+    let (app, _dir) = spawn_app().await;
+    let ur5 = upload(&app, "ur5_robot.urdf").await;
+    let panda = upload(&app, "panda.urdf").await;
+    let irb = upload(&app, "irb120.urdf").await;
+    let ur5_text = fixture("ur5_robot.urdf");
+    let panda_text = fixture("panda.urdf");
+    let irb_text = fixture("irb120.urdf");
+    for (base, tip) in [
+        ("world", "ee_link"),
+        ("base_link", "tool0"),
+        ("shoulder_link", "wrist_2_link"),
+    ] {
+        check_against_reference(&app, &ur5, &ur5_text, base, tip, 1).await;
+    }
+    for (base, tip) in [
+        ("panda_link0", "panda_hand_tcp"),
+        ("panda_link0", "panda_leftfinger"),
+        ("panda_link3", "panda_link7"),
+    ] {
+        check_against_reference(&app, &panda, &panda_text, base, tip, 2).await;
+    }
+    for (base, tip) in [("world", "tool0"), ("base_link", "flange")] {
+        check_against_reference(&app, &irb, &irb_text, base, tip, 3).await;
+    }
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn default_chain_of_a_real_urdf_and_mimic_fingers() {
+    let (app, _dir) = spawn_app().await;
+    let panda = upload(&app, "panda.urdf").await;
+    // Default chain: root → the leaf with most moving joints (the left finger, first in document order).
+    let q = [0.1, -0.2, 0.3, -1.5, 0.2, 1.8, 0.4, 0.02];
+    let response = app
+        .post_json("/fk", &json!({"robot": panda, "q": q, "frames": true}))
+        .await;
+    assert_eq!(response.status(), 200);
+    let answer: Value = response.json().await.unwrap();
+    assert_eq!(answer["base"], "panda_link0");
+    assert_eq!(answer["tip"], "panda_leftfinger");
+    let frames = answer["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 13);
+    let frame = |name: &str| matrix(&frames.iter().find(|f| f["link"] == name).unwrap()["pose"]);
+    assert!(max_abs_diff(&frame("panda_leftfinger"), &matrix(&answer["pose"])) < 1e-12);
+    // The right finger mimics the left one: same opening, opposite axis, so the fingers are 2·q apart.
+    let (l, r) = (frame("panda_leftfinger"), frame("panda_rightfinger"));
+    let gap = ((0..3).map(|i| (l[i][3] - r[i][3]).powi(2)).sum::<f64>()).sqrt();
+    assert!((gap - 2.0 * q[7]).abs() < 1e-12, "gap {gap}");
+    app.stop().await;
+}

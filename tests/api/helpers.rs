@@ -1,0 +1,145 @@
+use std::path::Path;
+
+use reqwest::{Client, Response};
+use serde_json::Value;
+use tokio::net::TcpListener;
+use tokio::sync::oneshot;
+use tokio::task::JoinHandle;
+use urdfkin::app::{self, Config};
+
+/// A server running in this process.
+pub struct TestApp {
+    pub base: String,
+    pub client: Client,
+    shutdown: Option<oneshot::Sender<()>>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl TestApp {
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{}", self.base, path)
+    }
+
+    pub async fn post_json(&self, path: &str, body: &Value) -> Response {
+        self.client
+            .post(self.url(path))
+            .json(body)
+            .send()
+            .await
+            .expect("request failed")
+    }
+
+    pub async fn post_urdf(&self, urdf: impl Into<reqwest::Body>) -> Response {
+        self.client
+            .post(self.url("/robots"))
+            .header("content-type", "application/xml")
+            .body(urdf)
+            .send()
+            .await
+            .expect("request failed")
+    }
+
+    pub async fn get(&self, path: &str) -> Response {
+        self.client.get(self.url(path)).send().await.expect("request failed")
+    }
+
+    /// Stops the server and waits until it has drained.
+    pub async fn stop(mut self) {
+        if let Some(tx) = self.shutdown.take() {
+            let _ = tx.send(());
+        }
+        if let Some(handle) = self.handle.take() {
+            handle.await.expect("server task panicked");
+        }
+    }
+}
+
+/// Starts the server on an ephemeral port with `data_dir`.
+pub async fn spawn_app_in(data_dir: &Path) -> TestApp {
+    spawn_app_with(Config::with_data_dir(data_dir)).await
+}
+
+pub async fn spawn_app_with(config: Config) -> TestApp {
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+    let addr = listener.local_addr().unwrap();
+    let (tx, rx) = oneshot::channel::<()>();
+    let handle = tokio::spawn(async move {
+        app::serve(listener, config, async {
+            let _ = rx.await;
+        })
+        .await
+        .expect("server failed");
+    });
+    TestApp {
+        base: format!("http://{addr}"),
+        client: Client::new(),
+        shutdown: Some(tx),
+        handle: Some(handle),
+    }
+}
+
+/// Starts the server with a fresh temporary data directory (kept alive by the returned guard).
+pub async fn spawn_app() -> (TestApp, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    (spawn_app_in(dir.path()).await, dir)
+}
+
+pub fn fixture(name: &str) -> String {
+    std::fs::read_to_string(format!("{}/tests/fixtures/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap()
+}
+
+/// Asserts a problem document with `status` and `code`, and returns it.
+pub async fn expect_problem(response: Response, status: u16, code: &str) -> Value {
+    assert_eq!(response.status().as_u16(), status, "status for expected code {code}");
+    let content_type = response
+        .headers()
+        .get("content-type")
+        .map(|v| v.to_str().unwrap().to_string());
+    assert_eq!(content_type.as_deref(), Some("application/problem+json"));
+    let body: Value = response.json().await.unwrap();
+    assert_eq!(body["status"], status);
+    assert_eq!(body["code"], code, "{body}");
+    assert_eq!(body["type"], format!("/problems/{code}"));
+    assert!(body["title"].is_string());
+    let detail = body["detail"].as_str().unwrap();
+    assert!(!detail.is_empty() && detail.len() < 600, "{detail}");
+    body
+}
+
+/// A 4×4 from JSON rows.
+pub fn matrix(value: &Value) -> [[f64; 4]; 4] {
+    let mut m = [[0.0; 4]; 4];
+    for (r, row) in m.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = value[r][c].as_f64().unwrap();
+        }
+    }
+    m
+}
+
+pub fn max_abs_diff(a: &[[f64; 4]; 4], b: &[[f64; 4]; 4]) -> f64 {
+    let mut worst: f64 = 0.0;
+    for r in 0..4 {
+        for c in 0..4 {
+            worst = worst.max((a[r][c] - b[r][c]).abs());
+        }
+    }
+    worst
+}
+
+/// A small deterministic generator for test configurations.
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    pub fn next_f64(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next_f64()
+    }
+}

@@ -1,0 +1,106 @@
+//! Hostile uploads against the real binary in its own process: the process must survive
+//! (same pid, still answering) and every upload must get a 4xx problem document.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::Instant;
+
+use reqwest::Client;
+
+struct Server {
+    child: Child,
+    base: String,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn start_binary(data_dir: &std::path::Path) -> Server {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_urdfkin"))
+        .args(["--addr", "127.0.0.1:0", "--data-dir"])
+        .arg(data_dir)
+        .env("RUST_LOG", "info")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start the server binary");
+    let stdout = child.stdout.take().unwrap();
+    let mut lines = BufReader::new(stdout).lines();
+    let addr = loop {
+        let line = lines.next().expect("server exited before listening").unwrap();
+        if let Some(rest) = line.split("addr=").nth(1) {
+            if line.contains("listening") {
+                break rest.split_whitespace().next().unwrap().to_string();
+            }
+        }
+    };
+    // Keep draining the log so the server never blocks on a full pipe.
+    std::thread::spawn(move || for _ in lines {});
+    Server {
+        child,
+        base: format!("http://{addr}"),
+    }
+}
+
+fn nested(depth: usize, closed: bool) -> String {
+    let mut s = String::with_capacity(depth * 7 + 64);
+    s.push_str("<robot name='deep'>");
+    for _ in 0..depth {
+        s.push_str("<a>");
+    }
+    if closed {
+        for _ in 0..depth {
+            s.push_str("</a>");
+        }
+        s.push_str("</robot>");
+    }
+    s
+}
+
+#[tokio::test]
+async fn the_server_survives_the_depth_ladder() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = start_binary(dir.path());
+    let pid = server.child.id();
+    let client = Client::new();
+    let mut bodies: Vec<(&str, String)> = vec![
+        ("depth 1k", nested(1_000, true)),
+        ("depth 5k (35 KB)", nested(5_000, true)),
+        ("depth 100k", nested(100_000, true)),
+        ("depth 1M", nested(1_000_000, true)),
+        ("unclosed 100k", nested(100_000, false)),
+    ];
+    bodies.push((
+        "5k attributes",
+        format!(
+            "<robot name='r'><link name='a' {}/></robot>",
+            (0..5_000).map(|i| format!("a{i}='1' ")).collect::<String>()
+        ),
+    ));
+    bodies.push(("billion laughs", "<?xml version='1.0'?><!DOCTYPE lolz [<!ENTITY lol 'lol'><!ENTITY lol2 '&lol;&lol;&lol;'>]><robot name='&lol2;'/>".into()));
+    for (name, body) in bodies {
+        let started = Instant::now();
+        let response = client
+            .post(format!("{}/robots", server.base))
+            .header("content-type", "application/xml")
+            .body(body)
+            .send()
+            .await
+            .unwrap_or_else(|e| panic!("{name}: the server did not answer: {e}"));
+        let status = response.status().as_u16();
+        let content_type = response.headers()["content-type"].to_str().unwrap().to_string();
+        let problem: serde_json::Value = response.json().await.unwrap();
+        println!("{name}: {status} {} in {:?}", problem["code"], started.elapsed());
+        assert!((400..500).contains(&status), "{name}: status {status}");
+        assert_eq!(content_type, "application/problem+json");
+    }
+    let health = client.get(format!("{}/healthz", server.base)).send().await.unwrap();
+    assert_eq!(health.status(), 200);
+    assert_eq!(server.child.id(), pid);
+    let mut server = server;
+    assert!(server.child.try_wait().unwrap().is_none(), "the server process exited");
+}

@@ -1,0 +1,10 @@
+//! End-to-end tests: the real server on 127.0.0.1:0 with a temporary data directory,
+//! talked to over HTTP with reqwest, as a user would.
+
+mod errors;
+mod fk;
+mod helpers;
+mod hostile;
+mod openapi;
+mod reference;
+mod robots;

@@ -1,0 +1,53 @@
+use serde_json::Value;
+
+use crate::helpers::spawn_app;
+
+const REGENERATE: &str = "cargo run --quiet -- --print-openapi > openapi/openapi.json";
+
+#[tokio::test]
+async fn committed_openapi_matches_the_generated_one() {
+    let generated: Value = serde_json::to_value(urdfkin::api::openapi::document()).unwrap();
+    let committed = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/openapi/openapi.json"))
+        .unwrap_or_else(|_| panic!("openapi/openapi.json is missing; regenerate it with `{REGENERATE}`"));
+    let committed: Value = serde_json::from_str(&committed).unwrap();
+    assert!(
+        generated == committed,
+        "openapi/openapi.json is stale; regenerate it with `{REGENERATE}`"
+    );
+
+    let (app, _dir) = spawn_app().await;
+    let served: Value = app.get("/openapi.json").await.json().await.unwrap();
+    assert_eq!(served, generated);
+    for path in ["/robots", "/robots/{id}", "/robots/{id}/urdf", "/fk", "/healthz"] {
+        assert!(served["paths"][path].is_object(), "{path} is not documented");
+    }
+    assert_eq!(served["paths"]["/fk"]["post"]["operationId"], "compute_fk");
+    assert_eq!(served["paths"]["/robots"]["post"]["operationId"], "create_robot");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn swagger_ui_is_served_without_external_assets() {
+    let (app, _dir) = spawn_app().await;
+    let page = app.get("/docs/").await;
+    assert_eq!(page.status(), 200);
+    let html = page.text().await.unwrap();
+    assert!(html.contains("swagger-ui"));
+    for asset in [
+        "/docs/swagger-ui.css",
+        "/docs/swagger-ui-bundle.js",
+        "/docs/swagger-initializer.js",
+    ] {
+        let response = app.get(asset).await;
+        assert_eq!(response.status(), 200, "{asset}");
+    }
+    let init = app.get("/docs/swagger-initializer.js").await.text().await.unwrap();
+    assert!(init.contains("/openapi.json"));
+    for text in [&html, &init] {
+        assert!(
+            !text.contains("unpkg.com") && !text.contains("cdn."),
+            "an external asset is referenced"
+        );
+    }
+    app.stop().await;
+}
