@@ -1,13 +1,13 @@
 //! # urdfkin
 //!
 //! An HTTP/JSON service (and a library) that loads URDF robots and answers forward
-//! kinematics, with an OpenAPI contract.
+//! kinematics and closed-form inverse kinematics, with an OpenAPI contract.
 //!
 //! ## Layout
 //! - [`model`]: the validated, immutable robot tree, and the URDF adapter that builds it
 //!   (streaming pre-scan, urdf-rs, semantic checks). Pure data and math.
 //! - [`kinematics`]: chains between links with constant transforms folded, forward
-//!   kinematics. Pure math on nalgebra types.
+//!   kinematics, inverse kinematics by geometric subproblems. Pure math on nalgebra types.
 //! - [`store`]: robots on disk (atomic writes, reload at start) and in memory.
 //! - [`api`]: HTTP handlers, wire types, RFC 9457 errors and the OpenAPI document.
 //! - [`app`]: configuration, the router with its layers, and `serve`.

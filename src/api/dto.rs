@@ -7,6 +7,7 @@ use nalgebra::{IsometryMatrix3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+use crate::kinematics::ik::{IkAnswer, Solver};
 use crate::kinematics::{Chain, RobotKinematics};
 use crate::model::{Geometry, JointKind, Robot};
 use crate::store::StoredRobot;
@@ -212,6 +213,8 @@ pub struct ChainSummary {
     /// Names of the joints that make up `q`, base to tip.
     pub joints: Vec<String>,
     pub dof: usize,
+    /// The inverse kinematics solver chosen for this chain's geometry.
+    pub ik: IkSummary,
 }
 
 impl ChainSummary {
@@ -222,6 +225,7 @@ impl ChainSummary {
             tip: robot.links[chain.tip].name.clone(),
             joints: chain.joints.iter().map(|&j| robot.joints[j].name.clone()).collect(),
             dof: chain.dof(),
+            ik: IkSummary::from(&chain.ik),
         }
     }
 }
@@ -454,4 +458,220 @@ pub struct Health {
     pub robots: usize,
     #[schema(example = "0.1.0")]
     pub version: &'static str,
+}
+
+/// What to do with IK solutions outside the joint limits.
+#[derive(Debug, Clone, Copy, Deserialize, ToSchema, Default, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum LimitsModeDto {
+    /// Return them with `within_limits: false`.
+    #[default]
+    Flag,
+    /// Drop them (and move the others by 2π into the limits where needed).
+    Enforce,
+}
+
+/// A target pose, in one of three forms.
+#[derive(Debug, Clone, ToSchema)]
+#[schema(example = json!([[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0.0, 0.0, 0.0, 1.0]]))]
+pub enum Target {
+    /// A 4×4 homogeneous transform, row-major; the bottom row must be `[0, 0, 0, 1]` and the
+    /// rotation orthonormal within 1e-3 (it is projected onto the nearest rotation).
+    #[schema(value_type = Vec<Vec<f64>>)]
+    Matrix(Matrix4Rows),
+    /// Position and unit quaternion (norm within 1e-3 of 1; it is normalised).
+    PositionQuaternion { position: [f64; 3], quaternion: Quaternion },
+    /// Position and `[roll, pitch, yaw]`.
+    PositionRpy { position: [f64; 3], rpy: [f64; 3] },
+}
+
+/// `POST /ik`: give exactly one of `target` and `targets`.
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"robot": "cobot", "target": [[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0.0, 0.0, 0.0, 1.0]]}))]
+pub struct IkRequest {
+    /// Robot id; default `cobot`.
+    pub robot: Option<String>,
+    /// The tip pose in the base frame.
+    #[schema(value_type = Option<Target>)]
+    pub target: Option<serde_json::Value>,
+    /// A batch of targets.
+    #[schema(value_type = Option<Vec<Target>>)]
+    pub targets: Option<Vec<serde_json::Value>>,
+    /// Base link; default the root link.
+    pub base: Option<String>,
+    /// Tip link; default the default chain's tip.
+    pub tip: Option<String>,
+    /// Joint values to stay near: each angle is moved by multiples of 2π toward the seed
+    /// where the limits allow, and joints left free by a singularity take the seed's value.
+    pub seed: Option<Vec<f64>>,
+    /// `flag` (default) or `enforce`.
+    #[serde(default)]
+    pub limits: LimitsModeDto,
+}
+
+/// Branch labels of a solution, as the course defines them.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct BranchDto {
+    /// `front`: the wrist centre lies on the side the upper arm points to at q = 0.
+    #[schema(example = "front")]
+    pub shoulder: &'static str,
+    /// `positive` when sin q5 ≥ 0 (measured from the wrist singularity).
+    #[schema(example = "positive")]
+    pub wrist: &'static str,
+    /// `positive` when sin q3 ≥ 0 (measured from full stretch).
+    #[schema(example = "positive")]
+    pub elbow: &'static str,
+}
+
+/// How far the FK of a solution is from the target.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct ResidualDto {
+    pub position_m: f64,
+    pub rotation_rad: f64,
+}
+
+/// Quality of one solution.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct IkDetail {
+    pub branch: BranchDto,
+    /// Whether every joint (up to multiples of 2π) is within its URDF limits.
+    pub within_limits: bool,
+    /// `null`, `"wrist"`, `"shoulder"` or `"elbow"`.
+    #[schema(value_type = Option<String>, example = json!(null))]
+    pub singular: Option<&'static str>,
+    pub residual: ResidualDto,
+}
+
+/// Solutions for one target.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct IkResult {
+    /// Joint vectors (rad), base to tip, in branch order.
+    pub solutions: Vec<Vec<f64>>,
+    /// One entry per solution.
+    pub details: Vec<IkDetail>,
+    /// Why there is no solution (only when `solutions` is empty).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
+/// `POST /ik` answer. For `target` the fields `solutions`, `details` (and `reason`) are
+/// present; for `targets`, `results`.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct IkResponse {
+    pub robot: String,
+    pub base: String,
+    pub tip: String,
+    /// Names of the joints of each solution, base to tip.
+    pub joints: Vec<String>,
+    #[schema(example = "analytic")]
+    pub method: &'static str,
+    #[schema(example = "three_parallel_two_intersecting")]
+    pub family: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solutions: Option<Vec<Vec<f64>>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub details: Option<Vec<IkDetail>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub results: Option<Vec<IkResult>>,
+}
+
+/// The course's parameters of a UR-style arm (m).
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct CourseParametersDto {
+    pub d1: f64,
+    pub a2: f64,
+    pub a3: f64,
+    pub d4: f64,
+    pub d5: f64,
+    pub d6: f64,
+}
+
+/// How far the URDF is from the family's ideal geometry.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct FamilyChecksDto {
+    pub parallel_2_3_rad: f64,
+    pub parallel_2_4_rad: f64,
+    pub distance_5_6_m: f64,
+}
+
+/// The IK solver of a chain.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct IkSummary {
+    /// `"analytic"`, or `null` when no closed form applies.
+    pub method: Option<&'static str>,
+    /// The geometry family, e.g. `three_parallel_two_intersecting`.
+    pub family: Option<&'static str>,
+    /// Why no closed form applies (which test failed, by how much).
+    pub reason: Option<String>,
+    /// The course's d1…d6, where they apply.
+    pub parameters: Option<CourseParametersDto>,
+    pub checks: Option<FamilyChecksDto>,
+}
+
+impl From<&Solver> for IkSummary {
+    fn from(solver: &Solver) -> Self {
+        match solver {
+            Solver::ThreeParallel(s) => IkSummary {
+                method: solver.method(),
+                family: solver.family(),
+                reason: None,
+                parameters: s.course.map(|p| CourseParametersDto {
+                    d1: p.d1,
+                    a2: p.a2,
+                    a3: p.a3,
+                    d4: p.d4,
+                    d5: p.d5,
+                    d6: p.d6,
+                }),
+                checks: Some(FamilyChecksDto {
+                    parallel_2_3_rad: s.checks.parallel_2_3_rad,
+                    parallel_2_4_rad: s.checks.parallel_2_4_rad,
+                    distance_5_6_m: s.checks.distance_5_6_m,
+                }),
+            },
+            Solver::None { reason } => IkSummary {
+                method: None,
+                family: None,
+                reason: Some(reason.clone()),
+                parameters: None,
+                checks: None,
+            },
+        }
+    }
+}
+
+impl From<&IkAnswer> for IkResult {
+    fn from(answer: &IkAnswer) -> Self {
+        let sign = |positive: bool| if positive { "positive" } else { "negative" };
+        IkResult {
+            solutions: answer.solutions.iter().map(|s| s.q.clone()).collect(),
+            details: answer
+                .solutions
+                .iter()
+                .map(|s| IkDetail {
+                    branch: BranchDto {
+                        shoulder: if s.branch.shoulder_front { "front" } else { "back" },
+                        wrist: sign(s.branch.wrist_positive),
+                        elbow: sign(s.branch.elbow_positive),
+                    },
+                    within_limits: s.within_limits,
+                    singular: s.singular.map(|x| x.as_str()),
+                    residual: s.residual.map_or(
+                        ResidualDto {
+                            position_m: 0.0,
+                            rotation_rad: 0.0,
+                        },
+                        |r| ResidualDto {
+                            position_m: r.position_m,
+                            rotation_rad: r.rotation_rad,
+                        },
+                    ),
+                })
+                .collect(),
+            reason: answer.reason.clone(),
+        }
+    }
 }

@@ -131,6 +131,17 @@ impl ApiError {
                     "Wrong number of joint values",
                 ),
                 KinematicsError::NonFinite { .. } => (S::UNPROCESSABLE_ENTITY, "non_finite", "Non-finite number"),
+                KinematicsError::SeedMismatch { .. } => (
+                    S::UNPROCESSABLE_ENTITY,
+                    "dimension_mismatch",
+                    "Wrong number of joint values",
+                ),
+                KinematicsError::InvalidTarget(_) => (S::UNPROCESSABLE_ENTITY, "invalid_target", "Invalid target pose"),
+                KinematicsError::NoAnalyticSolver { .. } => (
+                    S::UNPROCESSABLE_ENTITY,
+                    "no_analytic_solver",
+                    "No analytic IK solver for this chain",
+                ),
             },
             ApiError::RobotNotFound(_) => (S::NOT_FOUND, "robot_not_found", "Unknown robot"),
             ApiError::MalformedJson(_) => (S::BAD_REQUEST, "malformed_json", "Malformed JSON"),

@@ -4,14 +4,14 @@ use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::routes::{fk, health, robots};
+use super::routes::{fk, health, ik, robots};
 use super::AppState;
 
 #[derive(OpenApi)]
 #[openapi(
     info(
         title = "urdfkin",
-        description = "Forward kinematics for any URDF robot over HTTP/JSON.\n\n\
+        description = "Forward and inverse kinematics for any URDF robot over HTTP/JSON.\n\n\
             Units: metres, radians, kilograms. Matrices are row-major arrays of rows; quaternions are \
             `{\"w\",\"x\",\"y\",\"z\"}`; RPY is `[roll, pitch, yaw]` with R = Rz(yaw)·Ry(pitch)·Rx(roll). \
             Errors are RFC 9457 `application/problem+json` documents with a stable `code`.",
@@ -19,7 +19,7 @@ use super::AppState;
     ),
     tags(
         (name = "robots", description = "Upload and inspect URDF robots"),
-        (name = "kinematics", description = "Forward kinematics"),
+        (name = "kinematics", description = "Forward and inverse kinematics"),
         (name = "service", description = "Health"),
     )
 )]
@@ -32,6 +32,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(robots::get_robot))
         .routes(routes!(robots::get_robot_urdf))
         .routes(routes!(fk::compute_fk))
+        .routes(routes!(ik::solve_ik))
         .routes(routes!(health::get_health))
 }
 

@@ -13,6 +13,8 @@ use std::collections::HashMap;
 
 use nalgebra::{IsometryMatrix3, Rotation3, Translation3, Vector3};
 
+use super::ik::three_parallel::DetectTolerances;
+use super::ik::Solver;
 use super::KinematicsError;
 use crate::model::{JointId, JointKind, LinkId, Robot};
 
@@ -80,6 +82,8 @@ pub struct Chain {
     pub limits: Vec<Option<(f64, f64)>>,
     /// Whether each entry of `q` is rotational (rad) rather than prismatic (m).
     pub rotational: Vec<bool>,
+    /// The inverse kinematics solver for this chain's geometry.
+    pub ik: Solver,
 }
 
 /// Rotation taking local Z onto `axis` (identity when the axis already is +Z).
@@ -215,7 +219,7 @@ impl Chain {
             .map(|&j| robot.joints[j].limits.and_then(|l| l.position))
             .collect();
         let rotational = joints.iter().map(|&j| robot.joints[j].kind.is_rotational()).collect();
-        Ok(Chain {
+        let mut chain = Chain {
             base,
             tip,
             steps,
@@ -223,7 +227,10 @@ impl Chain {
             joints,
             limits,
             rotational,
-        })
+            ik: Solver::None { reason: String::new() },
+        };
+        chain.ik = Solver::detect(&chain, &DetectTolerances::default());
+        Ok(chain)
     }
 
     /// Number of entries of `q`.

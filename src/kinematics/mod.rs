@@ -6,6 +6,7 @@
 
 pub mod chain;
 pub mod fk;
+pub mod ik;
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -36,9 +37,18 @@ pub enum KinematicsError {
     /// `q` has the wrong length.
     #[error("expected {expected} joint values, got {got}")]
     DimensionMismatch { expected: usize, got: usize },
-    /// `q` has a non-finite entry.
+    /// `q` (or a seed) has a non-finite entry.
     #[error("joint value {index} is not a finite number")]
     NonFinite { index: usize },
+    /// The seed has the wrong length.
+    #[error("the seed must have {expected} joint values, got {got}")]
+    SeedMismatch { expected: usize, got: usize },
+    /// The target pose is not a rigid transform.
+    #[error("invalid target: {0}")]
+    InvalidTarget(String),
+    /// No closed-form solver applies to this chain.
+    #[error("no analytic IK solver applies to this chain: {reason}")]
+    NoAnalyticSolver { reason: String },
 }
 
 /// A robot with its precomputed chains: the default chain and one from the root to every

@@ -5,6 +5,7 @@ mod errors;
 mod fk;
 mod helpers;
 mod hostile;
+mod ik;
 mod openapi;
 mod reference;
 mod robots;

@@ -18,7 +18,7 @@ async fn committed_openapi_matches_the_generated_one() {
     let (app, _dir) = spawn_app().await;
     let served: Value = app.get("/openapi.json").await.json().await.unwrap();
     assert_eq!(served, generated);
-    for path in ["/robots", "/robots/{id}", "/robots/{id}/urdf", "/fk", "/healthz"] {
+    for path in ["/robots", "/robots/{id}", "/robots/{id}/urdf", "/fk", "/ik", "/healthz"] {
         assert!(served["paths"][path].is_object(), "{path} is not documented");
     }
     assert_eq!(served["paths"]["/fk"]["post"]["operationId"], "compute_fk");

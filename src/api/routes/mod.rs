@@ -2,4 +2,5 @@
 
 pub mod fk;
 pub mod health;
+pub mod ik;
 pub mod robots;

@@ -1,0 +1,360 @@
+//! Inverse kinematics: every solution of `T_base_tip(q) = target`.
+//!
+//! Each chain gets its [`Solver`] once, when it is built, from its geometry alone (never from
+//! names): the closed-form [`three_parallel`] solver when axes 2 ∥ 3 ∥ 4 and axes 5 and 6
+//! intersect, else none (with the reason). [`solve`] returns every branch with its quality
+//! (branch labels, singularity, residual, limits); an empty answer is data, not an error.
+
+pub mod subproblems;
+pub mod three_parallel;
+
+use std::f64::consts::TAU;
+
+use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Rotation3, Translation3, Vector3};
+
+use super::chain::{Chain, Motion};
+use super::KinematicsError;
+use subproblems::RootTolerances;
+use three_parallel::{wrap, SolveTolerances, ThreeParallel, Unreachable};
+
+/// The branch of a solution of a UR-style arm, as the course defines it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Branch {
+    /// The wrist centre lies on the side the upper arm points to at q = 0.
+    pub shoulder_front: bool,
+    /// `sin(q5 − q5_singular) ≥ 0` (`sin q5 ≥ 0` for the course's frames).
+    pub wrist_positive: bool,
+    /// `sin(q3 − q3_straight) ≥ 0` (`sin q3 ≥ 0` for the course's frames).
+    pub elbow_positive: bool,
+}
+
+/// A singular configuration of a solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Singularity {
+    /// The shoulder branches coincide, or the wrist centre is on axis 1 and q1 is free.
+    Shoulder,
+    /// Axes 4 and 6 are aligned (sin q5 = 0 for the course): q6 is free.
+    Wrist,
+    /// Full stretch or full fold: the elbow branches coincide.
+    Elbow,
+}
+
+impl Singularity {
+    /// The wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Singularity::Shoulder => "shoulder",
+            Singularity::Wrist => "wrist",
+            Singularity::Elbow => "elbow",
+        }
+    }
+}
+
+/// The IK solver of a chain, chosen from its geometry.
+#[derive(Debug, Clone)]
+pub enum Solver {
+    /// Closed form for axes 2 ∥ 3 ∥ 4 with axes 5 and 6 intersecting.
+    ThreeParallel(Box<ThreeParallel>),
+    /// No analytic solver applies; the reason says which test failed and by how much.
+    None { reason: String },
+}
+
+impl Solver {
+    /// Picks the solver for `chain`.
+    pub fn detect(chain: &Chain, tolerances: &three_parallel::DetectTolerances) -> Solver {
+        match zero_axes(chain) {
+            Err(reason) => Solver::None { reason },
+            Ok((axes, m)) => match ThreeParallel::detect(&axes, &m, tolerances) {
+                Ok(solver) => Solver::ThreeParallel(Box::new(solver)),
+                Err(reason) => Solver::None { reason },
+            },
+        }
+    }
+
+    /// `"analytic"` when a closed form applies.
+    pub fn method(&self) -> Option<&'static str> {
+        match self {
+            Solver::ThreeParallel(_) => Some("analytic"),
+            Solver::None { .. } => None,
+        }
+    }
+
+    /// The geometry family's name.
+    pub fn family(&self) -> Option<&'static str> {
+        match self {
+            Solver::ThreeParallel(_) => Some(three_parallel::FAMILY),
+            Solver::None { .. } => None,
+        }
+    }
+}
+
+/// Unit axis `h_i` and a point `p_i` on it for each of six joints (base frame, q = 0).
+pub type ZeroAxes = [(Vector3<f64>, Vector3<f64>); 6];
+
+/// Axes `h_i` and points `p_i` of the chain's joints at q = 0 in the base frame, and the tip's zero
+/// pose, for a chain of six independent rotational joints.
+pub fn zero_axes(chain: &Chain) -> Result<(ZeroAxes, IsometryMatrix3<f64>), String> {
+    if chain.dof() != 6 {
+        return Err(format!(
+            "the chain has {} degrees of freedom; the analytic solvers need 6 revolute joints",
+            chain.dof()
+        ));
+    }
+    if chain.steps.len() != 6 {
+        return Err("the chain has mimic joints; the analytic solvers need 6 independent revolute joints".into());
+    }
+    if let Some(i) = chain.steps.iter().position(|s| s.motion != Motion::Rotation) {
+        return Err(format!(
+            "joint {} of the chain is prismatic; the analytic solvers need 6 revolute joints",
+            i + 1
+        ));
+    }
+    let mut frame = IsometryMatrix3::identity();
+    let mut axes = [(Vector3::zeros(), Vector3::zeros()); 6];
+    for (axis, step) in axes.iter_mut().zip(&chain.steps) {
+        frame *= step.pre;
+        *axis = (frame.rotation * Vector3::z(), frame.translation.vector);
+    }
+    Ok((axes, frame * chain.tail))
+}
+
+/// What to do with solutions outside the URDF's position limits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LimitsMode {
+    /// Return them, flagged `within_limits: false`.
+    #[default]
+    Flag,
+    /// Drop them; the others are moved by 2π into the limits where needed.
+    Enforce,
+}
+
+/// Tolerances and switches of [`solve`], with documented defaults.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkOptions {
+    /// Of the closed-form solver.
+    pub tolerances: SolveTolerances,
+    /// Compute each solution's residual by forward kinematics.
+    pub residual: bool,
+    /// Solutions whose residual exceeds this (m or rad) are dropped: every returned
+    /// solution reproduces its target.
+    pub max_residual: f64,
+}
+
+impl Default for IkOptions {
+    fn default() -> Self {
+        IkOptions {
+            tolerances: SolveTolerances {
+                roots: RootTolerances {
+                    clamp: 1e-9,
+                    snap: 1e-13,
+                    degenerate: 1e-9,
+                },
+                wrist_snap: 1e-12,
+                singular: 1e-9,
+            },
+            residual: true,
+            max_residual: 1e-6,
+        }
+    }
+}
+
+/// How far the FK of a solution is from the target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Residual {
+    /// Distance between the positions (m).
+    pub position_m: f64,
+    /// Angle of the rotation between the orientations (rad).
+    pub rotation_rad: f64,
+}
+
+/// One IK solution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IkSolution {
+    /// Joint values, base to tip (rad).
+    pub q: Vec<f64>,
+    pub branch: Branch,
+    /// Whether `q` (up to multiples of 2π per joint) is within the URDF's position limits.
+    pub within_limits: bool,
+    pub singular: Option<Singularity>,
+    /// `None` when not computed.
+    pub residual: Option<Residual>,
+}
+
+/// All solutions for one target; `reason` says why there are none.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IkAnswer {
+    pub solutions: Vec<IkSolution>,
+    pub reason: Option<String>,
+}
+
+/// Largest deviation of `RᵀR` from the identity accepted in a target.
+pub const ORTHONORMAL_TOLERANCE: f64 = 1e-3;
+
+/// A target pose from a 4×4 homogeneous matrix: the bottom row must be `[0 0 0 1]` and the
+/// rotation orthonormal within [`ORTHONORMAL_TOLERANCE`] (it is then projected onto the
+/// nearest rotation), else the error names the defect.
+pub fn target_from_matrix(m: &Matrix4<f64>) -> Result<IsometryMatrix3<f64>, KinematicsError> {
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(KinematicsError::InvalidTarget(
+            "the target has a non-finite number".into(),
+        ));
+    }
+    let bottom = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)]];
+    if (bottom[0].abs() + bottom[1].abs() + bottom[2].abs() + (bottom[3] - 1.0).abs()) > 1e-9 {
+        return Err(KinematicsError::InvalidTarget(format!(
+            "the bottom row must be [0, 0, 0, 1], got {bottom:?}"
+        )));
+    }
+    let rotation = nearest_rotation(&m.fixed_view::<3, 3>(0, 0).into_owned())?;
+    Ok(IsometryMatrix3::from_parts(
+        Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
+        rotation,
+    ))
+}
+
+/// The rotation nearest to `r` (SVD), when `r` is orthonormal within [`ORTHONORMAL_TOLERANCE`].
+pub fn nearest_rotation(r: &Matrix3<f64>) -> Result<Rotation3<f64>, KinematicsError> {
+    if r.iter().any(|v| !v.is_finite()) {
+        return Err(KinematicsError::InvalidTarget(
+            "the rotation has a non-finite number".into(),
+        ));
+    }
+    let defect = (r.transpose() * r - Matrix3::identity()).abs().max();
+    if defect > ORTHONORMAL_TOLERANCE {
+        return Err(KinematicsError::InvalidTarget(format!(
+            "the rotation is not orthonormal: RᵀR differs from the identity by {defect:.2e} (tolerance {ORTHONORMAL_TOLERANCE:.0e})"
+        )));
+    }
+    if r.determinant() <= 0.0 {
+        return Err(KinematicsError::InvalidTarget(
+            "the rotation is a reflection (determinant < 0)".into(),
+        ));
+    }
+    if defect == 0.0 {
+        return Ok(Rotation3::from_matrix_unchecked(*r));
+    }
+    let svd = r.svd(true, true);
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return Err(KinematicsError::InvalidTarget(
+            "the rotation could not be projected".into(),
+        ));
+    };
+    Ok(Rotation3::from_matrix_unchecked(u * v_t))
+}
+
+/// Angle between two rotations, accurate for tiny angles: `‖Ra − Rb‖_F = 2√2·sin(θ/2)`.
+pub fn rotation_distance(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
+    let frobenius = (a.matrix() - b.matrix()).norm();
+    2.0 * (frobenius / (2.0 * std::f64::consts::SQRT_2)).min(1.0).asin()
+}
+
+fn within(limits: Option<(f64, f64)>, value: f64) -> bool {
+    limits.is_none_or(|(lower, upper)| lower <= value && value <= upper)
+}
+
+/// The 2π-equivalent of `value` within `limits` nearest to `value` (which is outside them),
+/// if there is one.
+fn equivalent_within(limits: (f64, f64), value: f64) -> Option<f64> {
+    let (lower, upper) = limits;
+    let candidate = if value < lower {
+        value + TAU * ((lower - value) / TAU).ceil()
+    } else {
+        value - TAU * ((value - upper) / TAU).ceil()
+    };
+    within(Some(limits), candidate).then_some(candidate)
+}
+
+/// Every solution of `chain` for `target` (the tip pose in the base frame).
+///
+/// `seed` (dim [`Chain::dof`]) moves each angle by multiples of 2π toward it where the
+/// joint's limits allow, and gives the free joints at singularities their values (0
+/// without a seed).
+pub fn solve(
+    chain: &Chain,
+    target: &IsometryMatrix3<f64>,
+    seed: Option<&[f64]>,
+    limits: LimitsMode,
+    options: &IkOptions,
+) -> Result<IkAnswer, KinematicsError> {
+    let solver = match &chain.ik {
+        Solver::ThreeParallel(solver) => solver,
+        Solver::None { reason } => return Err(KinematicsError::NoAnalyticSolver { reason: reason.clone() }),
+    };
+    if let Some(seed) = seed {
+        if seed.len() != chain.dof() {
+            return Err(KinematicsError::SeedMismatch {
+                expected: chain.dof(),
+                got: seed.len(),
+            });
+        }
+        if let Some(index) = seed.iter().position(|v| !v.is_finite()) {
+            return Err(KinematicsError::NonFinite { index });
+        }
+    }
+    let (free_q1, free_q6) = seed.map_or((0.0, 0.0), |s| (wrap(s[0]), wrap(s[5])));
+    let raw = solver.solve(target, free_q1, free_q6, &options.tolerances);
+    let mut solutions = Vec::with_capacity(raw.as_slice().len());
+    for s in raw.as_slice() {
+        let mut q = s.q.to_vec();
+        let mut within_limits = true;
+        let mut keep = true;
+        for (i, value) in q.iter_mut().enumerate() {
+            let joint_limits = chain.limits[i];
+            if let Some(seed) = seed {
+                let toward = *value + TAU * ((seed[i] - *value) / TAU).round();
+                if within(joint_limits, toward) {
+                    *value = toward;
+                }
+            }
+            if !within(joint_limits, *value) {
+                match joint_limits.and_then(|l| equivalent_within(l, *value)) {
+                    Some(inside) if limits == LimitsMode::Enforce => *value = inside,
+                    Some(_) => {}
+                    None => {
+                        within_limits = false;
+                        keep &= limits == LimitsMode::Flag;
+                    }
+                }
+            }
+        }
+        if !keep {
+            continue;
+        }
+        let residual = if options.residual {
+            let pose = chain.tip_pose(&q);
+            let residual = Residual {
+                position_m: (pose.translation.vector - target.translation.vector).norm(),
+                rotation_rad: rotation_distance(&pose.rotation, &target.rotation),
+            };
+            if !(residual.position_m <= options.max_residual && residual.rotation_rad <= options.max_residual) {
+                continue;
+            }
+            Some(residual)
+        } else {
+            None
+        };
+        solutions.push(IkSolution {
+            q,
+            branch: s.branch,
+            within_limits,
+            singular: s.singular,
+            residual,
+        });
+    }
+    let reason = if solutions.is_empty() {
+        Some(match raw.unreachable {
+            Some(Unreachable::Shoulder) => "the target is out of reach: the wrist centre is closer to axis 1 than the arm's offset along axes 2-4",
+            Some(Unreachable::Wrist) => "the target orientation cannot be reached at this position",
+            Some(Unreachable::Elbow) => "the target is out of reach: the wrist centre is beyond the reach of the upper arm and forearm",
+            None if limits == LimitsMode::Enforce => "every solution is outside the joint limits",
+            None => "no solution reproduces the target within tolerance",
+        }
+        .to_string())
+    } else {
+        None
+    };
+    Ok(IkAnswer { solutions, reason })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,473 @@
+//! Closed-form inverse kinematics of 6R arms whose axes 2, 3 and 4 are parallel and whose
+//! axes 5 and 6 intersect: the Universal Robots family and the course cobot.
+//!
+//! The chain is written in product-of-exponentials form from its zero configuration: unit
+//! axes `h_i` and points `p_i` on them (base frame), and the tip's zero pose `M`. With the
+//! wrist centre `c` (where axes 5 and 6 meet) as the point of both axes 5 and 6,
+//!
+//! ```text
+//! p_0T = p_1 + R_01·p_12 + R_02·p_23 + R_03·p_34 + R_04·p_4c + R_06·p_cT,   R_0T = R_06·M_R
+//! ```
+//!
+//! with `R_0i = rot(h_1, q_1)···rot(h_i, q_i)`. Following Elias & Wen (IK-Geo), the joints
+//! come out of subproblems, each with up to two roots:
+//!
+//! 1. `q1`: since `R_234` turns about `h = h_2`, `hᵀ·R_1ᵀ·w = hᵀ·(c − p_1)` with
+//!    `w = p_0T − p_1 − R_06·p_cT` (subproblem 4): the shoulder branch.
+//! 2. `q5`: `hᵀ·rot(h_5, q5)·h_6 = hᵀ·R_1ᵀ·R_06·h_6` (subproblem 4): the wrist branch.
+//! 3. `q6`: `rot(h_6, q6)·(R_06ᵀ·R_1·h) = rot(h_5, q5)ᵀ·h` (subproblem 1); free at the wrist
+//!    singularity.
+//! 4. `q2 + q3 + q4` from `R_234 = R_1ᵀ·R_06·R_6ᵀ·R_5ᵀ` (subproblem 1).
+//! 5. `q3`: `‖p_23 + rot(h_3, q3)·p_34‖ = ‖v‖`, `v = R_1ᵀ·w − p_12 − R_234·p_4c`
+//!    (subproblem 3): the elbow branch; then `q2` (subproblem 1) and `q4`.
+//!
+//! The course's closed-form equations are the special case of this for its own frames.
+
+use std::f64::consts::{PI, TAU};
+
+use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
+
+use super::subproblems::{sp1, sp3, sp4, RootTolerances, Roots};
+use super::{Branch, Singularity};
+
+/// Name of the family in summaries and answers.
+pub const FAMILY: &str = "three_parallel_two_intersecting";
+
+/// Geometric tolerances of family detection, on the URDF's own numbers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectTolerances {
+    /// Largest angle (rad) between axes that count as parallel.
+    pub parallel_rad: f64,
+    /// Largest distance (m) between axes that count as intersecting.
+    pub intersect_m: f64,
+}
+
+impl Default for DetectTolerances {
+    fn default() -> Self {
+        DetectTolerances {
+            parallel_rad: 1e-9,
+            intersect_m: 1e-9,
+        }
+    }
+}
+
+/// How far the chain is from the ideal family geometry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FamilyChecks {
+    /// Angle between axes 2 and 3 (rad, modulo direction).
+    pub parallel_2_3_rad: f64,
+    /// Angle between axes 2 and 4 (rad, modulo direction).
+    pub parallel_2_4_rad: f64,
+    /// Distance between axes 5 and 6 (m).
+    pub distance_5_6_m: f64,
+}
+
+/// The course's parameters (metres), where the arm has the UR layout (axis 1 normal to
+/// axes 2–4, axis 5 normal to both): `d1` shoulder height along axis 1, `a2` and `a3` the
+/// upper-arm and forearm lengths, `d4` the offset along axes 2–4 from axis 1 to the wrist
+/// centre, `d5` the wrist offset along axis 5, `d6` the tool offset along axis 6.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CourseParameters {
+    pub d1: f64,
+    pub a2: f64,
+    pub a3: f64,
+    pub d4: f64,
+    pub d5: f64,
+    pub d6: f64,
+}
+
+/// The precomputed solver of one chain.
+#[derive(Debug, Clone)]
+pub struct ThreeParallel {
+    h1: Vector3<f64>,
+    /// Direction of axes 2, 3, 4 (axis 2's).
+    h: Vector3<f64>,
+    /// Axes 3 and 4 as ±h; `s3`, `s4` their signs.
+    h3: Vector3<f64>,
+    s3: f64,
+    s4: f64,
+    h5: Vector3<f64>,
+    h6: Vector3<f64>,
+    p1: Vector3<f64>,
+    p12: Vector3<f64>,
+    p23: Vector3<f64>,
+    p34: Vector3<f64>,
+    p4c: Vector3<f64>,
+    pc_t: Vector3<f64>,
+    /// Transpose of the tip's zero-configuration rotation.
+    m_rotation_t: Matrix3<f64>,
+    /// `hᵀ·(c − p_1)`.
+    d: f64,
+    /// In the frame turned back by q1, the wrist centre lies toward `front` on the front branch.
+    front: Vector3<f64>,
+    /// A unit vector normal to `h`, for reading angles about `h`.
+    normal: Vector3<f64>,
+    /// q3 at full stretch and q5 at the wrist singularity: the branch boundaries.
+    q3_straight: f64,
+    q5_singular: f64,
+    /// How close the URDF is to the ideal geometry.
+    pub checks: FamilyChecks,
+    /// The course's d1…d6, when the layout is UR's.
+    pub course: Option<CourseParameters>,
+}
+
+/// Numerical tolerances of a solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveTolerances {
+    /// Of the shoulder and elbow subproblems.
+    pub roots: RootTolerances,
+    /// Wrist roots closer than this (rad) merge into the singular double root.
+    pub wrist_snap: f64,
+    /// Below this (a sine) the wrist is singular and q6 is free.
+    pub singular: f64,
+}
+
+/// Why no branch reached the target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unreachable {
+    /// The wrist centre is nearer to axis 1 than the arm's offset along axes 2–4.
+    Shoulder,
+    /// No wrist angle gives the orientation.
+    Wrist,
+    /// The wrist centre is beyond the reach of the upper arm and forearm on every branch.
+    Elbow,
+}
+
+/// One solution of [`ThreeParallel::solve`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawSolution {
+    /// Joint values in (−π, π], base to tip.
+    pub q: [f64; 6],
+    pub branch: Branch,
+    pub singular: Option<Singularity>,
+}
+
+/// Up to eight solutions, on the stack, in branch order.
+#[derive(Debug, Clone, Copy)]
+pub struct Solutions {
+    items: [RawSolution; 8],
+    len: usize,
+    /// Set when there is no solution.
+    pub unreachable: Option<Unreachable>,
+}
+
+impl Solutions {
+    /// The solutions found.
+    pub fn as_slice(&self) -> &[RawSolution] {
+        &self.items[..self.len]
+    }
+
+    fn push(&mut self, s: RawSolution) {
+        if self.len < self.items.len() {
+            self.items[self.len] = s;
+            self.len += 1;
+        }
+    }
+}
+
+/// Angle in (−π, π].
+#[inline]
+pub fn wrap(x: f64) -> f64 {
+    let y = x.rem_euclid(TAU);
+    if y > PI {
+        y - TAU
+    } else {
+        y
+    }
+}
+
+/// `rot(k, θ)` as a matrix (Rodrigues).
+#[inline]
+fn rotation(k: &Vector3<f64>, theta: f64) -> Matrix3<f64> {
+    let (s, c) = theta.sin_cos();
+    let t = 1.0 - c;
+    let (x, y, z) = (k.x, k.y, k.z);
+    Matrix3::new(
+        t * x * x + c,
+        t * x * y - s * z,
+        t * x * z + s * y,
+        t * x * y + s * z,
+        t * y * y + c,
+        t * y * z - s * x,
+        t * x * z - s * y,
+        t * y * z + s * x,
+        t * z * z + c,
+    )
+}
+
+/// Angle between two lines' directions, ignoring their sense.
+fn line_angle(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    a.cross(b).norm().atan2(a.dot(b).abs())
+}
+
+/// Closest points of the lines `p + t·u` and `q + s·v` (unit, non-parallel directions).
+fn closest_points(
+    p: &Vector3<f64>,
+    u: &Vector3<f64>,
+    q: &Vector3<f64>,
+    v: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let w0 = p - q;
+    let b = u.dot(v);
+    let (d, e) = (u.dot(&w0), v.dot(&w0));
+    let denom = 1.0 - b * b;
+    let t = (b * e - d) / denom;
+    let s = (e - b * d) / denom;
+    (p + u * t, q + v * s)
+}
+
+fn perpendicular_part(v: &Vector3<f64>, axis: &Vector3<f64>) -> Vector3<f64> {
+    v - axis * axis.dot(v)
+}
+
+impl ThreeParallel {
+    /// Checks the family's geometry on the zero-configuration axes `(h_i, p_i)` and tip pose
+    /// `m`, and precomputes the solver. The error says which test failed and by how much.
+    pub fn detect(
+        axes: &[(Vector3<f64>, Vector3<f64>); 6],
+        m: &IsometryMatrix3<f64>,
+        tol: &DetectTolerances,
+    ) -> Result<Self, String> {
+        let [(h1, p1), (h2, p2), (h3, p3), (h4, p4), (h5, p5), (h6, p6)] = *axes;
+        let parallel_2_3 = line_angle(&h2, &h3);
+        let parallel_2_4 = line_angle(&h2, &h4);
+        if parallel_2_3 > tol.parallel_rad {
+            return Err(format!(
+                "axes 2 and 3 are not parallel (they differ by {parallel_2_3:.3e} rad; tolerance {:.0e})",
+                tol.parallel_rad
+            ));
+        }
+        if parallel_2_4 > tol.parallel_rad {
+            return Err(format!(
+                "axes 2 and 4 are not parallel (they differ by {parallel_2_4:.3e} rad; tolerance {:.0e})",
+                tol.parallel_rad
+            ));
+        }
+        let h = h2;
+        if line_angle(&h1, &h) < 1e-6 {
+            return Err("axis 1 is parallel to axes 2-4".into());
+        }
+        if line_angle(&h5, &h) < 1e-6 {
+            return Err("axis 5 is parallel to axes 2-4".into());
+        }
+        if line_angle(&h5, &h6) < 1e-6 {
+            return Err("axes 5 and 6 are parallel, so they do not intersect".into());
+        }
+        let (on5, on6) = closest_points(&p5, &h5, &p6, &h6);
+        let distance_5_6 = (on5 - on6).norm();
+        if distance_5_6 > tol.intersect_m {
+            return Err(format!(
+                "axes 5 and 6 do not intersect (they pass {distance_5_6:.3e} m apart; tolerance {:.0e} m)",
+                tol.intersect_m
+            ));
+        }
+        let c = (on5 + on6) * 0.5;
+        let (s3, s4) = (h3.dot(&h).signum(), h4.dot(&h).signum());
+        let (p12, p23, p34, p4c) = (p2 - p1, p3 - p2, p4 - p3, c - p4);
+        let (upper, fore) = (perpendicular_part(&p23, &h), perpendicular_part(&p34, &h));
+        if upper.norm() < 1e-9 || fore.norm() < 1e-9 {
+            return Err("axes 2, 3 and 4 do not form a planar arm with non-zero link lengths".into());
+        }
+
+        // Front: the side the upper arm points to at q = 0, seen in the plane normal to axis 1
+        // (falling back on the forearm, then on h1 × h, when the arm points along axis 1).
+        let front = [upper, fore, h1.cross(&h)]
+            .iter()
+            .map(|v| perpendicular_part(v, &h1))
+            .map(|v| perpendicular_part(&v, &h))
+            .find(|v| v.norm() > 1e-9)
+            .map_or_else(|| h1.cross(&h).normalize(), |v| v.normalize());
+        let normal = upper.normalize();
+        let q3_straight = sp1(&(h3 * s3), &p34, &p23, 1e-12).unwrap_or(0.0);
+        let q5_singular = [h, -h]
+            .iter()
+            .filter_map(|target| sp1(&h5, &h6, target, 1e-12))
+            .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+            .unwrap_or(0.0);
+
+        let course = (h1.dot(&h).abs() < 1e-6 && h5.dot(&h).abs() < 1e-6 && h5.dot(&h6).abs() < 1e-6).then(|| {
+            let (foot1, _) = closest_points(&p1, &h1, &p2, &h);
+            let (_, foot5) = closest_points(&p4, &h, &p5, &h5);
+            CourseParameters {
+                d1: h1.dot(&foot1),
+                a2: upper.norm(),
+                a3: fore.norm(),
+                d4: h.dot(&(c - p1)).abs(),
+                d5: h5.dot(&(c - foot5)).abs(),
+                d6: h6.dot(&(m.translation.vector - c)).abs(),
+            }
+        });
+        Ok(ThreeParallel {
+            h1,
+            h,
+            h3: h * s3,
+            s3,
+            s4,
+            h5,
+            h6,
+            p1,
+            p12,
+            p23,
+            p34,
+            p4c,
+            pc_t: m.translation.vector - c,
+            m_rotation_t: m.rotation.matrix().transpose(),
+            d: h.dot(&(c - p1)),
+            front,
+            normal,
+            q3_straight,
+            q5_singular,
+            checks: FamilyChecks {
+                parallel_2_3_rad: parallel_2_3,
+                parallel_2_4_rad: parallel_2_4,
+                distance_5_6_m: distance_5_6,
+            },
+            course,
+        })
+    }
+
+    /// The q5 of the wrist singularity (axes 4 and 6 aligned) nearest to zero.
+    pub fn wrist_singular_q5(&self) -> f64 {
+        self.q5_singular
+    }
+
+    /// The q3 at which the arm is fully stretched.
+    pub fn elbow_straight_q3(&self) -> f64 {
+        self.q3_straight
+    }
+
+    /// The wrist angles: every q5 with `rot(h5, q5)·h6` at the angle from `h` that `y` has.
+    ///
+    /// Like subproblem 4, but the sine of the half-angle comes from `y`'s component normal to
+    /// `h` rather than from `1 − cos²`, so the roots stay exact at the wrist singularity.
+    fn wrist_roots(&self, y: &Vector3<f64>, tol: &SolveTolerances) -> Roots {
+        let (k, p, h) = (&self.h5, &self.h6, &self.h);
+        let o = k * k.dot(p);
+        let p_perp = p - o;
+        let rho = p_perp.norm();
+        let h_perp = h - k * k.dot(h);
+        let eta = h_perp.norm();
+        let e1 = h_perp / eta;
+        let phi = e1.dot(&k.cross(&p_perp)).atan2(e1.dot(&p_perp));
+        let r = rho * eta;
+        let cos_alpha = (h.dot(y) - h.dot(&o)) / r;
+        if cos_alpha.abs() > 1.0 + tol.roots.clamp {
+            return Roots::None;
+        }
+        let cos_alpha = cos_alpha.clamp(-1.0, 1.0);
+        // ‖C⊥h‖² = ‖(o + ρ·cosα·e1)⊥h‖² + ρ²·sin²α for C = rot(k, φ ± α)·p, and ‖C⊥h‖ = ‖y⊥h‖.
+        let g = perpendicular_part(&(o + e1 * (rho * cos_alpha)), h);
+        let sin2 = (perpendicular_part(y, h).norm_squared() - g.norm_squared()) / (rho * rho);
+        let alpha = sin2.max(0.0).sqrt().atan2(cos_alpha);
+        if alpha <= tol.wrist_snap {
+            Roots::Double(phi)
+        } else if PI - alpha <= tol.wrist_snap {
+            Roots::Double(phi + PI)
+        } else {
+            Roots::Two(phi + alpha, phi - alpha)
+        }
+    }
+
+    /// Every solution for the tip pose `target` (base frame), in branch order: shoulder
+    /// front before back, then wrist positive before negative, then elbow positive before
+    /// negative. Free joints at a singularity take `free_q1` and `free_q6`.
+    pub fn solve(&self, target: &IsometryMatrix3<f64>, free_q1: f64, free_q6: f64, tol: &SolveTolerances) -> Solutions {
+        let empty = RawSolution {
+            q: [0.0; 6],
+            branch: Branch::default(),
+            singular: None,
+        };
+        let mut out = Solutions {
+            items: [empty; 8],
+            len: 0,
+            unreachable: None,
+        };
+        let r06 = target.rotation.matrix() * self.m_rotation_t;
+        let w = target.translation.vector - self.p1 - r06 * self.pc_t;
+
+        let (q1_roots, shoulder_singular) = match sp4(&w, &self.h1, &self.h, self.d, &tol.roots) {
+            Roots::Two(a, b) => ([a, b], 2),
+            Roots::Double(a) => ([a, a], 1),
+            Roots::Any => ([free_q1, free_q1], 1),
+            Roots::None => {
+                out.unreachable = Some(Unreachable::Shoulder);
+                return out;
+            }
+        };
+        let mut reached_wrist = false;
+        for &q1 in &q1_roots[..shoulder_singular] {
+            let r1 = rotation(&self.h1, q1);
+            let r1t_w = r1.transpose() * w;
+            let front = self.front.dot(&r1t_w) >= 0.0;
+            let r1t_r06 = r1.transpose() * r06;
+            let (q5_roots, n5) = match self.wrist_roots(&(r1t_r06 * self.h6), tol) {
+                Roots::Two(a, b) => ([a, b], 2),
+                Roots::Double(a) => ([a, a], 1),
+                Roots::Any | Roots::None => continue,
+            };
+            reached_wrist = true;
+            let r06t_r1_h = r1t_r06.transpose() * self.h;
+            for &q5 in &q5_roots[..n5] {
+                let r5 = rotation(&self.h5, q5);
+                let r5t_h = r5.transpose() * self.h;
+                let (q6, wrist_singular) = match sp1(&self.h6, &r06t_r1_h, &r5t_h, tol.singular) {
+                    Some(q6) => (q6, false),
+                    None => (free_q6, true),
+                };
+                let r6 = rotation(&self.h6, q6);
+                let r234 = r1t_r06 * r6.transpose() * r5.transpose();
+                let theta234 = sp1(&self.h, &self.normal, &(r234 * self.normal), 1e-12).unwrap_or(0.0);
+                let v = r1t_w - self.p12 - r234 * self.p4c;
+                let (q3_roots, n3) = match sp3(&self.h3, &self.p34, &(-self.p23), v.norm_squared(), &tol.roots) {
+                    Roots::Two(a, b) => ([a, b], 2),
+                    Roots::Double(a) => ([a, a], 1),
+                    Roots::Any | Roots::None => continue,
+                };
+                for &q3 in &q3_roots[..n3] {
+                    let arm = self.p23 + rotation(&self.h3, q3) * self.p34;
+                    let q2 = sp1(&self.h, &arm, &v, 1e-12).unwrap_or(0.0);
+                    let q4 = self.s4 * (theta234 - q2 - self.s3 * q3);
+                    let singular = if shoulder_singular == 1 {
+                        Some(Singularity::Shoulder)
+                    } else if wrist_singular || n5 == 1 {
+                        Some(Singularity::Wrist)
+                    } else if n3 == 1 {
+                        Some(Singularity::Elbow)
+                    } else {
+                        None
+                    };
+                    let q = [wrap(q1), wrap(q2), wrap(q3), wrap(q4), wrap(q5), wrap(q6)];
+                    let branch = Branch {
+                        shoulder_front: front,
+                        wrist_positive: (q5 - self.q5_singular).sin() >= 0.0,
+                        elbow_positive: (q3 - self.q3_straight).sin() >= 0.0,
+                    };
+                    out.push(RawSolution { q, branch, singular });
+                }
+            }
+        }
+        if out.len == 0 {
+            out.unreachable = Some(if reached_wrist {
+                Unreachable::Elbow
+            } else {
+                Unreachable::Wrist
+            });
+        }
+        // Branch order; at most eight items, so an insertion sort.
+        let key = |s: &RawSolution| {
+            (
+                !s.branch.shoulder_front,
+                !s.branch.wrist_positive,
+                !s.branch.elbow_positive,
+            )
+        };
+        for i in 1..out.len {
+            let mut j = i;
+            while j > 0 && key(&out.items[j - 1]) > key(&out.items[j]) {
+                out.items.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        out
+    }
+}
