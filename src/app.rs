@@ -84,10 +84,6 @@ impl Config {
     }
 }
 
-async fn no_route(request: Request) -> ApiError {
-    ApiError::NoRoute(format!("{} {}", request.method(), request.uri().path()))
-}
-
 async fn method_not_allowed(request: Request) -> ApiError {
     ApiError::MethodNotAllowed(request.method().to_string())
 }
@@ -100,12 +96,13 @@ async fn problem_for_timeout(response: Response) -> Response {
     response
 }
 
-/// The application: API routes, `/openapi.json`, Swagger UI at `/docs`, and every layer.
+/// The application: the dashboard at `/`, API routes, `/openapi.json`, Swagger UI at `/docs`,
+/// and every layer.
 pub fn build_app(state: AppState, config: &Config) -> Router {
     let (api, doc) = openapi::router().split_for_parts();
     api.with_state(state)
         .merge(SwaggerUi::new("/docs").url("/openapi.json", doc))
-        .fallback(no_route)
+        .fallback(crate::web::serve_asset)
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(config.max_json_bytes))
         .layer(Extension(BodyLimit(config.max_json_bytes)))

@@ -10,12 +10,14 @@
 //!   kinematics, inverse kinematics by geometric subproblems. Pure math on nalgebra types.
 //! - [`store`]: robots on disk (atomic writes, reload at start) and in memory.
 //! - [`api`]: HTTP handlers, wire types, RFC 9457 errors and the OpenAPI document.
+//! - [`web`]: the dashboard's static files, embedded in the binary.
 //! - [`app`]: configuration, the router with its layers, and `serve`.
 //!
-//! Dependencies point inward: `app → api → store → kinematics → model`.
+//! Dependencies point inward: `app → api, web → store → kinematics → model`.
 
 pub mod api;
 pub mod app;
 pub mod kinematics;
 pub mod model;
 pub mod store;
+pub mod web;

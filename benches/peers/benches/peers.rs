@@ -5,7 +5,8 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use ik_geo::robot::IKSolver;
-use nalgebra_ikgeo as na32;
+use ik_geo::inverse_kinematics::auxiliary::Matrix3x7;
+use ik_geo::nalgebra as na32;
 use urdfkin::kinematics::ik::{self, IkOptions, LimitsMode, Solver};
 use urdfkin::kinematics::RobotKinematics;
 use urdfkin::model::{urdf, ScanLimits};
@@ -22,7 +23,7 @@ fn bench_peers(c: &mut Criterion) {
     // ik-geo's kinematic form: h (3×6) and p (3×7: p01, p12, …, p6T), tool rotation identity.
     let (axes, m) = ik::zero_axes(&chain).expect("six revolute joints");
     let mut h = na32::Matrix3x6::zeros();
-    let mut p = na32::Matrix3x7::zeros();
+    let mut p = Matrix3x7::zeros();
     let mut previous = nalgebra::Vector3::zeros();
     for (i, (axis, point)) in axes.iter().enumerate() {
         h.set_column(i, &na32::Vector3::new(axis.x, axis.y, axis.z));
