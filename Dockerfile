@@ -6,6 +6,7 @@ COPY src ./src
 COPY benches ./benches
 COPY tests ./tests
 COPY openapi ./openapi
+COPY static ./static
 RUN cargo build --release --locked --bin urdfkin
 
 # Runtime stage: the binary alone, as an unprivileged user.

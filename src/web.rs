@@ -28,7 +28,9 @@ fn content_type(path: &str) -> &'static str {
 pub async fn serve_asset(method: Method, uri: Uri, headers: HeaderMap) -> Response {
     let path = uri.path().trim_start_matches('/');
     let path = if path.is_empty() { "index.html" } else { path };
-    let asset = (method == Method::GET || method == Method::HEAD).then(|| Assets::get(path)).flatten();
+    let asset = (method == Method::GET || method == Method::HEAD)
+        .then(|| Assets::get(path))
+        .flatten();
     let Some(asset) = asset else {
         return ApiError::NoRoute(format!("{method} {}", uri.path())).into_response();
     };
@@ -71,7 +73,10 @@ mod tests {
         // No asset loads anything from the internet.
         for path in Assets::iter().filter(|p| p.ends_with(".html") || p.starts_with("js/")) {
             let text = String::from_utf8(Assets::get(&path).unwrap().data.into_owned()).unwrap();
-            assert!(!text.contains("https://") && !text.contains("http://"), "{path} references a remote URL");
+            assert!(
+                !text.contains("https://") && !text.contains("http://"),
+                "{path} references a remote URL"
+            );
         }
     }
 }

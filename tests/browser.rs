@@ -76,7 +76,11 @@ async fn start_browser() -> (Driver, Client) {
     let deadline = Instant::now() + Duration::from_secs(20);
     loop {
         let connector = hyper_util::client::legacy::connect::HttpConnector::new();
-        match ClientBuilder::new(connector).capabilities(capabilities.clone()).connect(&format!("http://127.0.0.1:{port}")).await {
+        match ClientBuilder::new(connector)
+            .capabilities(capabilities.clone())
+            .connect(&format!("http://127.0.0.1:{port}"))
+            .await
+        {
             Ok(client) => return (driver, client),
             Err(e) if Instant::now() < deadline => {
                 let _ = e;
@@ -104,7 +108,11 @@ async fn text(client: &Client, css: &str) -> String {
 }
 
 async fn number(client: &Client, css: &str) -> f64 {
-    text(client, css).await.trim().parse().unwrap_or_else(|_| panic!("{css} is not a number"))
+    text(client, css)
+        .await
+        .trim()
+        .parse()
+        .unwrap_or_else(|_| panic!("{css} is not a number"))
 }
 
 async fn input_value(client: &Client, css: &str) -> f64 {
@@ -126,7 +134,11 @@ async fn screenshot(client: &Client, name: &str) {
 }
 
 async fn solution_rows(client: &Client) -> usize {
-    client.find_all(Locator::Css("#solutions tbody tr")).await.map(|r| r.len()).unwrap_or(0)
+    client
+        .find_all(Locator::Css("#solutions tbody tr"))
+        .await
+        .map(|r| r.len())
+        .unwrap_or(0)
 }
 
 #[tokio::test]
@@ -136,7 +148,11 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     let (_driver, client) = start_browser().await;
     client.goto(&app.url("/")).await.unwrap();
     wait_for("the dashboard to load", || async {
-        client.execute("return document.body.dataset.ready === 'true'", vec![]).await.map(|v| v == json!(true)).unwrap_or(false)
+        client
+            .execute("return document.body.dataset.ready === 'true'", vec![])
+            .await
+            .map(|v| v == json!(true))
+            .unwrap_or(false)
     })
     .await;
 
@@ -147,28 +163,59 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
             assert!((got - want).abs() < 1.5e-4, "pose[{r}][{c}] = {got}, course {want}");
         }
     }
-    let webgl = client.execute("return !!document.querySelector('#viewport canvas')", vec![]).await.unwrap();
+    let webgl = client
+        .execute("return !!document.querySelector('#viewport canvas')", vec![])
+        .await
+        .unwrap();
     assert_eq!(webgl, json!(true), "the 3D view did not start");
     screenshot(&client, "dashboard.png").await;
 
     // Solve IK: eight rows, the fourth is the course q.
-    client.find(Locator::Id("solve-ik")).await.unwrap().click().await.unwrap();
+    client
+        .find(Locator::Id("solve-ik"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
     wait_for("eight IK solutions", || async { solution_rows(&client).await == 8 }).await;
     for (j, want) in COURSE_Q.iter().enumerate() {
-        let got = number(&client, &format!("#solutions tbody tr:nth-child(4) td:nth-child({})", j + 2)).await;
+        let got = number(
+            &client,
+            &format!("#solutions tbody tr:nth-child(4) td:nth-child({})", j + 2),
+        )
+        .await;
         assert!((got - want).abs() < 1e-4, "row 4, q{} = {got}", j + 1);
     }
-    assert_eq!(text(&client, "#solutions tbody tr:nth-child(1) td:nth-child(8)").await, "front + +");
-    assert_eq!(text(&client, "#solutions tbody tr:nth-child(8) td:nth-child(8)").await, "back − −");
+    assert_eq!(
+        text(&client, "#solutions tbody tr:nth-child(1) td:nth-child(8)").await,
+        "front + +"
+    );
+    assert_eq!(
+        text(&client, "#solutions tbody tr:nth-child(8) td:nth-child(8)").await,
+        "back − −"
+    );
     // Without a seed the table is the course's, q1 of the back branch included.
     assert!((number(&client, "#solutions tbody tr:nth-child(5) td:nth-child(2)").await + 2.8544).abs() < 1e-4);
 
     // Clicking a row poses the robot: the sliders move to that solution.
     let mut row2 = Vec::new();
     for j in 0..6 {
-        row2.push(number(&client, &format!("#solutions tbody tr:nth-child(2) td:nth-child({})", j + 2)).await);
+        row2.push(
+            number(
+                &client,
+                &format!("#solutions tbody tr:nth-child(2) td:nth-child({})", j + 2),
+            )
+            .await,
+        );
     }
-    client.find(Locator::Css("#solutions tbody tr:nth-child(2) button")).await.unwrap().click().await.unwrap();
+    client
+        .find(Locator::Css("#solutions tbody tr:nth-child(2) button"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
     wait_for("the sliders to follow the solution", || async {
         let mut all = true;
         for (j, want) in row2.iter().enumerate() {
@@ -178,12 +225,25 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     })
     .await;
     // The pose stays the course's: every solution reaches the same target.
-    wait_for("the pose to be recomputed", || async { (number(&client, "#pose-0-3").await - 1.0555).abs() < 1.5e-4 }).await;
+    wait_for("the pose to be recomputed", || async {
+        (number(&client, "#pose-0-3").await - 1.0555).abs() < 1.5e-4
+    })
+    .await;
 
     // Show all: every solution overlaid, labelled.
-    client.find(Locator::Id("show-all")).await.unwrap().click().await.unwrap();
+    client
+        .find(Locator::Id("show-all"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
     wait_for("eight labels", || async {
-        client.find_all(Locator::Css(".ghost-label")).await.map(|l| l.len() == 8).unwrap_or(false)
+        client
+            .find_all(Locator::Css(".ghost-label"))
+            .await
+            .map(|l| l.len() == 8)
+            .unwrap_or(false)
     })
     .await;
     tokio::time::sleep(Duration::from_millis(500)).await;
@@ -192,7 +252,13 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     // A bad upload shows the service's problem message.
     let bad = std::env::temp_dir().join(format!("urdfkin-bad-{}.urdf", std::process::id()));
     std::fs::write(&bad, "<robot name='bad'><link name='a'/><link name='a'/></robot>").unwrap();
-    client.find(Locator::Id("urdf-file")).await.unwrap().send_keys(bad.to_str().unwrap()).await.unwrap();
+    client
+        .find(Locator::Id("urdf-file"))
+        .await
+        .unwrap()
+        .send_keys(bad.to_str().unwrap())
+        .await
+        .unwrap();
     wait_for("the upload error", || async {
         let t = text(&client, "#error").await;
         t.contains("duplicate link name")
@@ -201,9 +267,51 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
 
     // Upload ur5_robot.urdf: its joints appear.
     let ur5 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/ur5_robot.urdf");
-    client.find(Locator::Id("urdf-file")).await.unwrap().send_keys(ur5.to_str().unwrap()).await.unwrap();
-    wait_for("the UR5 joints", || async { text(&client, "#joints").await.contains("shoulder_pan_joint") }).await;
+    client
+        .find(Locator::Id("urdf-file"))
+        .await
+        .unwrap()
+        .send_keys(ur5.to_str().unwrap())
+        .await
+        .unwrap();
+    wait_for("the UR5 joints", || async {
+        text(&client, "#joints").await.contains("shoulder_pan_joint")
+    })
+    .await;
     assert!(text(&client, "#tree").await.contains("wrist_3_link"));
+    assert!(text(&client, "#chain-label").await.starts_with("world → ee_link"));
+
+    // Choose another end link, and show a link's frame from the tree.
+    client
+        .find(Locator::Id("tip-select"))
+        .await
+        .unwrap()
+        .select_by_value("tool0")
+        .await
+        .unwrap();
+    wait_for("the chain to change", || async {
+        text(&client, "#chain-label").await.starts_with("world → tool0")
+    })
+    .await;
+    client
+        .find(Locator::Css("#tree button[data-link='forearm_link']"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    wait_for("the frame readout", || async {
+        text(&client, "#frame-title").await.contains("forearm_link")
+    })
+    .await;
+    client
+        .find(Locator::Id("solve-ik"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    wait_for("UR5 solutions", || async { solution_rows(&client).await >= 2 }).await;
     tokio::time::sleep(Duration::from_millis(500)).await;
     screenshot(&client, "dashboard-ur5.png").await;
 
