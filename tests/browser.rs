@@ -133,6 +133,10 @@ async fn screenshot(client: &Client, name: &str) {
     println!("saved {}", path.display());
 }
 
+async fn click(client: &Client, locator: Locator<'_>) {
+    client.find(locator).await.unwrap().click().await.unwrap();
+}
+
 async fn solution_rows(client: &Client) -> usize {
     client
         .find_all(Locator::Css("#solutions tbody tr"))
@@ -171,13 +175,7 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     screenshot(&client, "dashboard.png").await;
 
     // Solve IK: eight rows, the fourth is the course q.
-    client
-        .find(Locator::Id("solve-ik"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    click(&client, Locator::Id("solve-ik")).await;
     wait_for("eight IK solutions", || async { solution_rows(&client).await == 8 }).await;
     for (j, want) in COURSE_Q.iter().enumerate() {
         let got = number(
@@ -231,13 +229,7 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     .await;
 
     // Show all: every solution overlaid, labelled.
-    client
-        .find(Locator::Id("show-all"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    click(&client, Locator::Id("show-all")).await;
     wait_for("eight labels", || async {
         client
             .find_all(Locator::Css(".ghost-label"))
@@ -293,24 +285,12 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
         text(&client, "#chain-label").await.starts_with("world → tool0")
     })
     .await;
-    client
-        .find(Locator::Css("#tree button[data-link='forearm_link']"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    click(&client, Locator::Css("#tree button[data-link='forearm_link']")).await;
     wait_for("the frame readout", || async {
         text(&client, "#frame-title").await.contains("forearm_link")
     })
     .await;
-    client
-        .find(Locator::Id("solve-ik"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    click(&client, Locator::Id("solve-ik")).await;
     wait_for("UR5 solutions", || async { solution_rows(&client).await >= 2 }).await;
     tokio::time::sleep(Duration::from_millis(500)).await;
     screenshot(&client, "dashboard-ur5.png").await;

@@ -16,7 +16,8 @@ use tokio::sync::Semaphore;
 
 pub use error::{ApiError, Problem};
 
-use crate::store::Store;
+use crate::kinematics::Chain;
+use crate::store::{Store, StoredRobot, COBOT_ID};
 
 /// Request-size limits the handlers enforce.
 #[derive(Debug, Clone, Copy)]
@@ -41,6 +42,23 @@ pub struct AppState {
 }
 
 impl AppState {
+    /// The robot named by a request (default `cobot`) and its chain between `base` and `tip`
+    /// (defaults: the root and the default chain's tip).
+    pub fn robot_chain(
+        &self,
+        robot: Option<&str>,
+        base: Option<&str>,
+        tip: Option<&str>,
+    ) -> Result<(Arc<StoredRobot>, Arc<Chain>), ApiError> {
+        let id = robot.unwrap_or(COBOT_ID);
+        let stored = self
+            .store
+            .get(id)
+            .ok_or_else(|| ApiError::RobotNotFound(id.to_string()))?;
+        let chain = stored.chain(base, tip)?;
+        Ok((stored, chain))
+    }
+
     /// Runs `work` on the blocking pool once a CPU permit is free.
     pub async fn run_blocking<T, F>(&self, work: F) -> Result<T, ApiError>
     where

@@ -86,13 +86,19 @@ pub struct Chain {
     pub ik: Solver,
 }
 
-/// Rotation taking local Z onto `axis` (identity when the axis already is +Z).
+/// A rotation taking local Z onto the unit `axis`, exact (no rounding) when the axis is a
+/// coordinate axis, as most URDF axes are.
 fn align_z_to(axis: &Vector3<f64>) -> Rotation3<f64> {
     if *axis == Vector3::z() {
         return Rotation3::identity();
     }
-    Rotation3::rotation_between(&Vector3::z(), axis)
-        .unwrap_or_else(|| Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI))
+    // New X: the coordinate axis least aligned with `axis`, made normal to it.
+    let least = axis.iamin();
+    let mut e = Vector3::zeros();
+    e[least] = 1.0;
+    let x = (e - axis * axis[least]).normalize();
+    let y = axis.cross(&x);
+    Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x, y, *axis]))
 }
 
 /// The constant motion of a joint held at `value` (mimic joints whose leader is off the chain).

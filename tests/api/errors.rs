@@ -168,6 +168,20 @@ async fn each_error_class_is_a_problem_document() {
         .post_json("/fk", &json!({"robot": id, "base": "b", "q": [0.5]}))
         .await;
     assert_eq!(ok.status(), 200, "a floating joint elsewhere in the tree is fine");
+
+    // Finite joint values whose pose overflows f64 are the client's mistake, not a 500.
+    let slides = r#"<robot name="s"><link name="a"/><link name="b"/><link name="c"/>
+        <joint name="j1" type="prismatic"><parent link="a"/><child link="b"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint>
+        <joint name="j2" type="prismatic"><parent link="b"/><child link="c"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>"#;
+    let slides: serde_json::Value = app.post_urdf(slides).await.json().await.unwrap();
+    let body = expect_problem(
+        app.post_json("/fk", &json!({"robot": slides["id"], "q": [1e308, 1e308]}))
+            .await,
+        422,
+        "invalid_request",
+    )
+    .await;
+    assert!(body["detail"].as_str().unwrap().contains("overflows"), "{body}");
     app.stop().await;
 }
 

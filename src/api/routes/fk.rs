@@ -1,20 +1,21 @@
 use axum::extract::State;
 use axum::Json;
 
-use crate::api::dto::{FkPose, FkRequest, FkResponse, LinkFrame, Pose};
+use crate::api::dto::{ChainSummary, FkPose, FkRequest, FkResponse, LinkFrame, Pose};
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::ApiJson;
 use crate::api::AppState;
 use crate::kinematics::{fk, Chain};
 use crate::model::Robot;
-use crate::store::COBOT_ID;
 
 /// The tip pose, and with `frames` every link's pose, at `q`.
 fn evaluate(robot: &Robot, chain: &Chain, q: &[f64], frames: bool) -> Result<FkPose, ApiError> {
     let pose = Pose::from(&chain.tip_pose(q));
+    // Finite inputs can still overflow (a prismatic joint at 1e308 m): the client's doing.
     if !pose.is_finite() {
-        return Err(ApiError::Internal(
-            "forward kinematics produced a non-finite pose".into(),
+        return Err(ApiError::invalid(
+            "q",
+            "the joint values are so large that the pose overflows",
         ));
     }
     let frames = frames.then(|| {
@@ -57,12 +58,11 @@ pub async fn compute_fk(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<FkRequest>,
 ) -> Result<Json<FkResponse>, ApiError> {
-    let robot_id = request.robot.as_deref().unwrap_or(COBOT_ID);
-    let stored = state
-        .store
-        .get(robot_id)
-        .ok_or_else(|| ApiError::RobotNotFound(robot_id.to_string()))?;
-    let chain = stored.chain(request.base.as_deref(), request.tip.as_deref())?;
+    let (stored, chain) = state.robot_chain(
+        request.robot.as_deref(),
+        request.base.as_deref(),
+        request.tip.as_deref(),
+    )?;
     let robot = stored.kinematics.robot().clone();
     let (single, poses) = match (request.q, request.qs) {
         (Some(q), None) => {
@@ -126,11 +126,12 @@ pub async fn compute_fk(
         Some(FkPose { pose, frames }) => (Some(pose), frames),
         None => (None, None),
     };
+    let ChainSummary { base, tip, joints, .. } = ChainSummary::new(&robot, &chain);
     Ok(Json(FkResponse {
         robot: stored.id.clone(),
-        base: robot.links[chain.base].name.clone(),
-        tip: robot.links[chain.tip].name.clone(),
-        joints: chain.joints.iter().map(|&j| robot.joints[j].name.clone()).collect(),
+        base,
+        tip,
+        joints,
         pose: pose.as_ref().map(|p| p.pose),
         position: pose.as_ref().map(|p| p.position),
         quaternion: pose.as_ref().map(|p| p.quaternion),

@@ -3,13 +3,12 @@ use axum::Json;
 use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Rotation3, Translation3, UnitQuaternion};
 use serde_json::Value;
 
-use crate::api::dto::{IkRequest, IkResponse, IkResult, LimitsModeDto};
+use crate::api::dto::{ChainSummary, IkRequest, IkResponse, IkResult, LimitsModeDto};
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::ApiJson;
 use crate::api::AppState;
 use crate::kinematics::ik::{self, IkOptions, LimitsMode};
 use crate::kinematics::KinematicsError;
-use crate::store::COBOT_ID;
 
 const TARGET_SHAPES: &str = "a 4×4 matrix (array of 4 rows), {\"position\", \"quaternion\"} or {\"position\", \"rpy\"}";
 
@@ -123,12 +122,11 @@ pub async fn solve_ik(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<IkRequest>,
 ) -> Result<Json<IkResponse>, ApiError> {
-    let robot_id = request.robot.as_deref().unwrap_or(COBOT_ID);
-    let stored = state
-        .store
-        .get(robot_id)
-        .ok_or_else(|| ApiError::RobotNotFound(robot_id.to_string()))?;
-    let chain = stored.chain(request.base.as_deref(), request.tip.as_deref())?;
+    let (stored, chain) = state.robot_chain(
+        request.robot.as_deref(),
+        request.base.as_deref(),
+        request.tip.as_deref(),
+    )?;
     let (method, family) = match (chain.ik.method(), chain.ik.family()) {
         (Some(method), Some(family)) => (method, family),
         _ => {
@@ -191,16 +189,16 @@ pub async fn solve_ik(
             ))
         }
     };
-    let robot = stored.kinematics.robot();
     let (solutions, details, reason) = match single {
         Some(r) => (Some(r.solutions), Some(r.details), r.reason),
         None => (None, None, None),
     };
+    let ChainSummary { base, tip, joints, .. } = ChainSummary::new(stored.kinematics.robot(), &chain);
     Ok(Json(IkResponse {
         robot: stored.id.clone(),
-        base: robot.links[chain.base].name.clone(),
-        tip: robot.links[chain.tip].name.clone(),
-        joints: chain.joints.iter().map(|&j| robot.joints[j].name.clone()).collect(),
+        base,
+        tip,
+        joints,
         method,
         family,
         solutions,

@@ -42,6 +42,23 @@ fn q_distance(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| angle_diff(*x, *y)).fold(0.0, f64::max)
 }
 
+/// How far `q` may be from its recovered solution: 1e-9, looser within a hair of the elbow
+/// (sin q3 = 0) or wrist (sin q5 = 0) boundaries, where the pose fixes q3 or q5 only to
+/// about the rounding of the position (~1e-15 m) divided by the arm length times that sine.
+fn recovery_tolerance(q: &[f64; 6]) -> f64 {
+    let conditioning = q[2].sin().abs().min(q[4].sin().abs());
+    1e-9f64.max(1e-14 / conditioning)
+}
+
+/// Distance from `q` to the nearest solution (max over joints, modulo 2π).
+fn nearest_solution(answer: &IkAnswer, q: &[f64]) -> f64 {
+    answer
+        .solutions
+        .iter()
+        .map(|s| q_distance(&s.q, q))
+        .fold(f64::MAX, f64::min)
+}
+
 /// Checks that every solution reproduces the target by forward kinematics.
 fn assert_reproduces(chain: &Chain, target: &IsometryMatrix3<f64>, answer: &IkAnswer, tol: f64) {
     for s in &answer.solutions {
@@ -254,18 +271,25 @@ proptest! {
         let chain = kin.default_chain().unwrap();
         let target = chain.tip_pose(&q);
         let answer = solve(chain, &target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
-        let nearest = answer.solutions.iter().map(|s| q_distance(&s.q, &q)).fold(f64::MAX, f64::min);
-        prop_assert!(nearest < 1e-9, "q {q:?} not recovered (nearest {nearest:e})");
+        let nearest = nearest_solution(&answer, &q);
+        prop_assert!(
+            nearest < recovery_tolerance(&q), "q {q:?} not recovered (nearest {nearest:e})");
         assert_reproduces(chain, &target, &answer, 1e-9);
-        prop_assert!(matches!(answer.solutions.len(), 2 | 4 | 6 | 8));
+        // 8, 6, 4 or 2, unless two branches merged at a singularity (then flagged).
+        let merged = answer.solutions.iter().any(|s| s.singular.is_some());
+        prop_assert!(matches!(answer.solutions.len(), 2 | 4 | 6 | 8) || merged, "{} solutions", answer.solutions.len());
         // The course's equations assume an exact π/2 where the URDF says 1.57079633, so their
-        // solutions differ by ~1e-8, amplified near singular poses: compare away from those.
-        let clear = answer.solutions.iter().all(|s| s.q[4].sin().abs() > 1e-3 && s.q[2].sin().abs() > 1e-3);
+        // solutions differ by ~1e-8, amplified up to 1e-4 within a few degrees of the shoulder,
+        // wrist or elbow boundaries: compare away from those.
+        let q1s: Vec<f64> = answer.solutions.iter().map(|s| s.q[0]).collect();
+        let shoulders_apart = q1s.iter().all(|a| q1s.iter().all(|b| angle_diff(*a, *b) < 1e-9 || angle_diff(*a, *b) > 0.05));
+        let clear = shoulders_apart
+            && answer.solutions.iter().all(|s| s.q[4].sin().abs() > 0.05 && s.q[2].sin().abs() > 0.05);
         if clear {
             let independent = course_equations(&target.to_homogeneous());
             prop_assert_eq!(answer.solutions.len(), independent.len(), "q {:?}", q);
             for other in &independent {
-                let nearest = answer.solutions.iter().map(|s| q_distance(&s.q, other)).fold(f64::MAX, f64::min);
+                let nearest = nearest_solution(&answer, other);
                 prop_assert!(nearest < 1e-4, "course solution {other:?} missing (nearest {nearest:e})");
             }
         }
@@ -279,8 +303,9 @@ proptest! {
         let chain = kin.chain(Some(base), Some(tip)).unwrap();
         let target = chain.tip_pose(&q);
         let answer = solve(&chain, &target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
-        let nearest = answer.solutions.iter().map(|s| q_distance(&s.q, &q)).fold(f64::MAX, f64::min);
-        prop_assert!(nearest < 1e-9, "{base}->{tip} q {q:?} not recovered (nearest {nearest:e})");
+        let nearest = nearest_solution(&answer, &q);
+        prop_assert!(
+            nearest < recovery_tolerance(&q), "{base}->{tip} q {q:?} not recovered (nearest {nearest:e})");
         assert_reproduces(&chain, &target, &answer, 1e-9);
         prop_assert!(matches!(answer.solutions.len(), 2 | 4 | 6 | 8));
         // Solutions are distinct and in branch order.
@@ -327,11 +352,7 @@ fn wrist_singularity_returns_q6_from_the_seed() {
             .all(|s| (s.q[5] - 0.9).abs() < 1e-12 && (s.q[0] - 0.4).abs() < 1e-12),
         "q6 comes from the seed"
     );
-    let nearest = answer
-        .solutions
-        .iter()
-        .map(|s| q_distance(&s.q, &q))
-        .fold(f64::MAX, f64::min);
+    let nearest = nearest_solution(&answer, &q);
     assert!(nearest < 1e-9, "{nearest:e}");
     assert_reproduces(chain, &target, &answer, 1e-9);
     // Without a seed q6 = 0 and q4 takes up the rest.
@@ -362,11 +383,7 @@ fn full_stretch_merges_the_elbow_branches() {
         .filter(|s| s.singular == Some(Singularity::Elbow))
         .collect();
     assert!(!elbow.is_empty());
-    let nearest = answer
-        .solutions
-        .iter()
-        .map(|s| q_distance(&s.q, &q))
-        .fold(f64::MAX, f64::min);
+    let nearest = nearest_solution(&answer, &q);
     assert!(nearest < 1e-9, "{nearest:e}");
     assert_reproduces(chain, &target, &answer, 1e-9);
 }
@@ -403,11 +420,7 @@ fn wrist_centre_on_axis_1_frees_q1() {
         "q1 comes from the seed"
     );
     assert_reproduces(chain, &target, &answer, 1e-9);
-    let nearest = answer
-        .solutions
-        .iter()
-        .map(|s| q_distance(&s.q, &q))
-        .fold(f64::MAX, f64::min);
+    let nearest = nearest_solution(&answer, &q);
     assert!(nearest < 1e-9, "{nearest:e}");
 }
 
