@@ -471,8 +471,9 @@ pub enum LimitsModeDto {
     Enforce,
 }
 
-/// A target pose, in one of three forms.
-#[derive(Debug, Clone, ToSchema)]
+/// A target pose, in one of three forms (untagged: the shape tells which).
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[serde(untagged)]
 #[schema(example = json!([[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0.0, 0.0, 0.0, 1.0]]))]
 pub enum Target {
     /// A 4×4 homogeneous transform, row-major; the bottom row must be `[0, 0, 0, 1]` and the

@@ -1,6 +1,6 @@
 //! URDF text → [`Robot`]: the only user of `urdf_rs`.
 //!
-//! [`parse`] runs the streaming [`prescan`](super::prescan) first, then urdf-rs, then checks
+//! [`parse`] runs the streaming [`super::prescan`] first, then urdf-rs, then checks
 //! every semantic rule once. It never panics and never touches the file system: mesh
 //! paths are kept as strings and never resolved.
 
