@@ -133,6 +133,17 @@ async fn screenshot(client: &Client, name: &str) {
     println!("saved {}", path.display());
 }
 
+/// Picks a file in the dashboard's upload input, as a user would.
+async fn choose_file(client: &Client, path: &str) {
+    client
+        .find(Locator::Id("urdf-file"))
+        .await
+        .unwrap()
+        .send_keys(path)
+        .await
+        .unwrap();
+}
+
 async fn click(client: &Client, locator: Locator<'_>) {
     client.find(locator).await.unwrap().click().await.unwrap();
 }
@@ -244,13 +255,7 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     // A bad upload shows the service's problem message.
     let bad = std::env::temp_dir().join(format!("urdfkin-bad-{}.urdf", std::process::id()));
     std::fs::write(&bad, "<robot name='bad'><link name='a'/><link name='a'/></robot>").unwrap();
-    client
-        .find(Locator::Id("urdf-file"))
-        .await
-        .unwrap()
-        .send_keys(bad.to_str().unwrap())
-        .await
-        .unwrap();
+    choose_file(&client, bad.to_str().unwrap()).await;
     wait_for("the upload error", || async {
         let t = text(&client, "#error").await;
         t.contains("duplicate link name")
@@ -259,13 +264,7 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
 
     // Upload ur5_robot.urdf: its joints appear.
     let ur5 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/ur5_robot.urdf");
-    client
-        .find(Locator::Id("urdf-file"))
-        .await
-        .unwrap()
-        .send_keys(ur5.to_str().unwrap())
-        .await
-        .unwrap();
+    choose_file(&client, ur5.to_str().unwrap()).await;
     wait_for("the UR5 joints", || async {
         text(&client, "#joints").await.contains("shoulder_pan_joint")
     })

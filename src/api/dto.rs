@@ -217,13 +217,23 @@ pub struct ChainSummary {
     pub ik: IkSummary,
 }
 
+/// Names of a chain's base, tip and `q` joints, as every kinematic answer reports them.
+pub fn chain_names(robot: &Robot, chain: &Chain) -> (String, String, Vec<String>) {
+    (
+        robot.links[chain.base].name.clone(),
+        robot.links[chain.tip].name.clone(),
+        chain.joints.iter().map(|&j| robot.joints[j].name.clone()).collect(),
+    )
+}
+
 impl ChainSummary {
     /// Describes `chain` of `robot`.
     pub fn new(robot: &Robot, chain: &Chain) -> Self {
+        let (base, tip, joints) = chain_names(robot, chain);
         ChainSummary {
-            base: robot.links[chain.base].name.clone(),
-            tip: robot.links[chain.tip].name.clone(),
-            joints: chain.joints.iter().map(|&j| robot.joints[j].name.clone()).collect(),
+            base,
+            tip,
+            joints,
             dof: chain.dof(),
             ik: IkSummary::from(&chain.ik),
         }

@@ -1,7 +1,7 @@
 use axum::extract::State;
 use axum::Json;
 
-use crate::api::dto::{ChainSummary, FkPose, FkRequest, FkResponse, LinkFrame, Pose};
+use crate::api::dto::{chain_names, FkPose, FkRequest, FkResponse, LinkFrame, Pose};
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::ApiJson;
 use crate::api::AppState;
@@ -126,7 +126,7 @@ pub async fn compute_fk(
         Some(FkPose { pose, frames }) => (Some(pose), frames),
         None => (None, None),
     };
-    let ChainSummary { base, tip, joints, .. } = ChainSummary::new(&robot, &chain);
+    let (base, tip, joints) = chain_names(&robot, &chain);
     Ok(Json(FkResponse {
         robot: stored.id.clone(),
         base,

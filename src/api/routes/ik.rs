@@ -1,9 +1,9 @@
 use axum::extract::State;
 use axum::Json;
-use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Rotation3, Translation3, UnitQuaternion};
+use nalgebra::{IsometryMatrix3, Matrix4, Rotation3, Translation3, UnitQuaternion};
 use serde_json::Value;
 
-use crate::api::dto::{ChainSummary, IkRequest, IkResponse, IkResult, LimitsModeDto};
+use crate::api::dto::{chain_names, IkRequest, IkResponse, IkResult, LimitsModeDto};
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::ApiJson;
 use crate::api::AppState;
@@ -85,8 +85,6 @@ fn parse_target(value: &Value, field: &str) -> Result<IsometryMatrix3<f64>, ApiE
                 }
                 (None, None) => return Err(ApiError::invalid(field, "missing 'quaternion' or 'rpy'")),
             };
-            // Guards against non-finite values that serde_json may still produce.
-            let rotation = ik::nearest_rotation(&Matrix3::from(rotation))?;
             Ok(IsometryMatrix3::from_parts(
                 Translation3::new(position[0], position[1], position[2]),
                 rotation,
@@ -127,16 +125,8 @@ pub async fn solve_ik(
         request.base.as_deref(),
         request.tip.as_deref(),
     )?;
-    let (method, family) = match (chain.ik.method(), chain.ik.family()) {
-        (Some(method), Some(family)) => (method, family),
-        _ => {
-            let reason = match &chain.ik {
-                ik::Solver::None { reason } => reason.clone(),
-                ik::Solver::ThreeParallel(_) => String::new(),
-            };
-            return Err(KinematicsError::NoAnalyticSolver { reason }.into());
-        }
-    };
+    // A chain outside every family is refused before any target is read.
+    let (method, family) = chain.ik.method_and_family()?;
     let limits = match request.limits {
         LimitsModeDto::Flag => LimitsMode::Flag,
         LimitsModeDto::Enforce => LimitsMode::Enforce,
@@ -193,7 +183,7 @@ pub async fn solve_ik(
         Some(r) => (Some(r.solutions), Some(r.details), r.reason),
         None => (None, None, None),
     };
-    let ChainSummary { base, tip, joints, .. } = ChainSummary::new(stored.kinematics.robot(), &chain);
+    let (base, tip, joints) = chain_names(stored.kinematics.robot(), &chain);
     Ok(Json(IkResponse {
         robot: stored.id.clone(),
         base,

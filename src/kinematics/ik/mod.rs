@@ -71,19 +71,27 @@ impl Solver {
         }
     }
 
+    /// `("analytic", family)` when a closed form applies, else why not.
+    pub fn method_and_family(&self) -> Result<(&'static str, &'static str), KinematicsError> {
+        match self {
+            Solver::ThreeParallel(_) => Ok(("analytic", three_parallel::FAMILY)),
+            Solver::None { reason } => Err(Solver::unavailable(reason)),
+        }
+    }
+
     /// `"analytic"` when a closed form applies.
     pub fn method(&self) -> Option<&'static str> {
-        match self {
-            Solver::ThreeParallel(_) => Some("analytic"),
-            Solver::None { .. } => None,
-        }
+        self.method_and_family().ok().map(|(method, _)| method)
     }
 
     /// The geometry family's name.
     pub fn family(&self) -> Option<&'static str> {
-        match self {
-            Solver::ThreeParallel(_) => Some(three_parallel::FAMILY),
-            Solver::None { .. } => None,
+        self.method_and_family().ok().map(|(_, family)| family)
+    }
+
+    fn unavailable(reason: &str) -> KinematicsError {
+        KinematicsError::NoAnalyticSolver {
+            reason: reason.to_string(),
         }
     }
 }
@@ -278,7 +286,7 @@ pub fn solve(
 ) -> Result<IkAnswer, KinematicsError> {
     let solver = match &chain.ik {
         Solver::ThreeParallel(solver) => solver,
-        Solver::None { reason } => return Err(KinematicsError::NoAnalyticSolver { reason: reason.clone() }),
+        Solver::None { reason } => return Err(Solver::unavailable(reason)),
     };
     if let Some(seed) = seed {
         if seed.len() != chain.dof() {
