@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use axum::extract::{DefaultBodyLimit, Request};
-use axum::http::StatusCode;
+use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::{Extension, Router};
 use clap::Parser;
@@ -20,14 +20,19 @@ use utoipa_swagger_ui::SwaggerUi;
 use crate::api::extract::BodyLimit;
 use crate::api::{openapi, ApiError, ApiLimits, AppState};
 use crate::model::ScanLimits;
-use crate::store::{Store, StoreError};
+use crate::kinematics::ChainCache;
+use crate::store::{Store, StoreError, StoreLimits};
 
 /// Service configuration: command-line flags, each with an environment fallback.
 #[derive(Debug, Clone, Parser)]
 #[command(
     name = "urdfkin",
     version,
-    about = "Forward kinematics for any URDF robot over HTTP/JSON"
+    about = "Forward and inverse kinematics for any URDF robot over HTTP/JSON, with an OpenAPI contract and a dashboard",
+    long_about = "Forward and inverse kinematics for any URDF robot over HTTP/JSON.\n\n\
+        Serves the built-in course robot (id `cobot`) and every robot uploaded with POST /robots; \
+        POST /fk answers poses, POST /ik every closed-form solution. The dashboard is at /, \
+        Swagger UI at /docs, the OpenAPI document at /openapi.json."
 )]
 pub struct Config {
     /// Address to listen on.
@@ -60,6 +65,20 @@ pub struct Config {
     /// Most attributes accepted on one XML element.
     #[arg(long, env = "URDFKIN_MAX_XML_ATTRIBUTES", default_value_t = 32)]
     pub max_xml_attributes: usize,
+    /// Most links (and, separately, joints) in one URDF.
+    #[arg(long, env = "URDFKIN_MAX_LINKS", default_value_t = 1000)]
+    pub max_links: usize,
+    /// Most memory one loaded robot may hold (model and default chain), in bytes; checked
+    /// at upload and at start.
+    #[arg(long, env = "URDFKIN_MAX_ROBOT_BYTES", default_value_t = 16 << 20)]
+    pub max_robot_bytes: usize,
+    /// Memory for chains other than robots' default ones, all robots together, in bytes
+    /// (least used ones are evicted).
+    #[arg(long, env = "URDFKIN_CHAIN_CACHE_BYTES", default_value_t = 64 << 20)]
+    pub chain_cache_bytes: usize,
+    /// Largest answer one request may cause, in bytes (estimated before the work starts).
+    #[arg(long, env = "URDFKIN_MAX_RESPONSE_BYTES", default_value_t = 64 << 20)]
+    pub max_response_bytes: usize,
     /// Print the OpenAPI document and exit.
     #[arg(long)]
     pub print_openapi: bool,
@@ -80,6 +99,15 @@ impl Config {
             max_elements: self.max_xml_elements,
             max_tag_bytes: self.max_xml_tag_bytes,
             max_attributes: self.max_xml_attributes,
+            ..ScanLimits::default()
+        }
+    }
+
+    /// What the store accepts.
+    pub fn store_limits(&self) -> StoreLimits {
+        StoreLimits {
+            scan: self.scan_limits(),
+            max_robot_bytes: self.max_robot_bytes,
         }
     }
 }
@@ -92,6 +120,27 @@ async fn method_not_allowed(request: Request) -> ApiError {
 async fn problem_for_timeout(response: Response) -> Response {
     if response.status() == StatusCode::SERVICE_UNAVAILABLE && response.headers().get("content-type").is_none() {
         return ApiError::Timeout.into_response();
+    }
+    response
+}
+
+/// Headers on every response: `nosniff` always, and a sandboxing CSP on whatever did not set
+/// its own (API answers, stored URDFs): a document the browser renders from this origin then
+/// runs no script. The dashboard's assets set a strict CSP of their own; Swagger UI gets one
+/// that allows its own scripts and styles.
+async fn security_headers(request: Request, next: axum::middleware::Next) -> Response {
+    let docs = request.uri().path().starts_with("/docs");
+    let mut response = next.run(request).await;
+    let headers = response.headers_mut();
+    headers.insert(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
+    if !headers.contains_key(header::CONTENT_SECURITY_POLICY) {
+        let policy = if docs {
+            "default-src 'self'; img-src 'self' data:; style-src 'self' 'unsafe-inline'; object-src 'none'; \
+             base-uri 'none'; frame-ancestors 'none'"
+        } else {
+            "sandbox; default-src 'none'; frame-ancestors 'none'"
+        };
+        headers.insert(header::CONTENT_SECURITY_POLICY, HeaderValue::from_static(policy));
     }
     response
 }
@@ -111,12 +160,13 @@ pub fn build_app(state: AppState, config: &Config) -> Router {
             StatusCode::SERVICE_UNAVAILABLE,
             Duration::from_secs(config.request_timeout_secs),
         ))
+        .layer(axum::middleware::from_fn(security_headers))
         .layer(TraceLayer::new_for_http())
 }
 
 /// Opens the store and builds the shared state.
 pub fn build_state(config: &Config) -> Result<AppState, StoreError> {
-    let store = Store::open(&config.data_dir, config.scan_limits())?;
+    let store = Store::open(&config.data_dir, config.store_limits())?;
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
     Ok(AppState {
         store: Arc::new(store),
@@ -124,8 +174,9 @@ pub fn build_state(config: &Config) -> Result<AppState, StoreError> {
             max_urdf_bytes: config.max_urdf_bytes,
             max_json_bytes: config.max_json_bytes,
             max_batch: config.max_batch,
-            max_frames: 1_000_000,
+            max_response_bytes: config.max_response_bytes,
         },
+        chains: Arc::new(ChainCache::new(config.chain_cache_bytes)),
         cpu: Arc::new(Semaphore::new(cores)),
     })
 }

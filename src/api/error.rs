@@ -12,6 +12,22 @@ use crate::store::StoreError;
 /// The media type of every error body.
 pub const PROBLEM_JSON: &str = "application/problem+json";
 
+/// `s` cut to at most `max` bytes (on a character boundary), with `…` when cut: every value
+/// a client sent is clipped before it is echoed.
+pub fn clip(s: &str, max: usize) -> String {
+    if s.len() <= max {
+        return s.to_string();
+    }
+    let mut end = max;
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}…", &s[..end])
+}
+
+/// Longest `detail` sent.
+const MAX_DETAIL: usize = 1200;
+
 /// One bad field or element of a request.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct InvalidParam {
@@ -60,8 +76,18 @@ pub enum ApiError {
         index: usize,
         source: KinematicsError,
     },
-    #[error("no robot with id '{0}'")]
-    RobotNotFound(String),
+    /// `named`: ids of robots whose *name* is the id asked for.
+    #[error("no robot with id '{}'{}; GET /robots lists every robot's id and name", clip(id, 80), named_hint(named))]
+    RobotNotFound { id: String, named: Vec<String> },
+    /// The request body is empty.
+    #[error("{0}")]
+    EmptyBody(String),
+    /// The answer would be larger than the configured response limit.
+    #[error("{field}: {detail}")]
+    ResponseTooLarge { field: &'static str, detail: String },
+    /// A loaded robot would exceed its memory budget.
+    #[error("{0}")]
+    RobotTooLarge(String),
     #[error("{0}")]
     MalformedJson(String),
     /// The JSON body has `NaN`, `Infinity` or a number beyond the range of f64.
@@ -116,7 +142,7 @@ impl ApiError {
                 }
             },
             ApiError::Kinematics(e) | ApiError::InBatch { source: e, .. } => match e {
-                KinematicsError::UnknownLink(_) => (S::NOT_FOUND, "link_not_found", "Unknown link"),
+                KinematicsError::UnknownLink { .. } => (S::NOT_FOUND, "link_not_found", "Unknown link"),
                 KinematicsError::BaseNotAbove { .. } | KinematicsError::Disconnected => {
                     (S::UNPROCESSABLE_ENTITY, "invalid_chain", "Invalid chain")
                 }
@@ -143,7 +169,18 @@ impl ApiError {
                     "No analytic IK solver for this chain",
                 ),
             },
-            ApiError::RobotNotFound(_) => (S::NOT_FOUND, "robot_not_found", "Unknown robot"),
+            ApiError::RobotNotFound { .. } => (S::NOT_FOUND, "robot_not_found", "Unknown robot"),
+            ApiError::EmptyBody(_) => (S::BAD_REQUEST, "empty_body", "Empty request body"),
+            ApiError::ResponseTooLarge { .. } => (
+                S::UNPROCESSABLE_ENTITY,
+                "response_too_large",
+                "The answer would be too large",
+            ),
+            ApiError::RobotTooLarge(_) => (
+                S::UNPROCESSABLE_ENTITY,
+                "urdf_too_complex",
+                "URDF exceeds a structural limit",
+            ),
             ApiError::MalformedJson(_) => (S::BAD_REQUEST, "malformed_json", "Malformed JSON"),
             ApiError::InvalidRequest { .. } => (S::UNPROCESSABLE_ENTITY, "invalid_request", "Invalid request"),
             ApiError::NonFiniteNumber(_) => (S::UNPROCESSABLE_ENTITY, "non_finite", "Non-finite number"),
@@ -176,17 +213,21 @@ impl ApiError {
             }
             ApiError::InvalidRequest { field, message } => {
                 vec![InvalidParam {
-                    name: field.clone(),
-                    reason: message.clone(),
+                    name: clip(field, 200),
+                    reason: clip(message, 600),
                 }]
             }
+            ApiError::ResponseTooLarge { field, detail } => vec![InvalidParam {
+                name: field.to_string(),
+                reason: detail.clone(),
+            }],
             _ => Vec::new(),
         };
         Problem {
             problem_type: format!("/problems/{code}"),
             title: title.to_string(),
             status: status.as_u16(),
-            detail: self.to_string(),
+            detail: clip(&self.to_string(), MAX_DETAIL),
             code: code.to_string(),
             errors,
         }
@@ -197,8 +238,22 @@ impl From<StoreError> for ApiError {
     fn from(e: StoreError) -> Self {
         match e {
             StoreError::Urdf(e) => ApiError::Urdf(e),
+            e @ StoreError::OverBudget { .. } => ApiError::RobotTooLarge(format!(
+                "{e} (the server's --max-robot-bytes); real robots need far less: is the tree generated?"
+            )),
             StoreError::Io(e) => ApiError::Internal(format!("store: {e}")),
         }
+    }
+}
+
+fn named_hint(named: &[String]) -> String {
+    match named {
+        [] => String::new(),
+        [one] => format!("; a robot with that name has id '{one}': send that as \"robot\""),
+        many => format!(
+            "; robots with that name have ids {}: send one of them as \"robot\"",
+            many.iter().map(|id| format!("'{id}'")).collect::<Vec<_>>().join(", ")
+        ),
     }
 }
 

@@ -1,29 +1,20 @@
-//! Request extractors whose rejections are problem documents like every other error.
+//! Request extractors whose rejections are problem documents like every other error, with
+//! field paths and plain words instead of serde's (`q[0]: expected a number, got the string
+//! "0.5"`), and hints for the usual mistakes.
 
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::extract::{FromRequest, Request};
-use axum::http::{header, StatusCode};
+use axum::http::{header, HeaderMap, StatusCode};
 use serde::de::DeserializeOwned;
 
-use super::error::ApiError;
-
-/// Longest serde message passed on to the client.
-const MAX_DETAIL: usize = 300;
-
-fn clip(s: &str) -> String {
-    let mut end = s.len().min(MAX_DETAIL);
-    while !s.is_char_boundary(end) {
-        end -= 1;
-    }
-    s[..end].to_string()
-}
+use super::error::{clip, ApiError};
 
 fn body_error(rejection: BytesRejection, limit: usize) -> ApiError {
     if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
         ApiError::BodyTooLarge { limit }
     } else {
-        ApiError::BadBody(clip(&rejection.body_text()))
+        ApiError::BadBody(clip(&rejection.body_text(), 300))
     }
 }
 
@@ -35,21 +26,45 @@ fn limit_of(req: &Request) -> usize {
     req.extensions().get::<BodyLimit>().map_or(0, |l| l.0)
 }
 
-/// `axum::Json` with problem-document rejections: 400 for syntax, 422 for a body that is
-/// valid JSON of the wrong shape or carries non-finite numbers (`NaN`, `Infinity` as
-/// Python writes them, or out-of-range literals such as `1e400`), 415 for a missing JSON
-/// content type, 413 when too large.
+/// Hints a request type gives for an unknown field (e.g. `q` sent to `/ik`).
+pub trait RequestHints {
+    /// Extra words for an unknown field named `field`.
+    fn unknown_field_hint(_field: &str) -> Option<&'static str> {
+        None
+    }
+}
+
+/// `axum::Json` with problem-document rejections: 400 for syntax or an empty body, 422 for a
+/// body that is valid JSON of the wrong shape (naming the field) or carries non-finite
+/// numbers (`NaN`, `Infinity` as Python writes them, or out-of-range literals such as
+/// `1e400`), 415 for a missing JSON content type, 413 when too large.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ApiJson<T>(pub T);
 
-fn is_json_content_type(req: &Request) -> bool {
-    req.headers()
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.parse::<mime::Mime>().ok())
-        .is_some_and(|m| {
-            m.type_() == "application" && (m.subtype() == "json" || m.suffix().is_some_and(|s| s == "json"))
-        })
+/// The request's media type, lower-cased, without parameters.
+pub fn media_type(headers: &HeaderMap) -> Option<String> {
+    let value = headers.get(header::CONTENT_TYPE)?.to_str().ok()?;
+    Some(value.split(';').next().unwrap_or("").trim().to_ascii_lowercase())
+}
+
+fn is_json(media_type: &str) -> bool {
+    media_type == "application/json" || (media_type.starts_with("application/") && media_type.ends_with("+json"))
+}
+
+/// The 415 for a JSON endpoint, naming what was received.
+fn not_json(received: Option<&str>) -> ApiError {
+    let got = match received {
+        None => "no content type".to_string(),
+        Some(t) => format!("'{}'", clip(t, 80)),
+    };
+    let hint = if received == Some("application/x-www-form-urlencoded") {
+        " (curl -d sends that unless you add -H 'content-type: application/json')"
+    } else {
+        ""
+    };
+    ApiError::UnsupportedMediaType(format!(
+        "this endpoint accepts application/json, got {got}{hint}"
+    ))
 }
 
 /// Whether `body` has a bare `NaN` or `Infinity` token outside strings.
@@ -73,35 +88,140 @@ fn has_non_finite_token(body: &[u8]) -> bool {
     false
 }
 
-/// Maps a serde_json error on `body` to the problem a client should see.
-pub fn json_error(e: &serde_json::Error, body: &[u8]) -> ApiError {
-    let message = clip(&e.to_string());
+/// serde's message without its position suffix (`… at line 1 column 11`).
+fn without_position(message: &str) -> &str {
+    match message.rfind(" at line ") {
+        Some(i) if message[i..].contains(" column ") => &message[..i],
+        _ => message,
+    }
+}
+
+/// serde's name of what it expected or found, in the words of JSON.
+fn json_words(what: &str) -> String {
+    let what = what.trim();
+    match what {
+        "f64" | "f32" | "a number" | "i64" | "u64" | "usize" => "a number".into(),
+        "a sequence" | "sequence" => "an array".into(),
+        "a map" | "map" => "an object".into(),
+        "a string" | "a borrowed string" => "a string".into(),
+        "a boolean" | "bool" => "true or false".into(),
+        "null" | "unit value" => "null".into(),
+        _ => {
+            if let Some(name) = what.strip_prefix("struct ") {
+                return format!("an object ({})", name.trim_end_matches("Request").to_lowercase());
+            }
+            if let Some(rest) = what.strip_prefix("string ") {
+                return format!("the string {rest}");
+            }
+            if let Some(n) = what.strip_prefix("an array of length ") {
+                return format!("an array of {n} numbers");
+            }
+            for prefix in ["integer ", "floating point "] {
+                if let Some(n) = what.strip_prefix(prefix) {
+                    return format!("the number {}", n.trim_matches('`'));
+                }
+            }
+            if let Some(b) = what.strip_prefix("boolean ") {
+                return b.trim_matches('`').to_string();
+            }
+            what.to_string()
+        }
+    }
+}
+
+/// A serde data error in plain words.
+fn plain_words(message: &str, hint_for: impl Fn(&str) -> Option<&'static str>) -> String {
+    let message = without_position(message);
+    if let Some(rest) = message.strip_prefix("invalid type: ") {
+        if let Some((found, expected)) = rest.split_once(", expected ") {
+            let mut out = format!("expected {}, got {}", json_words(expected), json_words(found));
+            if found.trim() == "null" {
+                out.push_str(" (MATLAB's jsonencode writes NaN as null: send finite numbers only)");
+            }
+            return out;
+        }
+    }
+    if let Some(rest) = message.strip_prefix("invalid length ") {
+        if let Some((got, expected)) = rest.split_once(", expected ") {
+            return format!("expected {}, got {got} values", json_words(expected));
+        }
+    }
+    if let Some(rest) = message.strip_prefix("unknown field `") {
+        if let Some((field, expected)) = rest.split_once('`') {
+            let expected = expected.trim_start_matches(", ").replace('`', "");
+            let mut out = format!("unknown field \"{}\"; {expected}", clip(field, 60));
+            if let Some(hint) = hint_for(field) {
+                out.push_str("; ");
+                out.push_str(hint);
+            }
+            return out;
+        }
+    }
+    if let Some(rest) = message.strip_prefix("unknown variant `") {
+        if let Some((value, expected)) = rest.split_once('`') {
+            let expected = expected.trim_start_matches(", ").replace('`', "\"");
+            return format!("unknown value \"{}\"; {expected}", clip(value, 60));
+        }
+    }
+    message.replace('`', "\"")
+}
+
+/// Parses a JSON body into `T`, mapping every failure to the problem a client should see.
+pub fn parse_json<T: DeserializeOwned + RequestHints>(body: &[u8]) -> Result<T, ApiError> {
+    if body.iter().all(u8::is_ascii_whitespace) {
+        return Err(ApiError::EmptyBody(
+            "the request body is empty; send a JSON object (with curl: -d '{…}' or --data-binary @file, \
+             checking that the file exists)"
+                .into(),
+        ));
+    }
+    let mut deserializer = serde_json::Deserializer::from_slice(body);
+    let value = serde_path_to_error::deserialize::<_, T>(&mut deserializer).map_err(|e| {
+        let path = e.path().to_string();
+        json_error(e.inner(), &path, body, T::unknown_field_hint)
+    })?;
+    deserializer
+        .end()
+        .map_err(|e| json_error(&e, "", body, T::unknown_field_hint))?;
+    Ok(value)
+}
+
+/// Maps a serde_json error at `path` (empty or `.` for the whole body) to a problem.
+pub fn json_error(
+    e: &serde_json::Error,
+    path: &str,
+    body: &[u8],
+    hint_for: impl Fn(&str) -> Option<&'static str>,
+) -> ApiError {
+    let message = e.to_string();
     if e.is_data() {
-        ApiError::invalid("body", message)
+        let field = if path.is_empty() || path == "." { "body" } else { path };
+        let mut reason = plain_words(&message, hint_for);
+        if field == "body" && message.starts_with("invalid type") {
+            reason.push_str("; the body must be a JSON object");
+        }
+        ApiError::invalid(clip(field, 120), clip(&reason, 400))
     } else if message.contains("number out of range") || has_non_finite_token(body) {
-        ApiError::NonFiniteNumber(message)
+        ApiError::NonFiniteNumber(clip(&message, 300))
     } else {
-        ApiError::MalformedJson(message)
+        ApiError::MalformedJson(clip(&message, 300))
     }
 }
 
 impl<S, T> FromRequest<S> for ApiJson<T>
 where
-    T: DeserializeOwned,
+    T: DeserializeOwned + RequestHints,
     S: Send + Sync,
 {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
-        if !is_json_content_type(&req) {
-            return Err(ApiError::UnsupportedMediaType(
-                "expected content-type: application/json".into(),
-            ));
+        let received = media_type(req.headers());
+        if !received.as_deref().is_some_and(is_json) {
+            return Err(not_json(received.as_deref()));
         }
         let RawBody(body) = RawBody::from_request(req, state).await?;
-        serde_json::from_slice(&body)
-            .map(ApiJson)
-            .map_err(|e| json_error(&e, &body))
+        parse_json(&body).map(ApiJson)
     }
 }
 
@@ -118,5 +238,32 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
             .await
             .map(RawBody)
             .map_err(|e| body_error(e, limit))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn serde_messages_become_plain_words() {
+        let none = |_: &str| None;
+        assert_eq!(
+            plain_words("invalid type: string \"0.5\", expected f64 at line 1 column 11", none),
+            "expected a number, got the string \"0.5\""
+        );
+        assert!(plain_words("invalid type: null, expected f64", none).contains("MATLAB"));
+        assert_eq!(
+            plain_words("invalid type: map, expected a sequence", none),
+            "expected an array, got an object"
+        );
+        assert_eq!(
+            plain_words("invalid length 3, expected an array of length 4", none),
+            "expected an array of 4 numbers, got 3 values"
+        );
+        assert_eq!(
+            plain_words("unknown field `qq`, expected one of `robot`, `q`", |_| Some("hint")),
+            "unknown field \"qq\"; expected one of robot, q; hint"
+        );
     }
 }

@@ -4,6 +4,7 @@
 //! CPU-heavy work (parsing an upload, batches) runs on the blocking pool, bounded by
 //! [`AppState::cpu`].
 
+pub mod batch;
 pub mod dto;
 pub mod error;
 pub mod extract;
@@ -16,7 +17,7 @@ use tokio::sync::Semaphore;
 
 pub use error::{ApiError, Problem};
 
-use crate::kinematics::Chain;
+use crate::kinematics::{ChainCache, KinematicsError, PreparedChain};
 use crate::store::{Store, StoredRobot, COBOT_ID};
 
 /// Request-size limits the handlers enforce.
@@ -26,37 +27,61 @@ pub struct ApiLimits {
     pub max_urdf_bytes: usize,
     /// Largest JSON body accepted, in bytes.
     pub max_json_bytes: usize,
-    /// Most configurations in one batch.
+    /// Most entries in one batch.
     pub max_batch: usize,
-    /// Most link poses in one response (batch size × links with `frames: true`).
-    pub max_frames: usize,
+    /// Largest answer a request may cause, in bytes (estimated before the work starts).
+    pub max_response_bytes: usize,
 }
 
 /// What every handler shares. Cloning is cheap (reference counts).
 #[derive(Debug, Clone)]
 pub struct AppState {
     pub store: Arc<Store>,
+    /// Chains other than robots' default ones, for all robots, bounded by bytes.
+    pub chains: Arc<ChainCache>,
     pub limits: ApiLimits,
     /// Permits for CPU-heavy work on the blocking pool.
     pub cpu: Arc<Semaphore>,
 }
 
 impl AppState {
+    /// The robot with this id, or a 404 that suggests ids when `id` is a robot's name.
+    pub fn robot(&self, id: &str) -> Result<Arc<StoredRobot>, ApiError> {
+        self.store.get(id).ok_or_else(|| ApiError::RobotNotFound {
+            id: id.to_string(),
+            named: self.store.ids_named(id),
+        })
+    }
+
     /// The robot named by a request (default `cobot`) and its chain between `base` and `tip`
-    /// (defaults: the root and the default chain's tip).
+    /// (defaults: the root and the default tip).
     pub fn robot_chain(
         &self,
         robot: Option<&str>,
         base: Option<&str>,
         tip: Option<&str>,
-    ) -> Result<(Arc<StoredRobot>, Arc<Chain>), ApiError> {
-        let id = robot.unwrap_or(COBOT_ID);
-        let stored = self
-            .store
-            .get(id)
-            .ok_or_else(|| ApiError::RobotNotFound(id.to_string()))?;
-        let chain = stored.chain(base, tip)?;
+    ) -> Result<(Arc<StoredRobot>, Arc<PreparedChain>), ApiError> {
+        let stored = self.robot(robot.unwrap_or(COBOT_ID))?;
+        let chain = stored.kinematics.chain_in(&self.chains, base, tip)?;
         Ok((stored, chain))
+    }
+
+    /// The chain's IK method and family, or a 422 that names the robot's tips that have one.
+    pub fn ik_method(
+        &self,
+        stored: &StoredRobot,
+        chain: &PreparedChain,
+    ) -> Result<(&'static str, &'static str), ApiError> {
+        chain.ik().method_and_family().map_err(|e| match e {
+            KinematicsError::NoAnalyticSolver { reason, .. } => KinematicsError::NoAnalyticSolver {
+                reason,
+                alternatives: stored
+                    .kinematics
+                    .closed_form_tips(chain.base, chain.tip, &self.chains),
+            }
+            .into(),
+            other => other.into(),
+        })
     }
 
     /// Runs `work` on the blocking pool once a CPU permit is free.

@@ -13,8 +13,6 @@ use std::collections::HashMap;
 
 use nalgebra::{IsometryMatrix3, Rotation3, Translation3, Vector3};
 
-use super::ik::three_parallel::DetectTolerances;
-use super::ik::Solver;
 use super::KinematicsError;
 use crate::model::{JointId, JointKind, LinkId, Robot};
 
@@ -82,8 +80,6 @@ pub struct Chain {
     pub limits: Vec<Option<(f64, f64)>>,
     /// Whether each entry of `q` is rotational (rad) rather than prismatic (m).
     pub rotational: Vec<bool>,
-    /// The inverse kinematics solver for this chain's geometry.
-    pub ik: Solver,
 }
 
 /// A rotation taking local Z onto the unit `axis`, exact (no rounding) when the axis is a
@@ -225,7 +221,7 @@ impl Chain {
             .map(|&j| robot.joints[j].limits.and_then(|l| l.position))
             .collect();
         let rotational = joints.iter().map(|&j| robot.joints[j].kind.is_rotational()).collect();
-        let mut chain = Chain {
+        Ok(Chain {
             base,
             tip,
             steps,
@@ -233,15 +229,28 @@ impl Chain {
             joints,
             limits,
             rotational,
-            ik: Solver::None { reason: String::new() },
-        };
-        chain.ik = Solver::detect(&chain, &DetectTolerances::default());
-        Ok(chain)
+        })
+    }
+
+    /// Approximate heap and inline size in bytes, for memory budgets and cache weights.
+    pub fn size_bytes(&self) -> usize {
+        std::mem::size_of::<Chain>()
+            + self.steps.capacity() * std::mem::size_of::<Step>()
+            + self.joints.capacity() * std::mem::size_of::<JointId>()
+            + self.limits.capacity() * std::mem::size_of::<Option<(f64, f64)>>()
+            + self.rotational.capacity()
     }
 
     /// Number of entries of `q`.
     pub fn dof(&self) -> usize {
         self.joints.len()
+    }
+
+    /// The entries of `q` outside their joint's position limits: `(index, value, (lower, upper))`.
+    pub fn outside_limits<'a>(&'a self, q: &'a [f64]) -> impl Iterator<Item = (usize, f64, (f64, f64))> + 'a {
+        q.iter().zip(&self.limits).enumerate().filter_map(|(i, (&v, limits))| {
+            limits.and_then(|(lower, upper)| (v < lower || v > upper).then_some((i, v, (lower, upper))))
+        })
     }
 
     /// Checks that `q` has one finite value per degree of freedom.

@@ -274,7 +274,7 @@ mod tests {
         ));
         assert!(matches!(
             kin.chain(Some("nope"), None),
-            Err(crate::kinematics::KinematicsError::UnknownLink(_))
+            Err(crate::kinematics::KinematicsError::UnknownLink { .. })
         ));
     }
 }

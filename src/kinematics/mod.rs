@@ -1,28 +1,37 @@
-//! Kinematics on a validated [`Robot`]: chains, forward kinematics.
+//! Kinematics on a validated [`Robot`]: chains, forward and inverse kinematics.
 //!
 //! Notation: `q` is a joint configuration (rad for rotational joints, m for prismatic
 //! ones) ordered from base to tip along a [`Chain`]; `T_a_b` is the pose of frame `b` in
 //! frame `a` as an [`nalgebra::IsometryMatrix3`].
+//!
+//! A [`Chain`] is geometry only. A [`PreparedChain`] adds what is detected from it once
+//! (the IK solver); [`RobotKinematics`] keeps a robot's default chain, and every other chain
+//! lives in the one byte-bounded [`ChainCache`].
 
+pub mod cache;
 pub mod chain;
 pub mod fk;
+pub mod geometry;
 pub mod ik;
+pub mod prepared;
 
-use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use thiserror::Error;
 
+pub use cache::ChainCache;
 pub use chain::Chain;
+pub use prepared::PreparedChain;
 
-use crate::model::{LinkId, Robot};
+use crate::model::{JointKind, LinkId, Robot};
 
 /// Why a kinematic request cannot be answered for this robot.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum KinematicsError {
-    /// No link of that name.
-    #[error("no link named '{0}'")]
-    UnknownLink(String),
+    /// No link of that name; `candidates` are links the client may have meant.
+    #[error("no link named '{name}'{}", candidates_hint(candidates))]
+    UnknownLink { name: String, candidates: Vec<String> },
     /// The base is below the tip's path by a moving joint.
     #[error(
         "link '{base}' is not above '{tip}': the path from '{base}' to '{tip}' goes up through moving joint '{joint}'"
@@ -46,48 +55,69 @@ pub enum KinematicsError {
     /// The target pose is not a rigid transform.
     #[error("invalid target: {0}")]
     InvalidTarget(String),
-    /// No closed-form solver applies to this chain.
-    #[error("no analytic IK solver applies to this chain: {reason}")]
-    NoAnalyticSolver { reason: String },
+    /// No closed-form solver applies to this chain; `alternatives` are tips of the same robot
+    /// whose chains have one.
+    #[error("no analytic IK solver applies to this chain: {reason}{}", alternatives_hint(alternatives))]
+    NoAnalyticSolver { reason: String, alternatives: Vec<String> },
 }
 
-/// A robot with its precomputed chains: the default chain and one from the root to every
-/// leaf. Immutable; other chains are built on request (callers may cache them).
+/// Links a client probably meant, and the standard places to look for the rest.
+fn candidates_hint(candidates: &[String]) -> String {
+    if candidates.is_empty() {
+        String::new()
+    } else {
+        format!("; candidates: {}", candidates.join(", "))
+    }
+}
+
+fn alternatives_hint(alternatives: &[String]) -> String {
+    if alternatives.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; these tips of the same robot have a closed form: {} (send \"tip\")",
+            alternatives.join(", ")
+        )
+    }
+}
+
+/// Names of REP 199 tool frames, most preferred first; `*_tcp` and `tcp` come after them.
+const TOOL_FRAMES: [&str; 2] = ["tool0", "flange"];
+
+/// Source of [`RobotKinematics::key`].
+static NEXT_KEY: AtomicU64 = AtomicU64::new(1);
+
+/// A robot with what every request on it needs: its default chain (built at load), the
+/// degrees of freedom from the root to each link, and a key for the shared [`ChainCache`].
+/// Immutable; costs O(links) memory whatever the tree's shape.
 #[derive(Debug)]
 pub struct RobotKinematics {
     robot: Arc<Robot>,
-    default_chain: Result<Arc<Chain>, KinematicsError>,
+    key: u64,
+    default_tip: LinkId,
+    default_chain: Result<Arc<PreparedChain>, KinematicsError>,
     /// Number of independent moving joints from the root to each link.
     depth_dof: Vec<usize>,
-    chains: HashMap<(LinkId, LinkId), Arc<Chain>>,
 }
 
 impl RobotKinematics {
-    /// Precomputes the chains of `robot`.
+    /// Prepares `robot`: its default tip (see [`default_tip`]) and chain.
     pub fn new(robot: Robot) -> Self {
         let robot = Arc::new(robot);
         let mut depth_dof = vec![0usize; robot.links.len()];
         for &j in robot.joints_top_down() {
             let joint = &robot.joints[j];
-            let moving = joint.kind.is_single_dof() && joint.mimic.is_none();
-            depth_dof[joint.child] = depth_dof[joint.parent] + usize::from(moving);
-        }
-        let mut chains = HashMap::new();
-        for leaf in robot.leaves() {
-            if let Ok(chain) = Chain::between(&robot, robot.root, leaf) {
-                chains.insert((robot.root, leaf), Arc::new(chain));
-            }
+            depth_dof[joint.child] = depth_dof[joint.parent] + usize::from(independent(joint));
         }
         let default_tip = default_tip(&robot, &depth_dof);
-        let default_chain = match chains.get(&(robot.root, default_tip)) {
-            Some(chain) => Ok(chain.clone()),
-            None => Chain::between(&robot, robot.root, default_tip).map(Arc::new),
-        };
+        let default_chain = Chain::between(&robot, robot.root, default_tip)
+            .map(|c| Arc::new(PreparedChain::new(c)));
         RobotKinematics {
             robot,
+            key: NEXT_KEY.fetch_add(1, Ordering::Relaxed),
+            default_tip,
             default_chain,
             depth_dof,
-            chains,
         }
     }
 
@@ -96,63 +126,238 @@ impl RobotKinematics {
         &self.robot
     }
 
-    /// The default chain: root → the leaf with the most moving joints (first in document
-    /// order on ties), or why it cannot be built.
-    pub fn default_chain(&self) -> Result<&Arc<Chain>, &KinematicsError> {
+    /// A key unique to this robot in this process, for [`ChainCache`].
+    pub fn key(&self) -> u64 {
+        self.key
+    }
+
+    /// The default chain (root → [`default_tip`]), or why it cannot be built.
+    pub fn default_chain(&self) -> Result<&Arc<PreparedChain>, &KinematicsError> {
         self.default_chain.as_ref()
     }
 
-    /// Leaves with the number of independent moving joints from the root, document order.
+    /// The default tip link.
+    pub fn default_tip(&self) -> LinkId {
+        self.default_tip
+    }
+
+    /// Independent moving joints from the root to `link`.
+    pub fn dof_to(&self, link: LinkId) -> usize {
+        self.depth_dof[link]
+    }
+
+    /// Candidate tips with the independent moving joints from the root to each: the default
+    /// tip first, then every leaf in document order.
     pub fn candidate_tips(&self) -> Vec<(LinkId, usize)> {
-        self.robot.leaves().map(|l| (l, self.depth_dof[l])).collect()
+        std::iter::once(self.default_tip)
+            .chain(self.robot.leaves().filter(|&l| l != self.default_tip))
+            .map(|l| (l, self.depth_dof[l]))
+            .collect()
+    }
+
+    fn find(&self, name: &str) -> Result<LinkId, KinematicsError> {
+        self.robot.link_id(name).ok_or_else(|| KinematicsError::UnknownLink {
+            name: name.to_string(),
+            candidates: self.similar_links(name),
+        })
+    }
+
+    /// Up to 12 link names for an unknown one: those that match it ignoring case or contain
+    /// it (or are contained in it), then the candidate tips.
+    fn similar_links(&self, name: &str) -> Vec<String> {
+        let wanted = name.to_lowercase();
+        let mut out: Vec<String> = Vec::new();
+        let mut push = |n: &str| {
+            if out.len() < 12 && !out.iter().any(|o| o == n) {
+                out.push(n.to_string());
+            }
+        };
+        if !wanted.is_empty() {
+            for link in &self.robot.links {
+                let lower = link.name.to_lowercase();
+                if lower.contains(&wanted) || wanted.contains(&lower) {
+                    push(&link.name);
+                }
+            }
+        }
+        for (l, _) in self.candidate_tips() {
+            push(&self.robot.links[l].name);
+        }
+        out
     }
 
     /// Resolves link names to the ends of a chain; an omitted base is the root, an omitted
-    /// tip the default chain's tip.
+    /// tip the default tip.
     pub fn ends(&self, base: Option<&str>, tip: Option<&str>) -> Result<(LinkId, LinkId), KinematicsError> {
-        let find = |name: &str| {
-            self.robot
-                .link_id(name)
-                .ok_or_else(|| KinematicsError::UnknownLink(name.to_string()))
-        };
         let base = match base {
-            Some(name) => find(name)?,
+            Some(name) => self.find(name)?,
             None => self.robot.root,
         };
         let tip = match tip {
-            Some(name) => find(name)?,
-            None => match &self.default_chain {
-                Ok(chain) => chain.tip,
-                Err(_) => default_tip(&self.robot, &self.depth_dof),
-            },
+            Some(name) => self.find(name)?,
+            None => self.default_tip,
         };
         Ok((base, tip))
     }
 
-    /// The precomputed chain between these links, if there is one.
-    pub fn precomputed(&self, base: LinkId, tip: LinkId) -> Option<&Arc<Chain>> {
-        self.chains.get(&(base, tip))
+    /// The chain between two named links (see [`RobotKinematics::ends`]), built now and not
+    /// cached: for library use and tests. Requests go through [`RobotKinematics::chain_in`].
+    pub fn chain(&self, base: Option<&str>, tip: Option<&str>) -> Result<Arc<PreparedChain>, KinematicsError> {
+        let (base, tip) = self.ends(base, tip)?;
+        self.chain_between(base, tip, None)
     }
 
-    /// The chain between two named links (see [`RobotKinematics::ends`]): precomputed, or
-    /// built now.
-    pub fn chain(&self, base: Option<&str>, tip: Option<&str>) -> Result<Arc<Chain>, KinematicsError> {
+    /// The chain between two named links: the default chain, or one from `cache` (built
+    /// and cached on a miss).
+    pub fn chain_in(
+        &self,
+        cache: &ChainCache,
+        base: Option<&str>,
+        tip: Option<&str>,
+    ) -> Result<Arc<PreparedChain>, KinematicsError> {
         let (base, tip) = self.ends(base, tip)?;
-        match self.precomputed(base, tip) {
-            Some(chain) => Ok(chain.clone()),
-            None => Chain::between(&self.robot, base, tip).map(Arc::new),
+        self.chain_between(base, tip, Some(cache))
+    }
+
+    /// The chain between two links, from the default chain, `cache` or built now.
+    pub fn chain_between(
+        &self,
+        base: LinkId,
+        tip: LinkId,
+        cache: Option<&ChainCache>,
+    ) -> Result<Arc<PreparedChain>, KinematicsError> {
+        if base == self.robot.root && tip == self.default_tip {
+            return self.default_chain.clone();
         }
+        let build = || Chain::between(&self.robot, base, tip).map(PreparedChain::new);
+        match cache {
+            Some(cache) => cache.get_or_build((self.key, base, tip), build),
+            None => build().map(Arc::new),
+        }
+    }
+
+    /// The IK method for the chain from the root to `link` (`None` when no solver applies).
+    /// Only 6-DOF chains can have a closed form, so others are not even built.
+    pub fn ik_method_to(&self, link: LinkId, cache: &ChainCache) -> Option<&'static str> {
+        if self.depth_dof[link] != 6 {
+            return None;
+        }
+        let chain = self.chain_between(self.robot.root, link, Some(cache)).ok()?;
+        chain.ik().method()
+    }
+
+    /// Links that end a chain from `base` with a closed-form solver: the candidate tips that
+    /// have one, and the last 6-DOF link on the way to `tip` (e.g. the flange before a
+    /// gripper joint). At most 8 names.
+    pub fn closed_form_tips(&self, base: LinkId, tip: LinkId, cache: &ChainCache) -> Vec<String> {
+        let mut links: Vec<LinkId> = self.candidate_tips().into_iter().map(|(l, _)| l).collect();
+        let mut link = tip;
+        while let Some(j) = self.robot.links[link].parent_joint {
+            if self.depth_dof[link] == 6 {
+                links.push(link);
+                break;
+            }
+            link = self.robot.joints[j].parent;
+        }
+        let mut out = Vec::new();
+        for l in links {
+            let name = &self.robot.links[l].name;
+            if out.len() >= 8 || l == tip || out.contains(name) {
+                continue;
+            }
+            let Ok(chain) = self.chain_between(base, l, Some(cache)) else {
+                continue;
+            };
+            if chain.dof() == 6 && chain.ik().method().is_some() {
+                out.push(name.clone());
+            }
+        }
+        out
+    }
+
+    /// Approximate memory held for this robot (the model and the default chain), in bytes.
+    pub fn size_bytes(&self) -> usize {
+        self.robot.size_bytes()
+            + self.depth_dof.capacity() * std::mem::size_of::<usize>()
+            + self.default_chain.as_ref().map_or(0, |c| c.size_bytes())
     }
 }
 
-fn default_tip(robot: &Robot, depth_dof: &[usize]) -> LinkId {
-    let mut best = robot.root;
+/// Whether a joint is an entry of `q` in a chain through it.
+fn independent(joint: &crate::model::Joint) -> bool {
+    joint.kind.is_single_dof() && joint.mimic.is_none()
+}
+
+/// The default tip: the end of the arm, not a finger.
+///
+/// 1. The leaf with the most independent moving joints from the root (first in document
+///    order on ties) gives the main path.
+/// 2. If a gripper ends that path, the arm ends where the gripper is mounted: the deepest
+///    link `L` on the path with at least 3 degrees of freedom above it and 1 or 2 below it
+///    (the fingers), where `L` is either attached by a fixed joint (a hand or gripper
+///    mount) or has two or more children that move (fingers branching).
+/// 3. Among the links rigidly attached to that end (through fixed joints, up or down), a
+///    REP 199 tool frame is preferred: `tool0`, then `flange`, then a `*_tcp` or `tcp`.
+pub fn default_tip(robot: &Robot, depth_dof: &[usize]) -> LinkId {
+    let mut leaf = robot.root;
     let mut best_dof = None;
-    for leaf in robot.leaves() {
-        if best_dof.is_none_or(|d| depth_dof[leaf] > d) {
-            best = leaf;
-            best_dof = Some(depth_dof[leaf]);
+    for l in robot.leaves() {
+        if best_dof.is_none_or(|d| depth_dof[l] > d) {
+            leaf = l;
+            best_dof = Some(depth_dof[l]);
         }
     }
-    best
+    let total = depth_dof[leaf];
+    let mut end = leaf;
+    let mut link = leaf;
+    while let Some(j) = robot.links[link].parent_joint {
+        let (above, below) = (depth_dof[link], total - depth_dof[link]);
+        if below > 2 {
+            break;
+        }
+        if below >= 1 && above >= 3 {
+            let mounted = robot.joints[j].kind == JointKind::Fixed;
+            let moving_children = robot.links[link]
+                .child_joints
+                .iter()
+                .filter(|&&c| robot.joints[c].kind.is_single_dof())
+                .count();
+            if mounted || moving_children >= 2 {
+                end = link;
+                break;
+            }
+        }
+        link = robot.joints[j].parent;
+    }
+    preferred_tool_frame(robot, end).unwrap_or(end)
+}
+
+/// The REP 199 tool frame rigidly attached to `link`, if there is one.
+fn preferred_tool_frame(robot: &Robot, link: LinkId) -> Option<LinkId> {
+    // Up to the top of the rigid group, then every link below it through fixed joints.
+    let mut top = link;
+    while let Some(j) = robot.links[top].parent_joint {
+        if robot.joints[j].kind != JointKind::Fixed {
+            break;
+        }
+        top = robot.joints[j].parent;
+    }
+    let mut group = vec![top];
+    let mut i = 0;
+    while i < group.len() {
+        for &c in &robot.links[group[i]].child_joints {
+            if robot.joints[c].kind == JointKind::Fixed {
+                group.push(robot.joints[c].child);
+            }
+        }
+        i += 1;
+    }
+    let rank = |l: &LinkId| {
+        let name = robot.links[*l].name.to_ascii_lowercase();
+        match TOOL_FRAMES.iter().position(|t| name == *t) {
+            Some(i) => Some(i),
+            None => (name == "tcp" || name.ends_with("_tcp")).then_some(TOOL_FRAMES.len()),
+        }
+    };
+    group.iter().filter_map(|l| rank(l).map(|r| (r, *l))).min().map(|(_, l)| l)
 }

@@ -278,4 +278,40 @@ impl Robot {
         }
         (j, m, o)
     }
+
+    /// Approximate memory held by this robot, in bytes (for per-robot memory budgets).
+    pub fn size_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let links: usize = self
+            .links
+            .iter()
+            .map(|l| {
+                l.name.capacity()
+                    + l.child_joints.capacity() * size_of::<JointId>()
+                    + l.visuals.capacity() * size_of::<Visual>()
+                    + l
+                        .visuals
+                        .iter()
+                        .map(|v| match &v.geometry {
+                            Geometry::Mesh { filename, .. } => filename.capacity(),
+                            _ => 0,
+                        })
+                        .sum::<usize>()
+            })
+            .sum();
+        let joints: usize = self.joints.iter().map(|j| j.name.capacity()).sum();
+        // A hash map entry: the key's String, its bytes again, the value and control bytes.
+        let index_entry = size_of::<String>() + size_of::<usize>() + 8;
+        let names: usize = self.link_index.keys().chain(self.joint_index.keys()).map(String::capacity).sum();
+        size_of::<Robot>()
+            + self.name.capacity()
+            + self.links.capacity() * size_of::<Link>()
+            + links
+            + self.joints.capacity() * size_of::<Joint>()
+            + joints
+            + self.warnings.iter().map(|w| w.capacity() + size_of::<String>()).sum::<usize>()
+            + self.top_down.capacity() * size_of::<JointId>()
+            + (self.link_index.capacity() + self.joint_index.capacity()) * index_entry
+            + names
+    }
 }

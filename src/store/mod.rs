@@ -18,7 +18,7 @@ use arc_swap::ArcSwap;
 use sha2::{Digest, Sha256};
 use thiserror::Error;
 
-use crate::kinematics::{Chain, KinematicsError, RobotKinematics};
+use crate::kinematics::RobotKinematics;
 use crate::model::{urdf, ScanLimits, UrdfError};
 
 /// The course robot's URDF, compiled into the binary.
@@ -32,13 +32,35 @@ pub enum StoreError {
     /// The URDF was refused.
     #[error(transparent)]
     Urdf(#[from] UrdfError),
+    /// The robot would hold more memory than one robot may.
+    #[error(
+        "the robot would need about {} KiB in memory, over the limit of {} KiB per robot",
+        bytes.div_ceil(1024),
+        limit / 1024
+    )]
+    OverBudget { bytes: usize, limit: usize },
     /// The data directory could not be read or written.
     #[error("storage I/O failed: {0}")]
     Io(#[from] io::Error),
 }
 
-/// Most chains kept per robot beyond the precomputed ones.
-const MAX_CACHED_CHAINS: usize = 256;
+/// What the store accepts.
+#[derive(Debug, Clone, Copy)]
+pub struct StoreLimits {
+    /// The URDF pre-scan limits.
+    pub scan: ScanLimits,
+    /// Most memory one loaded robot may hold (its model and default chain), in bytes.
+    pub max_robot_bytes: usize,
+}
+
+impl Default for StoreLimits {
+    fn default() -> Self {
+        StoreLimits {
+            scan: ScanLimits::default(),
+            max_robot_bytes: 16 << 20,
+        }
+    }
+}
 
 /// A loaded robot with the bytes it was loaded from.
 #[derive(Debug)]
@@ -49,10 +71,8 @@ pub struct StoredRobot {
     pub builtin: bool,
     /// The URDF bytes as uploaded.
     pub urdf: Arc<[u8]>,
-    /// The validated robot and its precomputed chains.
+    /// The validated robot and its default chain.
     pub kinematics: RobotKinematics,
-    /// Chains built for requests, kept so their constant transforms are computed once.
-    chains: ArcSwap<HashMap<(usize, usize), Arc<Chain>>>,
 }
 
 impl StoredRobot {
@@ -62,37 +82,34 @@ impl StoredRobot {
             builtin,
             urdf,
             kinematics,
-            chains: ArcSwap::from_pointee(HashMap::new()),
         }
     }
 
-    /// The chain between two named links (defaults as in [`RobotKinematics::ends`]),
-    /// precomputed or cached; readers never lock.
-    pub fn chain(&self, base: Option<&str>, tip: Option<&str>) -> Result<Arc<Chain>, KinematicsError> {
-        let ends = self.kinematics.ends(base, tip)?;
-        if let Some(chain) = self.kinematics.precomputed(ends.0, ends.1) {
-            return Ok(chain.clone());
-        }
-        if let Some(chain) = self.chains.load().get(&ends) {
-            return Ok(chain.clone());
-        }
-        let chain = Arc::new(Chain::between(self.kinematics.robot(), ends.0, ends.1)?);
-        self.chains.rcu(|current| {
-            let mut next = HashMap::clone(current);
-            if next.len() < MAX_CACHED_CHAINS {
-                next.insert(ends, chain.clone());
-            }
-            next
-        });
-        Ok(chain)
+    /// Approximate memory held for this robot (its bytes, model and default chain).
+    pub fn size_bytes(&self) -> usize {
+        self.urdf.len() + self.kinematics.size_bytes() + std::mem::size_of::<Self>()
     }
+}
+
+/// Parses URDF bytes into a robot within the memory budget.
+fn load(id: String, builtin: bool, bytes: Arc<[u8]>, limits: &StoreLimits) -> Result<StoredRobot, StoreError> {
+    let robot = urdf::parse(&bytes, &limits.scan)?;
+    let stored = StoredRobot::new(id, builtin, bytes, RobotKinematics::new(robot));
+    let bytes = stored.size_bytes();
+    if bytes > limits.max_robot_bytes {
+        return Err(StoreError::OverBudget {
+            bytes,
+            limit: limits.max_robot_bytes,
+        });
+    }
+    Ok(stored)
 }
 
 /// The robot store.
 #[derive(Debug)]
 pub struct Store {
     dir: PathBuf,
-    limits: ScanLimits,
+    limits: StoreLimits,
     robots: ArcSwap<HashMap<String, Arc<StoredRobot>>>,
     /// Serialises uploads so two writers never race on the map or a file.
     write: Mutex<()>,
@@ -110,19 +127,11 @@ fn is_content_id(s: &str) -> bool {
 
 impl Store {
     /// Opens (creating if needed) the data directory and loads every stored robot.
-    pub fn open(dir: &Path, limits: ScanLimits) -> Result<Store, StoreError> {
+    pub fn open(dir: &Path, limits: StoreLimits) -> Result<Store, StoreError> {
         fs::create_dir_all(dir)?;
         let mut robots = HashMap::new();
-        let cobot = urdf::parse(COBOT_URDF.as_bytes(), &limits)?;
-        robots.insert(
-            COBOT_ID.to_string(),
-            Arc::new(StoredRobot::new(
-                COBOT_ID.to_string(),
-                true,
-                Arc::from(COBOT_URDF.as_bytes()),
-                RobotKinematics::new(cobot),
-            )),
-        );
+        let cobot = load(COBOT_ID.to_string(), true, Arc::from(COBOT_URDF.as_bytes()), &limits)?;
+        robots.insert(COBOT_ID.to_string(), Arc::new(cobot));
         let mut entries: Vec<PathBuf> = fs::read_dir(dir)?
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().is_some_and(|e| e == "urdf"))
@@ -140,13 +149,9 @@ impl Store {
             if path.file_stem().and_then(|s| s.to_str()) != Some(id.as_str()) {
                 tracing::warn!(path = %path.display(), %id, "stored robot's name does not match its content; loading it under its content id");
             }
-            match urdf::parse(&bytes, &limits) {
+            match load(id.clone(), false, Arc::from(bytes), &limits) {
                 Ok(robot) => {
-                    let kinematics = RobotKinematics::new(robot);
-                    robots.insert(
-                        id.clone(),
-                        Arc::new(StoredRobot::new(id, false, Arc::from(bytes), kinematics)),
-                    );
+                    robots.insert(id, Arc::new(robot));
                 }
                 Err(e) => {
                     tracing::warn!(path = %path.display(), error = %e, "skipping stored robot that no longer loads")
@@ -167,6 +172,20 @@ impl Store {
         self.robots.load().get(id).cloned()
     }
 
+    /// Ids of the robots whose `<robot name>` is `name` (ignoring case), at most 8.
+    pub fn ids_named(&self, name: &str) -> Vec<String> {
+        let mut ids: Vec<String> = self
+            .robots
+            .load()
+            .values()
+            .filter(|r| r.kinematics.robot().name.eq_ignore_ascii_case(name))
+            .map(|r| r.id.clone())
+            .collect();
+        ids.sort();
+        ids.truncate(8);
+        ids
+    }
+
     /// Number of robots, the built-in one included.
     pub fn len(&self) -> usize {
         self.robots.load().len()
@@ -175,6 +194,11 @@ impl Store {
     /// Never true: the built-in robot is always there.
     pub fn is_empty(&self) -> bool {
         self.robots.load().is_empty()
+    }
+
+    /// Approximate memory held by all robots, in bytes.
+    pub fn size_bytes(&self) -> usize {
+        self.robots.load().values().map(|r| r.size_bytes()).sum()
     }
 
     /// All robots: the built-in one first, then by name and id.
@@ -194,13 +218,7 @@ impl Store {
         if let Some(existing) = self.get(&id) {
             return Ok((existing, false));
         }
-        let robot = urdf::parse(bytes, &self.limits)?;
-        let stored = Arc::new(StoredRobot::new(
-            id.clone(),
-            false,
-            Arc::from(bytes),
-            RobotKinematics::new(robot),
-        ));
+        let stored = Arc::new(load(id.clone(), false, Arc::from(bytes), &self.limits)?);
         let _guard = self.write.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         if let Some(existing) = self.get(&id) {
             return Ok((existing, false));
@@ -248,7 +266,7 @@ mod tests {
     #[test]
     fn stores_reloads_and_skips_broken_files() {
         let dir = tempfile::tempdir().unwrap();
-        let store = Store::open(dir.path(), ScanLimits::default()).unwrap();
+        let store = Store::open(dir.path(), StoreLimits::default()).unwrap();
         assert_eq!(store.list().len(), 1);
         let text = r#"<robot name="r"><link name="a"/></robot>"#;
         let (robot, created) = store.insert(text.as_bytes()).unwrap();
@@ -258,7 +276,7 @@ mod tests {
         assert_eq!(robot.id, again.id);
         assert!(store.insert(b"<robot/>").is_err());
         fs::write(dir.path().join("0000000000000000.urdf"), "not xml").unwrap();
-        let reopened = Store::open(dir.path(), ScanLimits::default()).unwrap();
+        let reopened = Store::open(dir.path(), StoreLimits::default()).unwrap();
         assert_eq!(reopened.list().len(), 2);
         assert_eq!(&*reopened.get(&robot.id).unwrap().urdf, text.as_bytes());
         // No temporary file is left behind.

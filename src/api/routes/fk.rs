@@ -1,16 +1,57 @@
 use axum::extract::State;
 use axum::Json;
 
-use crate::api::dto::{chain_names, FkPose, FkRequest, FkResponse, LinkFrame, Pose};
+use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, OneOrBatch};
+use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
+use crate::api::dto::input::JointValues;
+use crate::api::dto::{chain_names, AngleUnit, Pose};
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::ApiJson;
+use crate::api::extract::{ApiJson, RequestHints};
 use crate::api::AppState;
 use crate::kinematics::{fk, Chain};
 use crate::model::Robot;
 
-/// The tip pose, and with `frames` every link's pose, at `q`.
-fn evaluate(robot: &Robot, chain: &Chain, q: &[f64], frames: bool) -> Result<FkPose, ApiError> {
-    let pose = Pose::from(&chain.tip_pose(q));
+impl RequestHints for FkRequest {
+    fn unknown_field_hint(field: &str) -> Option<&'static str> {
+        matches!(field, "target" | "targets" | "seed" | "limits")
+            .then_some("did you mean POST /ik? (/fk takes q or qs, joint values)")
+    }
+}
+
+/// Most limit warnings in one answer.
+const MAX_WARNINGS: usize = 20;
+/// Bytes of one pose in JSON (16 + 3 + 4 + 3 numbers at full precision), roughly.
+const POSE_JSON_BYTES: usize = 640;
+
+/// Joint values outside the URDF limits, in the request's unit, with a hint when a value
+/// looks like degrees sent as radians.
+fn limit_warnings(robot: &Robot, chain: &Chain, q: &[f64], unit: AngleUnit, field: &str, out: &mut Vec<String>) {
+    for (i, value, (lower, upper)) in chain.outside_limits(q) {
+        if out.len() >= MAX_WARNINGS {
+            return;
+        }
+        let joint = &robot.joints[chain.joints[i]];
+        let rotational = chain.rotational[i];
+        let (shown, lower, upper, unit_name) = if rotational {
+            (unit.from_rad(value), unit.from_rad(lower), unit.from_rad(upper), unit.as_str())
+        } else {
+            (value, lower, upper, "m")
+        };
+        let mut warning = format!(
+            "{field}[{i}] = {shown} {unit_name} is outside joint '{}' limits [{lower:.4}, {upper:.4}] {unit_name}",
+            crate::api::error::clip(&joint.name, 80)
+        );
+        if rotational && unit == AngleUnit::Rad && value.abs() > std::f64::consts::TAU {
+            warning.push_str("; is it in degrees? send \"angle_unit\": \"deg\"");
+        }
+        out.push(warning);
+    }
+}
+
+/// The tip pose, and with `frames` every link's pose, at `q` (radians).
+fn evaluate(robot: &Robot, chain: &Chain, q: &[f64], frames: bool, unit: AngleUnit) -> Result<FkPose, ApiError> {
+    chain.check_q(q)?;
+    let pose = Pose::new(&chain.tip_pose(q), unit);
     // Finite inputs can still overflow (a prismatic joint at 1e308 m): the client's doing.
     if !pose.is_finite() {
         return Err(ApiError::invalid(
@@ -24,7 +65,7 @@ fn evaluate(robot: &Robot, chain: &Chain, q: &[f64], frames: bool) -> Result<FkP
             .zip(&robot.links)
             .map(|(t, link)| LinkFrame {
                 link: link.name.clone(),
-                pose: Pose::from(t),
+                pose: Pose::new(t, unit),
             })
             .collect()
     });
@@ -33,25 +74,27 @@ fn evaluate(robot: &Robot, chain: &Chain, q: &[f64], frames: bool) -> Result<FkP
 
 /// Forward kinematics: the pose of `tip` in the `base` frame.
 ///
-/// Give `q` for one configuration or `qs` for a batch. `q` lists the chain's moving,
-/// non-mimic joints from base to tip (the answer's `joints` names them); mimic joints
-/// follow their leaders. With `frames: true` the answer also has every link's pose in the
-/// base frame (joints off the chain at zero, or at the limit nearest zero).
+/// Give `q` for one configuration or `qs` for a batch (each configuration answered on its
+/// own, a bad one with its own problem). `q` lists the chain's moving, non-mimic joints from
+/// base to tip (the answer's `joints` names them); mimic joints follow their leaders. With
+/// `frames: true` the answer also has every link's pose in the base frame (joints off the
+/// chain at zero, or at the limit nearest zero). With `angle_unit: "deg"`, joint values and
+/// RPY are in degrees. Values outside the URDF limits are answered, with `warnings`.
 #[utoipa::path(post, path = "/fk", operation_id = "compute_fk", tag = "kinematics",
     request_body(content = FkRequest, content_type = "application/json"),
     responses(
         (status = 200, description = "The pose (for `q`) or poses (for `qs`)", body = FkResponse,
             example = json!({"robot": "cobot", "base": "base_link", "tip": "link_6",
-                "joints": ["joint_0", "joint_1", "joint_2", "joint_3", "joint_4", "joint_5"],
+                "joints": ["joint_0", "joint_1", "joint_2", "joint_3", "joint_4", "joint_5"], "angle_unit": "rad",
                 "pose": [[0.26741, -0.59702, 0.75635, 1.05553], [0.51232, -0.57671, -0.63635, 0.37418], [0.8161, 0.55766, 0.15165, 0.75784], [0.0, 0.0, 0.0, 1.0]],
                 "position": [1.05553, 0.37418, 0.75784],
                 "quaternion": {"w": 0.4589, "x": 0.65047, "y": -0.03255, "z": 0.60435},
                 "rpy": [1.30528, -0.95463, 1.08974]})),
-        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Wrong number of joint values, non-finite numbers, or a base that is not above the tip",
+        (status = 422, description = "A field of the wrong shape (named by its path), wrong number of joint values, non-finite numbers, a base that is not above the tip, or an answer over the size limit",
             body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn compute_fk(
@@ -64,79 +107,65 @@ pub async fn compute_fk(
         request.tip.as_deref(),
     )?;
     let robot = stored.kinematics.robot().clone();
-    let (single, poses) = match (request.q, request.qs) {
-        (Some(q), None) => {
-            chain.check_q(&q)?;
-            (Some(evaluate(&robot, &chain, &q, request.frames)?), None)
-        }
-        (None, Some(qs)) => {
-            let limits = state.limits;
-            if qs.len() > limits.max_batch {
-                return Err(ApiError::invalid(
-                    "qs",
-                    format!(
-                        "at most {} configurations per request, got {}",
-                        limits.max_batch,
-                        qs.len()
-                    ),
-                ));
-            }
-            if request.frames && qs.len().saturating_mul(robot.links.len()) > limits.max_frames {
-                return Err(ApiError::invalid(
-                    "frames",
-                    format!(
-                        "frames for {} configurations × {} links exceed the limit of {} poses",
-                        qs.len(),
-                        robot.links.len(),
-                        limits.max_frames
-                    ),
-                ));
-            }
-            for (index, q) in qs.iter().enumerate() {
-                chain.check_q(q).map_err(|source| ApiError::InBatch {
-                    field: "qs",
-                    index,
-                    source,
-                })?;
-            }
-            let (chain, robot, frames) = (chain.clone(), robot.clone(), request.frames);
-            let poses = state
-                .run_blocking(move || {
-                    qs.iter()
-                        .map(|q| evaluate(&robot, &chain, q, frames))
-                        .collect::<Result<Vec<_>, _>>()
-                })
-                .await??;
-            (None, Some(poses))
-        }
-        (Some(_), Some(_)) => {
-            return Err(ApiError::invalid(
-                "q",
-                "give either q (one configuration) or qs (a batch), not both",
-            ))
-        }
-        (None, None) => {
-            return Err(ApiError::invalid(
-                "q",
-                "give q (one configuration) or qs (a batch of configurations)",
-            ))
-        }
-    };
-    let (pose, frames) = match single {
-        Some(FkPose { pose, frames }) => (Some(pose), frames),
-        None => (None, None),
-    };
+    let (unit, frames) = (request.angle_unit, request.frames);
     let (base, tip, joints) = chain_names(&robot, &chain);
-    Ok(Json(FkResponse {
+    let mut response = FkResponse {
         robot: stored.id.clone(),
         base,
         tip,
         joints,
-        pose: pose.as_ref().map(|p| p.pose),
-        position: pose.as_ref().map(|p| p.position),
-        quaternion: pose.as_ref().map(|p| p.quaternion),
-        rpy: pose.as_ref().map(|p| p.rpy),
-        frames,
-        poses,
-    }))
+        angle_unit: unit,
+        pose: None,
+        position: None,
+        quaternion: None,
+        rpy: None,
+        frames: None,
+        poses: None,
+        warnings: Vec::new(),
+    };
+    match one_or_batch(request.q, request.qs, ("q", "qs"), "an array of joint values")? {
+        OneOrBatch::One(JointValues(mut q)) => {
+            unit.q_to_rad(&chain, &mut q);
+            let FkPose { pose, frames } = evaluate(&robot, &chain, &q, frames, unit)?;
+            limit_warnings(&robot, &chain, &q, unit, "q", &mut response.warnings);
+            response.pose = Some(pose.pose);
+            response.position = Some(pose.position);
+            response.quaternion = Some(pose.quaternion);
+            response.rpy = Some(pose.rpy);
+            response.frames = frames;
+        }
+        OneOrBatch::Batch(rows) => {
+            check_batch_len(&state, "qs", rows.len())?;
+            let rows = rows.into_rows(chain.dof());
+            let per_pose = POSE_JSON_BYTES
+                + if frames {
+                    robot.links.iter().map(|l| l.name.len() + POSE_JSON_BYTES + 16).sum()
+                } else {
+                    0
+                };
+            let what = if frames { "this batch with frames" } else { "this batch" };
+            check_response_bytes(&state, "qs", rows.len().saturating_mul(per_pose), what)?;
+            let (items, warnings) = state
+                .run_blocking(move || {
+                    let mut warnings = Vec::new();
+                    let items = per_item(&rows, |i, q| {
+                        let mut q = q.clone();
+                        unit.q_to_rad(&chain, &mut q);
+                        let pose = evaluate(&robot, &chain, &q, frames, unit)?;
+                        limit_warnings(&robot, &chain, &q, unit, &format!("qs[{i}]"), &mut warnings);
+                        Ok(pose)
+                    });
+                    (items, warnings)
+                })
+                .await?;
+            response.poses = Some(
+                items
+                    .into_iter()
+                    .map(|item| item.map_or_else(FkItem::Error, FkItem::Pose))
+                    .collect(),
+            );
+            response.warnings = warnings;
+        }
+    }
+    Ok(Json(response))
 }

@@ -3,16 +3,12 @@ use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 
-use crate::api::dto::{RobotList, RobotListItem, RobotSummary, UploadRobot};
-use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{json_error, RawBody};
+use crate::api::dto::robots::{RobotList, RobotListItem, RobotSummary, UploadRobot};
+use crate::api::error::{clip, ApiError, Problem};
+use crate::api::extract::{media_type, parse_json, RawBody, RequestHints};
 use crate::api::AppState;
 
-/// The media type of a request, lower-cased, without parameters.
-fn media_type(headers: &HeaderMap) -> Option<String> {
-    let value = headers.get(header::CONTENT_TYPE)?.to_str().ok()?;
-    Some(value.split(';').next().unwrap_or("").trim().to_ascii_lowercase())
-}
+impl RequestHints for UploadRobot {}
 
 /// Upload a URDF robot.
 ///
@@ -43,23 +39,27 @@ pub async fn create_robot(
     let limit = state.limits.max_urdf_bytes;
     let urdf: Vec<u8> = match media_type(&headers).as_deref() {
         Some("application/xml" | "text/xml") => body.into(),
-        Some("application/json") => {
-            let upload: UploadRobot = serde_json::from_slice(&body).map_err(|e| json_error(&e, &body))?;
-            upload.urdf.into_bytes()
-        }
+        Some("application/json") => parse_json::<UploadRobot>(&body)?.urdf.into_bytes(),
         other => {
             return Err(ApiError::UnsupportedMediaType(format!(
                 "send the URDF as application/xml or text/xml, or as application/json {{\"urdf\": \"...\"}} (got {})",
-                other.map_or("no content type".to_string(), |t| format!("'{t}'"))
+                other.map_or("no content type".to_string(), |t| format!("'{}'", clip(t, 80)))
             )))
         }
     };
+    if urdf.iter().all(u8::is_ascii_whitespace) {
+        return Err(ApiError::EmptyBody(
+            "the request body is empty: no URDF was sent (with curl --data-binary @FILE, check that FILE exists \
+             and the path is right)"
+                .into(),
+        ));
+    }
     if urdf.len() > limit {
         return Err(ApiError::BodyTooLarge { limit });
     }
     let store = state.store.clone();
     let (stored, created) = state.run_blocking(move || store.insert(&urdf)).await??;
-    let summary = RobotSummary::from(&*stored);
+    let summary = RobotSummary::new(&stored, &state.chains);
     let mut response = Json(summary).into_response();
     if created {
         *response.status_mut() = StatusCode::CREATED;
@@ -90,18 +90,26 @@ pub async fn list_robots(State(state): State<AppState>) -> Json<RobotList> {
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn get_robot(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<RobotSummary>, ApiError> {
-    let stored = state.store.get(&id).ok_or(ApiError::RobotNotFound(id))?;
-    Ok(Json(RobotSummary::from(&*stored)))
+    let stored = state.robot(&id)?;
+    Ok(Json(RobotSummary::new(&stored, &state.chains)))
 }
 
 /// A robot's URDF, as uploaded.
+///
+/// Served as `text/plain` (with `nosniff` and a sandboxing CSP), never as XML a browser
+/// would render: a URDF may carry foreign elements, script among them.
 #[utoipa::path(get, path = "/robots/{id}/urdf", operation_id = "get_robot_urdf", tag = "robots",
     params(("id" = String, Path, description = "Robot id", example = "cobot")),
     responses(
-        (status = 200, description = "The URDF bytes", body = String, content_type = "application/xml"),
+        (status = 200, description = "The URDF bytes", body = String, content_type = "text/plain"),
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn get_robot_urdf(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
-    let stored = state.store.get(&id).ok_or(ApiError::RobotNotFound(id))?;
-    Ok(([(header::CONTENT_TYPE, "application/xml")], stored.urdf.to_vec()).into_response())
+    let stored = state.robot(&id)?;
+    let disposition = format!("inline; filename=\"{}.urdf\"", stored.id);
+    let mut response = ([(header::CONTENT_TYPE, "text/plain; charset=utf-8")], stored.urdf.to_vec()).into_response();
+    if let Ok(value) = HeaderValue::from_str(&disposition) {
+        response.headers_mut().insert(header::CONTENT_DISPOSITION, value);
+    }
+    Ok(response)
 }

@@ -1,54 +1,31 @@
 //! Inverse kinematics: every solution of `T_base_tip(q) = target`.
 //!
-//! Each chain gets its [`Solver`] once, when it is built, from its geometry alone (never from
-//! names): the closed-form [`three_parallel`] solver when axes 2 ∥ 3 ∥ 4 and axes 5 and 6
-//! intersect, else none (with the reason). [`solve`] returns every branch with its quality
-//! (branch labels, singularity, residual, limits); an empty answer is data, not an error.
+//! [`Solver::detect`] chooses a chain's solver from its geometry alone (never from names):
+//! the closed-form [`three_parallel`] solver when axes 2 ∥ 3 ∥ 4 and axes 5 and 6 intersect,
+//! else none (with the reason). The choice is cached beside the chain
+//! ([`super::PreparedChain`]), not in it. [`solve`] returns every branch with its quality
+//! (branch labels, singularity, residual, limits) and says why each absent branch is absent;
+//! an empty answer is data, not an error.
+//!
+//! Branch labels and singularity kinds belong to the family that defines them; here they
+//! are generic: a branch is a list of `(label, value)` pairs, a singularity a name.
 
 pub mod subproblems;
 pub mod three_parallel;
 
 use std::f64::consts::TAU;
 
-use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Rotation3, Translation3, Vector3};
+use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use super::chain::{Chain, Motion};
+use super::geometry::{rotation_distance, wrap};
 use super::KinematicsError;
 use subproblems::RootTolerances;
-use three_parallel::{wrap, SolveTolerances, ThreeParallel, Unreachable};
+use three_parallel::{SolveTolerances, ThreeParallel};
 
-/// The branch of a solution of a UR-style arm, as the course defines it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Branch {
-    /// The wrist centre lies on the side the upper arm points to at q = 0.
-    pub shoulder_front: bool,
-    /// `sin(q5 − q5_singular) ≥ 0` (`sin q5 ≥ 0` for the course's frames).
-    pub wrist_positive: bool,
-    /// `sin(q3 − q3_straight) ≥ 0` (`sin q3 ≥ 0` for the course's frames).
-    pub elbow_positive: bool,
-}
-
-/// A singular configuration of a solution.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Singularity {
-    /// The shoulder branches coincide, or the wrist centre is on axis 1 and q1 is free.
-    Shoulder,
-    /// Axes 4 and 6 are aligned (sin q5 = 0 for the course): q6 is free.
-    Wrist,
-    /// Full stretch or full fold: the elbow branches coincide.
-    Elbow,
-}
-
-impl Singularity {
-    /// The wire name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Singularity::Shoulder => "shoulder",
-            Singularity::Wrist => "wrist",
-            Singularity::Elbow => "elbow",
-        }
-    }
-}
+/// A solution's branch as its family names it: `(label, value)` pairs in the family's order,
+/// e.g. `[("shoulder", "front"), ("wrist", "positive"), ("elbow", "positive")]`.
+pub type BranchLabels = &'static [(&'static str, &'static str)];
 
 /// The IK solver of a chain, chosen from its geometry.
 #[derive(Debug, Clone)]
@@ -60,6 +37,9 @@ pub enum Solver {
 }
 
 impl Solver {
+    /// Upper bound of a solver's size in bytes, for cache weights.
+    pub const MAX_SIZE_BYTES: usize = std::mem::size_of::<Solver>() + std::mem::size_of::<ThreeParallel>() + 256;
+
     /// Picks the solver for `chain`.
     pub fn detect(chain: &Chain, tolerances: &three_parallel::DetectTolerances) -> Solver {
         match zero_axes(chain) {
@@ -92,6 +72,7 @@ impl Solver {
     fn unavailable(reason: &str) -> KinematicsError {
         KinematicsError::NoAnalyticSolver {
             reason: reason.to_string(),
+            alternatives: Vec::new(),
         }
     }
 }
@@ -180,19 +161,31 @@ pub struct Residual {
 pub struct IkSolution {
     /// Joint values, base to tip (rad).
     pub q: Vec<f64>,
-    pub branch: Branch,
+    /// The branch, for families that have branches.
+    pub branch: Option<BranchLabels>,
     /// Whether `q` (up to multiples of 2π per joint) is within the URDF's position limits.
     pub within_limits: bool,
-    pub singular: Option<Singularity>,
+    /// The kind of singularity (family-defined, e.g. `"wrist"`), if the solution is singular.
+    pub singular: Option<&'static str>,
     /// `None` when not computed.
     pub residual: Option<Residual>,
 }
 
-/// All solutions for one target; `reason` says why there are none.
+/// A branch of the family's full set that this answer lacks, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissingBranch {
+    pub branch: BranchLabels,
+    /// Plain words with the numbers behind them.
+    pub reason: String,
+}
+
+/// All solutions for one target; `reason` says why there are none, `missing` why each
+/// absent branch is absent.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IkAnswer {
     pub solutions: Vec<IkSolution>,
     pub reason: Option<String>,
+    pub missing: Vec<MissingBranch>,
 }
 
 /// Largest deviation of `RᵀR` from the identity accepted in a target.
@@ -208,9 +201,17 @@ pub fn target_from_matrix(m: &Matrix4<f64>) -> Result<IsometryMatrix3<f64>, Kine
         ));
     }
     let bottom = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)]];
-    if (bottom[0].abs() + bottom[1].abs() + bottom[2].abs() + (bottom[3] - 1.0).abs()) > 1e-9 {
+    let is_unit_row = |v: [f64; 4]| (v[0].abs() + v[1].abs() + v[2].abs() + (v[3] - 1.0).abs()) <= 1e-9;
+    if !is_unit_row(bottom) {
+        let last_column = [m[(0, 3)], m[(1, 3)], m[(2, 3)], m[(3, 3)]];
+        let hint = if is_unit_row(last_column) {
+            "; this looks transposed: rows are rows (the translation goes in the last column, \
+             the bottom row is [0, 0, 0, 1])"
+        } else {
+            ""
+        };
         return Err(KinematicsError::InvalidTarget(format!(
-            "the bottom row must be [0, 0, 0, 1], got {bottom:?}"
+            "the bottom row must be [0, 0, 0, 1], got {bottom:?}{hint}"
         )));
     }
     let rotation = nearest_rotation(&m.fixed_view::<3, 3>(0, 0).into_owned())?;
@@ -218,6 +219,30 @@ pub fn target_from_matrix(m: &Matrix4<f64>) -> Result<IsometryMatrix3<f64>, Kine
         Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
         rotation,
     ))
+}
+
+/// A target pose from a position and a quaternion `(w, x, y, z)` whose norm is within
+/// [`ORTHONORMAL_TOLERANCE`] of 1 (it is then normalised).
+pub fn target_from_quaternion(position: [f64; 3], wxyz: [f64; 4]) -> Result<IsometryMatrix3<f64>, KinematicsError> {
+    let [w, x, y, z] = wxyz;
+    let quaternion = Quaternion::new(w, x, y, z);
+    let norm = quaternion.norm();
+    if !norm.is_finite() || (norm - 1.0).abs() > ORTHONORMAL_TOLERANCE {
+        return Err(KinematicsError::InvalidTarget(format!(
+            "the quaternion's norm is {norm:.6}, not 1 (tolerance {ORTHONORMAL_TOLERANCE:.0e})"
+        )));
+    }
+    let rotation = UnitQuaternion::new_normalize(quaternion).to_rotation_matrix();
+    Ok(IsometryMatrix3::from_parts(Translation3::from(position), rotation))
+}
+
+/// A target pose from a position and `[roll, pitch, yaw]` (`R = Rz(yaw)·Ry(pitch)·Rx(roll)`).
+pub fn target_from_rpy(position: [f64; 3], rpy: [f64; 3]) -> IsometryMatrix3<f64> {
+    let [roll, pitch, yaw] = rpy;
+    IsometryMatrix3::from_parts(
+        Translation3::from(position),
+        Rotation3::from_euler_angles(roll, pitch, yaw),
+    )
 }
 
 /// The rotation nearest to `r` (SVD), when `r` is orthonormal within [`ORTHONORMAL_TOLERANCE`].
@@ -250,12 +275,6 @@ pub fn nearest_rotation(r: &Matrix3<f64>) -> Result<Rotation3<f64>, KinematicsEr
     Ok(Rotation3::from_matrix_unchecked(u * v_t))
 }
 
-/// Angle between two rotations, accurate for tiny angles: `‖Ra − Rb‖_F = 2√2·sin(θ/2)`.
-pub fn rotation_distance(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
-    let frobenius = (a.matrix() - b.matrix()).norm();
-    2.0 * (frobenius / (2.0 * std::f64::consts::SQRT_2)).min(1.0).asin()
-}
-
 fn within(limits: Option<(f64, f64)>, value: f64) -> bool {
     limits.is_none_or(|(lower, upper)| lower <= value && value <= upper)
 }
@@ -272,40 +291,50 @@ fn equivalent_within(limits: (f64, f64), value: f64) -> Option<f64> {
     within(Some(limits), candidate).then_some(candidate)
 }
 
-/// Every solution of `chain` for `target` (the tip pose in the base frame).
+/// Checks that a seed has one finite value per degree of freedom of `chain`.
+pub fn check_seed(chain: &Chain, seed: &[f64]) -> Result<(), KinematicsError> {
+    if seed.len() != chain.dof() {
+        return Err(KinematicsError::SeedMismatch {
+            expected: chain.dof(),
+            got: seed.len(),
+        });
+    }
+    match seed.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(KinematicsError::NonFinite { index }),
+        None => Ok(()),
+    }
+}
+
+/// Every solution of `chain` for `target` (the tip pose in the base frame), by `solver`
+/// (the chain's own, from [`Solver::detect`]).
 ///
 /// `seed` (dim [`Chain::dof`]) moves each angle by multiples of 2π toward it where the
 /// joint's limits allow, and gives the free joints at singularities their values (0
-/// without a seed).
+/// without a seed). Branches of the family's full set that are absent are listed in
+/// [`IkAnswer::missing`] with the reason.
 pub fn solve(
     chain: &Chain,
+    solver: &Solver,
     target: &IsometryMatrix3<f64>,
     seed: Option<&[f64]>,
     limits: LimitsMode,
     options: &IkOptions,
 ) -> Result<IkAnswer, KinematicsError> {
-    let solver = match &chain.ik {
+    let solver = match solver {
         Solver::ThreeParallel(solver) => solver,
         Solver::None { reason } => return Err(Solver::unavailable(reason)),
     };
     if let Some(seed) = seed {
-        if seed.len() != chain.dof() {
-            return Err(KinematicsError::SeedMismatch {
-                expected: chain.dof(),
-                got: seed.len(),
-            });
-        }
-        if let Some(index) = seed.iter().position(|v| !v.is_finite()) {
-            return Err(KinematicsError::NonFinite { index });
-        }
+        check_seed(chain, seed)?;
     }
     let (free_q1, free_q6) = seed.map_or((0.0, 0.0), |s| (wrap(s[0]), wrap(s[5])));
     let raw = solver.solve(target, free_q1, free_q6, &options.tolerances);
     let mut solutions = Vec::with_capacity(raw.as_slice().len());
+    let mut missing = Vec::new();
     for s in raw.as_slice() {
         let mut q = s.q.to_vec();
         let mut within_limits = true;
-        let mut keep = true;
+        let mut outside = None;
         for (i, value) in q.iter_mut().enumerate() {
             let joint_limits = chain.limits[i];
             if let Some(seed) = seed {
@@ -320,12 +349,22 @@ pub fn solve(
                     Some(_) => {}
                     None => {
                         within_limits = false;
-                        keep &= limits == LimitsMode::Flag;
+                        if outside.is_none() {
+                            outside = joint_limits.map(|l| (i, *value, l));
+                        }
                     }
                 }
             }
         }
-        if !keep {
+        let labels = s.branch.labels();
+        if let (Some((i, value, (lower, upper))), LimitsMode::Enforce) = (outside, limits) {
+            missing.push(MissingBranch {
+                branch: labels,
+                reason: format!(
+                    "outside the joint limits: joint {} would be {value:.6}, outside [{lower}, {upper}] even with 2π turns",
+                    i + 1
+                ),
+            });
             continue;
         }
         let residual = if options.residual {
@@ -335,6 +374,13 @@ pub fn solve(
                 rotation_rad: rotation_distance(&pose.rotation, &target.rotation),
             };
             if !(residual.position_m <= options.max_residual && residual.rotation_rad <= options.max_residual) {
+                missing.push(MissingBranch {
+                    branch: labels,
+                    reason: format!(
+                        "the candidate did not reproduce the target (off by {:.2e} m, {:.2e} rad; tolerance {:.0e})",
+                        residual.position_m, residual.rotation_rad, options.max_residual
+                    ),
+                });
                 continue;
             }
             Some(residual)
@@ -343,25 +389,29 @@ pub fn solve(
         };
         solutions.push(IkSolution {
             q,
-            branch: s.branch,
+            branch: Some(labels),
             within_limits,
-            singular: s.singular,
+            singular: s.singular.map(|k| k.as_str()),
             residual,
         });
     }
-    let reason = if solutions.is_empty() {
-        Some(match raw.unreachable {
-            Some(Unreachable::Shoulder) => "the target is out of reach: the wrist centre is closer to axis 1 than the arm's offset along axes 2-4",
-            Some(Unreachable::Wrist) => "the target orientation cannot be reached at this position",
-            Some(Unreachable::Elbow) => "the target is out of reach: the wrist centre is beyond the reach of the upper arm and forearm",
-            None if limits == LimitsMode::Enforce => "every solution is outside the joint limits",
-            None => "no solution reproduces the target within tolerance",
-        }
-        .to_string())
-    } else {
-        None
-    };
-    Ok(IkAnswer { solutions, reason })
+    for (branch, absence) in raw.absent() {
+        missing.push(MissingBranch {
+            branch: branch.labels(),
+            reason: absence.to_string(),
+        });
+    }
+    missing.sort_by_key(|m| three_parallel::Branch::index_of_labels(m.branch));
+    let reason = solutions.is_empty().then(|| match raw.unreachable() {
+        Some(absence) => absence.to_string(),
+        None if limits == LimitsMode::Enforce => "every solution is outside the joint limits".to_string(),
+        None => "no solution reproduces the target within tolerance".to_string(),
+    });
+    Ok(IkAnswer {
+        solutions,
+        reason,
+        missing,
+    })
 }
 
 #[cfg(test)]

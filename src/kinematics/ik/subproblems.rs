@@ -19,13 +19,7 @@ pub enum Roots {
     Any,
 }
 
-/// `rot(k, θ)·p`.
-#[inline]
-pub fn rotate(k: &Vector3<f64>, theta: f64, p: &Vector3<f64>) -> Vector3<f64> {
-    let (s, c) = theta.sin_cos();
-    let along = k * k.dot(p);
-    along + (p - along) * c + k.cross(p) * s
-}
+pub use crate::kinematics::geometry::rotate;
 
 /// Subproblem 1: the θ with `rot(k, θ)·p1 = p2` (least squares: the angle between the
 /// projections of `p1` and `p2` on the plane normal to `k`). `None` when either projection

@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 use nalgebra::{IsometryMatrix3, Matrix4};
 use proptest::prelude::*;
 
-use super::three_parallel::wrap;
+use super::three_parallel::{wrap, Singularity};
 use super::*;
 use crate::kinematics::RobotKinematics;
 use crate::model::{urdf, ScanLimits};
@@ -79,9 +79,9 @@ fn assert_reproduces(chain: &Chain, target: &IsometryMatrix3<f64>, answer: &IkAn
 fn course_pose_gives_the_course_table_in_order() {
     let kin = load(COBOT);
     let chain = kin.default_chain().unwrap();
-    assert_eq!(chain.ik.family(), Some(three_parallel::FAMILY));
+    assert_eq!(chain.ik().family(), Some(three_parallel::FAMILY));
     let target = chain.tip_pose(&COURSE_Q);
-    let answer = solve(chain, &target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
     assert_eq!(answer.solutions.len(), 8);
     for (row, (solution, want)) in answer.solutions.iter().zip(COURSE_TABLE).enumerate() {
         assert!(
@@ -92,11 +92,12 @@ fn course_pose_gives_the_course_table_in_order() {
         );
         assert!(solution.within_limits);
         assert_eq!(solution.singular, None);
-        let b = solution.branch;
-        assert_eq!(
-            (b.shoulder_front, b.wrist_positive, b.elbow_positive),
-            (row < 4, row % 4 < 2, row % 2 == 0)
-        );
+        let want = three_parallel::Branch {
+            shoulder_front: row < 4,
+            wrist_positive: row % 4 < 2,
+            elbow_positive: row % 2 == 0,
+        };
+        assert_eq!(solution.branch, Some(want.labels()));
     }
     assert!(q_distance(&answer.solutions[3].q, &COURSE_Q) < 1e-12);
     assert_reproduces(chain, &target, &answer, 1e-12);
@@ -105,7 +106,7 @@ fn course_pose_gives_the_course_table_in_order() {
 #[test]
 fn course_parameters_are_derived_from_the_urdf() {
     let kin = load(COBOT);
-    let Solver::ThreeParallel(solver) = &kin.default_chain().unwrap().ik else {
+    let Solver::ThreeParallel(solver) = &kin.default_chain().unwrap().ik() else {
         panic!("not detected")
     };
     let p = solver.course.expect("UR layout");
@@ -128,9 +129,10 @@ fn ur5_chains_are_detected_from_geometry() {
         ("world", "wrist_3_link"),
     ] {
         let chain = kin.chain(Some(base), Some(tip)).unwrap();
-        assert_eq!(chain.ik.family(), Some(three_parallel::FAMILY), "{base}->{tip}");
+        assert_eq!(chain.ik().family(), Some(three_parallel::FAMILY), "{base}->{tip}");
     }
-    let Solver::ThreeParallel(solver) = &kin.chain(Some("base_link"), Some("tool0")).unwrap().ik else {
+    let chain = kin.chain(Some("base_link"), Some("tool0")).unwrap();
+    let Solver::ThreeParallel(solver) = chain.ik() else {
         unreachable!()
     };
     let p = solver.course.unwrap();
@@ -146,20 +148,20 @@ fn chains_outside_the_family_say_why() {
     let panda =
         load(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/panda.urdf")).unwrap());
     let chain = panda.chain(Some("panda_link0"), Some("panda_hand_tcp")).unwrap();
-    match &chain.ik {
+    match &chain.ik() {
         Solver::None { reason } => assert!(reason.contains("7 degrees of freedom"), "{reason}"),
         other => panic!("{other:?}"),
     }
     let irb =
         load(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/irb120.urdf")).unwrap());
     let chain = irb.chain(Some("base_link"), Some("tool0")).unwrap();
-    match &chain.ik {
+    match &chain.ik() {
         Solver::None { reason } => assert!(reason.contains("axes 2 and 4 are not parallel"), "{reason}"),
         other => panic!("{other:?}"),
     }
     let target = chain.tip_pose(&[0.0; 6]);
     assert!(matches!(
-        solve(&chain, &target, None, LimitsMode::Flag, &IkOptions::default()),
+        chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()),
         Err(KinematicsError::NoAnalyticSolver { .. })
     ));
     // A cobot with a slightly tilted elbow is outside the tolerance, and the reason gives the number.
@@ -168,7 +170,7 @@ fn chains_outside_the_family_say_why() {
         r#"<origin xyz="0.694 0 0" rpy="0.00001 0 0"/>"#,
     );
     let kin = load(&tilted);
-    match &kin.default_chain().unwrap().ik {
+    match &kin.default_chain().unwrap().ik() {
         Solver::None { reason } => assert!(
             reason.contains("axes 2 and 3 are not parallel") && reason.contains("1.000e-5"),
             "{reason}"
@@ -270,7 +272,7 @@ proptest! {
         let kin = load_cached_cobot();
         let chain = kin.default_chain().unwrap();
         let target = chain.tip_pose(&q);
-        let answer = solve(chain, &target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+        let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
         let nearest = nearest_solution(&answer, &q);
         prop_assert!(
             nearest < recovery_tolerance(&q), "q {q:?} not recovered (nearest {nearest:e})");
@@ -302,14 +304,14 @@ proptest! {
         let kin = load_cached_ur5();
         let chain = kin.chain(Some(base), Some(tip)).unwrap();
         let target = chain.tip_pose(&q);
-        let answer = solve(&chain, &target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+        let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
         let nearest = nearest_solution(&answer, &q);
         prop_assert!(
             nearest < recovery_tolerance(&q), "{base}->{tip} q {q:?} not recovered (nearest {nearest:e})");
         assert_reproduces(&chain, &target, &answer, 1e-9);
         prop_assert!(matches!(answer.solutions.len(), 2 | 4 | 6 | 8));
         // Solutions are distinct and in branch order.
-        let keys: Vec<_> = answer.solutions.iter().map(|s| (!s.branch.shoulder_front, !s.branch.wrist_positive, !s.branch.elbow_positive)).collect();
+        let keys: Vec<_> = answer.solutions.iter().map(|s| three_parallel::Branch::index_of_labels(s.branch.unwrap())).collect();
         prop_assert!(keys.windows(2).all(|w| w[0] < w[1]));
     }
 }
@@ -328,7 +330,7 @@ fn load_cached_ur5() -> &'static RobotKinematics {
 fn wrist_singularity_returns_q6_from_the_seed() {
     let kin = load(COBOT);
     let chain = kin.default_chain().unwrap();
-    let Solver::ThreeParallel(solver) = &chain.ik else {
+    let Solver::ThreeParallel(solver) = &chain.ik() else {
         unreachable!()
     };
     // The exact singularity of this URDF (its 8-digit π/2 puts it 3e-9 rad from q5 = 0).
@@ -336,14 +338,14 @@ fn wrist_singularity_returns_q6_from_the_seed() {
     assert!(q5.abs() < 1e-8);
     let q = [0.4, -1.1, 1.3, 0.5, q5, 0.9];
     let target = chain.tip_pose(&q);
-    let answer = solve(chain, &target, Some(&q), LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain.solve_ik(&target, Some(&q), LimitsMode::Flag, &IkOptions::default()).unwrap();
     // On the shoulder branch of q the two wrist branches coincide (2 solutions, one per
     // elbow); the other shoulder branch is not singular (4 solutions).
     assert_eq!(answer.solutions.len(), 6);
     let singular: Vec<_> = answer
         .solutions
         .iter()
-        .filter(|s| s.singular == Some(Singularity::Wrist))
+        .filter(|s| s.singular == Some(Singularity::Wrist.as_str()))
         .collect();
     assert_eq!(singular.len(), 2);
     assert!(
@@ -356,11 +358,11 @@ fn wrist_singularity_returns_q6_from_the_seed() {
     assert!(nearest < 1e-9, "{nearest:e}");
     assert_reproduces(chain, &target, &answer, 1e-9);
     // Without a seed q6 = 0 and q4 takes up the rest.
-    let answer = solve(chain, &target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
     assert!(answer
         .solutions
         .iter()
-        .filter(|s| s.singular == Some(Singularity::Wrist))
+        .filter(|s| s.singular == Some(Singularity::Wrist.as_str()))
         .all(|s| s.q[5] == 0.0));
     assert_reproduces(chain, &target, &answer, 1e-9);
 }
@@ -369,18 +371,18 @@ fn wrist_singularity_returns_q6_from_the_seed() {
 fn full_stretch_merges_the_elbow_branches() {
     let kin = load(COBOT);
     let chain = kin.default_chain().unwrap();
-    let Solver::ThreeParallel(solver) = &chain.ik else {
+    let Solver::ThreeParallel(solver) = &chain.ik() else {
         unreachable!()
     };
     let q3 = solver.elbow_straight_q3();
     assert!(q3.abs() < 1e-15);
     let q = [0.3, -0.7, q3, 0.4, 1.2, -0.5];
     let target = chain.tip_pose(&q);
-    let answer = solve(chain, &target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
     let elbow: Vec<_> = answer
         .solutions
         .iter()
-        .filter(|s| s.singular == Some(Singularity::Elbow))
+        .filter(|s| s.singular == Some(Singularity::Elbow.as_str()))
         .collect();
     assert!(!elbow.is_empty());
     let nearest = nearest_solution(&answer, &q);
@@ -409,12 +411,12 @@ fn wrist_centre_on_axis_1_frees_q1() {
     // too (q2 + q3 + q4 = 0) put the wrist centre on axis 1.
     let q = [0.7, PI / 2.0, 0.0, -PI / 2.0, 0.8, 0.2];
     let target = chain.tip_pose(&q);
-    let answer = solve(chain, &target, Some(&q), LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain.solve_ik(&target, Some(&q), LimitsMode::Flag, &IkOptions::default()).unwrap();
     assert!(!answer.solutions.is_empty());
     assert!(answer
         .solutions
         .iter()
-        .all(|s| s.singular == Some(Singularity::Shoulder)));
+        .all(|s| s.singular == Some(Singularity::Shoulder.as_str())));
     assert!(
         answer.solutions.iter().all(|s| (s.q[0] - 0.7).abs() < 1e-12),
         "q1 comes from the seed"
@@ -429,11 +431,11 @@ fn unreachable_targets_are_empty_answers_with_a_reason() {
     let kin = load(COBOT);
     let chain = kin.default_chain().unwrap();
     let far = IsometryMatrix3::translation(3.0, 0.0, 0.5);
-    let answer = solve(chain, &far, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain.solve_ik(&far, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
     assert!(answer.solutions.is_empty());
     assert!(answer.reason.unwrap().contains("out of reach"));
     let near_axis = IsometryMatrix3::translation(0.0, 0.0, 0.5);
-    let answer = solve(chain, &near_axis, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain.solve_ik(&near_axis, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
     assert!(answer.solutions.is_empty());
     assert!(answer.reason.unwrap().contains("closer to axis 1"));
 }
@@ -447,7 +449,7 @@ fn seeds_and_limits() {
     // UR5 joints allow ±2π (the elbow ±π): a seed near −2π moves q1 and q6 there, while
     // q2 + 2π would leave the limits and stays.
     let seed = [0.5 - 2.0 * PI, -1.0 + 2.0 * PI, 1.2, -0.8, 1.1, 0.4 - 2.0 * PI];
-    let answer = solve(&chain, &target, Some(&seed), LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain.solve_ik(&target, Some(&seed), LimitsMode::Flag, &IkOptions::default()).unwrap();
     let best = answer
         .solutions
         .iter()
@@ -477,10 +479,10 @@ fn seeds_and_limits() {
     let kin = load(&narrow);
     let chain = kin.default_chain().unwrap();
     let target = chain.tip_pose(&COURSE_Q);
-    let flagged = solve(chain, &target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let flagged = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
     assert_eq!(flagged.solutions.len(), 8);
     assert_eq!(flagged.solutions.iter().filter(|s| s.within_limits).count(), 4);
-    let enforced = solve(chain, &target, None, LimitsMode::Enforce, &IkOptions::default()).unwrap();
+    let enforced = chain.solve_ik(&target, None, LimitsMode::Enforce, &IkOptions::default()).unwrap();
     assert_eq!(enforced.solutions.len(), 4);
     assert!(enforced.solutions.iter().all(|s| (0.0..=1.0).contains(&s.q[0])));
 }
@@ -502,4 +504,46 @@ fn targets_are_checked_and_projected() {
     let r = projected.rotation.matrix();
     assert!((r.transpose() * r - nalgebra::Matrix3::identity()).abs().max() < 1e-15);
     assert!((r - m.fixed_view::<3, 3>(0, 0)).abs().max() < 2e-4);
+}
+
+#[test]
+fn missing_branches_of_ur5_at_a_tenth_say_why_with_numbers() {
+    // UR5 base_link→tool0 at q = [0.1]×6 has 6 solutions (an independent numeric search finds
+    // the same 6): the two back-shoulder, positive-wrist branches cannot reach.
+    let kin = ur5();
+    let chain = kin.chain(Some("base_link"), Some("tool0")).unwrap();
+    let target = chain.tip_pose(&[0.1; 6]);
+    let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    assert_eq!(answer.solutions.len(), 6);
+    assert_eq!(answer.missing.len(), 2, "{:?}", answer.missing);
+    let present: Vec<usize> = answer
+        .solutions
+        .iter()
+        .map(|s| three_parallel::Branch::index_of_labels(s.branch.unwrap()))
+        .collect();
+    for m in &answer.missing {
+        let index = three_parallel::Branch::index_of_labels(m.branch);
+        assert!(index < 8 && !present.contains(&index), "{m:?}");
+        assert!(m.reason.contains("elbow cannot reach"), "{}", m.reason);
+        // a2 + a3 of UR5 = 0.425 + 0.39225.
+        assert!(m.reason.contains("a2 + a3 = 0.8173 m"), "{}", m.reason);
+    }
+    // A generic pose has all eight and nothing missing.
+    let target = chain.tip_pose(&[0.3, -0.9, 1.2, -0.6, 0.8, 0.4]);
+    let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    assert_eq!(answer.solutions.len(), 8);
+    assert!(answer.missing.is_empty(), "{:?}", answer.missing);
+}
+
+#[test]
+fn coinciding_branches_are_listed_as_missing() {
+    // At the course's wrist singularity (q5 = 0) the wrist branches coincide.
+    let kin = load(COBOT);
+    let chain = kin.default_chain().unwrap();
+    let q = [0.5, 1.0, -0.8, 0.2, 0.0, 0.6];
+    let answer = chain
+        .solve_ik(&chain.tip_pose(&q), Some(&q), LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
+    assert_eq!(answer.solutions.len() + answer.missing.len(), 8, "{:?}", answer.missing);
+    assert!(answer.missing.iter().all(|m| m.reason.contains("wrist singularity")), "{:?}", answer.missing);
 }

@@ -23,12 +23,98 @@
 //!
 //! The course's closed-form equations are the special case of this for its own frames.
 
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
+use std::fmt;
 
 use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 
 use super::subproblems::{sp1, sp3, sp4, RootTolerances, Roots};
-use super::{Branch, Singularity};
+use super::BranchLabels;
+use crate::kinematics::geometry::{closest_points, line_angle, perpendicular_part, rodrigues as rotation};
+
+/// The branch of a solution of a UR-style arm, as the course defines it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Branch {
+    /// The wrist centre lies on the side the upper arm points to at q = 0.
+    pub shoulder_front: bool,
+    /// `sin(q5 − q5_singular) ≥ 0` (`sin q5 ≥ 0` for the course's frames).
+    pub wrist_positive: bool,
+    /// `sin(q3 − q3_straight) ≥ 0` (`sin q3 ≥ 0` for the course's frames).
+    pub elbow_positive: bool,
+}
+
+/// The eight branches' labels, in the canonical order (see [`Branch::index`]).
+static BRANCH_LABELS: [[(&str, &str); 3]; 8] = {
+    const fn labels(front: bool, wrist: bool, elbow: bool) -> [(&'static str, &'static str); 3] {
+        [
+            ("shoulder", if front { "front" } else { "back" }),
+            ("wrist", if wrist { "positive" } else { "negative" }),
+            ("elbow", if elbow { "positive" } else { "negative" }),
+        ]
+    }
+    [
+        labels(true, true, true),
+        labels(true, true, false),
+        labels(true, false, true),
+        labels(true, false, false),
+        labels(false, true, true),
+        labels(false, true, false),
+        labels(false, false, true),
+        labels(false, false, false),
+    ]
+};
+
+impl Branch {
+    /// Position in the canonical order: shoulder front before back, then wrist positive
+    /// before negative, then elbow positive before negative (the course's order).
+    pub fn index(self) -> usize {
+        usize::from(!self.shoulder_front) * 4 + usize::from(!self.wrist_positive) * 2 + usize::from(!self.elbow_positive)
+    }
+
+    /// The branch at `index` of the canonical order.
+    pub fn from_index(index: usize) -> Branch {
+        Branch {
+            shoulder_front: index & 4 == 0,
+            wrist_positive: index & 2 == 0,
+            elbow_positive: index & 1 == 0,
+        }
+    }
+
+    /// The wire labels: `shoulder` front/back, `wrist` and `elbow` positive/negative.
+    pub fn labels(self) -> BranchLabels {
+        &BRANCH_LABELS[self.index()]
+    }
+
+    /// The canonical index of labels made by [`Branch::labels`] (8 for others).
+    pub fn index_of_labels(labels: BranchLabels) -> usize {
+        BRANCH_LABELS
+            .iter()
+            .position(|l| std::ptr::eq(l.as_slice(), labels) || l.as_slice() == labels)
+            .unwrap_or(BRANCH_LABELS.len())
+    }
+}
+
+/// A singular configuration of a solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Singularity {
+    /// The shoulder branches coincide, or the wrist centre is on axis 1 and q1 is free.
+    Shoulder,
+    /// Axes 4 and 6 are aligned (sin q5 = 0 for the course): q6 is free.
+    Wrist,
+    /// Full stretch or full fold: the elbow branches coincide.
+    Elbow,
+}
+
+impl Singularity {
+    /// The wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Singularity::Shoulder => "shoulder",
+            Singularity::Wrist => "wrist",
+            Singularity::Elbow => "elbow",
+        }
+    }
+}
 
 /// Name of the family in summaries and answers.
 pub const FAMILY: &str = "three_parallel_two_intersecting";
@@ -105,6 +191,8 @@ pub struct ThreeParallel {
     /// q3 at full stretch and q5 at the wrist singularity: the branch boundaries.
     q3_straight: f64,
     q5_singular: f64,
+    /// Least and greatest distance between axes 2 and 4 the elbow can make, normal to them (m).
+    reach: (f64, f64),
     /// How close the URDF is to the ideal geometry.
     pub checks: FamilyChecks,
     /// The course's d1…d6, when the layout is UR's.
@@ -122,15 +210,62 @@ pub struct SolveTolerances {
     pub singular: f64,
 }
 
-/// Why no branch reached the target.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Unreachable {
-    /// The wrist centre is nearer to axis 1 than the arm's offset along axes 2–4.
-    Shoulder,
-    /// No wrist angle gives the orientation.
-    Wrist,
-    /// The wrist centre is beyond the reach of the upper arm and forearm on every branch.
-    Elbow,
+/// Why a branch is absent from a solve, with the numbers behind it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Absence {
+    /// The wrist centre is nearer to axis 1 than the arm's offset along axes 2–4: no q1.
+    ShoulderOutOfReach { distance_m: f64, offset_m: f64 },
+    /// The two shoulder branches coincide (shoulder singularity).
+    ShoulderCoincides,
+    /// No wrist angle gives the orientation on this shoulder branch.
+    WristUnreachable,
+    /// The two wrist branches coincide (wrist singularity).
+    WristCoincides,
+    /// The wrist is too far from (or too near to) the shoulder for the upper arm and forearm.
+    ElbowOutOfReach { distance_m: f64, min_m: f64, max_m: f64 },
+    /// The two elbow branches coincide (full stretch or full fold).
+    ElbowCoincides,
+}
+
+impl fmt::Display for Absence {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Absence::ShoulderOutOfReach { distance_m, offset_m } => write!(
+                f,
+                "the target is out of reach of the shoulder: the wrist centre is {distance_m:.4} m from axis 1, \
+                 closer to axis 1 than the arm's offset of {offset_m:.4} m along axes 2-4"
+            ),
+            Absence::ShoulderCoincides => write!(
+                f,
+                "coincides with the other shoulder branch (shoulder singularity: the wrist centre is on the boundary \
+                 of the shoulder's reach or on axis 1)"
+            ),
+            Absence::WristUnreachable => write!(f, "the target orientation cannot be reached at this position"),
+            Absence::WristCoincides => write!(
+                f,
+                "coincides with the other wrist branch (wrist singularity: axes 4 and 6 are aligned)"
+            ),
+            Absence::ElbowOutOfReach { distance_m, min_m, max_m } => {
+                if distance_m > max_m {
+                    write!(
+                        f,
+                        "the target is out of reach: the elbow cannot reach, the wrist centre is \
+                         {distance_m:.4} m from the shoulder, beyond a2 + a3 = {max_m:.4} m"
+                    )
+                } else {
+                    write!(
+                        f,
+                        "the target is out of reach: the elbow cannot fold that far, the wrist centre is \
+                         {distance_m:.4} m from the shoulder, nearer than |a2 - a3| = {min_m:.4} m"
+                    )
+                }
+            }
+            Absence::ElbowCoincides => write!(
+                f,
+                "coincides with the other elbow branch (elbow singularity: the arm is fully stretched or folded)"
+            ),
+        }
+    }
 }
 
 /// One solution of [`ThreeParallel::solve`].
@@ -142,19 +277,50 @@ pub struct RawSolution {
     pub singular: Option<Singularity>,
 }
 
-/// Up to eight solutions, on the stack, in branch order.
+/// Up to eight solutions, on the stack, in branch order, and why the others are absent.
 #[derive(Debug, Clone, Copy)]
 pub struct Solutions {
     items: [RawSolution; 8],
     len: usize,
-    /// Set when there is no solution.
-    pub unreachable: Option<Unreachable>,
+    /// Per branch (by [`Branch::index`]): why it is absent, when it is.
+    absent: [Option<Absence>; 8],
 }
 
 impl Solutions {
     /// The solutions found.
     pub fn as_slice(&self) -> &[RawSolution] {
         &self.items[..self.len]
+    }
+
+    /// The absent branches, in canonical order, with the reason for each.
+    pub fn absent(&self) -> impl Iterator<Item = (Branch, Absence)> + '_ {
+        (0..8).filter_map(|i| {
+            let present = self.as_slice().iter().any(|s| s.branch.index() == i);
+            match self.absent[i] {
+                Some(a) if !present => Some((Branch::from_index(i), a)),
+                _ => None,
+            }
+        })
+    }
+
+    /// When there is no solution at all: the reason of the first absent branch.
+    pub fn unreachable(&self) -> Option<Absence> {
+        if self.len > 0 {
+            return None;
+        }
+        self.absent.iter().flatten().next().copied()
+    }
+
+    fn mark_absent(&mut self, shoulder: Option<bool>, wrist: Option<bool>, elbow: Option<bool>, why: Absence) {
+        for i in 0..8 {
+            let b = Branch::from_index(i);
+            let matches = shoulder.is_none_or(|s| s == b.shoulder_front)
+                && wrist.is_none_or(|w| w == b.wrist_positive)
+                && elbow.is_none_or(|e| e == b.elbow_positive);
+            if matches && self.absent[i].is_none() {
+                self.absent[i] = Some(why);
+            }
+        }
     }
 
     fn push(&mut self, s: RawSolution) {
@@ -165,60 +331,7 @@ impl Solutions {
     }
 }
 
-/// Angle in (−π, π].
-#[inline]
-pub fn wrap(x: f64) -> f64 {
-    let y = x.rem_euclid(TAU);
-    if y > PI {
-        y - TAU
-    } else {
-        y
-    }
-}
-
-/// `rot(k, θ)` as a matrix (Rodrigues).
-#[inline]
-fn rotation(k: &Vector3<f64>, theta: f64) -> Matrix3<f64> {
-    let (s, c) = theta.sin_cos();
-    let t = 1.0 - c;
-    let (x, y, z) = (k.x, k.y, k.z);
-    Matrix3::new(
-        t * x * x + c,
-        t * x * y - s * z,
-        t * x * z + s * y,
-        t * x * y + s * z,
-        t * y * y + c,
-        t * y * z - s * x,
-        t * x * z - s * y,
-        t * y * z + s * x,
-        t * z * z + c,
-    )
-}
-
-/// Angle between two lines' directions, ignoring their sense.
-fn line_angle(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
-    a.cross(b).norm().atan2(a.dot(b).abs())
-}
-
-/// Closest points of the lines `p + t·u` and `q + s·v` (unit, non-parallel directions).
-fn closest_points(
-    p: &Vector3<f64>,
-    u: &Vector3<f64>,
-    q: &Vector3<f64>,
-    v: &Vector3<f64>,
-) -> (Vector3<f64>, Vector3<f64>) {
-    let w0 = p - q;
-    let b = u.dot(v);
-    let (d, e) = (u.dot(&w0), v.dot(&w0));
-    let denom = 1.0 - b * b;
-    let t = (b * e - d) / denom;
-    let s = (e - b * d) / denom;
-    (p + u * t, q + v * s)
-}
-
-fn perpendicular_part(v: &Vector3<f64>, axis: &Vector3<f64>) -> Vector3<f64> {
-    v - axis * axis.dot(v)
-}
+pub use crate::kinematics::geometry::wrap;
 
 impl ThreeParallel {
     /// Checks the family's geometry on the zero-configuration axes `(h_i, p_i)` and tip pose
@@ -297,7 +410,11 @@ impl ThreeParallel {
                 d6: h6.dot(&(m.translation.vector - c)).abs(),
             }
         });
+        // In the plane normal to h the elbow spans distances |a2 − a3| ..= a2 + a3 between
+        // axes 2 and 4 (along h the distance is fixed by q1's subproblem).
+        let reach = ((upper.norm() - fore.norm()).abs(), upper.norm() + fore.norm());
         Ok(ThreeParallel {
+            reach,
             h1,
             h,
             h3: h * s3,
@@ -380,7 +497,7 @@ impl ThreeParallel {
         let mut out = Solutions {
             items: [empty; 8],
             len: 0,
-            unreachable: None,
+            absent: [None; 8],
         };
         let r06 = target.rotation.matrix() * self.m_rotation_t;
         let w = target.translation.vector - self.p1 - r06 * self.pc_t;
@@ -390,24 +507,37 @@ impl ThreeParallel {
             Roots::Double(a) => ([a, a], 1),
             Roots::Any => ([free_q1, free_q1], 1),
             Roots::None => {
-                out.unreachable = Some(Unreachable::Shoulder);
+                let h_off_axis1 = perpendicular_part(&self.h, &self.h1).norm();
+                let along = self.h.dot(&self.h1) * self.h1.dot(&w);
+                let why = Absence::ShoulderOutOfReach {
+                    distance_m: perpendicular_part(&w, &self.h1).norm(),
+                    offset_m: (self.d - along).abs() / h_off_axis1,
+                };
+                out.mark_absent(None, None, None, why);
                 return out;
             }
         };
-        let mut reached_wrist = false;
+        let mut fronts_seen = [false; 2];
         for &q1 in &q1_roots[..shoulder_singular] {
             let r1 = rotation(&self.h1, q1);
             let r1t_w = r1.transpose() * w;
             let front = self.front.dot(&r1t_w) >= 0.0;
+            fronts_seen[usize::from(front)] = true;
             let r1t_r06 = r1.transpose() * r06;
             let (q5_roots, n5) = match self.wrist_roots(&(r1t_r06 * self.h6), tol) {
                 Roots::Two(a, b) => ([a, b], 2),
                 Roots::Double(a) => ([a, a], 1),
-                Roots::Any | Roots::None => continue,
+                Roots::Any | Roots::None => {
+                    out.mark_absent(Some(front), None, None, Absence::WristUnreachable);
+                    continue;
+                }
             };
-            reached_wrist = true;
             let r06t_r1_h = r1t_r06.transpose() * self.h;
             for &q5 in &q5_roots[..n5] {
+                let wrist_positive = (q5 - self.q5_singular).sin() >= 0.0;
+                if n5 == 1 {
+                    out.mark_absent(Some(front), Some(!wrist_positive), None, Absence::WristCoincides);
+                }
                 let r5 = rotation(&self.h5, q5);
                 let r5t_h = r5.transpose() * self.h;
                 let (q6, wrist_singular) = match sp1(&self.h6, &r06t_r1_h, &r5t_h, tol.singular) {
@@ -421,9 +551,26 @@ impl ThreeParallel {
                 let (q3_roots, n3) = match sp3(&self.h3, &self.p34, &(-self.p23), v.norm_squared(), &tol.roots) {
                     Roots::Two(a, b) => ([a, b], 2),
                     Roots::Double(a) => ([a, a], 1),
-                    Roots::Any | Roots::None => continue,
+                    Roots::Any | Roots::None => {
+                        let why = Absence::ElbowOutOfReach {
+                            distance_m: perpendicular_part(&v, &self.h).norm(),
+                            min_m: self.reach.0,
+                            max_m: self.reach.1,
+                        };
+                        out.mark_absent(Some(front), Some(wrist_positive), None, why);
+                        continue;
+                    }
                 };
                 for &q3 in &q3_roots[..n3] {
+                    let elbow_positive = (q3 - self.q3_straight).sin() >= 0.0;
+                    if n3 == 1 {
+                        out.mark_absent(
+                            Some(front),
+                            Some(wrist_positive),
+                            Some(!elbow_positive),
+                            Absence::ElbowCoincides,
+                        );
+                    }
                     let arm = self.p23 + rotation(&self.h3, q3) * self.p34;
                     let q2 = sp1(&self.h, &arm, &v, 1e-12).unwrap_or(0.0);
                     let q4 = self.s4 * (theta234 - q2 - self.s3 * q3);
@@ -439,28 +586,22 @@ impl ThreeParallel {
                     let q = [wrap(q1), wrap(q2), wrap(q3), wrap(q4), wrap(q5), wrap(q6)];
                     let branch = Branch {
                         shoulder_front: front,
-                        wrist_positive: (q5 - self.q5_singular).sin() >= 0.0,
-                        elbow_positive: (q3 - self.q3_straight).sin() >= 0.0,
+                        wrist_positive,
+                        elbow_positive,
                     };
                     out.push(RawSolution { q, branch, singular });
                 }
             }
         }
-        if out.len == 0 {
-            out.unreachable = Some(if reached_wrist {
-                Unreachable::Elbow
-            } else {
-                Unreachable::Wrist
-            });
+        if shoulder_singular == 1 {
+            for front in [true, false] {
+                if !fronts_seen[usize::from(front)] {
+                    out.mark_absent(Some(front), None, None, Absence::ShoulderCoincides);
+                }
+            }
         }
         // Branch order; at most eight items, so an insertion sort.
-        let key = |s: &RawSolution| {
-            (
-                !s.branch.shoulder_front,
-                !s.branch.wrist_positive,
-                !s.branch.elbow_positive,
-            )
-        };
+        let key = |s: &RawSolution| s.branch.index();
         for i in 1..out.len {
             let mut j = i;
             while j > 0 && key(&out.items[j - 1]) > key(&out.items[j]) {

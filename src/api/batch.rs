@@ -1,0 +1,78 @@
+//! The one single-or-batch shape shared by `/fk` and `/ik`: exactly one of a single input
+//! (`q`, `target`) and a list (`qs`, `targets`); a batch runs off the async runtime and
+//! answers per item.
+
+use super::dto::batch::ItemError;
+use super::{ApiError, AppState};
+
+/// A request's single input or its batch.
+pub enum OneOrBatch<S, B> {
+    One(S),
+    Batch(B),
+}
+
+/// Exactly one of `one` (field `names.0`) and `batch` (field `names.1`); `shapes` says what
+/// a single input looks like, for the message when both are missing.
+pub fn one_or_batch<S, B>(
+    one: Option<S>,
+    batch: Option<B>,
+    names: (&'static str, &'static str),
+    shapes: &str,
+) -> Result<OneOrBatch<S, B>, ApiError> {
+    let (single, list) = names;
+    match (one, batch) {
+        (Some(one), None) => Ok(OneOrBatch::One(one)),
+        (None, Some(batch)) => Ok(OneOrBatch::Batch(batch)),
+        (Some(_), Some(_)) => Err(ApiError::invalid(
+            single,
+            format!("give either {single} (one) or {list} (a batch), not both"),
+        )),
+        (None, None) => Err(ApiError::invalid(
+            single,
+            format!("give {single} ({shapes}) or {list} (a list of them)"),
+        )),
+    }
+}
+
+/// One answer per batch item: its result or its own problem.
+pub fn per_item<I, T>(items: &[I], mut answer: impl FnMut(usize, &I) -> Result<T, ApiError>) -> Vec<Result<T, ItemError>> {
+    items
+        .iter()
+        .enumerate()
+        .map(|(index, item)| {
+            answer(index, item).map_err(|e| ItemError {
+                index,
+                error: e.problem(),
+            })
+        })
+        .collect()
+}
+
+/// Refuses a batch longer than the configured limit.
+pub fn check_batch_len(state: &AppState, field: &'static str, len: usize) -> Result<(), ApiError> {
+    let max = state.limits.max_batch;
+    if len > max {
+        return Err(ApiError::invalid(
+            field,
+            format!("at most {max} entries per request, got {len}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Refuses a request whose answer would exceed the configured response size, before any
+/// work is done.
+pub fn check_response_bytes(state: &AppState, field: &'static str, estimate: usize, what: &str) -> Result<(), ApiError> {
+    let max = state.limits.max_response_bytes;
+    if estimate > max {
+        return Err(ApiError::ResponseTooLarge {
+            field,
+            detail: format!(
+                "{what} would answer about {} MiB, over the limit of {} MiB per response; split the request",
+                estimate.div_ceil(1 << 20),
+                max >> 20
+            ),
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,98 @@
+//! `POST /fk`.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::batch::ItemError;
+use super::input::{JointRows, JointValues};
+use super::{AngleUnit, Matrix4Rows, Pose, Quaternion};
+
+/// `POST /fk`: give exactly one of `q` and `qs`.
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"robot": "cobot", "q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6]}))]
+pub struct FkRequest {
+    /// Robot id (from `POST /robots` or `GET /robots`); default `cobot`.
+    pub robot: Option<String>,
+    /// One configuration, base to tip (rad, or degrees with `angle_unit: "deg"`; m for
+    /// prismatic joints). A single number is accepted for a one-joint chain.
+    #[schema(value_type = Option<Vec<f64>>, example = json!([0.5, 1.0, -0.8, 0.2, -0.4, 0.6]))]
+    pub q: Option<JointValues>,
+    /// A batch of configurations, each answered on its own (see `poses`). A flat array of
+    /// numbers is one configuration (one per number for a one-joint chain).
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    pub qs: Option<JointRows>,
+    /// Base link; default the root link.
+    pub base: Option<String>,
+    /// Tip link; default the robot's default tip (see `GET /robots/{id}`).
+    pub tip: Option<String>,
+    /// Also return the pose of every link in the base frame.
+    #[serde(default)]
+    pub frames: bool,
+    /// `rad` (default) or `deg`, for `q`, `qs` and the answer's `rpy`.
+    #[serde(default)]
+    pub angle_unit: AngleUnit,
+}
+
+/// The pose of one link.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct LinkFrame {
+    pub link: String,
+    #[serde(flatten)]
+    pub pose: Pose,
+}
+
+/// One configuration's result in a batch.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct FkPose {
+    #[serde(flatten)]
+    pub pose: Pose,
+    /// Every link's pose in the base frame (with `frames: true`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames: Option<Vec<LinkFrame>>,
+}
+
+/// One item of `poses`: the pose, or the item's own problem.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[serde(untagged)]
+pub enum FkItem {
+    Pose(FkPose),
+    Error(ItemError),
+}
+
+/// `POST /fk` answer: the tip pose in the base frame. For `q` the pose fields (and, with
+/// `frames: true`, `frames`) are present; for `qs` only `poses` is.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct FkResponse {
+    pub robot: String,
+    pub base: String,
+    pub tip: String,
+    /// Names of the joints of `q`, base to tip.
+    pub joints: Vec<String>,
+    /// The unit of `rpy` (and of the request's joint values).
+    pub angle_unit: AngleUnit,
+    /// For `q`: 4×4 homogeneous transform of the tip in the base frame, row-major.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    pub pose: Option<Matrix4Rows>,
+    /// For `q`: translation `[x, y, z]` in metres.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub position: Option<[f64; 3]>,
+    /// For `q`: rotation as a unit quaternion with `w >= 0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub quaternion: Option<Quaternion>,
+    /// For `q`: rotation as `[roll, pitch, yaw]`, in `angle_unit`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rpy: Option<[f64; 3]>,
+    /// For `q` with `frames: true`: every link's pose in the base frame, document order.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames: Option<Vec<LinkFrame>>,
+    /// For `qs`: one result per configuration, in order; a configuration that cannot be
+    /// answered has `{"index", "error"}` instead.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub poses: Option<Vec<FkItem>>,
+    /// Things worth knowing, e.g. joint values outside the URDF limits (degrees sent as
+    /// radians?).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
+}

@@ -1,0 +1,266 @@
+//! `POST /ik`, and the IK part of a chain's summary.
+
+use serde::{Deserialize, Serialize, Serializer};
+use utoipa::ToSchema;
+
+use super::batch::ItemError;
+use super::input::{JointValues, Target};
+use super::AngleUnit;
+use crate::kinematics::ik::{BranchLabels, IkAnswer, Solver};
+use crate::kinematics::Chain;
+
+/// What to do with IK solutions outside the joint limits.
+#[derive(Debug, Clone, Copy, Deserialize, ToSchema, Default, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum LimitsModeDto {
+    /// Return them with `within_limits: false`.
+    #[default]
+    Flag,
+    /// Drop them (and move the others by 2π into the limits where needed).
+    Enforce,
+}
+
+/// `POST /ik`: give exactly one of `target` and `targets`.
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"robot": "cobot", "target": [[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0.0, 0.0, 0.0, 1.0]]}))]
+pub struct IkRequest {
+    /// Robot id (from `POST /robots` or `GET /robots`); default `cobot`.
+    pub robot: Option<String>,
+    /// The tip pose in the base frame.
+    pub target: Option<Target>,
+    /// A batch of targets, each answered on its own (see `results`). A single 4×4 matrix is
+    /// accepted as one target.
+    #[schema(value_type = Option<Vec<Target>>)]
+    pub targets: Option<Vec<serde_json::Value>>,
+    /// Base link; default the root link.
+    pub base: Option<String>,
+    /// Tip link; default the robot's default tip.
+    pub tip: Option<String>,
+    /// Joint values to stay near (in `angle_unit`): each angle is moved by multiples of 2π
+    /// toward the seed where the limits allow, and joints left free by a singularity take
+    /// the seed's value.
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub seed: Option<JointValues>,
+    /// `flag` (default) or `enforce`.
+    #[serde(default)]
+    pub limits: LimitsModeDto,
+    /// `rad` (default) or `deg`, for `seed`, a target's `rpy` and the returned solutions.
+    #[serde(default)]
+    pub angle_unit: AngleUnit,
+}
+
+/// A solution's branch: labels as the solver family defines them, in its order. For UR-style
+/// arms `shoulder` (`front`/`back`: the wrist centre lies on the side the upper arm points to
+/// at q = 0, or not), `wrist` (`positive` when sin q5 ≥ 0, measured from the wrist
+/// singularity) and `elbow` (`positive` when sin q3 ≥ 0, measured from full stretch).
+#[derive(Debug, Clone, Copy, ToSchema)]
+#[schema(value_type = std::collections::HashMap<String, String>, example = json!({"shoulder": "front", "wrist": "positive", "elbow": "positive"}))]
+pub struct BranchDto(pub BranchLabels);
+
+impl Serialize for BranchDto {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_map(self.0.iter().copied())
+    }
+}
+
+/// How far the FK of a solution is from the target.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct ResidualDto {
+    /// Distance between the positions (m).
+    pub position_m: f64,
+    /// Angle between the orientations (rad, whatever the `angle_unit`).
+    pub rotation_rad: f64,
+}
+
+/// Quality of one solution.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct IkDetail {
+    /// The branch, for families that have branches.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub branch: Option<BranchDto>,
+    /// Whether every joint (up to multiples of 2π) is within its URDF limits.
+    pub within_limits: bool,
+    /// `null`, or the kind of singularity (for UR-style arms `"wrist"`, `"shoulder"` or
+    /// `"elbow"`).
+    #[schema(value_type = Option<String>, example = json!(null))]
+    pub singular: Option<&'static str>,
+    pub residual: ResidualDto,
+}
+
+/// A branch of the family's full set that the answer lacks, and why.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct MissingBranchDto {
+    pub branch: BranchDto,
+    /// Plain words with the numbers behind them.
+    #[schema(example = "the elbow cannot reach: the wrist centre is 0.8531 m from the shoulder, beyond a2 + a3 = 0.8172 m")]
+    pub reason: String,
+}
+
+/// Solutions for one target.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct IkResult {
+    /// Joint vectors (in `angle_unit`; m for prismatic joints), base to tip, in branch order.
+    pub solutions: Vec<Vec<f64>>,
+    /// One entry per solution.
+    pub details: Vec<IkDetail>,
+    /// Why there is no solution (only when `solutions` is empty).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// Branches of the family's full set that are absent, each with the reason.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub missing: Vec<MissingBranchDto>,
+}
+
+impl IkResult {
+    /// The wire form of `answer`, angles in `unit`.
+    pub fn new(answer: IkAnswer, chain: &Chain, unit: AngleUnit) -> Self {
+        let details = answer
+            .solutions
+            .iter()
+            .map(|s| IkDetail {
+                branch: s.branch.map(BranchDto),
+                within_limits: s.within_limits,
+                singular: s.singular,
+                residual: s.residual.map_or(
+                    ResidualDto {
+                        position_m: 0.0,
+                        rotation_rad: 0.0,
+                    },
+                    |r| ResidualDto {
+                        position_m: r.position_m,
+                        rotation_rad: r.rotation_rad,
+                    },
+                ),
+            })
+            .collect();
+        let solutions = answer
+            .solutions
+            .into_iter()
+            .map(|s| {
+                let mut q = s.q;
+                unit.q_from_rad(chain, &mut q);
+                q
+            })
+            .collect();
+        IkResult {
+            solutions,
+            details,
+            reason: answer.reason,
+            missing: answer
+                .missing
+                .into_iter()
+                .map(|m| MissingBranchDto {
+                    branch: BranchDto(m.branch),
+                    reason: m.reason,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// One item of `results`: the solutions, or the item's own problem.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[serde(untagged)]
+pub enum IkItem {
+    Result(IkResult),
+    Error(ItemError),
+}
+
+/// `POST /ik` answer. For `target` the fields `solutions`, `details` (with `reason` and
+/// `missing`) are present; for `targets`, `results`.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct IkResponse {
+    pub robot: String,
+    pub base: String,
+    pub tip: String,
+    /// Names of the joints of each solution, base to tip.
+    pub joints: Vec<String>,
+    #[schema(example = "analytic")]
+    pub method: &'static str,
+    #[schema(example = "three_parallel_two_intersecting")]
+    pub family: &'static str,
+    /// The unit of the solutions' angles.
+    pub angle_unit: AngleUnit,
+    /// For `target`: the joint vectors, in branch order.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solutions: Option<Vec<Vec<f64>>>,
+    /// For `target`: one entry per solution.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub details: Option<Vec<IkDetail>>,
+    /// For `target`: why there is no solution (only when `solutions` is empty).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// For `target`: branches of the family's full set that are absent, with the reason.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub missing: Option<Vec<MissingBranchDto>>,
+    /// For `targets`: one item per target, in order; a target that cannot be answered has
+    /// `{"index", "error"}` instead.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub results: Option<Vec<IkItem>>,
+}
+
+/// The course's parameters of a UR-style arm (m).
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct CourseParametersDto {
+    pub d1: f64,
+    pub a2: f64,
+    pub a3: f64,
+    pub d4: f64,
+    pub d5: f64,
+    pub d6: f64,
+}
+
+/// How far the URDF is from the family's ideal geometry.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct FamilyChecksDto {
+    pub parallel_2_3_rad: f64,
+    pub parallel_2_4_rad: f64,
+    pub distance_5_6_m: f64,
+}
+
+/// The IK solver of a chain.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct IkSummary {
+    /// `"analytic"`, or `null` when no closed form applies.
+    pub method: Option<&'static str>,
+    /// The geometry family, e.g. `three_parallel_two_intersecting`.
+    pub family: Option<&'static str>,
+    /// Why no closed form applies (which test failed, by how much).
+    pub reason: Option<String>,
+    /// The course's d1…d6, where they apply.
+    pub parameters: Option<CourseParametersDto>,
+    pub checks: Option<FamilyChecksDto>,
+}
+
+impl From<&Solver> for IkSummary {
+    fn from(solver: &Solver) -> Self {
+        match solver {
+            Solver::ThreeParallel(s) => IkSummary {
+                method: solver.method(),
+                family: solver.family(),
+                reason: None,
+                parameters: s.course.map(|p| CourseParametersDto {
+                    d1: p.d1,
+                    a2: p.a2,
+                    a3: p.a3,
+                    d4: p.d4,
+                    d5: p.d5,
+                    d6: p.d6,
+                }),
+                checks: Some(FamilyChecksDto {
+                    parallel_2_3_rad: s.checks.parallel_2_3_rad,
+                    parallel_2_4_rad: s.checks.parallel_2_4_rad,
+                    distance_5_6_m: s.checks.distance_5_6_m,
+                }),
+            },
+            Solver::None { reason } => IkSummary {
+                method: None,
+                family: None,
+                reason: Some(reason.clone()),
+                parameters: None,
+                checks: None,
+            },
+        }
+    }
+}

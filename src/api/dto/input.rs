@@ -1,0 +1,215 @@
+//! Request inputs that accept the shapes clients actually send: a scalar for a one-joint
+//! `q`, a flat list for a one-row `qs` (MATLAB's `jsonencode` writes both), and a target in
+//! any of its three forms, parsed by serde into one typed enum whose schema is the one the
+//! OpenAPI document shows.
+
+use std::fmt;
+
+use nalgebra::{IsometryMatrix3, Matrix4};
+use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::{AngleUnit, Matrix4Rows, Quaternion};
+use crate::kinematics::{ik, KinematicsError};
+
+/// Joint values: an array of numbers, or one number for a one-joint chain.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct JointValues(pub Vec<f64>);
+
+impl<'de> Deserialize<'de> for JointValues {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        match Row::deserialize(deserializer)? {
+            Row::Scalar(v) => Ok(JointValues(vec![v])),
+            Row::Values(v) => Ok(JointValues(v)),
+        }
+    }
+}
+
+/// One entry of a list of joint rows: a number or an array of numbers.
+enum Row {
+    Scalar(f64),
+    Values(Vec<f64>),
+}
+
+impl<'de> Deserialize<'de> for Row {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct RowVisitor;
+        impl<'de> Visitor<'de> for RowVisitor {
+            type Value = Row;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number or an array of numbers")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Row, E> {
+                Ok(Row::Scalar(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Row, E> {
+                Ok(Row::Scalar(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Row, E> {
+                Ok(Row::Scalar(v as f64))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Row, A::Error> {
+                let mut values = Vec::with_capacity(seq.size_hint().unwrap_or(8).min(64));
+                while let Some(v) = seq.next_element::<f64>()? {
+                    values.push(v);
+                }
+                Ok(Row::Values(values))
+            }
+        }
+        deserializer.deserialize_any(RowVisitor)
+    }
+}
+
+/// A batch of configurations: an array of arrays, or (MATLAB's shape for one row, or for a
+/// one-joint chain) a flat array of numbers.
+#[derive(Debug, Clone, PartialEq)]
+pub enum JointRows {
+    Rows(Vec<Vec<f64>>),
+    Flat(Vec<f64>),
+}
+
+impl JointRows {
+    /// The rows for a chain of `dof` joints: a flat list is one row, or one row per number
+    /// for a one-joint chain.
+    pub fn into_rows(self, dof: usize) -> Vec<Vec<f64>> {
+        match self {
+            JointRows::Rows(rows) => rows,
+            JointRows::Flat(values) if dof == 1 => values.into_iter().map(|v| vec![v]).collect(),
+            JointRows::Flat(values) => vec![values],
+        }
+    }
+
+    /// Number of rows before [`JointRows::into_rows`] (a flat list counts its numbers).
+    pub fn len(&self) -> usize {
+        match self {
+            JointRows::Rows(rows) => rows.len(),
+            JointRows::Flat(values) => values.len(),
+        }
+    }
+
+    /// Whether there is no row.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+impl<'de> Deserialize<'de> for JointRows {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct RowsVisitor;
+        impl<'de> Visitor<'de> for RowsVisitor {
+            type Value = JointRows;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an array of joint-value arrays")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<JointRows, A::Error> {
+                let mut rows = Vec::new();
+                let mut flat = Vec::new();
+                while let Some(row) = seq.next_element::<Row>()? {
+                    match row {
+                        Row::Values(v) if flat.is_empty() => rows.push(v),
+                        Row::Scalar(v) if rows.is_empty() => flat.push(v),
+                        _ => {
+                            return Err(de::Error::custom(
+                                "mixes numbers and arrays: give an array of rows, [[q1, q2, …], …]",
+                            ))
+                        }
+                    }
+                }
+                Ok(if flat.is_empty() {
+                    JointRows::Rows(rows)
+                } else {
+                    JointRows::Flat(flat)
+                })
+            }
+        }
+        deserializer.deserialize_seq(RowsVisitor)
+    }
+}
+
+/// A target pose, in one of three forms (the shape tells which).
+#[derive(Debug, Clone, Serialize, ToSchema, PartialEq)]
+#[serde(untagged)]
+#[schema(example = json!([[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0.0, 0.0, 0.0, 1.0]]))]
+pub enum Target {
+    /// A 4×4 homogeneous transform, row-major; the bottom row must be `[0, 0, 0, 1]` and the
+    /// rotation orthonormal within 1e-3 (it is projected onto the nearest rotation).
+    #[schema(value_type = Vec<Vec<f64>>)]
+    Matrix(Matrix4Rows),
+    /// Position (m) and unit quaternion (norm within 1e-3 of 1; it is normalised).
+    PositionQuaternion { position: [f64; 3], quaternion: Quaternion },
+    /// Position (m) and `[roll, pitch, yaw]` in the request's `angle_unit`.
+    PositionRpy { position: [f64; 3], rpy: [f64; 3] },
+}
+
+/// The object forms of [`Target`], as read.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TargetObject {
+    position: [f64; 3],
+    quaternion: Option<Quaternion>,
+    rpy: Option<[f64; 3]>,
+}
+
+/// The forms a target may take, for messages.
+pub const TARGET_SHAPES: &str =
+    "a 4×4 matrix (an array of 4 rows), {\"position\", \"quaternion\"} or {\"position\", \"rpy\"}";
+
+impl<'de> Deserialize<'de> for Target {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct TargetVisitor;
+        impl<'de> Visitor<'de> for TargetVisitor {
+            type Value = Target;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(TARGET_SHAPES)
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Target, A::Error> {
+                let mut rows = [[0.0; 4]; 4];
+                let mut n = 0;
+                while let Some(row) = seq.next_element::<[f64; 4]>()? {
+                    if n < 4 {
+                        rows[n] = row;
+                    }
+                    n += 1;
+                }
+                if n != 4 {
+                    return Err(de::Error::custom(format!("a 4×4 matrix needs 4 rows, got {n}")));
+                }
+                Ok(Target::Matrix(rows))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Target, A::Error> {
+                let object = TargetObject::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                match (object.quaternion, object.rpy) {
+                    (Some(quaternion), None) => Ok(Target::PositionQuaternion {
+                        position: object.position,
+                        quaternion,
+                    }),
+                    (None, Some(rpy)) => Ok(Target::PositionRpy {
+                        position: object.position,
+                        rpy,
+                    }),
+                    (Some(_), Some(_)) => Err(de::Error::custom("give either `quaternion` or `rpy`, not both")),
+                    (None, None) => Err(de::Error::custom("missing field `quaternion` or `rpy`")),
+                }
+            }
+        }
+        deserializer.deserialize_any(TargetVisitor)
+    }
+}
+
+impl Target {
+    /// The rigid transform, with RPY read in `unit`; the error names the defect.
+    pub fn to_isometry(&self, unit: AngleUnit) -> Result<IsometryMatrix3<f64>, KinematicsError> {
+        match self {
+            Target::Matrix(rows) => {
+                let m = Matrix4::from_fn(|r, c| rows[r][c]);
+                ik::target_from_matrix(&m)
+            }
+            Target::PositionQuaternion { position, quaternion } => {
+                let Quaternion { w, x, y, z } = *quaternion;
+                ik::target_from_quaternion(*position, [w, x, y, z])
+            }
+            Target::PositionRpy { position, rpy } => Ok(ik::target_from_rpy(*position, rpy.map(|a| unit.to_rad(a)))),
+        }
+    }
+}

@@ -1,0 +1,160 @@
+//! Wire types: what the JSON API reads and writes, with their OpenAPI schemas, one module
+//! per resource.
+//!
+//! Matrices are row-major arrays of rows; quaternions are `{"w","x","y","z"}`; RPY is
+//! `[roll, pitch, yaw]` with `R = Rz(yaw)·Ry(pitch)·Rx(roll)`. Units: m, rad (or degrees
+//! with `"angle_unit": "deg"`), kg.
+
+pub mod batch;
+pub mod fk;
+pub mod ik;
+pub mod input;
+pub mod robots;
+
+use nalgebra::{IsometryMatrix3, UnitQuaternion};
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use crate::kinematics::Chain;
+use crate::model::Robot;
+
+/// A 4×4 homogeneous transform, row-major (`pose[0]` is the first row).
+pub type Matrix4Rows = [[f64; 4]; 4];
+
+/// A unit quaternion.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, ToSchema, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Quaternion {
+    pub w: f64,
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+/// The unit of angles in a request and its answer: joint values of rotational joints, seeds,
+/// RPY. Prismatic joints stay in metres; residuals stay in radians.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, ToSchema, Default, PartialEq, Eq)]
+pub enum AngleUnit {
+    /// Radians (the default).
+    #[default]
+    #[serde(rename = "rad", alias = "radian", alias = "radians")]
+    Rad,
+    /// Degrees.
+    #[serde(rename = "deg", alias = "degree", alias = "degrees")]
+    Deg,
+}
+
+impl AngleUnit {
+    /// An angle in this unit, in radians.
+    pub fn to_rad(self, angle: f64) -> f64 {
+        match self {
+            AngleUnit::Rad => angle,
+            AngleUnit::Deg => angle.to_radians(),
+        }
+    }
+
+    /// An angle in radians, in this unit.
+    pub fn from_rad(self, angle: f64) -> f64 {
+        match self {
+            AngleUnit::Rad => angle,
+            AngleUnit::Deg => angle.to_degrees(),
+        }
+    }
+
+    /// Joint values in this unit → radians (rotational joints only; prismatic stay in m).
+    pub fn q_to_rad(self, chain: &Chain, q: &mut [f64]) {
+        if self == AngleUnit::Deg {
+            for (v, &rotational) in q.iter_mut().zip(&chain.rotational) {
+                if rotational {
+                    *v = v.to_radians();
+                }
+            }
+        }
+    }
+
+    /// Joint values in radians → this unit (rotational joints only).
+    pub fn q_from_rad(self, chain: &Chain, q: &mut [f64]) {
+        if self == AngleUnit::Deg {
+            for (v, &rotational) in q.iter_mut().zip(&chain.rotational) {
+                if rotational {
+                    *v = v.to_degrees();
+                }
+            }
+        }
+    }
+
+    /// The wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AngleUnit::Rad => "rad",
+            AngleUnit::Deg => "deg",
+        }
+    }
+}
+
+/// A pose in four equivalent forms.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct Pose {
+    /// 4×4 homogeneous transform, row-major.
+    #[schema(value_type = Vec<Vec<f64>>, example = json!([[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0.0, 0.0, 0.0, 1.0]]))]
+    pub pose: Matrix4Rows,
+    /// Translation `[x, y, z]` in metres.
+    pub position: [f64; 3],
+    /// Rotation as a unit quaternion with `w >= 0`.
+    pub quaternion: Quaternion,
+    /// Rotation as `[roll, pitch, yaw]` (URDF convention), in the request's `angle_unit`.
+    pub rpy: [f64; 3],
+}
+
+impl Pose {
+    /// The pose of `t`, with RPY in `unit`.
+    pub fn new(t: &IsometryMatrix3<f64>, unit: AngleUnit) -> Self {
+        let h = t.to_homogeneous();
+        let mut pose = [[0.0; 4]; 4];
+        for (r, row) in pose.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = h[(r, c)];
+            }
+        }
+        let q = UnitQuaternion::from_rotation_matrix(&t.rotation);
+        let sign = if q.w < 0.0 { -1.0 } else { 1.0 };
+        let (roll, pitch, yaw) = t.rotation.euler_angles();
+        let p = t.translation.vector;
+        Pose {
+            pose,
+            position: [p.x, p.y, p.z],
+            quaternion: Quaternion {
+                w: sign * q.w,
+                x: sign * q.i,
+                y: sign * q.j,
+                z: sign * q.k,
+            },
+            rpy: [unit.from_rad(roll), unit.from_rad(pitch), unit.from_rad(yaw)],
+        }
+    }
+
+    /// Whether every number is finite (a non-finite output is never sent).
+    pub fn is_finite(&self) -> bool {
+        self.pose.iter().flatten().all(|v| v.is_finite())
+    }
+}
+
+/// Names of a chain's base, tip and `q` joints, as every kinematic answer reports them.
+pub fn chain_names(robot: &Robot, chain: &Chain) -> (String, String, Vec<String>) {
+    (
+        robot.links[chain.base].name.clone(),
+        robot.links[chain.tip].name.clone(),
+        chain.joints.iter().map(|&j| robot.joints[j].name.clone()).collect(),
+    )
+}
+
+/// `GET /healthz`.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct Health {
+    #[schema(example = "ok")]
+    pub status: &'static str,
+    /// Number of robots loaded (including the built-in one).
+    pub robots: usize,
+    #[schema(example = "0.1.0")]
+    pub version: &'static str,
+}
