@@ -80,6 +80,7 @@ impl Config {
             max_elements: self.max_xml_elements,
             max_tag_bytes: self.max_xml_tag_bytes,
             max_attributes: self.max_xml_attributes,
+            ..ScanLimits::default()
         }
     }
 }

@@ -62,3 +62,8 @@ pub(crate) fn clip(s: &str, max: usize) -> String {
     }
     format!("{}…", &s[..end])
 }
+
+/// How messages name an element of a robot: `joint 'elbow'`, the name clipped.
+pub(crate) fn element_name(kind: &str, name: &str) -> String {
+    format!("{kind} '{}'", clip(name, 80))
+}

@@ -8,8 +8,13 @@
 //! - the joints form a tree with exactly one root link (no cycles, one parent per link);
 //! - every number is finite, every moving joint's axis is a unit vector;
 //! - position limits satisfy `lower <= upper`, masses, efforts and velocities are >= 0,
-//!   inertia tensors are symmetric positive semi-definite;
-//! - a mimic joint names an existing joint other than itself and mimic relations are acyclic.
+//!   inertia tensors are symmetric positive semi-definite up to round-off;
+//! - a mimic joint moves, names an existing moving joint other than itself, and mimic
+//!   relations are acyclic.
+//!
+//! What a real URDF gets wrong without meaning harm is accepted and reported in
+//! [`Robot::warnings`] (a mimic that cannot apply, a visual without usable geometry, an
+//! indefinite inertia, ...); see [`urdf::parse`].
 //!
 //! Units: metres, radians, kilograms. Frames follow URDF: a joint's `origin` is the pose
 //! of the joint frame in the parent link frame, `T = Trans(xyz)·Rz(yaw)·Ry(pitch)·Rx(roll)`,
@@ -177,7 +182,7 @@ pub struct Inertial {
     /// Mass in kg, >= 0.
     pub mass: f64,
     /// Inertia tensor about the centre of mass, in the centre-of-mass frame (kg·m²),
-    /// symmetric positive semi-definite.
+    /// symmetric positive semi-definite (eigenvalues >= -1e-6·(|ixx| + |iyy| + |izz|) - 1e-12).
     pub inertia: Matrix3<f64>,
 }
 
@@ -207,7 +212,8 @@ pub struct Robot {
     pub joints: Vec<Joint>,
     /// The root link (the one link without a parent joint).
     pub root: LinkId,
-    /// Things accepted but worth telling the user (e.g. a revolute joint treated as unlimited).
+    /// Things accepted but worth telling the user (e.g. a revolute joint treated as unlimited,
+    /// a mimic ignored), each starting with the element it concerns (`joint 'x': ...`).
     pub warnings: Vec<String>,
     top_down: Vec<JointId>,
     link_index: std::collections::HashMap<String, LinkId>,

@@ -6,17 +6,32 @@
 //! also records per-joint facts the tree parser loses (whether `<limit>` was written),
 //! and checks that numeric attributes hold exactly the expected count of finite numbers,
 //! since urdf-rs silently skips unparsable tokens.
+//!
+//! Attribute values are read as XML defines them: a raw `<` is malformed, and the
+//! predefined entities and character references (`&amp;`, `&#38;`) are decoded, as the
+//! tree parser decodes them, before any check or comparison.
+//!
+//! Some elements that real URDFs contain make the tree parser fail the whole document
+//! although they carry nothing a kinematic model needs: a `<visual>` or `<collision>`
+//! without usable geometry (no `<geometry>`, no shape, a `<mesh>` without `filename`) and a
+//! `<texture>` without `filename`. The pre-scan records their byte ranges in
+//! [`ScanReport::removed`], with a warning each, and [`ScanReport::kept_text`] gives the
+//! document without them.
 
-use std::collections::HashMap;
+use std::borrow::Cow;
+use std::ops::Range;
 
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
 
-use super::error::clip;
+use super::error::{clip, element_name};
 use super::UrdfError;
 
+/// Largest accepted `|‖q‖ − 1|` of a `quat_xyzw` origin (the quaternion is then normalised).
+pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
 /// Structural limits of the pre-scan. Defaults suit every real URDF seen (the largest are
-/// ~200 KB with a nesting depth below 10).
+/// ~200 KB with a nesting depth below 10 and fewer than 200 links).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ScanLimits {
     /// Deepest element nesting accepted (the root `<robot>` is depth 1).
@@ -27,6 +42,8 @@ pub struct ScanLimits {
     pub max_tag_bytes: usize,
     /// Most attributes on one element.
     pub max_attributes: usize,
+    /// Most `<link>` elements, and separately most `<joint>` elements, in a robot.
+    pub max_links: usize,
 }
 
 impl Default for ScanLimits {
@@ -36,6 +53,7 @@ impl Default for ScanLimits {
             max_elements: 50_000,
             max_tag_bytes: 4096,
             max_attributes: 32,
+            max_links: 1000,
         }
     }
 }
@@ -43,7 +61,9 @@ impl Default for ScanLimits {
 /// Facts about one top-level `<joint>` that the tree parser does not keep.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct JointFacts {
-    /// The `type` attribute as written, if any.
+    /// The `name` attribute, decoded (empty when missing).
+    pub name: String,
+    /// The `type` attribute, decoded, if any.
     pub type_attr: Option<String>,
     /// Whether a `<limit>` child was written.
     pub has_limit: bool,
@@ -52,10 +72,30 @@ pub struct JointFacts {
 /// What the pre-scan learnt about the document.
 #[derive(Debug, Clone, Default)]
 pub struct ScanReport {
-    /// Facts for each top-level joint, by name (first occurrence).
-    pub joints: HashMap<String, JointFacts>,
-    /// Names of top-level joints in document order (duplicates included).
-    pub joint_order: Vec<String>,
+    /// Facts for each top-level joint, in document order (duplicates included).
+    pub joints: Vec<JointFacts>,
+    /// Byte ranges of whole elements to leave out before the tree parser reads the text:
+    /// increasing and disjoint.
+    pub removed: Vec<Range<usize>>,
+    /// Leniencies, each starting with the element it concerns (`link 'x': ...`).
+    pub warnings: Vec<String>,
+}
+
+impl ScanReport {
+    /// `text` (the scanned document) without the [`ScanReport::removed`] elements.
+    pub fn kept_text<'t>(&self, text: &'t str) -> Cow<'t, str> {
+        if self.removed.is_empty() {
+            return Cow::Borrowed(text);
+        }
+        let mut kept = String::with_capacity(text.len());
+        let mut from = 0;
+        for range in &self.removed {
+            kept.push_str(&text[from..range.start]);
+            from = range.end;
+        }
+        kept.push_str(&text[from..]);
+        Cow::Owned(kept)
+    }
 }
 
 /// Expected count of numbers in a numeric attribute of a URDF element, `None` when the
@@ -103,9 +143,61 @@ fn check_numbers(element: &str, attribute: &str, value: &str, expected: usize) -
     }
 }
 
+/// Refuses a `quat_xyzw` whose norm is not 1 within [`QUATERNION_NORM_TOLERANCE`]; its
+/// four numbers have been checked already.
+fn check_quaternion(owner: &str, value: &str) -> Result<(), UrdfError> {
+    let norm = value
+        .split_ascii_whitespace()
+        .filter_map(|t| t.parse::<f64>().ok())
+        .map(|v| v * v)
+        .sum::<f64>()
+        .sqrt();
+    if (norm - 1.0).abs() <= QUATERNION_NORM_TOLERANCE {
+        Ok(())
+    } else {
+        Err(UrdfError::invalid(
+            owner,
+            format!(
+                "<origin> quat_xyzw=\"{}\" is not a unit quaternion (norm {norm:.6}, accepted within {QUATERNION_NORM_TOLERANCE} of 1)",
+                clip(value, 60)
+            ),
+        ))
+    }
+}
+
+/// The attributes of one start tag that the scan acts upon, decoded.
+#[derive(Default)]
+struct Attributes {
+    name: Option<String>,
+    type_attr: Option<String>,
+    filename: Option<String>,
+    version: Option<String>,
+    /// `quat_xyzw` of an `<origin>` in a URDF element, its four numbers checked.
+    quaternion: Option<String>,
+}
+
+/// A `<visual>` or `<collision>` of a link, kept only if it has usable geometry.
+struct Candidate {
+    kind: &'static str,
+    start: usize,
+    has_geometry: bool,
+    has_shape: bool,
+    problem: Option<&'static str>,
+    /// Removals inside it, committed only if the element itself is kept.
+    inner: Vec<(Range<usize>, String)>,
+}
+
+/// An element being removed whose end tag is still to come.
+struct OpenRemoval {
+    depth: usize,
+    start: usize,
+    warning: String,
+}
+
 /// Scans `text` once and refuses documents outside the limits or outside plain URDF:
 /// a DOCTYPE, a root other than one `<robot>`, content after the root, xacro elements or
-/// `${...}` expressions, and malformed numeric attributes.
+/// `${...}` expressions, malformed numeric attributes, quaternions that are not of unit
+/// norm, and more links or joints than [`ScanLimits::max_links`].
 pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
     let mut reader = Reader::from_str(text);
     reader.config_mut().check_end_names = true;
@@ -113,8 +205,14 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
     // Names of the open elements; bounded by `max_depth`.
     let mut stack: Vec<String> = Vec::with_capacity(limits.max_depth + 1);
     let mut elements = 0usize;
+    let mut links = 0usize;
+    let mut joints = 0usize;
     let mut root_done = false;
-    let mut current_joint: Option<String> = None;
+    let mut urdf_version = (1u32, 0u32);
+    // How warnings and errors name the top-level element being read: `link 'base'`.
+    let mut top: Option<String> = None;
+    let mut candidate: Option<Candidate> = None;
+    let mut open_removal: Option<OpenRemoval> = None;
 
     loop {
         let position = reader.buffer_position();
@@ -168,7 +266,111 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
                         detail: format!("element <{}>; expand the xacro file to URDF first", clip(&name, 40)),
                     });
                 }
-                check_attributes(start, &name, &stack, limits, &mut report, &mut current_joint)?;
+                if stack.len() == 1 && (name == "link" || name == "joint") {
+                    let (count, what) = if name == "link" {
+                        (&mut links, "links")
+                    } else {
+                        (&mut joints, "joints")
+                    };
+                    *count += 1;
+                    if *count > limits.max_links {
+                        return Err(UrdfError::LimitExceeded {
+                            what,
+                            limit: limits.max_links,
+                            position,
+                        });
+                    }
+                }
+                let owner = match (&top, stack.len()) {
+                    (Some(t), 2..) => t.clone(),
+                    _ => "robot".to_string(),
+                };
+                let attributes = check_attributes(start, &name, &stack, limits, position)?;
+                if let Some(quaternion) = &attributes.quaternion {
+                    check_quaternion(&owner, quaternion)?;
+                    if urdf_version < (1, 1) {
+                        report.warnings.push(clip(
+                            &format!(
+                                "{owner}: <origin> quat_xyzw is ignored, as urdfdom ignores it, because the <robot> does not declare version=\"1.1\" or later"
+                            ),
+                            300,
+                        ));
+                    }
+                }
+                let after = reader.buffer_position() as usize;
+                let start_offset = position as usize;
+                match stack.len() {
+                    0 => urdf_version = parse_version(attributes.version.as_deref()),
+                    1 => {
+                        let decoded = attributes.name.clone().unwrap_or_default();
+                        top = Some(element_name(&name, &decoded));
+                        if name == "joint" {
+                            report.joints.push(JointFacts {
+                                name: decoded,
+                                type_attr: attributes.type_attr.clone(),
+                                has_limit: false,
+                            });
+                        }
+                    }
+                    2 if stack[1] == "joint" && name == "limit" => {
+                        if let Some(joint) = report.joints.last_mut() {
+                            joint.has_limit = true;
+                        }
+                    }
+                    _ => {}
+                }
+                // Visuals and collisions of a link: kept only with usable geometry.
+                if stack.len() == 2 && stack[1] == "link" && (name == "visual" || name == "collision") {
+                    let kind = if name == "visual" { "visual" } else { "collision" };
+                    if is_empty {
+                        report.removed.push(start_offset..after);
+                        report
+                            .warnings
+                            .push(dropped_warning(&owner, kind, "it has no <geometry>"));
+                    } else {
+                        candidate = Some(Candidate {
+                            kind,
+                            start: start_offset,
+                            has_geometry: false,
+                            has_shape: false,
+                            problem: None,
+                            inner: Vec::new(),
+                        });
+                    }
+                } else if let Some(c) = candidate.as_mut() {
+                    if stack.len() == 3 && name == "geometry" {
+                        c.has_geometry = true;
+                    } else if stack.len() == 4 && stack[3] == "geometry" {
+                        if matches!(name.as_str(), "box" | "cylinder" | "sphere" | "capsule" | "mesh") {
+                            c.has_shape = true;
+                        }
+                        if name == "mesh" && attributes.filename.as_deref().is_none_or(|f| f.trim().is_empty()) {
+                            c.problem = Some("its <mesh> has no filename");
+                        }
+                    }
+                }
+                // A <texture> without filename, in a visual's material or a robot-level one.
+                let material_texture = name == "texture"
+                    && (stack.len() == 4 && stack[1] == "link" && stack[2] == "visual" && stack[3] == "material"
+                        || stack.len() == 2 && stack[1] == "material");
+                if material_texture && attributes.filename.as_deref().is_none_or(|f| f.trim().is_empty()) {
+                    let warning = clip(&format!("{owner}: <texture> without filename ignored"), 300);
+                    if is_empty {
+                        match candidate.as_mut() {
+                            Some(c) => c.inner.push((start_offset..after, warning)),
+                            None => {
+                                report.removed.push(start_offset..after);
+                                report.warnings.push(warning);
+                            }
+                        }
+                    } else {
+                        open_removal = Some(OpenRemoval {
+                            depth: stack.len(),
+                            start: start_offset,
+                            warning,
+                        });
+                    }
+                }
                 if is_empty {
                     if stack.is_empty() {
                         root_done = true;
@@ -179,9 +381,45 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
             }
             Event::End(_) => {
                 stack.pop();
+                let end = reader.buffer_position() as usize;
+                if open_removal.as_ref().is_some_and(|r| r.depth == stack.len()) {
+                    if let Some(r) = open_removal.take() {
+                        match candidate.as_mut() {
+                            Some(c) => c.inner.push((r.start..end, r.warning)),
+                            None => {
+                                report.removed.push(r.start..end);
+                                report.warnings.push(r.warning);
+                            }
+                        }
+                    }
+                }
                 match stack.len() {
                     0 => root_done = true,
-                    1 => current_joint = None,
+                    1 => top = None,
+                    2 => {
+                        if let Some(c) = candidate.take() {
+                            let owner = top.as_deref().unwrap_or("link");
+                            let problem = if !c.has_geometry {
+                                Some("it has no <geometry>")
+                            } else if !c.has_shape {
+                                Some("its <geometry> has no box, cylinder, sphere, capsule or mesh")
+                            } else {
+                                c.problem
+                            };
+                            match problem {
+                                Some(problem) => {
+                                    report.removed.push(c.start..end);
+                                    report.warnings.push(dropped_warning(owner, c.kind, problem));
+                                }
+                                None => {
+                                    for (range, warning) in c.inner {
+                                        report.removed.push(range);
+                                        report.warnings.push(warning);
+                                    }
+                                }
+                            }
+                        }
+                    }
                     _ => {}
                 }
             }
@@ -242,73 +480,96 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
     Ok(report)
 }
 
+fn dropped_warning(owner: &str, kind: &str, problem: &str) -> String {
+    clip(&format!("{owner}: a <{kind}> dropped because {problem}"), 300)
+}
+
+/// `major.minor` of `<robot version>`; like urdfdom, missing or malformed means 1.0.
+fn parse_version(version: Option<&str>) -> (u32, u32) {
+    version
+        .and_then(|v| {
+            let (major, minor) = v.trim().split_once('.')?;
+            Some((major.parse().ok()?, minor.parse().ok()?))
+        })
+        .unwrap_or((1, 0))
+}
+
+/// Decodes an attribute value: a raw `<` is malformed XML, entities are the predefined
+/// ones and character references (a DOCTYPE, which could define others, is refused).
+fn decode_value<'v>(raw: &'v str, key: &str, element: &str, position: u64) -> Result<Cow<'v, str>, UrdfError> {
+    if raw.contains('<') {
+        return Err(UrdfError::Xml {
+            position,
+            message: format!(
+                "a raw '<' in the value of attribute '{}' of <{}> (write &lt;)",
+                clip(key, 40),
+                clip(element, 40)
+            ),
+        });
+    }
+    quick_xml::escape::unescape(raw).map_err(|e| UrdfError::Xml {
+        position,
+        message: clip(
+            &format!("attribute '{}' of <{}>: {e}", clip(key, 40), clip(element, 40)),
+            160,
+        ),
+    })
+}
+
 fn check_attributes(
     start: &BytesStart<'_>,
     name: &str,
     stack: &[String],
     limits: &ScanLimits,
-    report: &mut ScanReport,
-    current_joint: &mut Option<String>,
-) -> Result<(), UrdfError> {
+    position: u64,
+) -> Result<Attributes, UrdfError> {
     // Numbers are checked only inside URDF's own elements; <gazebo>, <transmission> and
     // other extensions may use attributes of the same name with other meanings.
     let in_urdf_element = stack.len() >= 2 && matches!(stack[1].as_str(), "link" | "joint" | "material")
         || stack.len() == 1 && matches!(name, "link" | "joint" | "material");
-    let top_level_joint = stack.len() == 1 && name == "joint";
-    let mut joint_name = None;
-    let mut type_attr = None;
+    let mut found = Attributes::default();
     for (count, attribute) in start.attributes().with_checks(true).enumerate() {
         if count + 1 > limits.max_attributes {
             return Err(UrdfError::LimitExceeded {
                 what: "attributes on an element",
                 limit: limits.max_attributes,
-                position: 0,
+                position,
             });
         }
         let attribute = attribute.map_err(|e| UrdfError::Xml {
-            position: 0,
+            position,
             message: clip(&e.to_string(), 160),
         })?;
         let key = attribute.key.0;
-        let value: &str = &attribute.value;
+        let value = decode_value(&attribute.value, key, name, position)?;
         if value.contains("${") {
             return Err(UrdfError::Forbidden {
                 what: "xacro",
                 detail: format!(
                     "attribute {}=\"{}\" of <{}> holds a ${{...}} expression; expand the xacro file to URDF first",
                     clip(key, 40),
-                    clip(value, 40),
+                    clip(&value, 40),
                     clip(name, 40)
                 ),
             });
         }
         if in_urdf_element {
             if let Some(expected) = numeric_arity(name, key) {
-                check_numbers(name, key, value, expected)?;
+                check_numbers(name, key, &value, expected)?;
+                if name == "origin" && key == "quat_xyzw" {
+                    found.quaternion = Some(value.to_string());
+                }
             }
         }
-        if top_level_joint {
-            match key {
-                "name" => joint_name = Some(value.to_string()),
-                "type" => type_attr = Some(value.to_string()),
-                _ => {}
-            }
+        match key {
+            "name" => found.name = Some(value.into_owned()),
+            "type" => found.type_attr = Some(value.into_owned()),
+            "filename" => found.filename = Some(value.into_owned()),
+            "version" if stack.is_empty() => found.version = Some(value.into_owned()),
+            _ => {}
         }
     }
-    if top_level_joint {
-        let joint_name = joint_name.unwrap_or_default();
-        report.joint_order.push(joint_name.clone());
-        report.joints.entry(joint_name.clone()).or_insert(JointFacts {
-            type_attr,
-            has_limit: false,
-        });
-        *current_joint = Some(joint_name);
-    } else if stack.len() == 2 && stack[1] == "joint" && name == "limit" {
-        if let Some(joint) = current_joint.as_ref().and_then(|j| report.joints.get_mut(j)) {
-            joint.has_limit = true;
-        }
-    }
-    Ok(())
+    Ok(found)
 }
 
 #[cfg(test)]
@@ -333,9 +594,15 @@ mod tests {
             <!-- trailing comment -->
         "#;
         let report = scan_default(text).unwrap();
-        assert_eq!(report.joint_order, vec!["j".to_string()]);
-        assert!(report.joints["j"].has_limit);
-        assert_eq!(report.joints["j"].type_attr.as_deref(), Some("revolute"));
+        assert_eq!(
+            report.joints,
+            vec![JointFacts {
+                name: "j".into(),
+                type_attr: Some("revolute".into()),
+                has_limit: true
+            }]
+        );
+        assert!(report.removed.is_empty() && report.warnings.is_empty());
     }
 
     #[test]
@@ -465,5 +732,123 @@ mod tests {
             scan_default("<robot name='r' name='s'/>"),
             Err(UrdfError::Xml { .. })
         ));
+    }
+
+    #[test]
+    fn refuses_a_raw_less_than_in_attribute_values() {
+        for text in [
+            "<robot name='r'><link name='a<b'/></robot>",
+            "<robot name='r'><link name=\"<\"/></robot>",
+            "<robot name='r'><gazebo reference='a<b'/></robot>",
+        ] {
+            match scan_default(text) {
+                Err(UrdfError::Xml { position, message }) => {
+                    assert!(message.contains("raw '<'"), "{message}");
+                    assert!(position > 0, "{text}");
+                }
+                other => panic!("{text}: unexpected {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn decodes_attribute_values() {
+        let text = r#"<robot name="r"><joint name="j&amp;1" type="&#114;evolute"><limit lower="&#45;1" upper="1"/></joint></robot>"#;
+        let report = scan_default(text).unwrap();
+        assert_eq!(
+            report.joints,
+            vec![JointFacts {
+                name: "j&1".into(),
+                type_attr: Some("revolute".into()),
+                has_limit: true
+            }]
+        );
+        // Numbers are checked after decoding, and so is xacro.
+        assert!(matches!(
+            scan_default(
+                r#"<robot name="r"><link name="a"><visual><origin xyz="1 2 &#120;"/></visual></link></robot>"#
+            ),
+            Err(UrdfError::BadNumber { .. })
+        ));
+        assert!(matches!(
+            scan_default(r#"<robot name="r"><link name="&#36;{p}a"/></robot>"#),
+            Err(UrdfError::Forbidden { what: "xacro", .. })
+        ));
+        assert!(matches!(
+            scan_default(r#"<robot name="r"><link name="a&unknown;"/></robot>"#),
+            Err(UrdfError::Xml { .. })
+        ));
+    }
+
+    #[test]
+    fn counts_links_and_joints_separately_against_max_links() {
+        let limits = ScanLimits {
+            max_links: 2,
+            ..ScanLimits::default()
+        };
+        let links = "<robot name='r'><link name='a'/><link name='b'/><link name='c'/></robot>";
+        match scan(links, &limits) {
+            Err(UrdfError::LimitExceeded {
+                what: "links",
+                limit: 2,
+                position,
+            }) => assert_eq!(&links[position as usize..position as usize + 5], "<link"),
+            other => panic!("unexpected {other:?}"),
+        }
+        let joints = "<robot name='r'><link name='a'/><link name='b'/>\
+            <joint name='j1' type='fixed'/><joint name='j2' type='fixed'/><joint name='j3' type='fixed'/></robot>";
+        assert!(matches!(
+            scan(joints, &limits),
+            Err(UrdfError::LimitExceeded {
+                what: "joints",
+                limit: 2,
+                ..
+            })
+        ));
+        // Two of each is within the limit, and nested <joint>s (transmissions) do not count.
+        let ok = "<robot name='r'><link name='a'/><link name='b'/><joint name='j1' type='fixed'/><joint name='j2' type='fixed'/>\
+            <transmission name='t'><joint name='j1'/><joint name='j2'/></transmission></robot>";
+        assert!(scan(ok, &limits).is_ok());
+        assert_eq!(ScanLimits::default().max_links, 1000);
+    }
+
+    #[test]
+    fn refuses_a_quaternion_that_is_not_unit() {
+        let text = "<robot name='r' version='1.1'><link name='a'><visual><origin quat_xyzw='0 0 0 0'/></visual></link></robot>";
+        match scan_default(text) {
+            Err(UrdfError::Invalid { element, message }) => {
+                assert_eq!(element, "link 'a'");
+                assert!(message.contains("norm 0.000000"), "{message}");
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+        // Extensions may use the attribute for other things.
+        assert!(scan_default("<robot name='r'><gazebo><origin quat_xyzw='0 0 0 0'/></gazebo></robot>").is_ok());
+    }
+
+    #[test]
+    fn records_exact_ranges_of_elements_without_usable_geometry() {
+        let text = "<robot name='r'>\n  <link name='a'>\n    <visual>\n      <geometry><mesh/></geometry>\n    </visual>\n    \
+            <collision><geometry><box size='1 1 1'/></geometry></collision>\n    <visual/>\n    \
+            <visual><geometry><sphere radius='1'/></geometry><material name='m'><texture> </texture></material></visual>\n  \
+            </link>\n  <material name='g'><texture/></material>\n</robot>";
+        let report = scan_default(text).unwrap();
+        let removed: Vec<&str> = report.removed.iter().map(|r| &text[r.clone()]).collect();
+        assert_eq!(
+            removed,
+            vec![
+                "<visual>\n      <geometry><mesh/></geometry>\n    </visual>",
+                "<visual/>",
+                "<texture> </texture>",
+                "<texture/>",
+            ]
+        );
+        assert_eq!(report.warnings.len(), 4);
+        let kept = report.kept_text(text);
+        assert!(!kept.contains("<mesh") && !kept.contains("texture") && !kept.contains("<visual/>"));
+        assert!(kept.contains("<collision><geometry><box size='1 1 1'/></geometry></collision>"));
+        // What is left is still a well-formed, plain URDF.
+        let again = scan_default(&kept).unwrap();
+        assert!(again.removed.is_empty() && again.warnings.is_empty());
     }
 }

@@ -3,17 +3,30 @@
 //! [`parse`] runs the streaming [`super::prescan`] first, then urdf-rs, then checks
 //! every semantic rule once. It never panics and never touches the file system: mesh
 //! paths are kept as strings and never resolved.
+//!
+//! Lenient where real files are wrong but harmless, each time with a warning naming the
+//! element: a mimic of a missing or non-moving joint, or on a fixed joint, is ignored (the
+//! joint is independent); a `<visual>` or `<collision>` without usable geometry and a
+//! `<texture>` without filename are dropped before urdf-rs reads the text; an inertia whose
+//! moments are valid but whose products make it indefinite has its negative principal
+//! moments set to zero. Strict where the text is meaningless or unsafe: malformed XML
+//! (a raw `<` in an attribute, an unknown entity), a DOCTYPE, xacro, a quaternion whose
+//! norm is not 1, a negative mass or moment of inertia, the structural rules of the tree.
 
 use std::collections::HashMap;
 
 use nalgebra::{Matrix3, SymmetricEigen, Unit, Vector3};
 
-use super::error::clip;
+use super::error::{clip, element_name};
 use super::prescan::{self, ScanLimits, ScanReport};
 use super::{Geometry, Inertial, Joint, JointKind, Limits, Link, Mimic, Origin, Robot, UrdfError, Visual};
 
-/// Relative tolerance on negative eigenvalues of an inertia tensor.
+/// Round-off accepted in an inertia tensor: a principal moment (or a moment about an axis)
+/// down to `-(INERTIA_PSD_TOLERANCE · (|ixx| + |iyy| + |izz|) + INERTIA_ABSOLUTE_TOLERANCE)`.
 const INERTIA_PSD_TOLERANCE: f64 = 1e-6;
+/// Absolute part of the round-off accepted in an inertia tensor, in kg·m² (exporters write
+/// values such as `-5.4e-20` for a zero moment).
+const INERTIA_ABSOLUTE_TOLERANCE: f64 = 1e-12;
 /// Axes shorter than this are zero.
 const MIN_AXIS_NORM: f64 = 1e-12;
 
@@ -24,7 +37,7 @@ pub fn parse(bytes: &[u8], limits: &ScanLimits) -> Result<Robot, UrdfError> {
     })?;
     let report = prescan::scan(text, limits)?;
     check_joint_types(&report)?;
-    let raw = urdf_rs::read_from_string(text).map_err(|e| {
+    let raw = urdf_rs::read_from_string(&report.kept_text(text)).map_err(|e| {
         UrdfError::invalid(
             "robot",
             format!(
@@ -37,19 +50,20 @@ pub fn parse(bytes: &[u8], limits: &ScanLimits) -> Result<Robot, UrdfError> {
 }
 
 fn joint_element(name: &str) -> String {
-    format!("joint '{}'", clip(name, 80))
+    element_name("joint", name)
 }
 
 fn link_element(name: &str) -> String {
-    format!("link '{}'", clip(name, 80))
+    element_name("link", name)
 }
 
 fn check_joint_types(report: &ScanReport) -> Result<(), UrdfError> {
-    for name in &report.joint_order {
+    for facts in &report.joints {
+        let name = &facts.name;
         if name.is_empty() {
             return Err(UrdfError::invalid("joint", "a <joint> has no name"));
         }
-        match report.joints[name].type_attr.as_deref() {
+        match facts.type_attr.as_deref() {
             None => return Err(UrdfError::invalid(joint_element(name), "missing attribute 'type'")),
             Some("fixed" | "revolute" | "continuous" | "prismatic" | "floating" | "planar" | "spherical") => {}
             Some(other) => {
@@ -123,7 +137,10 @@ fn color(element: &str, rgba: &[f64; 4]) -> Result<[f64; 4], UrdfError> {
     }
 }
 
-fn inertial(element: &str, i: &urdf_rs::Inertial) -> Result<Option<Inertial>, UrdfError> {
+/// Accepts round-off in an inertia tensor, refuses a negative moment about an axis, and
+/// repairs (with a warning) a tensor whose moments are valid but whose products of inertia
+/// make it indefinite, by setting its negative principal moments to zero.
+fn inertial(element: &str, i: &urdf_rs::Inertial, warnings: &mut Vec<String>) -> Result<Option<Inertial>, UrdfError> {
     let t = &i.inertia;
     let values = [i.mass.value, t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz];
     if values.iter().any(|v| !v.is_finite()) {
@@ -140,15 +157,30 @@ fn inertial(element: &str, i: &urdf_rs::Inertial) -> Result<Option<Inertial>, Ur
             format!("mass must not be negative, got {}", i.mass.value),
         ));
     }
-    let inertia = Matrix3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
-    let eigen = SymmetricEigen::new(inertia);
-    let largest = eigen.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let smallest = eigen.eigenvalues.min();
-    if smallest < -(1e-12 + INERTIA_PSD_TOLERANCE * largest) {
+    let diagonal = [("ixx", t.ixx), ("iyy", t.iyy), ("izz", t.izz)];
+    let scale: f64 = diagonal.iter().map(|(_, v)| v.abs()).sum();
+    let tolerance = INERTIA_PSD_TOLERANCE * scale + INERTIA_ABSOLUTE_TOLERANCE;
+    if let Some((what, v)) = diagonal.iter().find(|(_, v)| *v < -tolerance) {
         return Err(UrdfError::invalid(
             element,
-            format!("inertia is not positive semi-definite (smallest eigenvalue {smallest:.3e} kg·m²)"),
+            format!("inertia {what} must not be negative (a moment of inertia about an axis), got {v}"),
         ));
+    }
+    let mut inertia = Matrix3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
+    let eigen = SymmetricEigen::new(inertia);
+    let smallest = eigen.eigenvalues.min();
+    if smallest < -tolerance {
+        let trace = t.ixx + t.iyy + t.izz;
+        warnings.push(clip(
+            &format!(
+                "{element}: inertia is not positive semi-definite (smallest principal moment {smallest:.3e} kg·m², trace {trace:.3e} kg·m²); its negative principal moments are set to zero"
+            ),
+            300,
+        ));
+        let clamped = eigen.eigenvalues.map(|v| v.max(0.0));
+        inertia = eigen.eigenvectors * Matrix3::from_diagonal(&clamped) * eigen.eigenvectors.transpose();
+        // Exactly symmetric, as the invariant says.
+        inertia = (inertia + inertia.transpose()) * 0.5;
     }
     Ok(Some(Inertial {
         origin,
@@ -255,6 +287,7 @@ fn convert(raw: urdf_rs::Robot, report: &ScanReport) -> Result<Robot, UrdfError>
         .filter_map(|m| m.color.as_ref().map(|c| (m.name.as_str(), c.rgba.0)))
         .collect();
 
+    let mut warnings = report.warnings.clone();
     let mut links = Vec::with_capacity(raw.links.len());
     let mut link_index = HashMap::with_capacity(raw.links.len());
     for l in &raw.links {
@@ -286,17 +319,18 @@ fn convert(raw: urdf_rs::Robot, report: &ScanReport) -> Result<Robot, UrdfError>
         }
         links.push(Link {
             name: l.name.clone(),
-            inertial: inertial(&element, &l.inertial)?,
+            inertial: inertial(&element, &l.inertial, &mut warnings)?,
             visuals,
             parent_joint: None,
             child_joints: Vec::new(),
         });
     }
 
-    let mut warnings = Vec::new();
     let mut joints = Vec::with_capacity(raw.joints.len());
     let mut joint_index = HashMap::with_capacity(raw.joints.len());
-    for j in &raw.joints {
+    // The pre-scan saw the same top-level joints in the same order.
+    let facts_by_order = report.joints.len() == raw.joints.len();
+    for (index, j) in raw.joints.iter().enumerate() {
         let element = joint_element(&j.name);
         if joint_index.insert(j.name.clone(), joints.len()).is_some() {
             return Err(UrdfError::invalid(element, "duplicate joint name"));
@@ -338,7 +372,12 @@ fn convert(raw: urdf_rs::Robot, report: &ScanReport) -> Result<Robot, UrdfError>
                 ))
             }
         };
-        let has_limit = report.joints.get(&j.name).is_some_and(|f| f.has_limit);
+        let facts = if facts_by_order {
+            report.joints.get(index)
+        } else {
+            report.joints.iter().find(|f| f.name == j.name)
+        };
+        let has_limit = facts.is_some_and(|f| f.has_limit);
         let limits = limits(&element, kind, &j.limit, has_limit, &mut warnings)?;
         links[child].parent_joint = Some(joints.len());
         links[parent].child_joints.push(joints.len());
@@ -354,24 +393,43 @@ fn convert(raw: urdf_rs::Robot, report: &ScanReport) -> Result<Robot, UrdfError>
         });
     }
 
-    // Mimic relations need every joint's index first.
+    // Mimic relations need every joint's index first. A mimic that cannot mean anything
+    // (its leader is missing or does not move, or the joint itself does not move) is
+    // ignored with a warning, as Pinocchio and urdfdom-based tools load such files; a
+    // self-mimic or a cycle of mimics is refused.
     for (index, j) in raw.joints.iter().enumerate() {
         let Some(m) = &j.mimic else { continue };
         let element = joint_element(&j.name);
-        let leader = joint_index.get(&m.joint).copied().ok_or_else(|| {
-            UrdfError::invalid(
-                &element,
-                format!("mimics joint '{}', which does not exist", clip(&m.joint, 80)),
-            )
-        })?;
+        let leader_name = clip(&m.joint, 80);
+        let Some(leader) = joint_index.get(&m.joint).copied() else {
+            warnings.push(clip(
+                &format!("{element}: mimics missing joint '{leader_name}'; treated as an independent joint"),
+                300,
+            ));
+            continue;
+        };
         if leader == index {
             return Err(UrdfError::invalid(&element, "mimics itself"));
         }
-        if !joints[index].kind.is_single_dof() || !joints[leader].kind.is_single_dof() {
-            return Err(UrdfError::invalid(
-                &element,
-                "mimic needs a moving joint following a moving joint",
+        if !joints[index].kind.is_single_dof() {
+            warnings.push(clip(
+                &format!(
+                    "{element}: a {} joint cannot mimic joint '{leader_name}'; mimic ignored",
+                    joints[index].kind.as_str()
+                ),
+                300,
             ));
+            continue;
+        }
+        if !joints[leader].kind.is_single_dof() {
+            warnings.push(clip(
+                &format!(
+                    "{element}: mimics joint '{leader_name}', which is {} and does not drive a single degree of freedom; treated as an independent joint",
+                    joints[leader].kind.as_str()
+                ),
+                300,
+            ));
+            continue;
         }
         let multiplier = m.multiplier.unwrap_or(1.0);
         let offset = m.offset.unwrap_or(0.0);
@@ -629,9 +687,9 @@ mod tests {
                 "mass must not be negative",
             ),
             (
-                r#"<robot name="r"><link name="a"><inertial><mass value="1"/><inertia ixx="1" ixy="2" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link></robot>"#.into(),
+                r#"<robot name="r"><link name="a"><inertial><mass value="1"/><inertia ixx="-0.1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link></robot>"#.into(),
                 "link 'a'",
-                "not positive semi-definite",
+                "ixx must not be negative",
             ),
             (
                 r#"<robot name="r"><link name="a"><visual><geometry><box size="1 0 1"/></geometry></visual></link></robot>"#.into(),
@@ -649,7 +707,6 @@ mod tests {
                 "sphere radius must be positive",
             ),
             (one_joint("continuous", r#"<mimic joint="j"/>"#), "joint 'j'", "mimics itself"),
-            (one_joint("continuous", r#"<mimic joint="nope"/>"#), "joint 'j'", "'nope', which does not exist"),
             (
                 r#"<robot name="r"><link name="a"/><link name="b"/><link name="c"/>
                   <joint name="j1" type="continuous"><parent link="a"/><child link="b"/><mimic joint="j2"/></joint>
@@ -707,8 +764,309 @@ mod tests {
             ));
         }
         text.push_str("</robot>");
-        let robot = parse_str(&text).unwrap();
+        let limits = ScanLimits {
+            max_links: n,
+            ..ScanLimits::default()
+        };
+        let robot = parse(text.as_bytes(), &limits).unwrap();
         assert_eq!(robot.links.len(), n);
         assert_eq!(robot.path_from_root(n - 1).len(), n - 1);
+    }
+
+    /// A robot of two links and one continuous joint whose origin carries `origin_attrs`.
+    fn quaternion_robot(version: &str, origin_attrs: &str) -> String {
+        format!(
+            r#"<robot name="r" version="{version}"><link name="a"/><link name="b"/>
+               <joint name="j" type="continuous"><origin {origin_attrs}/><parent link="a"/><child link="b"/></joint></robot>"#
+        )
+    }
+
+    #[test]
+    fn refuses_quaternions_that_are_not_unit_naming_the_element() {
+        for quat in ["0 0 0 0", "0 0 0 2", "0 0 0 1.01", "0.5 0.5 0.5 0.4"] {
+            let (element, message) = invalid_message(&quaternion_robot("1.1", &format!(r#"quat_xyzw="{quat}""#)));
+            assert_eq!(element, "joint 'j'", "{quat}");
+            assert!(message.contains("not a unit quaternion"), "{quat}: {message}");
+            assert!(message.contains("norm"), "{quat}: {message}");
+        }
+        let (_, message) = invalid_message(&quaternion_robot("1.1", r#"quat_xyzw="0 0 0 0""#));
+        assert!(message.contains("norm 0.000000"), "{message}");
+        let text = r#"<robot name="r" version="1.1"><link name="a"><visual><origin quat_xyzw="0 0 0 3"/>
+            <geometry><sphere radius="1"/></geometry></visual></link></robot>"#;
+        assert_eq!(invalid_message(text).0, "link 'a'");
+    }
+
+    #[test]
+    fn accepts_nearly_unit_quaternions_and_normalises_them() {
+        let (s, c) = std::f64::consts::FRAC_PI_4.sin_cos();
+        for scale in [1.0, 1.0009, 0.9991] {
+            let attrs = format!(r#"quat_xyzw="0 0 {} {}""#, s * scale, c * scale);
+            let robot = parse_str(&quaternion_robot("1.1", &attrs)).unwrap();
+            let rotation = robot.joints[0].origin.transform.rotation;
+            let expected = nalgebra::Rotation3::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+            assert!((rotation.matrix() - expected.matrix()).abs().max() < 1e-12, "{scale}");
+            assert!(robot.warnings.is_empty());
+        }
+    }
+
+    #[test]
+    fn quaternions_of_urdf_1_0_are_ignored_with_a_warning() {
+        let robot = parse_str(&quaternion_robot("1.0", r#"quat_xyzw="0 0 1 0""#)).unwrap();
+        assert_eq!(robot.joints[0].origin.rpy, [0.0; 3]);
+        assert_eq!(robot.warnings.len(), 1);
+        assert!(
+            robot.warnings[0].starts_with("joint 'j': <origin> quat_xyzw is ignored"),
+            "{:?}",
+            robot.warnings
+        );
+        // Still refused when meaningless, whatever the version.
+        assert_eq!(
+            invalid_message(&quaternion_robot("1.0", r#"quat_xyzw="0 0 0 0""#)).0,
+            "joint 'j'"
+        );
+    }
+
+    #[test]
+    fn refuses_a_raw_less_than_in_an_attribute_as_malformed_xml() {
+        for text in [
+            r#"<robot name="r"><link name="a<b"/></robot>"#,
+            r#"<robot name="r<"><link name="a"/></robot>"#,
+            r#"<robot name="r"><link name="a"><visual><geometry><mesh filename="x<y.stl"/></geometry></visual></link></robot>"#,
+        ] {
+            match parse_str(text) {
+                Err(UrdfError::Xml { message, .. }) => assert!(message.contains("raw '<'"), "{message}"),
+                other => panic!("{text}: expected malformed XML, got {other:?}"),
+            }
+        }
+        // Escaped, it is an ordinary character of the name.
+        let robot = parse_str(r#"<robot name="r"><link name="a&lt;b"/></robot>"#).unwrap();
+        assert_eq!(robot.links[0].name, "a<b");
+    }
+
+    #[test]
+    fn refuses_unknown_entities_and_bare_ampersands_as_malformed_xml() {
+        for text in [
+            r#"<robot name="r"><link name="a&b"/></robot>"#,
+            r#"<robot name="r"><link name="a&nbsp;b"/></robot>"#,
+        ] {
+            assert!(matches!(parse_str(text), Err(UrdfError::Xml { .. })), "{text}");
+        }
+    }
+
+    #[test]
+    fn decodes_entities_in_names_like_the_tree_parser() {
+        let text = r#"<robot name="r&amp;d"><link name="a&amp;1"/><link name="b&#38;2"/>
+            <joint name="j&amp;1" type="revolute"><parent link="a&amp;1"/><child link="b&amp;2"/>
+            <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#;
+        let robot = parse_str(text).unwrap();
+        assert_eq!(robot.name, "r&d");
+        let j = robot.joint_id("j&1").expect("decoded joint name");
+        assert_eq!(robot.joints[j].limits.unwrap().position, Some((-1.0, 1.0)));
+        assert_eq!(robot.links[robot.joints[j].child].name, "b&2");
+        // The type is decoded too.
+        let text = one_joint(
+            "&#114;evolute",
+            r#"<limit lower="-1" upper="1" effort="1" velocity="1"/>"#,
+        );
+        assert_eq!(parse_str(&text).unwrap().joints[0].kind, JointKind::Revolute);
+    }
+
+    #[test]
+    fn refuses_more_links_or_joints_than_the_limit() {
+        let chain = |n: usize| {
+            let mut text = String::from(r#"<robot name="r"><link name="l0"/>"#);
+            for i in 1..n {
+                text.push_str(&format!(
+                    r#"<link name="l{i}"/><joint name="j{i}" type="fixed"><parent link="l{}"/><child link="l{i}"/></joint>"#,
+                    i - 1
+                ));
+            }
+            text + "</robot>"
+        };
+        assert_eq!(parse_str(&chain(1000)).unwrap().links.len(), 1000);
+        let err = parse_str(&chain(1001)).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                UrdfError::LimitExceeded {
+                    what: "links",
+                    limit: 1000,
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
+        assert!(err.to_string().contains("limit of 1000 links"), "{err}");
+        let limits = ScanLimits {
+            max_links: 5,
+            ..ScanLimits::default()
+        };
+        assert!(parse(chain(5).as_bytes(), &limits).is_ok());
+        assert!(matches!(
+            parse(chain(6).as_bytes(), &limits),
+            Err(UrdfError::LimitExceeded {
+                what: "links",
+                limit: 5,
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn a_mimic_of_a_missing_joint_is_an_independent_joint_with_a_warning() {
+        let robot = parse_str(&one_joint("continuous", r#"<mimic joint="nope" multiplier="2"/>"#)).unwrap();
+        assert!(robot.joints[0].mimic.is_none());
+        assert_eq!(
+            robot.warnings,
+            vec!["joint 'j': mimics missing joint 'nope'; treated as an independent joint".to_string()]
+        );
+    }
+
+    #[test]
+    fn a_mimic_on_or_of_a_joint_that_does_not_move_is_ignored_with_a_warning() {
+        let text = r#"<robot name="r"><link name="a"/><link name="b"/><link name="c"/><link name="d"/>
+            <joint name="leader" type="revolute"><parent link="a"/><child link="b"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+            <joint name="stuck" type="fixed"><parent link="b"/><child link="c"/><mimic joint="leader"/></joint>
+            <joint name="follower" type="prismatic"><parent link="c"/><child link="d"/><limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="stuck"/></joint>
+            </robot>"#;
+        let robot = parse_str(text).unwrap();
+        assert!(robot.joints.iter().all(|j| j.mimic.is_none()));
+        assert_eq!(
+            robot.warnings,
+            vec![
+                "joint 'stuck': a fixed joint cannot mimic joint 'leader'; mimic ignored".to_string(),
+                "joint 'follower': mimics joint 'stuck', which is fixed and does not drive a single degree of freedom; treated as an independent joint".to_string(),
+            ]
+        );
+        // A valid mimic next to them is kept.
+        let text = r#"<robot name="r"><link name="a"/><link name="b"/><link name="c"/>
+            <joint name="leader" type="continuous"><parent link="a"/><child link="b"/></joint>
+            <joint name="follower" type="continuous"><parent link="b"/><child link="c"/><mimic joint="leader" multiplier="-1" offset="0.5"/></joint>
+            </robot>"#;
+        let robot = parse_str(text).unwrap();
+        assert_eq!(
+            robot.joints[1].mimic,
+            Some(Mimic {
+                leader: 0,
+                multiplier: -1.0,
+                offset: 0.5
+            })
+        );
+        assert!(robot.warnings.is_empty());
+    }
+
+    #[test]
+    fn drops_visuals_and_collisions_without_usable_geometry_with_a_warning() {
+        let text = r#"<robot name="r"><link name="a">
+              <visual><geometry><mesh/></geometry></visual>
+              <visual><origin xyz="1 2 3"/><geometry><box size="1 2 3"/></geometry></visual>
+              <collision><geometry><mesh filename=""/></geometry></collision>
+              <visual><origin xyz="0 0 1"/></visual>
+              <visual/>
+              <collision><geometry/></collision>
+              <visual><geometry><mesh filename="m.stl" scale="1 1 1"/></geometry></visual>
+            </link></robot>"#;
+        let robot = parse_str(text).unwrap();
+        let visuals = &robot.links[0].visuals;
+        assert_eq!(visuals.len(), 2);
+        assert_eq!(visuals[0].geometry, Geometry::Box { size: [1.0, 2.0, 3.0] });
+        assert!(matches!(&visuals[1].geometry, Geometry::Mesh { filename, .. } if filename == "m.stl"));
+        assert_eq!(
+            robot.warnings,
+            vec![
+                "link 'a': a <visual> dropped because its <mesh> has no filename".to_string(),
+                "link 'a': a <collision> dropped because its <mesh> has no filename".to_string(),
+                "link 'a': a <visual> dropped because it has no <geometry>".to_string(),
+                "link 'a': a <visual> dropped because it has no <geometry>".to_string(),
+                "link 'a': a <collision> dropped because its <geometry> has no box, cylinder, sphere, capsule or mesh"
+                    .to_string(),
+            ]
+        );
+    }
+
+    #[test]
+    fn ignores_textures_without_filename_with_a_warning() {
+        let text = r#"<robot name="r">
+              <material name="grey"><texture/><color rgba="0.5 0.5 0.5 1"/></material>
+              <link name="a">
+                <visual><geometry><sphere radius="1"/></geometry>
+                  <material name="m"><texture></texture><color rgba="0 0 1 1"/></material></visual>
+                <visual><geometry><sphere radius="2"/></geometry><material name="grey"/></visual>
+                <visual><geometry><mesh/></geometry><material name="m"><texture/></material></visual>
+                <visual><geometry><sphere radius="3"/></geometry><material name="t"><texture filename="t.png"/></material></visual>
+              </link></robot>"#;
+        let robot = parse_str(text).unwrap();
+        let colors: Vec<_> = robot.links[0].visuals.iter().map(|v| v.color).collect();
+        assert_eq!(
+            colors,
+            vec![Some([0.0, 0.0, 1.0, 1.0]), Some([0.5, 0.5, 0.5, 1.0]), None]
+        );
+        assert_eq!(
+            robot.warnings,
+            vec![
+                "material 'grey': <texture> without filename ignored".to_string(),
+                "link 'a': <texture> without filename ignored".to_string(),
+                "link 'a': a <visual> dropped because its <mesh> has no filename".to_string(),
+            ]
+        );
+    }
+
+    fn inertia_robot(ixx: f64, ixy: f64, iyy: f64, izz: f64) -> String {
+        format!(
+            r#"<robot name="r"><link name="a"><inertial><mass value="1"/>
+               <inertia ixx="{ixx:e}" ixy="{ixy:e}" ixz="0" iyy="{iyy:e}" iyz="0" izz="{izz:e}"/></inertial></link></robot>"#
+        )
+    }
+
+    #[test]
+    fn accepts_round_off_in_inertias_relative_to_their_trace_and_absolute_zeros() {
+        // Smallest eigenvalue -1e-7 with trace 3: round-off.
+        let robot = parse_str(&inertia_robot(1.0, 1.0 + 1e-7, 1.0, 1.0)).unwrap();
+        assert!(robot.warnings.is_empty(), "{:?}", robot.warnings);
+        assert_eq!(robot.links[0].inertial.as_ref().unwrap().inertia[(0, 1)], 1.0 + 1e-7);
+        // Tiny tensors: scaled tolerance.
+        let robot = parse_str(&inertia_robot(1e-9, 1e-9 * (1.0 + 1e-7), 1e-9, 1e-9)).unwrap();
+        assert!(robot.warnings.is_empty(), "{:?}", robot.warnings);
+        // A zero moment written as -5.4e-20 (as exporters do).
+        let robot = parse_str(&inertia_robot(-5.42101e-20, 0.0, -5.42101e-20, 0.0)).unwrap();
+        assert!(robot.warnings.is_empty(), "{:?}", robot.warnings);
+    }
+
+    #[test]
+    fn repairs_an_indefinite_inertia_with_valid_moments_with_a_warning() {
+        // The shape of the tiago antennas: products of inertia larger than the moments.
+        let text = r#"<robot name="r"><link name="antenna"><inertial><mass value="0.000001"/>
+            <inertia ixx="0.00000002371" ixy="0.00000006119" ixz="0.00000001179" iyy="0.00000002833" iyz="0.00000000774" izz="0.00000003849"/>
+            </inertial></link></robot>"#;
+        let robot = parse_str(text).unwrap();
+        assert_eq!(robot.warnings.len(), 1);
+        assert!(
+            robot.warnings[0].starts_with(
+                "link 'antenna': inertia is not positive semi-definite (smallest principal moment -3.535e-8"
+            ),
+            "{}",
+            robot.warnings[0]
+        );
+        let inertial = robot.links[0].inertial.as_ref().unwrap();
+        assert_eq!(inertial.mass, 0.000001);
+        let inertia = inertial.inertia;
+        assert_eq!(inertia, inertia.transpose());
+        let eigen = SymmetricEigen::new(inertia);
+        assert!(eigen.eigenvalues.min() > -1e-20, "{}", eigen.eigenvalues);
+        // The positive principal moments are kept.
+        assert!(
+            (eigen.eigenvalues.max() - 9.087e-8).abs() < 1e-11,
+            "{}",
+            eigen.eigenvalues
+        );
+        assert!(
+            (eigen.eigenvalues.sum() - (9.053e-8 + 3.535e-8)).abs() < 1e-11,
+            "{}",
+            eigen.eigenvalues
+        );
+        // Clearly invalid moments are still refused.
+        let (element, message) = invalid_message(&inertia_robot(1.0, 0.0, -1e-3, 1.0));
+        assert_eq!(element, "link 'a'");
+        assert!(message.contains("iyy must not be negative"), "{message}");
     }
 }
