@@ -7,7 +7,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use urdfkin::kinematics::ik::{self, IkOptions, LimitsMode, Solver};
+use urdfkin::kinematics::ik::{IkOptions, LimitsMode, Solver};
 use urdfkin::kinematics::RobotKinematics;
 use urdfkin::model::{urdf, ScanLimits};
 
@@ -28,7 +28,7 @@ fn bench_ik(c: &mut Criterion) {
             Some((base, tip)) => kin.chain(Some(base), Some(tip)).expect("chain"),
             None => kin.default_chain().expect("chain").clone(),
         };
-        let Solver::ThreeParallel(solver) = &chain.ik else {
+        let Solver::ThreeParallel(solver) = chain.ik() else {
             panic!("{name}: not in the family")
         };
         let options = IkOptions::default();
@@ -46,10 +46,10 @@ fn bench_ik(c: &mut Criterion) {
             ..options
         };
         group.bench_function(format!("{name}/solve_all8"), |b| {
-            b.iter(|| ik::solve(&chain, black_box(&target), None, LimitsMode::Flag, &without).expect("solvable"))
+            b.iter(|| chain.solve_ik(black_box(&target), None, LimitsMode::Flag, &without).expect("solvable"))
         });
         group.bench_function(format!("{name}/solve_all8_with_residual"), |b| {
-            b.iter(|| ik::solve(&chain, black_box(&target), None, LimitsMode::Flag, &options).expect("solvable"))
+            b.iter(|| chain.solve_ik(black_box(&target), None, LimitsMode::Flag, &options).expect("solvable"))
         });
     }
     group.finish();
