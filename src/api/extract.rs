@@ -175,6 +175,19 @@ pub fn parse_json<T: DeserializeOwned + RequestHints>(body: &[u8]) -> Result<T, 
                 .into(),
         ));
     }
+    // serde would read a struct from an array too (field by field), with baffling messages.
+    let first = body.iter().find(|b| !b.is_ascii_whitespace()).copied();
+    if let Some(kind) = match first {
+        Some(b'[') => Some("an array"),
+        Some(b'"') => Some("a string"),
+        Some(b'0'..=b'9' | b'-') => Some("a number"),
+        _ => None,
+    } {
+        return Err(ApiError::invalid(
+            "body",
+            format!("expected a JSON object {{\"…\": …}}, got {kind}; the body must be a JSON object"),
+        ));
+    }
     let mut deserializer = serde_json::Deserializer::from_slice(body);
     let value = serde_path_to_error::deserialize::<_, T>(&mut deserializer).map_err(|e| {
         let path = e.path().to_string();

@@ -108,13 +108,15 @@ async fn each_error_class_is_a_problem_document() {
     )
     .await;
     assert_eq!(body["detail"], "expected 6 joint values, got 3");
-    let body = expect_problem(
-        app.post_json("/fk", &json!({"qs": [[0, 0, 0, 0, 0, 0], [1]]})).await,
-        422,
-        "dimension_mismatch",
-    )
-    .await;
-    assert!(body["detail"].as_str().unwrap().starts_with("qs[1]"));
+    // In a batch the bad item answers its own problem; the others are answered.
+    let response = app.post_json("/fk", &json!({"qs": [[0, 0, 0, 0, 0, 0], [1]]})).await;
+    assert_eq!(response.status(), 200);
+    let body: serde_json::Value = response.json().await.unwrap();
+    assert!(body["poses"][0]["pose"].is_array());
+    assert_eq!(body["poses"][1]["index"], 1);
+    assert_eq!(body["poses"][1]["error"]["code"], "dimension_mismatch");
+    assert_eq!(body["poses"][1]["error"]["status"], 422);
+    assert_eq!(body["poses"][1]["error"]["detail"], "expected 6 joint values, got 1");
     expect_problem(app.post_json("/fk", &json!({})).await, 422, "invalid_request").await;
     expect_problem(
         app.post_json("/fk", &json!({"q": [0, 0, 0, 0, 0, 0], "qs": []})).await,

@@ -161,10 +161,21 @@ async fn fk_of_real_urdfs_matches_an_independent_product() {
 async fn default_chain_of_a_real_urdf_and_mimic_fingers() {
     let (app, _dir) = spawn_app().await;
     let panda = upload(&app, "panda.urdf").await;
-    // Default chain: root → the leaf with most moving joints (the left finger, first in document order).
+    // The default chain is the arm, not a finger: root → the hand's TCP, 7 joints.
+    let response = app
+        .post_json("/fk", &json!({"robot": panda, "q": [0.1, -0.2, 0.3, -1.5, 0.2, 1.8, 0.4]}))
+        .await;
+    assert_eq!(response.status(), 200);
+    let answer: Value = response.json().await.unwrap();
+    assert_eq!(answer["tip"], "panda_hand_tcp");
+    assert_eq!(answer["joints"].as_array().unwrap().len(), 7);
+    // The chain to the left finger has the finger joint too; the right finger mimics it.
     let q = [0.1, -0.2, 0.3, -1.5, 0.2, 1.8, 0.4, 0.02];
     let response = app
-        .post_json("/fk", &json!({"robot": panda, "q": q, "frames": true}))
+        .post_json(
+            "/fk",
+            &json!({"robot": panda, "tip": "panda_leftfinger", "q": q, "frames": true}),
+        )
         .await;
     assert_eq!(response.status(), 200);
     let answer: Value = response.json().await.unwrap();

@@ -3,9 +3,11 @@
 
 mod errors;
 mod fk;
+mod guidance;
 mod helpers;
 mod hostile;
 mod ik;
 mod openapi;
 mod reference;
 mod robots;
+mod security;

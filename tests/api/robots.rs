@@ -25,7 +25,8 @@ async fn upload_is_idempotent_and_content_addressed() {
     assert_eq!(summary["name"], "ur5");
     assert_eq!(summary["root"], "world");
     assert_eq!(summary["default_chain"]["base"], "world");
-    assert_eq!(summary["default_chain"]["tip"], "ee_link");
+    // The default tip is the REP 199 tool frame rigidly attached to the arm's end.
+    assert_eq!(summary["default_chain"]["tip"], "tool0");
     assert_eq!(summary["default_chain"]["dof"], 6);
     assert_eq!(
         summary["default_chain"]["joints"],
@@ -38,13 +39,28 @@ async fn upload_is_idempotent_and_content_addressed() {
             "wrist_3_joint"
         ])
     );
-    let tips: Vec<(&str, u64)> = summary["candidate_tips"]
+    // Candidate tips: the default first, then the leaves, each with its IK method.
+    let tips: Vec<(&str, u64, bool, Option<&str>)> = summary["candidate_tips"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|t| (t["link"].as_str().unwrap(), t["dof"].as_u64().unwrap()))
+        .map(|t| {
+            (
+                t["link"].as_str().unwrap(),
+                t["dof"].as_u64().unwrap(),
+                t["default"].as_bool().unwrap(),
+                t["ik"].as_str(),
+            )
+        })
         .collect();
-    assert_eq!(tips, [("ee_link", 6), ("base", 0), ("tool0", 6)]);
+    assert_eq!(
+        tips,
+        [
+            ("tool0", 6, true, Some("analytic")),
+            ("ee_link", 6, false, Some("analytic")),
+            ("base", 0, false, None)
+        ]
+    );
     let shoulder_lift = summary["joints"]
         .as_array()
         .unwrap()
@@ -90,7 +106,7 @@ async fn upload_is_idempotent_and_content_addressed() {
 
     let urdf = app.get(&format!("/robots/{id}/urdf")).await;
     assert_eq!(urdf.status(), 200);
-    assert_eq!(urdf.headers()["content-type"], "application/xml");
+    assert_eq!(urdf.headers()["content-type"], "text/plain; charset=utf-8");
     assert_eq!(urdf.text().await.unwrap(), text);
     app.stop().await;
 }

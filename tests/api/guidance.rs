@@ -1,0 +1,347 @@
+//! Answers a student can act on: field paths in plain words, hints for the usual mistakes,
+//! degrees, MATLAB's shapes, per-item batch errors, missing-branch reasons, default tips.
+
+use serde_json::{json, Value};
+
+use crate::helpers::{expect_problem, fixture, max_abs_diff, matrix, spawn_app, TestApp};
+
+const COURSE_Q: [f64; 6] = [0.5, 1.0, -0.8, 0.2, -0.4, 0.6];
+
+async fn upload_text(app: &TestApp, text: String) -> String {
+    let response = app.post_urdf(text).await;
+    assert!(response.status().is_success(), "{}", response.status());
+    response.json::<Value>().await.unwrap()["id"].as_str().unwrap().to_string()
+}
+
+/// The one entry of `errors` of a 422 `invalid_request`, as (name, reason).
+async fn invalid_field(app: &TestApp, path: &str, body: Value) -> (String, String) {
+    let problem = expect_problem(app.post_json(path, &body).await, 422, "invalid_request").await;
+    let error = &problem["errors"][0];
+    (
+        error["name"].as_str().unwrap().to_string(),
+        error["reason"].as_str().unwrap().to_string(),
+    )
+}
+
+#[tokio::test]
+async fn wrong_shapes_name_the_field_in_plain_words() {
+    let (app, _dir) = spawn_app().await;
+    let (name, reason) = invalid_field(&app, "/fk", json!({"q": ["0.5", 1, -0.8, 0.2, -0.4, 0.6]})).await;
+    assert_eq!(name, "q[0]");
+    assert_eq!(reason, "expected a number, got the string \"0.5\"");
+    // Nested arrays: the path goes down to the entry.
+    let (name, reason) = invalid_field(&app, "/fk", json!({"qs": [COURSE_Q, [0, 0, "x", 0, 0, 0]]})).await;
+    assert_eq!(name, "qs[1][2]");
+    assert_eq!(reason, "expected a number, got the string \"x\"");
+    // null is what MATLAB's jsonencode writes for NaN.
+    let (name, reason) = invalid_field(&app, "/fk", json!({"q": [null, 1, 1, 1, 1, 1]})).await;
+    assert_eq!(name, "q[0]");
+    assert!(reason.starts_with("expected a number, got null") && reason.contains("MATLAB"), "{reason}");
+    // A bare array is not a request object.
+    let (name, reason) = invalid_field(&app, "/fk", json!(COURSE_Q)).await;
+    assert_eq!(name, "body");
+    assert!(reason.contains("expected a JSON object") && reason.contains("got an array"), "{reason}");
+    // Target fields too, and no Rust type names anywhere.
+    let (name, reason) = invalid_field(&app, "/ik", json!({"target": {"position": [1, 2], "rpy": [0, 0, 0]}})).await;
+    assert_eq!(name, "target.position");
+    assert_eq!(reason, "expected an array of 3 numbers, got 2 values");
+    let (_, reason) = invalid_field(&app, "/fk", json!({"q": {"a": 1}})).await;
+    assert!(!reason.contains("f64") && !reason.contains("struct") && !reason.contains("line "), "{reason}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn usual_mistakes_get_hints() {
+    let (app, _dir) = spawn_app().await;
+    // An empty body (curl --data-binary @wrong/path sends one).
+    for path in ["/fk", "/ik"] {
+        let response = app
+            .client
+            .post(app.url(path))
+            .header("content-type", "application/json")
+            .body("")
+            .send()
+            .await
+            .unwrap();
+        let problem = expect_problem(response, 400, "empty_body").await;
+        assert!(problem["detail"].as_str().unwrap().contains("the request body is empty"));
+    }
+    let problem = expect_problem(app.post_urdf("").await, 400, "empty_body").await;
+    assert!(problem["detail"].as_str().unwrap().starts_with("the request body is empty"));
+
+    // A transposed matrix.
+    let pose = app.post_json("/fk", &json!({"q": COURSE_Q})).await.json::<Value>().await.unwrap()["pose"].clone();
+    let m = matrix(&pose);
+    let transposed: Vec<Vec<f64>> = (0..4).map(|c| (0..4).map(|r| m[r][c]).collect()).collect();
+    let problem = expect_problem(
+        app.post_json("/ik", &json!({"target": transposed})).await,
+        422,
+        "invalid_target",
+    )
+    .await;
+    assert!(problem["detail"].as_str().unwrap().contains("this looks transposed: rows are rows"));
+
+    // A robot's name used as its id.
+    let ur5 = upload_text(&app, fixture("ur5_robot.urdf")).await;
+    let problem = expect_problem(
+        app.post_json("/fk", &json!({"robot": "ur5", "q": [0, 0, 0, 0, 0, 0]})).await,
+        404,
+        "robot_not_found",
+    )
+    .await;
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(detail.contains(&format!("id '{ur5}'")) && detail.contains("GET /robots"), "{detail}");
+    let problem = expect_problem(app.get("/robots/nope").await, 404, "robot_not_found").await;
+    assert!(problem["detail"].as_str().unwrap().contains("GET /robots"));
+
+    // An unknown link lists the candidates.
+    let problem = expect_problem(
+        app.post_json("/fk", &json!({"robot": ur5, "tip": "tool", "q": [0, 0, 0, 0, 0, 0]})).await,
+        404,
+        "link_not_found",
+    )
+    .await;
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(detail.starts_with("no link named 'tool'; candidates: tool0"), "{detail}");
+    assert!(detail.contains("ee_link"), "{detail}");
+
+    // q sent to /ik, target sent to /fk.
+    let (name, reason) = invalid_field(&app, "/ik", json!({"q": COURSE_Q})).await;
+    assert_eq!(name, "q");
+    assert!(reason.starts_with("unknown field \"q\"") && reason.contains("did you mean POST /fk?"), "{reason}");
+    let (_, reason) = invalid_field(&app, "/fk", json!({"target": [[1, 0, 0, 0]]})).await;
+    assert!(reason.contains("did you mean POST /ik?"), "{reason}");
+
+    // 415 says what was received and what is accepted.
+    let response = app
+        .client
+        .post(app.url("/fk"))
+        .header("content-type", "application/x-www-form-urlencoded")
+        .body("{}")
+        .send()
+        .await
+        .unwrap();
+    let problem = expect_problem(response, 415, "unsupported_media_type").await;
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("application/json") && detail.contains("got 'application/x-www-form-urlencoded'") && detail.contains("curl -d"),
+        "{detail}"
+    );
+    let response = app.client.post(app.url("/ik")).body("{}").send().await.unwrap();
+    let problem = expect_problem(response, 415, "unsupported_media_type").await;
+    assert!(problem["detail"].as_str().unwrap().contains("got no content type"));
+
+    // Echoed values are clipped: a 60 KB robot id does not come back whole.
+    let long = "x".repeat(60_000);
+    let problem = expect_problem(
+        app.post_json("/fk", &json!({"robot": long, "q": [0, 0, 0, 0, 0, 0]})).await,
+        404,
+        "robot_not_found",
+    )
+    .await;
+    assert!(problem["detail"].as_str().unwrap().len() < 400);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn degrees_are_opt_in_and_stated_and_limits_are_warned() {
+    let (app, _dir) = spawn_app().await;
+    let radians: Value = app.post_json("/fk", &json!({"q": COURSE_Q})).await.json().await.unwrap();
+    assert_eq!(radians["angle_unit"], "rad");
+    assert!(radians.get("warnings").is_none());
+    let degrees: Vec<f64> = COURSE_Q.iter().map(|q| q.to_degrees()).collect();
+    // Degrees sent as radians: answered, with a warning per joint outside its limits.
+    let answer: Value = app.post_json("/fk", &json!({"q": degrees})).await.json().await.unwrap();
+    let warnings = answer["warnings"].as_array().unwrap();
+    assert!(!warnings.is_empty());
+    assert!(warnings.iter().any(|w| w.as_str().unwrap().contains("is it in degrees?")), "{warnings:?}");
+    // With angle_unit deg, the same pose, RPY in degrees.
+    let answer: Value = app
+        .post_json("/fk", &json!({"q": degrees, "angle_unit": "deg"}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(answer["angle_unit"], "deg");
+    assert!(answer.get("warnings").is_none(), "{answer}");
+    assert!(max_abs_diff(&matrix(&answer["pose"]), &matrix(&radians["pose"])) < 1e-12);
+    for i in 0..3 {
+        let (d, r) = (answer["rpy"][i].as_f64().unwrap(), radians["rpy"][i].as_f64().unwrap());
+        assert!((d - r.to_degrees()).abs() < 1e-9);
+    }
+    // IK in degrees: rpy target and solutions in degrees, the same solutions.
+    let target = json!({"position": radians["position"], "rpy": answer["rpy"]});
+    let ik: Value = app
+        .post_json("/ik", &json!({"target": target, "angle_unit": "deg"}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(ik["angle_unit"], "deg");
+    let ik_rad: Value = app
+        .post_json("/ik", &json!({"target": radians["pose"]}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    let (deg, rad) = (ik["solutions"].as_array().unwrap(), ik_rad["solutions"].as_array().unwrap());
+    assert_eq!(deg.len(), 8);
+    assert_eq!(deg.len(), rad.len());
+    for (d, r) in deg.iter().zip(rad) {
+        for j in 0..6 {
+            let (d, r) = (d[j].as_f64().unwrap(), r[j].as_f64().unwrap());
+            assert!((d - r.to_degrees()).abs() < 1e-7, "{d} vs {r}");
+        }
+    }
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn matlab_shapes_are_accepted() {
+    let (app, _dir) = spawn_app().await;
+    let one_joint = r#"<robot name="pendulum"><link name="a"/><link name="b"/>
+        <joint name="j" type="continuous"><parent link="a"/><child link="b"/><origin xyz="0 0 1"/><axis xyz="0 1 0"/></joint></robot>"#;
+    let id = upload_text(&app, one_joint.to_string()).await;
+    // A scalar for a one-joint q.
+    let scalar: Value = app.post_json("/fk", &json!({"robot": id, "q": 0.3})).await.json().await.unwrap();
+    let array: Value = app.post_json("/fk", &json!({"robot": id, "q": [0.3]})).await.json().await.unwrap();
+    assert_eq!(scalar["pose"], array["pose"]);
+    // A flat qs for a one-joint chain: one configuration per number.
+    let flat: Value = app
+        .post_json("/fk", &json!({"robot": id, "qs": [0.1, 0.2, 0.3]}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(flat["poses"].as_array().unwrap().len(), 3);
+    assert_eq!(flat["poses"][2]["pose"], array["pose"]);
+    // A flat qs of dof numbers is one row.
+    let row: Value = app.post_json("/fk", &json!({"qs": COURSE_Q})).await.json().await.unwrap();
+    let single: Value = app.post_json("/fk", &json!({"q": COURSE_Q})).await.json().await.unwrap();
+    assert_eq!(row["poses"].as_array().unwrap().len(), 1);
+    assert_eq!(row["poses"][0]["pose"], single["pose"]);
+    // A single 4×4 in targets is one target.
+    let ik: Value = app
+        .post_json("/ik", &json!({"targets": single["pose"]}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    let results = ik["results"].as_array().unwrap();
+    assert_eq!(results.len(), 1);
+    assert_eq!(results[0]["solutions"].as_array().unwrap().len(), 8);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn batch_items_answer_their_own_problems() {
+    let (app, _dir) = spawn_app().await;
+    let pose = app.post_json("/fk", &json!({"q": COURSE_Q})).await.json::<Value>().await.unwrap()["pose"].clone();
+    let targets = json!([
+        pose,
+        [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]],
+        [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
+        {"position": [0.5, 0.2, 0.4], "quaternion": {"w": 0, "x": 0, "y": 0, "z": 0}},
+        {"position": [0.5, 0.2, "x"], "rpy": [0, 0, 0]},
+        {"position": [9, 0, 0], "rpy": [0, 0, 0]},
+    ]);
+    let response = app.post_json("/ik", &json!({"targets": targets})).await;
+    assert_eq!(response.status(), 200);
+    let answer: Value = response.json().await.unwrap();
+    let results = answer["results"].as_array().unwrap();
+    assert_eq!(results.len(), 6);
+    assert_eq!(results[0]["solutions"].as_array().unwrap().len(), 8);
+    let error = |i: usize| (&results[i]["index"], &results[i]["error"]);
+    let (index, e) = error(1);
+    assert_eq!((index, &e["code"]), (&json!(1), &json!("invalid_request")));
+    assert_eq!(e["errors"][0]["name"], "targets[1]");
+    assert!(e["detail"].as_str().unwrap().contains("4 rows, got 3"));
+    let (index, e) = error(2);
+    assert_eq!((index, &e["code"]), (&json!(2), &json!("invalid_target")));
+    assert!(e["detail"].as_str().unwrap().contains("not orthonormal"));
+    let (_, e) = error(3);
+    assert_eq!(e["code"], "invalid_target");
+    assert!(e["detail"].as_str().unwrap().contains("quaternion's norm is 0"));
+    let (_, e) = error(4);
+    assert_eq!(e["errors"][0]["name"], "targets[4].position[2]");
+    // Unreachable is an answer, not an error.
+    assert_eq!(results[5]["solutions"], json!([]));
+    assert!(results[5]["reason"].as_str().unwrap().contains("out of reach"));
+    // A request-level fault still fails the whole request.
+    expect_problem(
+        app.post_json("/ik", &json!({"robot": "nope", "targets": [pose]})).await,
+        404,
+        "robot_not_found",
+    )
+    .await;
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn missing_branches_are_explained() {
+    let (app, _dir) = spawn_app().await;
+    let ur5 = upload_text(&app, fixture("ur5_robot.urdf")).await;
+    let chain = json!({"robot": ur5, "base": "base_link", "tip": "tool0"});
+    let mut fk = chain.clone();
+    fk["q"] = json!([0.1, 0.1, 0.1, 0.1, 0.1, 0.1]);
+    let pose = app.post_json("/fk", &fk).await.json::<Value>().await.unwrap()["pose"].clone();
+    let mut ik = chain.clone();
+    ik["target"] = pose;
+    let answer: Value = app.post_json("/ik", &ik).await.json().await.unwrap();
+    assert_eq!(answer["solutions"].as_array().unwrap().len(), 6);
+    let missing = answer["missing"].as_array().unwrap();
+    assert_eq!(missing.len(), 2, "{missing:?}");
+    for m in missing {
+        assert_eq!(m["branch"]["shoulder"], "back", "{m}");
+        let reason = m["reason"].as_str().unwrap();
+        assert!(
+            reason.contains("the elbow cannot reach") && reason.contains("beyond a2 + a3 = 0.8173 m"),
+            "{reason}"
+        );
+    }
+    // Every returned branch is absent from `missing`, and together they are the full set.
+    let mut branches: Vec<Value> = answer["details"].as_array().unwrap().iter().map(|d| d["branch"].clone()).collect();
+    branches.extend(missing.iter().map(|m| m["branch"].clone()));
+    branches.sort_by_key(|b| b.to_string());
+    branches.dedup();
+    assert_eq!(branches.len(), 8);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn default_tips_mean_the_arm_and_closed_forms_are_named() {
+    let (app, _dir) = spawn_app().await;
+    let summary = |id: String| {
+        let app = &app;
+        async move { app.get(&format!("/robots/{id}")).await.json::<Value>().await.unwrap() }
+    };
+    let ur5 = summary(upload_text(&app, fixture("ur5_robot.urdf")).await).await;
+    assert_eq!(ur5["default_chain"]["tip"], "tool0");
+    assert_eq!(ur5["default_chain"]["ik"]["method"], "analytic");
+    let panda = summary(upload_text(&app, fixture("panda.urdf")).await).await;
+    assert_eq!(panda["default_chain"]["tip"], "panda_hand_tcp");
+    assert_eq!(panda["default_chain"]["dof"], 7);
+    let z1_text = fixture("example-robot-data/robots/z1_description/urdf/z1.urdf");
+    let z1_id = upload_text(&app, z1_text).await;
+    let z1 = summary(z1_id.clone()).await;
+    assert_eq!(z1["default_chain"]["dof"], 6);
+    assert_eq!(z1["default_chain"]["tip"], "gripperStator");
+    assert_eq!(z1["default_chain"]["ik"]["method"], "analytic");
+    let tips = z1["candidate_tips"].as_array().unwrap();
+    let gripper = tips.iter().find(|t| t["link"] == "gripperMover").unwrap();
+    assert_eq!((gripper["dof"].as_u64(), gripper["ik"].as_str()), (Some(7), None));
+    // IK on the 7-joint gripper chain names the tips that do have a closed form.
+    let problem = expect_problem(
+        app.post_json(
+            "/ik",
+            &json!({"robot": z1_id, "tip": "gripperMover", "target": {"position": [0.3, 0, 0.3], "rpy": [0, 0, 0]}}),
+        )
+        .await,
+        422,
+        "no_analytic_solver",
+    )
+    .await;
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(detail.contains("have a closed form: gripperStator"), "{detail}");
+    app.stop().await;
+}
