@@ -46,10 +46,18 @@ fn bench_ik(c: &mut Criterion) {
             ..options
         };
         group.bench_function(format!("{name}/solve_all8"), |b| {
-            b.iter(|| chain.solve_ik(black_box(&target), None, LimitsMode::Flag, &without).expect("solvable"))
+            b.iter(|| {
+                chain
+                    .solve_ik(black_box(&target), None, LimitsMode::Flag, &without)
+                    .expect("solvable")
+            })
         });
         group.bench_function(format!("{name}/solve_all8_with_residual"), |b| {
-            b.iter(|| chain.solve_ik(black_box(&target), None, LimitsMode::Flag, &options).expect("solvable"))
+            b.iter(|| {
+                chain
+                    .solve_ik(black_box(&target), None, LimitsMode::Flag, &options)
+                    .expect("solvable")
+            })
         });
     }
     group.finish();

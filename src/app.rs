@@ -19,8 +19,8 @@ use utoipa_swagger_ui::SwaggerUi;
 
 use crate::api::extract::BodyLimit;
 use crate::api::{openapi, ApiError, ApiLimits, AppState};
-use crate::model::ScanLimits;
 use crate::kinematics::ChainCache;
+use crate::model::ScanLimits;
 use crate::store::{Store, StoreError, StoreLimits};
 
 /// Service configuration: command-line flags, each with an environment fallback.

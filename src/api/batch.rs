@@ -34,16 +34,26 @@ pub fn one_or_batch<S, B>(
     }
 }
 
+/// What a batch answers per item: the item's result, or its own problem.
+pub trait BatchItem<T> {
+    fn ok(result: T) -> Self;
+    fn failed(error: ItemError) -> Self;
+}
+
 /// One answer per batch item: its result or its own problem.
-pub fn per_item<I, T>(items: &[I], mut answer: impl FnMut(usize, &I) -> Result<T, ApiError>) -> Vec<Result<T, ItemError>> {
+pub fn per_item<I, T, O: BatchItem<T>>(
+    items: &[I],
+    mut answer: impl FnMut(usize, &I) -> Result<T, ApiError>,
+) -> Vec<O> {
     items
         .iter()
         .enumerate()
-        .map(|(index, item)| {
-            answer(index, item).map_err(|e| ItemError {
+        .map(|(index, item)| match answer(index, item) {
+            Ok(result) => O::ok(result),
+            Err(e) => O::failed(ItemError {
                 index,
                 error: e.problem(),
-            })
+            }),
         })
         .collect()
 }
@@ -62,7 +72,12 @@ pub fn check_batch_len(state: &AppState, field: &'static str, len: usize) -> Res
 
 /// Refuses a request whose answer would exceed the configured response size, before any
 /// work is done.
-pub fn check_response_bytes(state: &AppState, field: &'static str, estimate: usize, what: &str) -> Result<(), ApiError> {
+pub fn check_response_bytes(
+    state: &AppState,
+    field: &'static str,
+    estimate: usize,
+    what: &str,
+) -> Result<(), ApiError> {
     let max = state.limits.max_response_bytes;
     if estimate > max {
         return Err(ApiError::ResponseTooLarge {

@@ -77,7 +77,11 @@ pub enum ApiError {
         source: KinematicsError,
     },
     /// `named`: ids of robots whose *name* is the id asked for.
-    #[error("no robot with id '{}'{}; GET /robots lists every robot's id and name", clip(id, 80), named_hint(named))]
+    #[error(
+        "no robot with id '{}'{}; GET /robots lists every robot's id and name",
+        clip(id, 80),
+        named_hint(named)
+    )]
     RobotNotFound { id: String, named: Vec<String> },
     /// The request body is empty.
     #[error("{0}")]

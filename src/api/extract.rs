@@ -62,9 +62,7 @@ fn not_json(received: Option<&str>) -> ApiError {
     } else {
         ""
     };
-    ApiError::UnsupportedMediaType(format!(
-        "this endpoint accepts application/json, got {got}{hint}"
-    ))
+    ApiError::UnsupportedMediaType(format!("this endpoint accepts application/json, got {got}{hint}"))
 }
 
 /// Whether `body` has a bare `NaN` or `Infinity` token outside strings.

@@ -75,9 +75,7 @@ impl AppState {
         chain.ik().method_and_family().map_err(|e| match e {
             KinematicsError::NoAnalyticSolver { reason, .. } => KinematicsError::NoAnalyticSolver {
                 reason,
-                alternatives: stored
-                    .kinematics
-                    .closed_form_tips(chain.base, chain.tip, &self.chains),
+                alternatives: stored.kinematics.closed_form_tips(chain.base, chain.tip, &self.chains),
             }
             .into(),
             other => other.into(),

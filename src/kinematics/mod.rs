@@ -57,7 +57,10 @@ pub enum KinematicsError {
     InvalidTarget(String),
     /// No closed-form solver applies to this chain; `alternatives` are tips of the same robot
     /// whose chains have one.
-    #[error("no analytic IK solver applies to this chain: {reason}{}", alternatives_hint(alternatives))]
+    #[error(
+        "no analytic IK solver applies to this chain: {reason}{}",
+        alternatives_hint(alternatives)
+    )]
     NoAnalyticSolver { reason: String, alternatives: Vec<String> },
 }
 
@@ -110,8 +113,7 @@ impl RobotKinematics {
             depth_dof[joint.child] = depth_dof[joint.parent] + usize::from(independent(joint));
         }
         let default_tip = default_tip(&robot, &depth_dof);
-        let default_chain = Chain::between(&robot, robot.root, default_tip)
-            .map(|c| Arc::new(PreparedChain::new(c)));
+        let default_chain = Chain::between(&robot, robot.root, default_tip).map(|c| Arc::new(PreparedChain::new(c)));
         RobotKinematics {
             robot,
             key: NEXT_KEY.fetch_add(1, Ordering::Relaxed),
@@ -359,5 +361,9 @@ fn preferred_tool_frame(robot: &Robot, link: LinkId) -> Option<LinkId> {
             None => (name == "tcp" || name.ends_with("_tcp")).then_some(TOOL_FRAMES.len()),
         }
     };
-    group.iter().filter_map(|l| rank(l).map(|r| (r, *l))).min().map(|(_, l)| l)
+    group
+        .iter()
+        .filter_map(|l| rank(l).map(|r| (r, *l)))
+        .min()
+        .map(|(_, l)| l)
 }

@@ -295,8 +295,7 @@ impl Robot {
                 l.name.capacity()
                     + l.child_joints.capacity() * size_of::<JointId>()
                     + l.visuals.capacity() * size_of::<Visual>()
-                    + l
-                        .visuals
+                    + l.visuals
                         .iter()
                         .map(|v| match &v.geometry {
                             Geometry::Mesh { filename, .. } => filename.capacity(),
@@ -308,14 +307,23 @@ impl Robot {
         let joints: usize = self.joints.iter().map(|j| j.name.capacity()).sum();
         // A hash map entry: the key's String, its bytes again, the value and control bytes.
         let index_entry = size_of::<String>() + size_of::<usize>() + 8;
-        let names: usize = self.link_index.keys().chain(self.joint_index.keys()).map(String::capacity).sum();
+        let names: usize = self
+            .link_index
+            .keys()
+            .chain(self.joint_index.keys())
+            .map(String::capacity)
+            .sum();
         size_of::<Robot>()
             + self.name.capacity()
             + self.links.capacity() * size_of::<Link>()
             + links
             + self.joints.capacity() * size_of::<Joint>()
             + joints
-            + self.warnings.iter().map(|w| w.capacity() + size_of::<String>()).sum::<usize>()
+            + self
+                .warnings
+                .iter()
+                .map(|w| w.capacity() + size_of::<String>())
+                .sum::<usize>()
             + self.top_down.capacity() * size_of::<JointId>()
             + (self.link_index.capacity() + self.joint_index.capacity()) * index_entry
             + names

@@ -289,4 +289,29 @@ mod tests {
             "{names:?}"
         );
     }
+
+    #[test]
+    fn robots_over_their_memory_budget_are_refused_and_skipped_at_start() {
+        let dir = tempfile::tempdir().unwrap();
+        let ur5 = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/ur5_robot.urdf")).unwrap();
+        let store = Store::open(dir.path(), StoreLimits::default()).unwrap();
+        let (robot, _) = store.insert(&ur5).unwrap();
+        let needed = robot.size_bytes();
+        assert!(needed > ur5.len() && needed < 40 * ur5.len(), "{needed}");
+        // A smaller budget refuses it at upload, naming the limit, and skips it at start.
+        let tight = StoreLimits {
+            max_robot_bytes: needed - 1,
+            ..StoreLimits::default()
+        };
+        let other = tempfile::tempdir().unwrap();
+        let small = Store::open(other.path(), tight).unwrap();
+        let err = small.insert(&ur5).unwrap_err();
+        assert!(
+            matches!(err, StoreError::OverBudget { limit, .. } if limit == needed - 1),
+            "{err}"
+        );
+        assert!(err.to_string().contains("KiB per robot"));
+        let reopened = Store::open(dir.path(), tight).unwrap();
+        assert_eq!(reopened.len(), 1, "only the built-in robot loads");
+    }
 }

@@ -163,7 +163,10 @@ async fn default_chain_of_a_real_urdf_and_mimic_fingers() {
     let panda = upload(&app, "panda.urdf").await;
     // The default chain is the arm, not a finger: root → the hand's TCP, 7 joints.
     let response = app
-        .post_json("/fk", &json!({"robot": panda, "q": [0.1, -0.2, 0.3, -1.5, 0.2, 1.8, 0.4]}))
+        .post_json(
+            "/fk",
+            &json!({"robot": panda, "q": [0.1, -0.2, 0.3, -1.5, 0.2, 1.8, 0.4]}),
+        )
         .await;
     assert_eq!(response.status(), 200);
     let answer: Value = response.json().await.unwrap();

@@ -3,14 +3,17 @@
 
 use serde_json::{json, Value};
 
-use crate::helpers::{expect_problem, fixture, max_abs_diff, matrix, spawn_app, TestApp};
+use crate::helpers::{expect_problem, fixture, matrix, max_abs_diff, spawn_app, TestApp};
 
 const COURSE_Q: [f64; 6] = [0.5, 1.0, -0.8, 0.2, -0.4, 0.6];
 
 async fn upload_text(app: &TestApp, text: String) -> String {
     let response = app.post_urdf(text).await;
     assert!(response.status().is_success(), "{}", response.status());
-    response.json::<Value>().await.unwrap()["id"].as_str().unwrap().to_string()
+    response.json::<Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string()
 }
 
 /// The one entry of `errors` of a 422 `invalid_request`, as (name, reason).
@@ -36,17 +39,26 @@ async fn wrong_shapes_name_the_field_in_plain_words() {
     // null is what MATLAB's jsonencode writes for NaN.
     let (name, reason) = invalid_field(&app, "/fk", json!({"q": [null, 1, 1, 1, 1, 1]})).await;
     assert_eq!(name, "q[0]");
-    assert!(reason.starts_with("expected a number, got null") && reason.contains("MATLAB"), "{reason}");
+    assert!(
+        reason.starts_with("expected a number, got null") && reason.contains("MATLAB"),
+        "{reason}"
+    );
     // A bare array is not a request object.
     let (name, reason) = invalid_field(&app, "/fk", json!(COURSE_Q)).await;
     assert_eq!(name, "body");
-    assert!(reason.contains("expected a JSON object") && reason.contains("got an array"), "{reason}");
+    assert!(
+        reason.contains("expected a JSON object") && reason.contains("got an array"),
+        "{reason}"
+    );
     // Target fields too, and no Rust type names anywhere.
     let (name, reason) = invalid_field(&app, "/ik", json!({"target": {"position": [1, 2], "rpy": [0, 0, 0]}})).await;
     assert_eq!(name, "target.position");
     assert_eq!(reason, "expected an array of 3 numbers, got 2 values");
     let (_, reason) = invalid_field(&app, "/fk", json!({"q": {"a": 1}})).await;
-    assert!(!reason.contains("f64") && !reason.contains("struct") && !reason.contains("line "), "{reason}");
+    assert!(
+        !reason.contains("f64") && !reason.contains("struct") && !reason.contains("line "),
+        "{reason}"
+    );
     app.stop().await;
 }
 
@@ -64,13 +76,25 @@ async fn usual_mistakes_get_hints() {
             .await
             .unwrap();
         let problem = expect_problem(response, 400, "empty_body").await;
-        assert!(problem["detail"].as_str().unwrap().contains("the request body is empty"));
+        assert!(problem["detail"]
+            .as_str()
+            .unwrap()
+            .contains("the request body is empty"));
     }
     let problem = expect_problem(app.post_urdf("").await, 400, "empty_body").await;
-    assert!(problem["detail"].as_str().unwrap().starts_with("the request body is empty"));
+    assert!(problem["detail"]
+        .as_str()
+        .unwrap()
+        .starts_with("the request body is empty"));
 
     // A transposed matrix.
-    let pose = app.post_json("/fk", &json!({"q": COURSE_Q})).await.json::<Value>().await.unwrap()["pose"].clone();
+    let pose = app
+        .post_json("/fk", &json!({"q": COURSE_Q}))
+        .await
+        .json::<Value>()
+        .await
+        .unwrap()["pose"]
+        .clone();
     let m = matrix(&pose);
     let transposed: Vec<Vec<f64>> = (0..4).map(|c| (0..4).map(|r| m[r][c]).collect()).collect();
     let problem = expect_problem(
@@ -79,36 +103,50 @@ async fn usual_mistakes_get_hints() {
         "invalid_target",
     )
     .await;
-    assert!(problem["detail"].as_str().unwrap().contains("this looks transposed: rows are rows"));
+    assert!(problem["detail"]
+        .as_str()
+        .unwrap()
+        .contains("this looks transposed: rows are rows"));
 
     // A robot's name used as its id.
     let ur5 = upload_text(&app, fixture("ur5_robot.urdf")).await;
     let problem = expect_problem(
-        app.post_json("/fk", &json!({"robot": "ur5", "q": [0, 0, 0, 0, 0, 0]})).await,
+        app.post_json("/fk", &json!({"robot": "ur5", "q": [0, 0, 0, 0, 0, 0]}))
+            .await,
         404,
         "robot_not_found",
     )
     .await;
     let detail = problem["detail"].as_str().unwrap();
-    assert!(detail.contains(&format!("id '{ur5}'")) && detail.contains("GET /robots"), "{detail}");
+    assert!(
+        detail.contains(&format!("id '{ur5}'")) && detail.contains("GET /robots"),
+        "{detail}"
+    );
     let problem = expect_problem(app.get("/robots/nope").await, 404, "robot_not_found").await;
     assert!(problem["detail"].as_str().unwrap().contains("GET /robots"));
 
     // An unknown link lists the candidates.
     let problem = expect_problem(
-        app.post_json("/fk", &json!({"robot": ur5, "tip": "tool", "q": [0, 0, 0, 0, 0, 0]})).await,
+        app.post_json("/fk", &json!({"robot": ur5, "tip": "tool", "q": [0, 0, 0, 0, 0, 0]}))
+            .await,
         404,
         "link_not_found",
     )
     .await;
     let detail = problem["detail"].as_str().unwrap();
-    assert!(detail.starts_with("no link named 'tool'; candidates: tool0"), "{detail}");
+    assert!(
+        detail.starts_with("no link named 'tool'; candidates: tool0"),
+        "{detail}"
+    );
     assert!(detail.contains("ee_link"), "{detail}");
 
     // q sent to /ik, target sent to /fk.
     let (name, reason) = invalid_field(&app, "/ik", json!({"q": COURSE_Q})).await;
     assert_eq!(name, "q");
-    assert!(reason.starts_with("unknown field \"q\"") && reason.contains("did you mean POST /fk?"), "{reason}");
+    assert!(
+        reason.starts_with("unknown field \"q\"") && reason.contains("did you mean POST /fk?"),
+        "{reason}"
+    );
     let (_, reason) = invalid_field(&app, "/fk", json!({"target": [[1, 0, 0, 0]]})).await;
     assert!(reason.contains("did you mean POST /ik?"), "{reason}");
 
@@ -124,7 +162,9 @@ async fn usual_mistakes_get_hints() {
     let problem = expect_problem(response, 415, "unsupported_media_type").await;
     let detail = problem["detail"].as_str().unwrap();
     assert!(
-        detail.contains("application/json") && detail.contains("got 'application/x-www-form-urlencoded'") && detail.contains("curl -d"),
+        detail.contains("application/json")
+            && detail.contains("got 'application/x-www-form-urlencoded'")
+            && detail.contains("curl -d"),
         "{detail}"
     );
     let response = app.client.post(app.url("/ik")).body("{}").send().await.unwrap();
@@ -134,7 +174,8 @@ async fn usual_mistakes_get_hints() {
     // Echoed values are clipped: a 60 KB robot id does not come back whole.
     let long = "x".repeat(60_000);
     let problem = expect_problem(
-        app.post_json("/fk", &json!({"robot": long, "q": [0, 0, 0, 0, 0, 0]})).await,
+        app.post_json("/fk", &json!({"robot": long, "q": [0, 0, 0, 0, 0, 0]}))
+            .await,
         404,
         "robot_not_found",
     )
@@ -146,7 +187,12 @@ async fn usual_mistakes_get_hints() {
 #[tokio::test]
 async fn degrees_are_opt_in_and_stated_and_limits_are_warned() {
     let (app, _dir) = spawn_app().await;
-    let radians: Value = app.post_json("/fk", &json!({"q": COURSE_Q})).await.json().await.unwrap();
+    let radians: Value = app
+        .post_json("/fk", &json!({"q": COURSE_Q}))
+        .await
+        .json()
+        .await
+        .unwrap();
     assert_eq!(radians["angle_unit"], "rad");
     assert!(radians.get("warnings").is_none());
     let degrees: Vec<f64> = COURSE_Q.iter().map(|q| q.to_degrees()).collect();
@@ -154,7 +200,12 @@ async fn degrees_are_opt_in_and_stated_and_limits_are_warned() {
     let answer: Value = app.post_json("/fk", &json!({"q": degrees})).await.json().await.unwrap();
     let warnings = answer["warnings"].as_array().unwrap();
     assert!(!warnings.is_empty());
-    assert!(warnings.iter().any(|w| w.as_str().unwrap().contains("is it in degrees?")), "{warnings:?}");
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("is it in degrees?")),
+        "{warnings:?}"
+    );
     // With angle_unit deg, the same pose, RPY in degrees.
     let answer: Value = app
         .post_json("/fk", &json!({"q": degrees, "angle_unit": "deg"}))
@@ -184,7 +235,10 @@ async fn degrees_are_opt_in_and_stated_and_limits_are_warned() {
         .json()
         .await
         .unwrap();
-    let (deg, rad) = (ik["solutions"].as_array().unwrap(), ik_rad["solutions"].as_array().unwrap());
+    let (deg, rad) = (
+        ik["solutions"].as_array().unwrap(),
+        ik_rad["solutions"].as_array().unwrap(),
+    );
     assert_eq!(deg.len(), 8);
     assert_eq!(deg.len(), rad.len());
     for (d, r) in deg.iter().zip(rad) {
@@ -203,8 +257,18 @@ async fn matlab_shapes_are_accepted() {
         <joint name="j" type="continuous"><parent link="a"/><child link="b"/><origin xyz="0 0 1"/><axis xyz="0 1 0"/></joint></robot>"#;
     let id = upload_text(&app, one_joint.to_string()).await;
     // A scalar for a one-joint q.
-    let scalar: Value = app.post_json("/fk", &json!({"robot": id, "q": 0.3})).await.json().await.unwrap();
-    let array: Value = app.post_json("/fk", &json!({"robot": id, "q": [0.3]})).await.json().await.unwrap();
+    let scalar: Value = app
+        .post_json("/fk", &json!({"robot": id, "q": 0.3}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    let array: Value = app
+        .post_json("/fk", &json!({"robot": id, "q": [0.3]}))
+        .await
+        .json()
+        .await
+        .unwrap();
     assert_eq!(scalar["pose"], array["pose"]);
     // A flat qs for a one-joint chain: one configuration per number.
     let flat: Value = app
@@ -216,8 +280,18 @@ async fn matlab_shapes_are_accepted() {
     assert_eq!(flat["poses"].as_array().unwrap().len(), 3);
     assert_eq!(flat["poses"][2]["pose"], array["pose"]);
     // A flat qs of dof numbers is one row.
-    let row: Value = app.post_json("/fk", &json!({"qs": COURSE_Q})).await.json().await.unwrap();
-    let single: Value = app.post_json("/fk", &json!({"q": COURSE_Q})).await.json().await.unwrap();
+    let row: Value = app
+        .post_json("/fk", &json!({"qs": COURSE_Q}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    let single: Value = app
+        .post_json("/fk", &json!({"q": COURSE_Q}))
+        .await
+        .json()
+        .await
+        .unwrap();
     assert_eq!(row["poses"].as_array().unwrap().len(), 1);
     assert_eq!(row["poses"][0]["pose"], single["pose"]);
     // A single 4×4 in targets is one target.
@@ -236,7 +310,13 @@ async fn matlab_shapes_are_accepted() {
 #[tokio::test]
 async fn batch_items_answer_their_own_problems() {
     let (app, _dir) = spawn_app().await;
-    let pose = app.post_json("/fk", &json!({"q": COURSE_Q})).await.json::<Value>().await.unwrap()["pose"].clone();
+    let pose = app
+        .post_json("/fk", &json!({"q": COURSE_Q}))
+        .await
+        .json::<Value>()
+        .await
+        .unwrap()["pose"]
+        .clone();
     let targets = json!([
         pose,
         [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]],
@@ -300,7 +380,12 @@ async fn missing_branches_are_explained() {
         );
     }
     // Every returned branch is absent from `missing`, and together they are the full set.
-    let mut branches: Vec<Value> = answer["details"].as_array().unwrap().iter().map(|d| d["branch"].clone()).collect();
+    let mut branches: Vec<Value> = answer["details"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| d["branch"].clone())
+        .collect();
     branches.extend(missing.iter().map(|m| m["branch"].clone()));
     branches.sort_by_key(|b| b.to_string());
     branches.dedup();

@@ -104,3 +104,49 @@ async fn the_server_survives_the_depth_ladder() {
     let mut server = server;
     assert!(server.child.try_wait().unwrap().is_none(), "the server process exited");
 }
+
+#[tokio::test]
+async fn answers_that_would_be_huge_are_refused_before_the_work() {
+    let (app, _dir) = crate::helpers::spawn_app().await;
+    // A robot with 400 links, and an 18 KB request asking for every frame 2,000 times:
+    // about 600 MB of JSON. Refused with a 422 naming the limit, before any pose is computed.
+    let mut urdf = String::from(r#"<robot name="wide"><link name="base"/>"#);
+    for i in 0..400 {
+        urdf.push_str(&format!(
+            r#"<link name="leaf_with_a_long_name_{i}"/><joint name="j{i}" type="fixed"><parent link="base"/><child link="leaf_with_a_long_name_{i}"/></joint>"#
+        ));
+    }
+    urdf.push_str("</robot>");
+    let response = app.post_urdf(urdf).await;
+    assert_eq!(response.status(), 201);
+    let id = response.json::<serde_json::Value>().await.unwrap()["id"].clone();
+    let qs: Vec<Vec<f64>> = vec![vec![]; 2000];
+    let body = serde_json::json!({"robot": id, "qs": qs, "frames": true});
+    let problem = crate::helpers::expect_problem(app.post_json("/fk", &body).await, 422, "response_too_large").await;
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("MiB per response") && detail.contains("frames"),
+        "{detail}"
+    );
+    // Without frames the same batch is small and answered.
+    let body = serde_json::json!({"robot": id, "qs": vec![Vec::<f64>::new(); 2000]});
+    let response = app.post_json("/fk", &body).await;
+    assert_eq!(response.status(), 200);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_robot_over_its_memory_budget_is_a_422_naming_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = urdfkin::app::Config::with_data_dir(dir.path());
+    config.max_robot_bytes = 24 << 10;
+    let app = crate::helpers::spawn_app_with(config).await;
+    let response = app.post_urdf(crate::helpers::fixture("panda.urdf")).await;
+    let problem = crate::helpers::expect_problem(response, 422, "urdf_too_complex").await;
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(detail.contains("over the limit of 24 KiB per robot"), "{detail}");
+    // Nothing was stored.
+    let robots: serde_json::Value = app.get("/robots").await.json().await.unwrap();
+    assert_eq!(robots["robots"].as_array().unwrap().len(), 1);
+    app.stop().await;
+}

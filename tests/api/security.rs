@@ -11,13 +11,19 @@ async fn stored_urdfs_are_plain_text_and_every_answer_is_nosniff() {
     let hostile = r#"<robot name="r" xmlns:h="http://www.w3.org/1999/xhtml"><link name="a"/><h:script>window.pwned = 1</h:script></robot>"#;
     let response = app.post_urdf(hostile).await;
     assert_eq!(response.status(), 201);
-    let id = response.json::<serde_json::Value>().await.unwrap()["id"].as_str().unwrap().to_string();
+    let id = response.json::<serde_json::Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
     let urdf = app.get(&format!("/robots/{id}/urdf")).await;
     assert_eq!(urdf.status(), 200);
     let headers = urdf.headers();
     assert_eq!(headers["content-type"], "text/plain; charset=utf-8");
     assert_eq!(headers["x-content-type-options"], "nosniff");
-    assert!(headers["content-security-policy"].to_str().unwrap().starts_with("sandbox"));
+    assert!(headers["content-security-policy"]
+        .to_str()
+        .unwrap()
+        .starts_with("sandbox"));
     assert_eq!(urdf.text().await.unwrap(), hostile);
 
     // API answers, problems included: nosniff and a sandboxing CSP.
@@ -40,8 +46,14 @@ async fn stored_urdfs_are_plain_text_and_every_answer_is_nosniff() {
     // lets its own scripts run.
     for path in ["/", "/js/main.js"] {
         let response = app.get(path).await;
-        let csp = response.headers()["content-security-policy"].to_str().unwrap().to_string();
-        assert!(csp.contains("default-src 'self'") && !csp.contains("script-src 'unsafe-inline'"), "{path}: {csp}");
+        let csp = response.headers()["content-security-policy"]
+            .to_str()
+            .unwrap()
+            .to_string();
+        assert!(
+            csp.contains("default-src 'self'") && !csp.contains("script-src 'unsafe-inline'"),
+            "{path}: {csp}"
+        );
         assert_eq!(response.headers()["x-content-type-options"], "nosniff");
     }
     let docs = app.get("/docs/").await;

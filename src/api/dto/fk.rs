@@ -60,6 +60,15 @@ pub enum FkItem {
     Error(ItemError),
 }
 
+impl crate::api::batch::BatchItem<FkPose> for FkItem {
+    fn ok(pose: FkPose) -> Self {
+        FkItem::Pose(pose)
+    }
+    fn failed(error: ItemError) -> Self {
+        FkItem::Error(error)
+    }
+}
+
 /// `POST /fk` answer: the tip pose in the base frame. For `q` the pose fields (and, with
 /// `frames: true`, `frames`) are present; for `qs` only `poses` is.
 #[derive(Debug, Clone, Serialize, ToSchema)]

@@ -93,7 +93,9 @@ pub struct IkDetail {
 pub struct MissingBranchDto {
     pub branch: BranchDto,
     /// Plain words with the numbers behind them.
-    #[schema(example = "the elbow cannot reach: the wrist centre is 0.8531 m from the shoulder, beyond a2 + a3 = 0.8172 m")]
+    #[schema(
+        example = "the elbow cannot reach: the wrist centre is 0.8531 m from the shoulder, beyond a2 + a3 = 0.8172 m"
+    )]
     pub reason: String,
 }
 
@@ -165,6 +167,15 @@ impl IkResult {
 pub enum IkItem {
     Result(IkResult),
     Error(ItemError),
+}
+
+impl crate::api::batch::BatchItem<IkResult> for IkItem {
+    fn ok(result: IkResult) -> Self {
+        IkItem::Result(result)
+    }
+    fn failed(error: ItemError) -> Self {
+        IkItem::Error(error)
+    }
 }
 
 /// `POST /ik` answer. For `target` the fields `solutions`, `details` (with `reason` and

@@ -327,4 +327,3 @@ pub struct UploadRobot {
     #[schema(example = "<robot name=\"one\"><link name=\"base\"/></robot>")]
     pub urdf: String,
 }
-

@@ -33,7 +33,12 @@ fn limit_warnings(robot: &Robot, chain: &Chain, q: &[f64], unit: AngleUnit, fiel
         let joint = &robot.joints[chain.joints[i]];
         let rotational = chain.rotational[i];
         let (shown, lower, upper, unit_name) = if rotational {
-            (unit.from_rad(value), unit.from_rad(lower), unit.from_rad(upper), unit.as_str())
+            (
+                unit.from_rad(value),
+                unit.from_rad(lower),
+                unit.from_rad(upper),
+                unit.as_str(),
+            )
         } else {
             (value, lower, upper, "m")
         };
@@ -148,7 +153,7 @@ pub async fn compute_fk(
             let (items, warnings) = state
                 .run_blocking(move || {
                     let mut warnings = Vec::new();
-                    let items = per_item(&rows, |i, q| {
+                    let items = per_item::<_, _, FkItem>(&rows, |i, q| {
                         let mut q = q.clone();
                         unit.q_to_rad(&chain, &mut q);
                         let pose = evaluate(&robot, &chain, &q, frames, unit)?;
@@ -158,12 +163,7 @@ pub async fn compute_fk(
                     (items, warnings)
                 })
                 .await?;
-            response.poses = Some(
-                items
-                    .into_iter()
-                    .map(|item| item.map_or_else(FkItem::Error, FkItem::Pose))
-                    .collect(),
-            );
+            response.poses = Some(items);
             response.warnings = warnings;
         }
     }

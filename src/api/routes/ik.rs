@@ -24,7 +24,10 @@ const ANSWER_JSON_BYTES: usize = 6 << 10;
 
 /// The targets of a batch: one per entry, or one for a bare 4×4 matrix (MATLAB's shape).
 fn batch_targets(values: Vec<Value>) -> Vec<Value> {
-    let is_row = |v: &Value| v.as_array().is_some_and(|r| r.len() == 4 && r.iter().all(Value::is_number));
+    let is_row = |v: &Value| {
+        v.as_array()
+            .is_some_and(|r| r.len() == 4 && r.iter().all(Value::is_number))
+    };
     if values.len() == 4 && values.iter().all(is_row) {
         vec![Value::Array(values)]
     } else {
@@ -136,18 +139,13 @@ pub async fn solve_ik(
             check_response_bytes(&state, "targets", estimate, "this batch")?;
             let items = state
                 .run_blocking(move || {
-                    per_item(&targets, |i, value| {
+                    per_item::<_, _, IkItem>(&targets, |i, value| {
                         let target = read_target(i, value, unit)?;
                         solve_one(&chain, &target, seed.as_deref(), limits, unit)
                     })
                 })
                 .await?;
-            response.results = Some(
-                items
-                    .into_iter()
-                    .map(|item| item.map_or_else(IkItem::Error, IkItem::Result))
-                    .collect(),
-            );
+            response.results = Some(items);
         }
     }
     Ok(Json(response))

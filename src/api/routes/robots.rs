@@ -107,7 +107,11 @@ pub async fn get_robot(State(state): State<AppState>, Path(id): Path<String>) ->
 pub async fn get_robot_urdf(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let stored = state.robot(&id)?;
     let disposition = format!("inline; filename=\"{}.urdf\"", stored.id);
-    let mut response = ([(header::CONTENT_TYPE, "text/plain; charset=utf-8")], stored.urdf.to_vec()).into_response();
+    let mut response = (
+        [(header::CONTENT_TYPE, "text/plain; charset=utf-8")],
+        stored.urdf.to_vec(),
+    )
+        .into_response();
     if let Ok(value) = HeaderValue::from_str(&disposition) {
         response.headers_mut().insert(header::CONTENT_DISPOSITION, value);
     }

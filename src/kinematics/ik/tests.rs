@@ -81,7 +81,9 @@ fn course_pose_gives_the_course_table_in_order() {
     let chain = kin.default_chain().unwrap();
     assert_eq!(chain.ik().family(), Some(three_parallel::FAMILY));
     let target = chain.tip_pose(&COURSE_Q);
-    let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain
+        .solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
     assert_eq!(answer.solutions.len(), 8);
     for (row, (solution, want)) in answer.solutions.iter().zip(COURSE_TABLE).enumerate() {
         assert!(
@@ -338,7 +340,9 @@ fn wrist_singularity_returns_q6_from_the_seed() {
     assert!(q5.abs() < 1e-8);
     let q = [0.4, -1.1, 1.3, 0.5, q5, 0.9];
     let target = chain.tip_pose(&q);
-    let answer = chain.solve_ik(&target, Some(&q), LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain
+        .solve_ik(&target, Some(&q), LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
     // On the shoulder branch of q the two wrist branches coincide (2 solutions, one per
     // elbow); the other shoulder branch is not singular (4 solutions).
     assert_eq!(answer.solutions.len(), 6);
@@ -358,7 +362,9 @@ fn wrist_singularity_returns_q6_from_the_seed() {
     assert!(nearest < 1e-9, "{nearest:e}");
     assert_reproduces(chain, &target, &answer, 1e-9);
     // Without a seed q6 = 0 and q4 takes up the rest.
-    let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain
+        .solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
     assert!(answer
         .solutions
         .iter()
@@ -378,7 +384,9 @@ fn full_stretch_merges_the_elbow_branches() {
     assert!(q3.abs() < 1e-15);
     let q = [0.3, -0.7, q3, 0.4, 1.2, -0.5];
     let target = chain.tip_pose(&q);
-    let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain
+        .solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
     let elbow: Vec<_> = answer
         .solutions
         .iter()
@@ -411,7 +419,9 @@ fn wrist_centre_on_axis_1_frees_q1() {
     // too (q2 + q3 + q4 = 0) put the wrist centre on axis 1.
     let q = [0.7, PI / 2.0, 0.0, -PI / 2.0, 0.8, 0.2];
     let target = chain.tip_pose(&q);
-    let answer = chain.solve_ik(&target, Some(&q), LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain
+        .solve_ik(&target, Some(&q), LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
     assert!(!answer.solutions.is_empty());
     assert!(answer
         .solutions
@@ -431,11 +441,15 @@ fn unreachable_targets_are_empty_answers_with_a_reason() {
     let kin = load(COBOT);
     let chain = kin.default_chain().unwrap();
     let far = IsometryMatrix3::translation(3.0, 0.0, 0.5);
-    let answer = chain.solve_ik(&far, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain
+        .solve_ik(&far, None, LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
     assert!(answer.solutions.is_empty());
     assert!(answer.reason.unwrap().contains("out of reach"));
     let near_axis = IsometryMatrix3::translation(0.0, 0.0, 0.5);
-    let answer = chain.solve_ik(&near_axis, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain
+        .solve_ik(&near_axis, None, LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
     assert!(answer.solutions.is_empty());
     assert!(answer.reason.unwrap().contains("closer to axis 1"));
 }
@@ -449,7 +463,9 @@ fn seeds_and_limits() {
     // UR5 joints allow ±2π (the elbow ±π): a seed near −2π moves q1 and q6 there, while
     // q2 + 2π would leave the limits and stays.
     let seed = [0.5 - 2.0 * PI, -1.0 + 2.0 * PI, 1.2, -0.8, 1.1, 0.4 - 2.0 * PI];
-    let answer = chain.solve_ik(&target, Some(&seed), LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain
+        .solve_ik(&target, Some(&seed), LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
     let best = answer
         .solutions
         .iter()
@@ -479,10 +495,14 @@ fn seeds_and_limits() {
     let kin = load(&narrow);
     let chain = kin.default_chain().unwrap();
     let target = chain.tip_pose(&COURSE_Q);
-    let flagged = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let flagged = chain
+        .solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
     assert_eq!(flagged.solutions.len(), 8);
     assert_eq!(flagged.solutions.iter().filter(|s| s.within_limits).count(), 4);
-    let enforced = chain.solve_ik(&target, None, LimitsMode::Enforce, &IkOptions::default()).unwrap();
+    let enforced = chain
+        .solve_ik(&target, None, LimitsMode::Enforce, &IkOptions::default())
+        .unwrap();
     assert_eq!(enforced.solutions.len(), 4);
     assert!(enforced.solutions.iter().all(|s| (0.0..=1.0).contains(&s.q[0])));
 }
@@ -513,7 +533,9 @@ fn missing_branches_of_ur5_at_a_tenth_say_why_with_numbers() {
     let kin = ur5();
     let chain = kin.chain(Some("base_link"), Some("tool0")).unwrap();
     let target = chain.tip_pose(&[0.1; 6]);
-    let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain
+        .solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
     assert_eq!(answer.solutions.len(), 6);
     assert_eq!(answer.missing.len(), 2, "{:?}", answer.missing);
     let present: Vec<usize> = answer
@@ -530,7 +552,9 @@ fn missing_branches_of_ur5_at_a_tenth_say_why_with_numbers() {
     }
     // A generic pose has all eight and nothing missing.
     let target = chain.tip_pose(&[0.3, -0.9, 1.2, -0.6, 0.8, 0.4]);
-    let answer = chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()).unwrap();
+    let answer = chain
+        .solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
     assert_eq!(answer.solutions.len(), 8);
     assert!(answer.missing.is_empty(), "{:?}", answer.missing);
 }
@@ -545,5 +569,9 @@ fn coinciding_branches_are_listed_as_missing() {
         .solve_ik(&chain.tip_pose(&q), Some(&q), LimitsMode::Flag, &IkOptions::default())
         .unwrap();
     assert_eq!(answer.solutions.len() + answer.missing.len(), 8, "{:?}", answer.missing);
-    assert!(answer.missing.iter().all(|m| m.reason.contains("wrist singularity")), "{:?}", answer.missing);
+    assert!(
+        answer.missing.iter().all(|m| m.reason.contains("wrist singularity")),
+        "{:?}",
+        answer.missing
+    );
 }

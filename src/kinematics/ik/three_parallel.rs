@@ -68,7 +68,9 @@ impl Branch {
     /// Position in the canonical order: shoulder front before back, then wrist positive
     /// before negative, then elbow positive before negative (the course's order).
     pub fn index(self) -> usize {
-        usize::from(!self.shoulder_front) * 4 + usize::from(!self.wrist_positive) * 2 + usize::from(!self.elbow_positive)
+        usize::from(!self.shoulder_front) * 4
+            + usize::from(!self.wrist_positive) * 2
+            + usize::from(!self.elbow_positive)
     }
 
     /// The branch at `index` of the canonical order.
@@ -245,7 +247,11 @@ impl fmt::Display for Absence {
                 f,
                 "coincides with the other wrist branch (wrist singularity: axes 4 and 6 are aligned)"
             ),
-            Absence::ElbowOutOfReach { distance_m, min_m, max_m } => {
+            Absence::ElbowOutOfReach {
+                distance_m,
+                min_m,
+                max_m,
+            } => {
                 if distance_m > max_m {
                     write!(
                         f,
