@@ -5,7 +5,9 @@ use utoipa::ToSchema;
 
 use super::batch::ItemError;
 use super::input::{JointRows, JointValues};
-use super::{AngleUnit, Matrix4Rows, Pose, Quaternion};
+use super::{chain_names, AngleUnit, Matrix4Rows, Pose, Quaternion};
+use crate::kinematics::Chain;
+use crate::model::Robot;
 
 /// `POST /fk`: give exactly one of `q` and `qs`.
 #[derive(Debug, Clone, Deserialize, ToSchema)]
@@ -58,6 +60,36 @@ pub struct FkPose {
 pub enum FkItem {
     Pose(FkPose),
     Error(ItemError),
+}
+
+impl FkResponse {
+    /// An answer naming the robot and chain, without poses yet.
+    pub fn new(id: &str, robot: &Robot, chain: &Chain, angle_unit: AngleUnit) -> Self {
+        let (base, tip, joints) = chain_names(robot, chain);
+        FkResponse {
+            robot: id.to_string(),
+            base,
+            tip,
+            joints,
+            angle_unit,
+            pose: None,
+            position: None,
+            quaternion: None,
+            rpy: None,
+            frames: None,
+            poses: None,
+            warnings: Vec::new(),
+        }
+    }
+
+    /// Sets the single configuration's pose (and frames).
+    pub fn set_single(&mut self, FkPose { pose, frames }: FkPose) {
+        self.pose = Some(pose.pose);
+        self.position = Some(pose.position);
+        self.quaternion = Some(pose.quaternion);
+        self.rpy = Some(pose.rpy);
+        self.frames = frames;
+    }
 }
 
 impl crate::api::batch::BatchItem<FkPose> for FkItem {

@@ -5,9 +5,10 @@ use utoipa::ToSchema;
 
 use super::batch::ItemError;
 use super::input::{JointValues, Target};
-use super::AngleUnit;
+use super::{chain_names, AngleUnit};
 use crate::kinematics::ik::{BranchLabels, IkAnswer, Solver};
 use crate::kinematics::Chain;
+use crate::model::Robot;
 
 /// What to do with IK solutions outside the joint limits.
 #[derive(Debug, Clone, Copy, Deserialize, ToSchema, Default, PartialEq, Eq)]
@@ -209,6 +210,41 @@ pub struct IkResponse {
     /// `{"index", "error"}` instead.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub results: Option<Vec<IkItem>>,
+}
+
+impl IkResponse {
+    /// An answer naming the robot, chain and solver, without solutions yet.
+    pub fn new(
+        id: &str,
+        robot: &Robot,
+        chain: &Chain,
+        (method, family): (&'static str, &'static str),
+        angle_unit: AngleUnit,
+    ) -> Self {
+        let (base, tip, joints) = chain_names(robot, chain);
+        IkResponse {
+            robot: id.to_string(),
+            base,
+            tip,
+            joints,
+            method,
+            family,
+            angle_unit,
+            solutions: None,
+            details: None,
+            reason: None,
+            missing: None,
+            results: None,
+        }
+    }
+
+    /// Sets the single target's answer.
+    pub fn set_single(&mut self, result: IkResult) {
+        self.solutions = Some(result.solutions);
+        self.details = Some(result.details);
+        self.reason = result.reason;
+        self.missing = Some(result.missing);
+    }
 }
 
 /// The course's parameters of a UR-style arm (m).

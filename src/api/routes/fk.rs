@@ -4,7 +4,7 @@ use axum::Json;
 use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, OneOrBatch};
 use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
 use crate::api::dto::input::JointValues;
-use crate::api::dto::{chain_names, AngleUnit, Pose};
+use crate::api::dto::{AngleUnit, Pose};
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{ApiJson, RequestHints};
 use crate::api::AppState;
@@ -77,6 +77,25 @@ fn evaluate(robot: &Robot, chain: &Chain, q: &[f64], frames: bool, unit: AngleUn
     Ok(FkPose { pose, frames })
 }
 
+/// Every configuration's pose or problem, and the limit warnings of all of them.
+fn batch_poses(
+    robot: &Robot,
+    chain: &Chain,
+    rows: &[Vec<f64>],
+    frames: bool,
+    unit: AngleUnit,
+) -> (Vec<FkItem>, Vec<String>) {
+    let mut warnings = Vec::new();
+    let poses = per_item(rows, |i, q| {
+        let mut q = q.clone();
+        unit.q_to_rad(chain, &mut q);
+        let pose = evaluate(robot, chain, &q, frames, unit)?;
+        limit_warnings(robot, chain, &q, unit, &format!("qs[{i}]"), &mut warnings);
+        Ok(pose)
+    });
+    (poses, warnings)
+}
+
 /// Forward kinematics: the pose of `tip` in the `base` frame.
 ///
 /// Give `q` for one configuration or `qs` for a batch (each configuration answered on its
@@ -113,31 +132,12 @@ pub async fn compute_fk(
     )?;
     let robot = stored.kinematics.robot().clone();
     let (unit, frames) = (request.angle_unit, request.frames);
-    let (base, tip, joints) = chain_names(&robot, &chain);
-    let mut response = FkResponse {
-        robot: stored.id.clone(),
-        base,
-        tip,
-        joints,
-        angle_unit: unit,
-        pose: None,
-        position: None,
-        quaternion: None,
-        rpy: None,
-        frames: None,
-        poses: None,
-        warnings: Vec::new(),
-    };
+    let mut response = FkResponse::new(&stored.id, &robot, &chain, unit);
     match one_or_batch(request.q, request.qs, ("q", "qs"), "an array of joint values")? {
         OneOrBatch::One(JointValues(mut q)) => {
             unit.q_to_rad(&chain, &mut q);
-            let FkPose { pose, frames } = evaluate(&robot, &chain, &q, frames, unit)?;
+            response.set_single(evaluate(&robot, &chain, &q, frames, unit)?);
             limit_warnings(&robot, &chain, &q, unit, "q", &mut response.warnings);
-            response.pose = Some(pose.pose);
-            response.position = Some(pose.position);
-            response.quaternion = Some(pose.quaternion);
-            response.rpy = Some(pose.rpy);
-            response.frames = frames;
         }
         OneOrBatch::Batch(rows) => {
             check_batch_len(&state, "qs", rows.len())?;
@@ -150,21 +150,10 @@ pub async fn compute_fk(
                 };
             let what = if frames { "this batch with frames" } else { "this batch" };
             check_response_bytes(&state, "qs", rows.len().saturating_mul(per_pose), what)?;
-            let (items, warnings) = state
-                .run_blocking(move || {
-                    let mut warnings = Vec::new();
-                    let items = per_item::<_, _, FkItem>(&rows, |i, q| {
-                        let mut q = q.clone();
-                        unit.q_to_rad(&chain, &mut q);
-                        let pose = evaluate(&robot, &chain, &q, frames, unit)?;
-                        limit_warnings(&robot, &chain, &q, unit, &format!("qs[{i}]"), &mut warnings);
-                        Ok(pose)
-                    });
-                    (items, warnings)
-                })
+            let (poses, warnings) = state
+                .run_blocking(move || batch_poses(&robot, &chain, &rows, frames, unit))
                 .await?;
-            response.poses = Some(items);
-            response.warnings = warnings;
+            (response.poses, response.warnings) = (Some(poses), warnings);
         }
     }
     Ok(Json(response))

@@ -3,9 +3,9 @@ use axum::Json;
 use serde_json::Value;
 
 use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, OneOrBatch};
-use crate::api::dto::ik::{IkItem, IkRequest, IkResponse, IkResult, LimitsModeDto};
+use crate::api::dto::ik::{IkRequest, IkResponse, IkResult, LimitsModeDto};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
-use crate::api::dto::{chain_names, AngleUnit};
+use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{json_error, ApiJson, RequestHints};
 use crate::api::AppState;
@@ -108,44 +108,26 @@ pub async fn solve_ik(
         }
         None => None,
     };
-    let (base, tip, joints) = chain_names(stored.kinematics.robot(), &chain);
-    let mut response = IkResponse {
-        robot: stored.id.clone(),
-        base,
-        tip,
-        joints,
-        method,
-        family,
-        angle_unit: unit,
-        solutions: None,
-        details: None,
-        reason: None,
-        missing: None,
-        results: None,
-    };
+    let mut response = IkResponse::new(&stored.id, stored.kinematics.robot(), &chain, (method, family), unit);
     match one_or_batch(request.target, request.targets, ("target", "targets"), TARGET_SHAPES)? {
         OneOrBatch::One(target) => {
             let target = target.to_isometry(unit)?;
-            let result = solve_one(&chain, &target, seed.as_deref(), limits, unit)?;
-            response.solutions = Some(result.solutions);
-            response.details = Some(result.details);
-            response.reason = result.reason;
-            response.missing = Some(result.missing);
+            response.set_single(solve_one(&chain, &target, seed.as_deref(), limits, unit)?);
         }
         OneOrBatch::Batch(values) => {
             let targets = batch_targets(values);
             check_batch_len(&state, "targets", targets.len())?;
             let estimate = targets.len().saturating_mul(ANSWER_JSON_BYTES);
             check_response_bytes(&state, "targets", estimate, "this batch")?;
-            let items = state
+            let results = state
                 .run_blocking(move || {
-                    per_item::<_, _, IkItem>(&targets, |i, value| {
+                    per_item(&targets, |i, value| {
                         let target = read_target(i, value, unit)?;
                         solve_one(&chain, &target, seed.as_deref(), limits, unit)
                     })
                 })
                 .await?;
-            response.results = Some(items);
+            response.results = Some(results);
         }
     }
     Ok(Json(response))
