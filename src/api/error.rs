@@ -12,18 +12,8 @@ use crate::store::StoreError;
 /// The media type of every error body.
 pub const PROBLEM_JSON: &str = "application/problem+json";
 
-/// `s` cut to at most `max` bytes (on a character boundary), with `…` when cut: every value
-/// a client sent is clipped before it is echoed.
-pub fn clip(s: &str, max: usize) -> String {
-    if s.len() <= max {
-        return s.to_string();
-    }
-    let mut end = max;
-    while !s.is_char_boundary(end) {
-        end -= 1;
-    }
-    format!("{}…", &s[..end])
-}
+/// Every value a client sent is clipped before it is echoed.
+pub use crate::model::clip;
 
 /// Longest `detail` sent.
 const MAX_DETAIL: usize = 1200;

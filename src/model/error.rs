@@ -52,7 +52,7 @@ impl UrdfError {
 }
 
 /// Shortens `s` to at most `max` bytes on a character boundary, marking the cut.
-pub(crate) fn clip(s: &str, max: usize) -> String {
+pub fn clip(s: &str, max: usize) -> String {
     if s.len() <= max {
         return s.to_string();
     }

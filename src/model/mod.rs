@@ -24,7 +24,7 @@ mod error;
 pub mod prescan;
 pub mod urdf;
 
-pub use error::UrdfError;
+pub use error::{clip, UrdfError};
 pub use prescan::ScanLimits;
 
 use nalgebra::{IsometryMatrix3, Matrix3, Translation3, Unit, Vector3};
