@@ -1,11 +1,17 @@
 // The dashboard: pick or upload a robot, move its joints, solve IK and plot every solution.
 // It talks to the service through the public API only (see api.js).
+//
+// Names and messages from the service (a URDF's robot, link and joint names, warnings,
+// problem details) reach the page as text only: every element is built with
+// createElement/textContent, never from an HTML string.
 
 import * as api from './api.js';
 import { PALETTE, Viewer } from './viewer.js';
 
 const COURSE_Q = [0.5, 1, -0.8, 0.2, -0.4, 0.6];
 const MOVING = new Set(['revolute', 'continuous', 'prismatic']);
+const DEG = 180 / Math.PI;
+const LIMIT_TOLERANCE = 1e-9;
 
 const $ = (id) => document.getElementById(id);
 const fmt = (v, digits = 4) => {
@@ -13,17 +19,31 @@ const fmt = (v, digits = 4) => {
   return s === `-${(0).toFixed(digits)}` ? (0).toFixed(digits) : s;
 };
 
+/**
+ * A new element: `props` are DOM properties (className, textContent, title, type, …) set as
+ * properties, never parsed; `dataset` and `attrs` go through the DOM API too.
+ */
+function el(tag, props = {}, children = []) {
+  const { dataset, attrs, ...rest } = props;
+  const element = Object.assign(document.createElement(tag), rest);
+  for (const [k, v] of Object.entries(dataset || {})) element.dataset[k] = v;
+  for (const [k, v] of Object.entries(attrs || {})) element.setAttribute(k, v);
+  element.append(...children);
+  return element;
+}
+
 const state = {
   robots: [],
   summary: null,
   base: null,
   tip: null,
   joints: [], // chain joints (summary entries), base to tip
-  q: [],
+  q: [], // radians (metres for prismatic joints), as the API takes them
   pose: null, // last FK answer
   ik: null, // last IK answer
   selected: -1,
   shownFrames: new Set(),
+  degrees: false, // display revolute joint values in degrees
 };
 
 const viewer = new Viewer($('viewport'));
@@ -45,6 +65,27 @@ function showError(error) {
   box.textContent = problem ? `${problem.title || 'Error'} (${problem.status}): ${problem.detail}` : String(error.message || error);
   box.hidden = false;
 }
+
+/** Fills a list with one text item per string; hides it when there is none. */
+function fillList(list, items) {
+  const strings = Array.isArray(items) ? items.map((w) => (typeof w === 'string' ? w : JSON.stringify(w))) : [];
+  list.replaceChildren(...strings.map((w) => el('li', { textContent: w })));
+  return strings.length;
+}
+
+function showRobotWarnings(summary) {
+  const n = fillList($('warnings-list'), summary.warnings);
+  $('warnings-count').textContent = `(${n})`;
+  $('warnings').hidden = n === 0;
+}
+
+// ---------- units ----------
+
+const isAngular = (joint) => joint.type !== 'prismatic';
+const unitOf = (joint) => (!isAngular(joint) ? 'm' : state.degrees ? 'deg' : 'rad');
+const toDisplay = (joint, v) => (state.degrees && isAngular(joint) ? v * DEG : v);
+const fromDisplay = (joint, v) => (state.degrees && isAngular(joint) ? v / DEG : v);
+const fmtJoint = (joint, v) => fmt(toDisplay(joint, v), state.degrees && isAngular(joint) ? 3 : 4);
 
 // ---------- chain and joints ----------
 
@@ -68,33 +109,65 @@ function chainJoints(summary, base, tip) {
   return down.reverse().filter((j) => MOVING.has(j.type) && !j.mimic);
 }
 
-function jointRange(joint) {
+/** The joint's position limits, or null when it has none. */
+function jointLimits(joint) {
   const l = joint.limits;
-  if (l && l.lower !== null && l.upper !== null) return [l.lower, l.upper];
-  return joint.type === 'prismatic' ? [-1, 1] : [-Math.PI, Math.PI];
+  if (l && Number.isFinite(l.lower) && Number.isFinite(l.upper)) return [l.lower, l.upper];
+  return null;
+}
+
+function jointRange(joint) {
+  return jointLimits(joint) || (joint.type === 'prismatic' ? [-1, 1] : [-Math.PI, Math.PI]);
+}
+
+const outsideLimits = (joint, v) => {
+  const limits = jointLimits(joint);
+  return !!limits && (v < limits[0] - LIMIT_TOLERANCE || v > limits[1] + LIMIT_TOLERANCE);
+};
+
+/**
+ * A deterministic, generic starting value for joint `i`: 0.4·(1 + 0.25·i), that is 0.4, 0.5,
+ * 0.6, 0.7, 0.8, 0.9, … rad (or m), away from 0 and from multiples of π/2, where arms such
+ * as the UR family are singular (UR5 at q = 0 has two IK solutions, here eight); moved
+ * inside the limits when it falls outside them.
+ */
+function genericValue(joint, i) {
+  const value = 0.4 * (1 + 0.25 * i);
+  const limits = jointLimits(joint);
+  if (!limits || (value >= limits[0] && value <= limits[1])) return value;
+  const [lower, upper] = limits;
+  return lower + (upper - lower) * (i % 2 ? 0.38 : 0.62);
+}
+
+function startPose(joints) {
+  const chain = state.summary.default_chain;
+  const courseChain = state.summary.id === 'cobot' && chain && chain.base === state.base && chain.tip === state.tip;
+  if (courseChain && joints.length === COURSE_Q.length) return COURSE_Q.slice();
+  return joints.map(genericValue);
 }
 
 function buildJointControls() {
   const box = $('joints');
-  box.replaceChildren();
-  state.joints.forEach((joint, i) => {
-    const [min, max] = jointRange(joint);
-    const row = document.createElement('div');
-    row.className = 'joint';
-    const unit = joint.type === 'prismatic' ? 'm' : 'rad';
-    row.innerHTML = `
-      <label for="q-${i}">q${i + 1} ${joint.name} <span class="type">(${joint.type}, ${unit})</span></label>
-      <input type="range" id="q-${i}" min="${min}" max="${max}" step="0.0001">
-      <input type="number" id="qn-${i}" min="${min}" max="${max}" step="0.0001" aria-label="q${i + 1} ${joint.name} value">`;
-    box.appendChild(row);
-    const slider = row.querySelector('input[type=range]');
-    const number = row.querySelector('input[type=number]');
-    slider.addEventListener('input', () => setJoint(i, Number(slider.value), 'slider'));
+  const rows = state.joints.map((joint, i) => {
+    const [min, max] = jointRange(joint).map((v) => toDisplay(joint, v));
+    const step = state.degrees && isAngular(joint) ? '0.01' : '0.0001';
+    const slider = el('input', { type: 'range', id: `q-${i}`, min: String(min), max: String(max), step });
+    const number = el('input', { type: 'number', id: `qn-${i}`, step });
+    number.setAttribute('aria-label', `q${i + 1} ${joint.name} value (${unitOf(joint)})`);
+    const label = el('label', { htmlFor: `q-${i}` }, [
+      `q${i + 1} `,
+      el('span', { className: 'name', textContent: joint.name }),
+      ' ',
+      el('span', { className: 'type', textContent: `(${joint.type}, ${unitOf(joint)})` }),
+    ]);
+    slider.addEventListener('input', () => setJoint(i, fromDisplay(joint, Number(slider.value)), 'slider'));
     number.addEventListener('change', () => {
       const v = Number(number.value);
-      if (Number.isFinite(v)) setJoint(i, v, 'number');
+      if (number.value.trim() !== '' && Number.isFinite(v)) setJoint(i, fromDisplay(joint, v), 'number');
     });
+    return el('div', { className: 'joint' }, [label, slider, number]);
   });
+  box.replaceChildren(...rows);
   $('chain-label').textContent = state.joints.length
     ? `${state.base} → ${state.tip}: ${state.joints.length} joint${state.joints.length === 1 ? '' : 's'}`
     : `${state.base} → ${state.tip}: no moving joints`;
@@ -103,8 +176,17 @@ function buildJointControls() {
 
 function syncJointControls(skip = null) {
   state.q.forEach((v, i) => {
-    if (skip !== `slider-${i}`) $(`q-${i}`).value = String(v);
-    if (skip !== `number-${i}`) $(`qn-${i}`).value = fmt(v);
+    const joint = state.joints[i];
+    const slider = $(`q-${i}`);
+    const number = $(`qn-${i}`);
+    if (skip !== `slider-${i}`) slider.value = String(toDisplay(joint, v));
+    if (skip !== `number-${i}`) number.value = fmtJoint(joint, v);
+    const outside = outsideLimits(joint, v);
+    number.classList.toggle('out-of-limits', outside);
+    number.setAttribute('aria-invalid', String(outside));
+    const limits = jointLimits(joint);
+    const range = limits ? `[${limits.map((l) => fmtJoint(joint, l)).join(', ')}] ${unitOf(joint)}` : '';
+    number.title = outside ? `Outside the joint limits ${range}` : limits ? `Limits ${range}` : 'No position limits';
   });
 }
 
@@ -119,6 +201,13 @@ function setQ(q) {
   state.q = q.slice();
   syncJointControls();
   requestFk();
+}
+
+function setDegrees(on) {
+  state.degrees = on;
+  if (!state.summary) return;
+  buildJointControls();
+  renderSolutions();
 }
 
 // ---------- forward kinematics (one request in flight, the latest q wins) ----------
@@ -148,28 +237,38 @@ async function requestFk() {
   }
 }
 
-function fillMatrix(tbody, rows) {
-  tbody.replaceChildren();
-  rows.forEach((row, r) => {
-    const tr = document.createElement('tr');
-    row.forEach((v, c) => {
-      const td = document.createElement('td');
-      td.id = tbody.closest('table').id === 'pose-matrix' ? `pose-${r}-${c}` : '';
-      td.textContent = fmt(v);
-      td.title = String(v);
-      tr.appendChild(td);
-    });
-    tbody.appendChild(tr);
-  });
+function fillMatrix(tbody, rows, idPrefix = null) {
+  tbody.replaceChildren(
+    ...rows.map((row, r) =>
+      el(
+        'tr',
+        {},
+        row.map((v, c) => {
+          const td = el('td', { textContent: fmt(v), title: String(v) });
+          if (idPrefix) td.id = `${idPrefix}-${r}-${c}`;
+          return td;
+        }),
+      ),
+    ),
+  );
 }
 
 function showPose(answer) {
-  fillMatrix($('pose-matrix').tBodies[0], answer.pose);
+  fillMatrix($('pose-matrix').tBodies[0], answer.pose, 'pose');
   $('position').textContent = answer.position.map((v) => fmt(v)).join('  ');
   $('rpy').textContent = answer.rpy.map((v) => fmt(v)).join('  ');
   const q = answer.quaternion;
   $('quaternion').textContent = [q.w, q.x, q.y, q.z].map((v) => fmt(v)).join('  ');
+  $('fk-warnings').hidden = fillList($('fk-warnings'), answer.warnings) === 0;
   showFrameReadout();
+}
+
+/** The IK target inputs, reset from the current pose (after a robot or chain change). */
+function resetTargetInputs() {
+  if (!state.pose) return;
+  $('target-matrix').value = state.pose.pose.map((r) => r.map((v) => fmt(v, 6)).join(' ')).join('\n');
+  ['target-x', 'target-y', 'target-z'].forEach((id, i) => ($(id).value = fmt(state.pose.position[i], 6)));
+  ['target-roll', 'target-pitch', 'target-yaw'].forEach((id, i) => ($(id).value = fmt(state.pose.rpy[i], 6)));
 }
 
 // ---------- kinematic tree ----------
@@ -183,22 +282,19 @@ function buildTree() {
     childrenOf.get(j.parent).push(j);
   }
   const linkItem = (name, depth) => {
-    const li = document.createElement('li');
-    const button = document.createElement('button');
-    button.type = 'button';
-    button.textContent = name;
-    button.dataset.link = name;
+    const button = el('button', { type: 'button', textContent: name, dataset: { link: name } });
     button.setAttribute('aria-pressed', String(state.shownFrames.has(name)));
     button.addEventListener('click', () => toggleFrame(name, button));
-    li.appendChild(button);
+    const li = el('li', {}, [button]);
     const children = childrenOf.get(name) || [];
     if (children.length && depth < 64) {
-      const ul = document.createElement('ul');
+      const ul = el('ul');
       for (const j of children) {
         const item = linkItem(j.child, depth + 1);
-        const label = document.createElement('span');
-        label.className = `joint-label${chainNames.has(j.name) ? ' chain' : ''}`;
-        label.textContent = `${j.name} (${j.type}${j.mimic ? `, mimics ${j.mimic.joint}` : ''})`;
+        const label = el('span', {
+          className: `joint-label${chainNames.has(j.name) ? ' chain' : ''}`,
+          textContent: `${j.name} (${j.type}${j.mimic ? `, mimics ${j.mimic.joint}` : ''})`,
+        });
         item.prepend(label);
         ul.appendChild(item);
       }
@@ -206,9 +302,7 @@ function buildTree() {
     }
     return li;
   };
-  const root = document.createElement('ul');
-  root.appendChild(linkItem(summary.root, 0));
-  $('tree').replaceChildren(root);
+  $('tree').replaceChildren(el('ul', {}, [linkItem(summary.root, 0)]));
 }
 
 function toggleFrame(link, button) {
@@ -223,7 +317,7 @@ function toggleFrame(link, button) {
 function showFrameReadout() {
   const box = $('frame-readout');
   const last = [...state.shownFrames].pop();
-  const frame = last && state.pose && state.pose.frames.find((f) => f.link === last);
+  const frame = last && state.pose && (state.pose.frames || []).find((f) => f.link === last);
   if (!frame) {
     box.hidden = true;
     return;
@@ -282,7 +376,8 @@ async function solveIk() {
     showError(null);
     renderSolutions();
     await updateGhosts();
-    setStatus(`${answer.solutions.length} solution${answer.solutions.length === 1 ? '' : 's'} (${answer.family})`);
+    const n = answer.solutions.length;
+    setStatus(`${n} solution${n === 1 ? '' : 's'}${answer.family ? ` (${answer.family})` : ''}`);
   } catch (e) {
     state.ik = null;
     renderSolutions();
@@ -292,7 +387,35 @@ async function solveIk() {
   }
 }
 
-const sign = (branch) => (branch === 'positive' ? '+' : '−');
+const BRANCH_SYMBOLS = { positive: '+', negative: '−' };
+
+/** A branch (an object of label → value) as short text, e.g. "front + +"; "—" when absent. */
+function branchText(branch) {
+  if (!branch || typeof branch !== 'object') return '—';
+  const values = Object.values(branch).map((v) => BRANCH_SYMBOLS[v] || String(v));
+  return values.length ? values.join(' ') : '—';
+}
+
+function branchTitle(branch) {
+  if (!branch || typeof branch !== 'object') return 'no branch';
+  return Object.entries(branch)
+    .map(([k, v]) => `${k} ${v}`)
+    .join(', ');
+}
+
+/** Any value from the service as short text: "—" for nothing, entries for an object. */
+function describe(value) {
+  if (value === null || value === undefined || value === false) return '—';
+  if (Array.isArray(value)) return value.map(describe).join(', ');
+  if (typeof value === 'object') return branchTitle(value);
+  return String(value);
+}
+
+/** The chain joint (summary entry) for an IK column, by name, else by position. */
+function ikJoint(answer, i) {
+  const name = answer.joints && answer.joints[i];
+  return state.joints.find((j) => j.name === name) || state.joints[i] || { name: name || `q${i + 1}`, type: 'revolute' };
+}
 
 function renderSolutions() {
   const table = $('solutions');
@@ -300,31 +423,67 @@ function renderSolutions() {
   const thead = table.tHead;
   const tbody = table.tBodies[0];
   tbody.replaceChildren();
+  const solutions = (answer && answer.solutions) || [];
+  $('copy-ik-json').disabled = !solutions.length;
+  $('copy-ik-matlab').disabled = !solutions.length;
+  const missing = (answer && Array.isArray(answer.missing) && answer.missing) || [];
+  $('ik-missing-list').replaceChildren(
+    ...missing.map((m) => el('li', { textContent: `${branchText(m && m.branch)} (${branchTitle(m && m.branch)}): ${describe(m && m.reason)}` })),
+  );
+  $('ik-missing').hidden = missing.length === 0;
   if (!answer) {
     thead.replaceChildren();
     $('ik-summary').textContent = 'Press “Solve IK” to list every solution for the target.';
     return;
   }
-  const jointHeads = answer.joints.map((name, i) => `<th scope="col" title="${name}">q${i + 1}</th>`).join('');
-  thead.innerHTML = `<tr><th scope="col" class="text">#</th>${jointHeads}<th scope="col" class="text" title="shoulder, wrist, elbow">branch</th><th scope="col" class="text">limits</th><th scope="col" class="text">singular</th><th scope="col" title="position (m), rotation (rad)">residual</th></tr>`;
-  $('ik-summary').textContent = answer.solutions.length
-    ? `${answer.solutions.length} solutions in the course's order: shoulder front/back, then wrist +/−, then elbow +/−. Select a row to pose the robot.`
-    : `No solution: ${answer.reason}`;
-  answer.solutions.forEach((q, i) => {
-    const d = answer.details[i];
-    const tr = document.createElement('tr');
-    tr.dataset.index = String(i);
-    const color = PALETTE[i % PALETTE.length];
-    tr.innerHTML =
-      `<td class="text"><button type="button" aria-label="Pose the robot in solution ${i + 1}"><span class="swatch" style="background:${color}"></span>${i + 1}</button></td>` +
-      q.map((v) => `<td>${fmt(v)}</td>`).join('') +
-      `<td class="text" title="shoulder ${d.branch.shoulder}, wrist ${d.branch.wrist}, elbow ${d.branch.elbow}">${d.branch.shoulder} ${sign(d.branch.wrist)} ${sign(d.branch.elbow)}</td>` +
-      `<td class="text ${d.within_limits ? 'yes' : 'no'}">${d.within_limits ? 'within' : 'outside'}</td>` +
-      `<td class="text">${d.singular || '—'}</td>` +
-      `<td title="${d.residual.position_m} m, ${d.residual.rotation_rad} rad">${Math.max(d.residual.position_m, d.residual.rotation_rad).toExponential(0)}</td>`;
+  const details = answer.details || [];
+  const dof = solutions.length ? solutions[0].length : (answer.joints || []).length;
+  const joints = Array.from({ length: dof }, (_, i) => ikJoint(answer, i));
+  const firstBranch = details.map((d) => d && d.branch).find((b) => b && typeof b === 'object');
+  const branchKeys = firstBranch ? Object.keys(firstBranch) : [];
+  const th = (textContent, title = '', text = false) =>
+    el('th', { scope: 'col', textContent, title, className: text ? 'text' : '' });
+  thead.replaceChildren(
+    el('tr', {}, [
+      th('#', '', true),
+      ...joints.map((joint, i) => th(`q${i + 1}`, `${joint.name} (${unitOf(joint)})`)),
+      th('branch', branchKeys.join(', '), true),
+      th('limits', '', true),
+      th('singular', '', true),
+      th('residual', 'position (m), rotation (rad)'),
+    ]),
+  );
+  const units = [...new Set(joints.map(unitOf))].join(', ');
+  $('ik-summary').textContent = solutions.length
+    ? `${solutions.length} solution${solutions.length === 1 ? '' : 's'}${branchKeys.length ? ` in branch order (${branchKeys.join(', then ')})` : ''}, joint values in ${units}. Select a row to pose the robot.`
+    : `No solution: ${describe(answer.reason)}`;
+  solutions.forEach((q, i) => {
+    const d = details[i] || {};
+    const swatch = el('span', { className: 'swatch' });
+    swatch.style.background = PALETTE[i % PALETTE.length];
+    const button = el('button', { type: 'button' }, [swatch, String(i + 1)]);
+    button.setAttribute('aria-label', `Pose the robot in solution ${i + 1}`);
+    const residual = d.residual || {};
+    const worst = Math.max(residual.position_m ?? NaN, residual.rotation_rad ?? NaN);
+    const limits = d.within_limits === undefined || d.within_limits === null ? null : !!d.within_limits;
+    const tr = el('tr', { dataset: { index: String(i) } }, [
+      el('td', { className: 'text' }, [button]),
+      ...q.map((v, j) => el('td', { textContent: fmtJoint(joints[j], v), title: String(v) })),
+      el('td', { className: 'text', textContent: branchText(d.branch), title: branchTitle(d.branch) }),
+      el('td', {
+        className: `text ${limits === null ? '' : limits ? 'yes' : 'no'}`,
+        textContent: limits === null ? '—' : limits ? 'within' : 'outside',
+      }),
+      el('td', { className: 'text', textContent: describe(d.singular) }),
+      el('td', {
+        textContent: Number.isFinite(worst) ? worst.toExponential(0) : '—',
+        title: `${residual.position_m} m, ${residual.rotation_rad} rad`,
+      }),
+    ]);
     tr.addEventListener('click', () => chooseSolution(i));
     tbody.appendChild(tr);
   });
+  markSelected(state.selected);
 }
 
 function markSelected(i) {
@@ -358,17 +517,77 @@ async function updateGhosts() {
   }
 }
 
+// ---------- copying (JSON, MATLAB) ----------
+
+/** A number with every digit JavaScript has (it reads back to the same double). */
+const full = (v) => String(v);
+const matlabMatrix = (name, rows) => `${name} = [${rows.map((r) => r.map(full).join(' ')).join('; ')}];`;
+const jsonRows = (rows) => `[\n${rows.map((r) => `  ${JSON.stringify(r)}`).join(',\n')}\n]`;
+
+const COPIES = {
+  'copy-pose-json': () => state.pose && jsonRows(state.pose.pose),
+  'copy-pose-matlab': () => state.pose && matlabMatrix('T', state.pose.pose),
+  'copy-ik-json': () =>
+    state.ik && `{\n  "joints": ${JSON.stringify(state.ik.joints || [])},\n  "solutions": ${jsonRows(state.ik.solutions).replace(/\n/g, '\n  ')}\n}`,
+  'copy-ik-matlab': () => state.ik && state.ik.solutions.length && matlabMatrix('Q', state.ik.solutions),
+};
+
+/**
+ * Copies text to the clipboard: the asynchronous API where the page may use it, else a
+ * selected textarea and the older copy command. Answers whether it worked, and how.
+ */
+async function writeClipboard(text) {
+  if (navigator.clipboard && navigator.clipboard.writeText) {
+    try {
+      await navigator.clipboard.writeText(text);
+      return { ok: true, via: 'clipboard' };
+    } catch {
+      // not allowed here (no focus, no permission): fall back
+    }
+  }
+  const area = el('textarea', { value: text, readOnly: true, className: 'copy-buffer', id: 'copy-buffer' });
+  area.setAttribute('aria-hidden', 'true');
+  document.body.appendChild(area);
+  area.select();
+  let ok = false;
+  try {
+    ok = document.execCommand('copy');
+  } catch {
+    ok = false;
+  }
+  area.remove();
+  return { ok, via: 'textarea' };
+}
+
+const copyTimers = new Map();
+
+async function copy(button) {
+  const text = COPIES[button.id]();
+  if (!text) return;
+  const { ok, via } = await writeClipboard(text);
+  // The last copied text and how it went, for anyone who wants to check it (and the tests).
+  document.body.dataset.copied = text;
+  document.body.dataset.copiedBy = button.id;
+  document.body.dataset.copiedVia = ok ? via : 'failed';
+  if (!button.dataset.label) button.dataset.label = button.textContent;
+  button.textContent = ok ? 'copied' : 'copy failed';
+  button.classList.toggle('copied', ok);
+  button.classList.toggle('copy-failed', !ok);
+  $('copy-status').textContent = ok ? `${button.dataset.label} copied` : 'Copying failed';
+  clearTimeout(copyTimers.get(button));
+  copyTimers.set(
+    button,
+    setTimeout(() => {
+      button.textContent = button.dataset.label;
+      button.classList.remove('copied', 'copy-failed');
+    }, 2500),
+  );
+}
+
 // ---------- robots ----------
 
 function fillSelect(select, options, value) {
-  select.replaceChildren(
-    ...options.map(({ value: v, label }) => {
-      const option = document.createElement('option');
-      option.value = v;
-      option.textContent = label;
-      return option;
-    }),
-  );
+  select.replaceChildren(...options.map(({ value: v, label }) => el('option', { value: v, textContent: label })));
   select.value = value;
 }
 
@@ -381,6 +600,13 @@ async function refreshRobots(selectId) {
   );
 }
 
+function tipLabel(link, tip) {
+  if (!tip) return link;
+  const notes = ['end link'];
+  if (typeof tip.ik === 'string' && tip.ik) notes.push(`${tip.ik} IK`);
+  return `${link} (${notes.join(', ')})`;
+}
+
 async function loadRobot(id) {
   setStatus('Loading…');
   const summary = await api.getRobot(id);
@@ -389,27 +615,25 @@ async function loadRobot(id) {
   state.base = chain ? chain.base : summary.root;
   state.tip = chain ? chain.tip : summary.root;
   state.shownFrames.clear();
-  const tips = new Set(summary.candidate_tips.map((t) => t.link));
+  showRobotWarnings(summary);
+  const tips = new Map((summary.candidate_tips || []).map((t) => [t.link, t]));
   const links = summary.links.map((l) => l.name);
   fillSelect($('base-select'), links.map((l) => ({ value: l, label: l })), state.base);
-  fillSelect($('tip-select'), links.map((l) => ({ value: l, label: tips.has(l) ? `${l} (end link)` : l })), state.tip);
-  await selectChain(true);
+  fillSelect($('tip-select'), links.map((l) => ({ value: l, label: tipLabel(l, tips.get(l)) })), state.tip);
+  await selectChain();
   setStatus(`${summary.name}: ${summary.links.length} links, ${summary.joints.length} joints`);
 }
 
-async function selectChain(fresh) {
+async function selectChain() {
   const joints = chainJoints(state.summary, state.base, state.tip);
   if (!joints) {
     showError(new Error(`${state.base} is not connected to ${state.tip} through the tree.`));
     return;
   }
   state.joints = joints;
-  const defaults = joints.map((j) => {
-    const [min, max] = jointRange(j);
-    return Math.min(max, Math.max(min, 0));
-  });
-  state.q = state.summary.id === 'cobot' && joints.length === 6 && fresh ? COURSE_Q.slice() : defaults;
+  state.q = startPose(joints);
   state.ik = null;
+  state.selected = -1;
   renderSolutions();
   buildJointControls();
   buildTree();
@@ -418,6 +642,8 @@ async function selectChain(fresh) {
     state.pose = answer;
     showPose(answer);
     viewer.setRobot(state.summary, answer.frames);
+    for (const link of state.shownFrames) viewer.toggleFrame(link, true);
+    resetTargetInputs();
     showError(null);
   } catch (e) {
     showError(e);
@@ -445,17 +671,27 @@ async function upload(file) {
 $('robot-select').addEventListener('change', (e) => loadRobot(e.target.value).catch(showError));
 $('base-select').addEventListener('change', (e) => {
   state.base = e.target.value;
-  selectChain(false);
+  selectChain();
 });
 $('tip-select').addEventListener('change', (e) => {
   state.tip = e.target.value;
-  selectChain(false);
+  selectChain();
 });
 $('urdf-file').addEventListener('change', (e) => {
   upload(e.target.files[0]);
   e.target.value = '';
 });
-$('zero-q').addEventListener('click', () => setQ(state.joints.map(() => 0)));
+$('zero-q').addEventListener('click', () => {
+  markSelected(-1);
+  setQ(state.joints.map((j) => {
+    const limits = jointLimits(j);
+    return limits ? Math.min(limits[1], Math.max(limits[0], 0)) : 0;
+  }));
+});
+for (const radio of document.querySelectorAll('input[name=angle-unit]')) {
+  radio.addEventListener('change', () => setDegrees($('unit-deg').checked));
+}
+for (const id of Object.keys(COPIES)) $(id).addEventListener('click', (e) => copy(e.currentTarget));
 $('solve-ik').addEventListener('click', solveIk);
 $('show-all').addEventListener('change', updateGhosts);
 for (const radio of document.querySelectorAll('input[name=target-mode]')) {
@@ -463,13 +699,6 @@ for (const radio of document.querySelectorAll('input[name=target-mode]')) {
     const mode = document.querySelector('input[name=target-mode]:checked').value;
     $('target-matrix-box').hidden = mode !== 'matrix';
     $('target-rpy-box').hidden = mode !== 'rpy';
-    if (state.pose && mode === 'matrix' && !$('target-matrix').value) {
-      $('target-matrix').value = state.pose.pose.map((r) => r.map((v) => fmt(v, 6)).join(' ')).join('\n');
-    }
-    if (state.pose && mode === 'rpy' && !$('target-x').value) {
-      ['target-x', 'target-y', 'target-z'].forEach((id, i) => ($(id).value = fmt(state.pose.position[i], 6)));
-      ['target-roll', 'target-pitch', 'target-yaw'].forEach((id, i) => ($(id).value = fmt(state.pose.rpy[i], 6)));
-    }
   });
 }
 
@@ -494,6 +723,7 @@ window.addEventListener('drop', (e) => {
 
 (async () => {
   try {
+    setDegrees($('unit-deg').checked);
     await refreshRobots('cobot');
     await loadRobot('cobot');
     document.body.dataset.ready = 'true';

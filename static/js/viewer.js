@@ -156,7 +156,10 @@ export class Viewer {
     try {
       this.renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
     } catch (e) {
-      container.innerHTML = '<p class="no-webgl">The 3D view needs WebGL, which this browser does not offer. Everything else works.</p>';
+      const message = document.createElement('p');
+      message.className = 'no-webgl';
+      message.textContent = 'The 3D view needs WebGL, which this browser does not offer. Everything else works.';
+      container.replaceChildren(message);
       return;
     }
     this.ready = true;
@@ -186,13 +189,24 @@ export class Viewer {
 
     new ResizeObserver(() => this.resize()).observe(container);
     this.resize();
+    // Draws only when something changed (a new pose, the camera moving or settling), so an
+    // idle page costs nothing.
+    this.dirty = true;
     const loop = () => {
-      this.controls.update();
-      this.renderer.render(this.scene, this.camera);
-      this.labels.render(this.scene, this.camera);
+      const moved = this.controls.update();
+      if (moved || this.dirty) {
+        this.dirty = false;
+        this.renderer.render(this.scene, this.camera);
+        this.labels.render(this.scene, this.camera);
+      }
       requestAnimationFrame(loop);
     };
     loop();
+  }
+
+  /** Asks for a new drawing at the next frame. */
+  redraw() {
+    this.dirty = true;
   }
 
   resize() {
@@ -203,12 +217,14 @@ export class Viewer {
     this.labels.setSize(w, h);
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();
+    this.redraw();
   }
 
   /** Shows a new robot; `frames` (its first poses) set the scale and the camera. */
   setRobot(summary, frames) {
     if (!this.ready) return;
     this.clearGhosts();
+    this.clearFrames();
     if (this.drawing) {
       this.world.remove(this.drawing.group);
       this.drawing.dispose();
@@ -226,7 +242,6 @@ export class Viewer {
     const axes = new THREE.AxesHelper(size * 0.25);
     this.helpers = [grid, axes];
     this.world.add(grid, axes);
-    this.frameMarkers.clear();
     const centre = box.getCenter(new THREE.Vector3());
     this.controls.target.copy(centre);
     this.camera.position.copy(centre).add(new THREE.Vector3(1.3, -1.6, 0.9).multiplyScalar(size));
@@ -239,6 +254,7 @@ export class Viewer {
   setFrames(frames) {
     if (!this.ready || !this.drawing) return;
     this.drawing.setFrames(frames);
+    this.redraw();
   }
 
   /** Shows (or hides) a larger axis triad on a link. */
@@ -250,7 +266,7 @@ export class Viewer {
       const marker = new THREE.AxesHelper(this.scale * 0.15);
       marker.material.depthTest = false;
       marker.renderOrder = 10;
-      const label = this.label(link, '#1d2330');
+      const label = this.label(link, '#1d2330', 'frame-label');
       marker.add(label);
       group.add(marker);
       this.frameMarkers.set(link, marker);
@@ -260,11 +276,22 @@ export class Viewer {
       group.remove(marker);
       this.frameMarkers.delete(link);
     }
+    this.redraw();
   }
 
-  label(text, color) {
+  /** Removes every link frame marker and its label (the labels are DOM elements of their own). */
+  clearFrames() {
+    for (const marker of this.frameMarkers.values()) {
+      marker.traverse((o) => o.element && o.element.remove());
+      if (marker.parent) marker.parent.remove(marker);
+    }
+    this.frameMarkers.clear();
+  }
+
+  /** A text label in the scene; `text` (a link name, say) is set as text, never parsed. */
+  label(text, color, className = 'ghost-label') {
     const element = document.createElement('span');
-    element.className = 'ghost-label';
+    element.className = className;
     element.textContent = text;
     element.style.background = color;
     return new CSS2DObject(element);
@@ -286,6 +313,7 @@ export class Viewer {
       this.world.add(drawing.group);
       this.ghosts.push(drawing);
     });
+    this.redraw();
   }
 
   highlightGhost(current) {
@@ -293,6 +321,7 @@ export class Viewer {
       g.setEmphasis(i === current);
       g.group.traverse((o) => o.element && o.element.classList.toggle('current', i === current));
     });
+    this.redraw();
   }
 
   clearGhosts() {
@@ -302,5 +331,6 @@ export class Viewer {
       g.dispose();
     }
     this.ghosts = [];
+    this.redraw();
   }
 }
