@@ -1,5 +1,9 @@
 //! The dashboard: static HTML, CSS and ES modules from `static/`, embedded in the binary
 //! (release builds carry the files; debug builds read them from the source tree).
+//!
+//! Every asset goes out with a strict Content Security Policy: scripts, styles and requests
+//! only from this origin, no inline script but the page's import map (allowed by its hash),
+//! no inline style, no plugins, no framing.
 
 use axum::http::{header, HeaderMap, HeaderValue, Method, StatusCode, Uri};
 use axum::response::{IntoResponse, Response};
@@ -11,17 +15,24 @@ use crate::api::ApiError;
 #[folder = "static/"]
 struct Assets;
 
-fn content_type(path: &str) -> &'static str {
-    match path.rsplit_once('.').map(|(_, ext)| ext) {
-        Some("html") => "text/html; charset=utf-8",
-        Some("js") => "text/javascript; charset=utf-8",
-        Some("css") => "text/css; charset=utf-8",
-        Some("json") => "application/json",
-        Some("png") => "image/png",
-        Some("svg") => "image/svg+xml",
-        Some("ico") => "image/x-icon",
-        _ => "text/plain; charset=utf-8",
-    }
+/// The policy sent with every dashboard asset. `'sha256-…'` is the hash of the one inline
+/// script of `index.html`, its import map (three.js's modules import the bare name `three`,
+/// which only an import map resolves, and browsers take import maps inline only); a unit
+/// test keeps it in step with the page.
+pub const CONTENT_SECURITY_POLICY: &str = "default-src 'self'; \
+     script-src 'self' 'sha256-dkIVxJOkhk+dsLekdBE1wjlHzMelv+mUnkUYQRC39To='; \
+     style-src 'self'; img-src 'self' data: blob:; connect-src 'self'; object-src 'none'; \
+     base-uri 'none'; form-action 'self'; frame-ancestors 'none'";
+
+/// The media type of an asset, from its file name; text types say they are UTF-8.
+fn content_type(mimetype: &str) -> HeaderValue {
+    let textual = mimetype.starts_with("text/") || matches!(mimetype, "application/javascript" | "image/svg+xml");
+    let value = if textual && !mimetype.contains("charset") {
+        HeaderValue::from_str(&format!("{mimetype}; charset=utf-8"))
+    } else {
+        HeaderValue::from_str(mimetype)
+    };
+    value.unwrap_or(HeaderValue::from_static("application/octet-stream"))
 }
 
 /// Serves `/` and every file under `static/`; anything else is a 404 problem document.
@@ -36,15 +47,21 @@ pub async fn serve_asset(method: Method, uri: Uri, headers: HeaderMap) -> Respon
     };
     let etag = format!("\"{}\"", hex::encode(&asset.metadata.sha256_hash()[..12]));
     let not_modified = headers.get(header::IF_NONE_MATCH).and_then(|v| v.to_str().ok()) == Some(etag.as_str());
+    let content_type = content_type(asset.metadata.mimetype());
     let mut response = if not_modified {
         StatusCode::NOT_MODIFIED.into_response()
     } else {
         asset.data.into_owned().into_response()
     };
     let h = response.headers_mut();
-    h.insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type(path)));
+    h.insert(header::CONTENT_TYPE, content_type);
     h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
-    h.insert("x-content-type-options", HeaderValue::from_static("nosniff"));
+    h.insert(
+        header::CONTENT_SECURITY_POLICY,
+        HeaderValue::from_static(CONTENT_SECURITY_POLICY),
+    );
+    h.insert(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
+    h.insert(header::REFERRER_POLICY, HeaderValue::from_static("no-referrer"));
     if let Ok(value) = HeaderValue::from_str(&etag) {
         h.insert(header::ETAG, value);
     }
@@ -54,6 +71,43 @@ pub async fn serve_asset(method: Method, uri: Uri, headers: HeaderMap) -> Respon
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sha2::{Digest, Sha256};
+
+    fn text(path: &str) -> String {
+        String::from_utf8(Assets::get(path).unwrap().data.into_owned()).unwrap()
+    }
+
+    fn base64(bytes: &[u8]) -> String {
+        const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+        let mut out = String::new();
+        for chunk in bytes.chunks(3) {
+            let n = chunk
+                .iter()
+                .enumerate()
+                .fold(0u32, |n, (i, b)| n | u32::from(*b) << (16 - 8 * i));
+            for i in 0..4 {
+                if i <= chunk.len() {
+                    out.push(ALPHABET[(n >> (18 - 6 * i) & 63) as usize] as char);
+                } else {
+                    out.push('=');
+                }
+            }
+        }
+        out
+    }
+
+    async fn get(path: &str) -> Response {
+        serve_asset(Method::GET, path.parse().unwrap(), HeaderMap::new()).await
+    }
+
+    fn header<'a>(response: &'a Response, name: &str) -> &'a str {
+        response
+            .headers()
+            .get(name)
+            .unwrap_or_else(|| panic!("no {name} header"))
+            .to_str()
+            .unwrap()
+    }
 
     #[test]
     fn the_dashboard_and_its_vendored_libraries_are_embedded() {
@@ -72,11 +126,145 @@ mod tests {
         }
         // No asset loads anything from the internet.
         for path in Assets::iter().filter(|p| p.ends_with(".html") || p.starts_with("js/")) {
-            let text = String::from_utf8(Assets::get(&path).unwrap().data.into_owned()).unwrap();
+            let text = text(&path);
             assert!(
                 !text.contains("https://") && !text.contains("http://"),
                 "{path} references a remote URL"
             );
+        }
+    }
+
+    #[test]
+    fn base64_matches_the_standard_alphabet_and_padding() {
+        assert_eq!(base64(b""), "");
+        assert_eq!(base64(b"f"), "Zg==");
+        assert_eq!(base64(b"fo"), "Zm8=");
+        assert_eq!(base64(b"foo"), "Zm9v");
+        assert_eq!(base64(b"foobar"), "Zm9vYmFy");
+        assert_eq!(base64(&[0xff, 0xfe, 0xfd]), "//79");
+    }
+
+    #[tokio::test]
+    async fn every_asset_carries_the_policy_and_the_hardening_headers() {
+        for path in [
+            "/",
+            "/index.html",
+            "/js/main.js",
+            "/css/app.css",
+            "/vendor/three/three.module.js",
+        ] {
+            let response = get(path).await;
+            assert_eq!(response.status(), StatusCode::OK, "{path}");
+            assert_eq!(
+                header(&response, "content-security-policy"),
+                CONTENT_SECURITY_POLICY,
+                "{path}"
+            );
+            assert_eq!(header(&response, "x-content-type-options"), "nosniff", "{path}");
+            assert_eq!(header(&response, "referrer-policy"), "no-referrer", "{path}");
+        }
+        // A revalidation answer carries them too.
+        let etag = header(&get("/").await, "etag").to_string();
+        let mut headers = HeaderMap::new();
+        headers.insert(header::IF_NONE_MATCH, HeaderValue::from_str(&etag).unwrap());
+        let response = serve_asset(Method::GET, "/".parse().unwrap(), headers).await;
+        assert_eq!(response.status(), StatusCode::NOT_MODIFIED);
+        assert_eq!(header(&response, "content-security-policy"), CONTENT_SECURITY_POLICY);
+    }
+
+    #[test]
+    fn the_policy_is_strict() {
+        let directives: Vec<&str> = CONTENT_SECURITY_POLICY.split(';').map(str::trim).collect();
+        for want in [
+            "default-src 'self'",
+            "style-src 'self'",
+            "img-src 'self' data: blob:",
+            "connect-src 'self'",
+            "object-src 'none'",
+            "base-uri 'none'",
+            "form-action 'self'",
+            "frame-ancestors 'none'",
+        ] {
+            assert!(directives.contains(&want), "missing {want}");
+        }
+        let script = directives.iter().find(|d| d.starts_with("script-src")).unwrap();
+        let sources: Vec<&str> = script.split_whitespace().skip(1).collect();
+        assert_eq!(sources[0], "'self'");
+        assert!(sources[1..].iter().all(|s| s.starts_with("'sha256-")), "{script}");
+        assert!(!CONTENT_SECURITY_POLICY.contains("unsafe"), "no unsafe-* source");
+    }
+
+    #[tokio::test]
+    async fn assets_are_served_with_their_media_types() {
+        for (path, want) in [
+            ("/", "text/html; charset=utf-8"),
+            ("/js/main.js", "text/javascript; charset=utf-8"),
+            ("/vendor/three/three.module.js", "text/javascript; charset=utf-8"),
+            ("/css/app.css", "text/css; charset=utf-8"),
+        ] {
+            assert_eq!(header(&get(path).await, "content-type"), want, "{path}");
+        }
+        assert_eq!(content_type("image/png"), "image/png");
+        assert_eq!(content_type("application/json"), "application/json");
+        assert_eq!(
+            content_type("application/javascript"),
+            "application/javascript; charset=utf-8"
+        );
+        assert_eq!(content_type("image/svg+xml"), "image/svg+xml; charset=utf-8");
+    }
+
+    /// The page has one inline script, its import map, whose hash the policy allows; no inline
+    /// style and no event-handler attributes (the policy would block them anyway).
+    #[test]
+    fn the_page_needs_nothing_inline_but_its_hashed_import_map() {
+        let html = text("index.html");
+        let lower = html.to_ascii_lowercase();
+        let mut inline = Vec::new();
+        let mut rest = lower.as_str();
+        let mut offset = 0;
+        while let Some(start) = rest.find("<script") {
+            let open_end = start + rest[start..].find('>').unwrap() + 1;
+            let close = open_end + rest[open_end..].find("</script>").unwrap();
+            let tag = &rest[start..open_end];
+            if !tag.contains(" src=") {
+                assert!(tag.contains("type=\"importmap\""), "inline script {tag}");
+                inline.push(&html[offset + open_end..offset + close]);
+            }
+            offset += close;
+            rest = &lower[offset..];
+        }
+        assert_eq!(inline.len(), 1, "exactly one inline script, the import map");
+        let hash = format!("'sha256-{}'", base64(&Sha256::digest(inline[0].as_bytes())));
+        assert!(
+            CONTENT_SECURITY_POLICY.contains(&hash),
+            "the policy does not allow the import map: its hash is {hash}"
+        );
+        assert!(!lower.contains("<style"), "a <style> block");
+        assert!(!lower.contains(" style="), "a style attribute");
+        for handler in ["onclick", "onload", "onerror", "onchange", "oninput", "onsubmit"] {
+            assert!(!lower.contains(&format!("{handler}=")), "an {handler} attribute");
+        }
+        assert!(!lower.contains("javascript:"), "a javascript: URL");
+    }
+
+    /// No script builds HTML from strings: data reaches the page as text only.
+    #[test]
+    fn the_scripts_never_parse_html_strings() {
+        for path in Assets::iter().filter(|p| p.starts_with("js/")) {
+            let text = text(&path);
+            for sink in [
+                "innerHTML",
+                "outerHTML",
+                "insertAdjacentHTML",
+                "document.write",
+                "createContextualFragment",
+                "DOMParser",
+                "srcdoc",
+                "eval(",
+                "new Function(",
+            ] {
+                assert!(!text.contains(sink), "{path} uses {sink}");
+            }
         }
     }
 }
