@@ -3,6 +3,8 @@
 //! Ignored in a plain `cargo test` (a fresh machine has no Chromium); `.ci/run` installs
 //! Debian's `chromium` and `chromium-driver` and runs it with `--include-ignored`.
 //! Screenshots are saved under `target/screenshots/`.
+//!
+//! The tests share one lock, so only one browser runs at a time.
 
 #[path = "api/helpers.rs"]
 #[allow(dead_code, reason = "shared with the API tests, which use more of it")]
@@ -13,8 +15,9 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use fantoccini::key::Key;
 use fantoccini::{Client, ClientBuilder, Locator};
-use serde_json::json;
+use serde_json::{json, Value};
 
 const COURSE_Q: [f64; 6] = [0.5, 1.0, -0.8, 0.2, -0.4, 0.6];
 #[rustfmt::skip]
@@ -25,10 +28,23 @@ const COURSE_MATRIX: [[f64; 4]; 4] = [
     [0.0, 0.0, 0.0, 1.0],
 ];
 
+/// One browser at a time: the tests are heavy, and their timings are generous but finite.
+static BROWSER: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
+/// UR5's start pose in the dashboard, 0.4·(1 + 0.25·i): inside every limit, not singular.
+const GENERIC_Q: [f64; 6] = [0.4, 0.5, 0.6, 0.7, 0.8, 0.9];
+
+/// chromedriver, in a process group of its own with the browsers it starts: dropping it
+/// (a failed test included) ends them all, not only chromedriver.
 struct Driver(Child);
 
 impl Drop for Driver {
     fn drop(&mut self) {
+        #[cfg(unix)]
+        let _ = Command::new("kill")
+            .args(["-TERM", "--", &format!("-{}", self.0.id())])
+            .stderr(Stdio::null())
+            .status();
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
@@ -49,7 +65,10 @@ fn find(program: &str, candidates: &[&str]) -> String {
 async fn start_browser() -> (Driver, Client) {
     let port = free_port();
     let chromedriver = find("chromedriver", &["/usr/bin/chromedriver"]);
-    let child = Command::new(&chromedriver)
+    let mut command = Command::new(&chromedriver);
+    #[cfg(unix)]
+    std::os::unix::process::CommandExt::process_group(&mut command, 0);
+    let child = command
         .arg(format!("--port={port}"))
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -81,7 +100,11 @@ async fn start_browser() -> (Driver, Client) {
             .connect(&format!("http://127.0.0.1:{port}"))
             .await
         {
-            Ok(client) => return (driver, client),
+            Ok(client) => {
+                // Measured now, at the size the browser started with, before any resize.
+                window_frame(&client).await;
+                return (driver, client);
+            }
             Err(e) if Instant::now() < deadline => {
                 let _ = e;
                 tokio::time::sleep(Duration::from_millis(200)).await;
@@ -156,12 +179,50 @@ async fn solution_rows(client: &Client) -> usize {
         .unwrap_or(0)
 }
 
-#[tokio::test]
-#[ignore = "needs Chromium and chromedriver: run by .ci/run with --include-ignored"]
-async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
-    let (app, _dir) = helpers::spawn_app().await;
-    let (_driver, client) = start_browser().await;
-    client.goto(&app.url("/")).await.unwrap();
+/// Runs `script` in the page and answers its value.
+async fn js(client: &Client, script: &str, args: Vec<Value>) -> Value {
+    client.execute(script, args).await.unwrap()
+}
+
+/// The `textContent` of every element `css` matches.
+async fn texts(client: &Client, css: &str) -> Vec<String> {
+    let value = js(
+        client,
+        "return [...document.querySelectorAll(arguments[0])].map((e) => e.textContent)",
+        vec![json!(css)],
+    )
+    .await;
+    serde_json::from_value(value).unwrap()
+}
+
+async fn prop(client: &Client, css: &str, name: &str) -> String {
+    let element = client.find(Locator::Css(css)).await.unwrap();
+    element.prop(name).await.unwrap().unwrap_or_default()
+}
+
+async fn has_class(client: &Client, css: &str, class: &str) -> bool {
+    js(
+        client,
+        "return document.querySelector(arguments[0]).classList.contains(arguments[1])",
+        vec![json!(css), json!(class)],
+    )
+    .await
+        == json!(true)
+}
+
+/// `s` as an XPath string literal, whatever quotes it holds.
+fn xpath_literal(s: &str) -> String {
+    if !s.contains('\'') {
+        format!("'{s}'")
+    } else if !s.contains('"') {
+        format!("\"{s}\"")
+    } else {
+        let parts: Vec<String> = s.split('\'').map(|p| format!("'{p}'")).collect();
+        format!("concat({})", parts.join(", \"'\", "))
+    }
+}
+
+async fn wait_ready(client: &Client) {
     wait_for("the dashboard to load", || async {
         client
             .execute("return document.body.dataset.ready === 'true'", vec![])
@@ -170,6 +231,244 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
             .unwrap_or(false)
     })
     .await;
+}
+
+/// Records every Content Security Policy violation from now on (none is expected).
+async fn watch_csp(client: &Client) {
+    js(
+        client,
+        "window.__csp = []; document.addEventListener('securitypolicyviolation', \
+         (e) => window.__csp.push(`${e.violatedDirective} ${e.blockedURI}`)); return true",
+        vec![],
+    )
+    .await;
+}
+
+async fn assert_no_csp_violations(client: &Client) {
+    let violations = js(client, "return window.__csp", vec![]).await;
+    assert_eq!(violations, json!([]), "the page broke its Content Security Policy");
+}
+
+/// How much larger the browser's window is than its page (its own bars), once measured.
+static WINDOW_FRAME: std::sync::OnceLock<(i64, i64)> = std::sync::OnceLock::new();
+
+async fn window_frame(client: &Client) -> (i64, i64) {
+    if let Some(frame) = WINDOW_FRAME.get() {
+        return *frame;
+    }
+    let sizes = js(
+        client,
+        "return [window.outerWidth - window.innerWidth, window.outerHeight - window.innerHeight]",
+        vec![],
+    )
+    .await;
+    *WINDOW_FRAME.get_or_init(|| (sizes[0].as_i64().unwrap(), sizes[1].as_i64().unwrap()))
+}
+
+/// Sets the page's viewport (not the window) to `width` × `height` CSS pixels.
+async fn set_viewport(client: &Client, width: u32, height: u32) {
+    let (dw, dh) = window_frame(client).await;
+    client
+        .set_window_size(width + dw as u32, height + dh as u32)
+        .await
+        .unwrap();
+    // The page learns its new size a little later (later still when it draws a lot).
+    wait_for(&format!("a viewport of {width}×{height}"), || async {
+        js(client, "return [window.innerWidth, window.innerHeight]", vec![]).await == json!([width, height])
+    })
+    .await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+}
+
+/// Makes the viewport as tall as the page at `width`, for a screenshot of all of it.
+async fn fit_page_height(client: &Client, width: u32) {
+    for _ in 0..4 {
+        let height = js(client, "return document.documentElement.scrollHeight", vec![]).await;
+        let height = height.as_u64().unwrap().min(4000) as u32;
+        let inner = js(client, "return window.innerHeight", vec![]).await;
+        if inner == json!(height) {
+            return;
+        }
+        set_viewport(client, width, height).await;
+    }
+}
+
+/// The page fits `width`: nothing sticks out sideways, the header's controls included.
+async fn assert_fits(client: &Client, width: u32) {
+    let overflow = js(
+        client,
+        "return [document.documentElement.scrollWidth, \
+         ...[...document.querySelectorAll('header.bar > *')].map((e) => Math.ceil(e.getBoundingClientRect().right))]",
+        vec![],
+    )
+    .await;
+    for (i, right) in overflow.as_array().unwrap().iter().enumerate() {
+        let right = right.as_u64().unwrap() as u32;
+        assert!(right <= width, "at {width} px, item {i} reaches {right} px: {overflow}");
+    }
+}
+
+/// The 3D view's size in CSS pixels.
+async fn viewport_size(client: &Client) -> (f64, f64) {
+    let size = js(
+        client,
+        "const r = document.getElementById('viewport').getBoundingClientRect(); return [r.width, r.height]",
+        vec![],
+    )
+    .await;
+    (size[0].as_f64().unwrap(), size[1].as_f64().unwrap())
+}
+
+/// Clicks a copy button and answers what the page copied, once it says "copied".
+async fn copied(client: &Client, button: &str) -> String {
+    js(client, "delete document.body.dataset.copied; return true", vec![]).await;
+    click(client, Locator::Id(button)).await;
+    wait_for("the copy feedback", || async {
+        js(client, "return document.body.dataset.copied !== undefined", vec![]).await == json!(true)
+            && text(client, &format!("#{button}")).await == "copied"
+    })
+    .await;
+    let by = js(client, "return document.body.dataset.copiedBy", vec![]).await;
+    assert_eq!(by, json!(button));
+    js(client, "return document.body.dataset.copied", vec![])
+        .await
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
+/// The rows of a MATLAB matrix literal `name = [a b; c d];`.
+fn parse_matlab(text: &str, name: &str) -> Vec<Vec<f64>> {
+    let inner = text
+        .strip_prefix(&format!("{name} = ["))
+        .and_then(|t| t.strip_suffix("];"))
+        .unwrap_or_else(|| panic!("not a MATLAB matrix {name}: {text}"));
+    inner
+        .split("; ")
+        .map(|row| {
+            row.split(' ')
+                .map(|v| v.parse().unwrap_or_else(|_| panic!("{v:?} in {text}")))
+                .collect()
+        })
+        .collect()
+}
+
+fn rows(value: &Value) -> Vec<Vec<f64>> {
+    serde_json::from_value(value.clone()).unwrap()
+}
+
+fn assert_rows_close(got: &[Vec<f64>], want: &[Vec<f64>], tolerance: f64, what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: rows");
+    for (r, (g, w)) in got.iter().zip(want).enumerate() {
+        assert_eq!(g.len(), w.len(), "{what}: row {r}");
+        for (c, (g, w)) in g.iter().zip(w).enumerate() {
+            assert!((g - w).abs() <= tolerance, "{what}[{r}][{c}] = {g}, want {w}");
+        }
+    }
+}
+
+async fn upload(app: &helpers::TestApp, urdf: String) -> Value {
+    let response = app.post_urdf(urdf).await;
+    let status = response.status().as_u16();
+    let body: Value = response.json().await.unwrap();
+    assert_eq!(status, 201, "upload refused: {body}");
+    body
+}
+
+/// Chooses the robot `id` in the dashboard's robot list and waits until it is shown.
+async fn choose_robot(client: &Client, id: &str, chain_starts: &str) {
+    client
+        .find(Locator::Id("robot-select"))
+        .await
+        .unwrap()
+        .select_by_value(id)
+        .await
+        .unwrap();
+    wait_for("the robot to load", || async {
+        text(client, "#chain-label").await.starts_with(chain_starts)
+    })
+    .await;
+}
+
+async fn ik_rows(client: &Client) -> Vec<Vec<f64>> {
+    let value = js(
+        client,
+        "return [...document.querySelectorAll('#solutions tbody tr')].map((tr) => \
+         [...tr.cells].slice(1, 7).map((td) => Number(td.textContent)))",
+        vec![],
+    )
+    .await;
+    rows(&value)
+}
+
+async fn xss_fired(client: &Client) -> bool {
+    js(
+        client,
+        "return window.__xss !== undefined || window.parent.__xss !== undefined",
+        vec![],
+    )
+    .await
+        != json!(false)
+}
+
+#[tokio::test]
+#[ignore = "needs Chromium and chromedriver: run by .ci/run with --include-ignored"]
+async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
+    let _one_browser = BROWSER.lock().await;
+    let (app, _dir) = helpers::spawn_app().await;
+
+    // The page and its scripts come with the strict policy.
+    for path in ["/", "/js/main.js", "/vendor/three/three.module.js"] {
+        let response = app.get(path).await;
+        assert_eq!(response.status().as_u16(), 200, "{path}");
+        let header = |name: &str| {
+            response
+                .headers()
+                .get(name)
+                .and_then(|v| v.to_str().ok())
+                .unwrap_or_default()
+                .to_string()
+        };
+        assert_eq!(
+            header("content-security-policy"),
+            urdfkin::web::CONTENT_SECURITY_POLICY,
+            "{path}"
+        );
+        let csp = header("content-security-policy");
+        for directive in [
+            "default-src 'self'",
+            "style-src 'self'",
+            "connect-src 'self'",
+            "object-src 'none'",
+            "frame-ancestors 'none'",
+        ] {
+            assert!(csp.split(';').any(|d| d.trim() == directive), "{path}: {csp}");
+        }
+        assert!(
+            csp.contains("script-src 'self'") && !csp.contains("unsafe"),
+            "{path}: {csp}"
+        );
+        assert_eq!(header("x-content-type-options"), "nosniff", "{path}");
+        assert_eq!(header("referrer-policy"), "no-referrer", "{path}");
+        if path.ends_with(".js") {
+            assert_eq!(header("content-type"), "text/javascript; charset=utf-8", "{path}");
+        }
+    }
+
+    let (_driver, client) = start_browser().await;
+    client.goto(&app.url("/")).await.unwrap();
+    wait_ready(&client).await;
+    watch_csp(&client).await;
+    assert!(
+        !client
+            .find(Locator::Id("warnings"))
+            .await
+            .unwrap()
+            .is_displayed()
+            .await
+            .unwrap(),
+        "the course robot has no warnings"
+    );
 
     // The 4×4 shown is the course's matrix.
     for (r, row) in COURSE_MATRIX.iter().enumerate() {
@@ -251,6 +550,10 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     .await;
     tokio::time::sleep(Duration::from_millis(500)).await;
     screenshot(&client, "dashboard-all-solutions.png").await;
+    // The same at 1400 px, the picture in the documentation.
+    set_viewport(&client, 1400, 860).await;
+    screenshot(&client, "dashboard-all-solutions-1400.png").await;
+    client.set_window_size(1280, 800).await.unwrap();
 
     // A bad upload shows the service's problem message.
     let bad = std::env::temp_dir().join(format!("urdfkin-bad-{}.urdf", std::process::id()));
@@ -271,6 +574,27 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     .await;
     assert!(text(&client, "#tree").await.contains("wrist_3_link"));
     assert!(text(&client, "#chain-label").await.starts_with("world → ee_link"));
+    // A new robot starts at a generic pose, not at q = 0 (singular for UR5), and the IK
+    // target boxes follow it.
+    wait_for("the UR5 pose", || async {
+        let mut all = true;
+        for (j, want) in GENERIC_Q.iter().enumerate() {
+            all &= (input_value(&client, &format!("#qn-{j}")).await - want).abs() < 1e-9;
+        }
+        all
+    })
+    .await;
+    let x = number(&client, "#pose-0-3").await;
+    assert!(
+        (input_value(&client, "#target-x").await - x).abs() < 1e-4,
+        "the IK target was not reset"
+    );
+    assert!((x - 1.0555).abs() > 1e-3, "the pose is still the course robot's");
+    click(&client, Locator::Id("solve-ik")).await;
+    wait_for("eight UR5 solutions at the start pose", || async {
+        solution_rows(&client).await == 8
+    })
+    .await;
 
     // Choose another end link, and show a link's frame from the tree.
     client
@@ -291,8 +615,615 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     .await;
     click(&client, Locator::Id("solve-ik")).await;
     wait_for("UR5 solutions", || async { solution_rows(&client).await >= 2 }).await;
+    assert_eq!(
+        solution_rows(&client).await,
+        8,
+        "UR5 at its start pose has eight solutions"
+    );
+    wait_for("the frame label", || async {
+        texts(&client, ".frame-label").await == ["forearm_link"]
+    })
+    .await;
     tokio::time::sleep(Duration::from_millis(500)).await;
     screenshot(&client, "dashboard-ur5.png").await;
+
+    // Back to the course robot: no label of the UR5's links stays, the target is the cobot's.
+    client
+        .find(Locator::Id("robot-select"))
+        .await
+        .unwrap()
+        .select_by_value("cobot")
+        .await
+        .unwrap();
+    wait_for("the course robot", || async {
+        text(&client, "#chain-label").await.starts_with("base_link → link_6")
+    })
+    .await;
+    assert_eq!(texts(&client, ".frame-label").await, Vec::<String>::new());
+    assert_eq!(texts(&client, ".ghost-label").await, Vec::<String>::new());
+    assert!((input_value(&client, "#target-x").await - 1.0555).abs() < 1e-4);
+    for (j, want) in COURSE_Q.iter().enumerate() {
+        assert!((input_value(&client, &format!("#qn-{j}")).await - want).abs() < 1e-9);
+    }
+    assert_no_csp_violations(&client).await;
+
+    client.close().await.unwrap();
+    app.stop().await;
+}
+
+/// A UR5-like arm (so that IK answers) whose robot, link and joint names are script payloads.
+struct Hostile {
+    robot: String,
+    links: Vec<String>,
+    joints: Vec<String>,
+    urdf: String,
+}
+
+const PAYLOADS: [&str; 6] = [
+    r#"<img src=x onerror="window.__xss=1">"#,
+    r#""><svg onload=window.__xss=1>"#,
+    r#"<script>window.__xss=1</script>"#,
+    r#"'><img src=x onerror='window.__xss=1'>"#,
+    r#"<iframe srcdoc="<script>parent.__xss=1</script>"></iframe>"#,
+    r#"&lt;b&gt;not bold&lt;/b&gt; <style>*{display:none}</style>"#,
+];
+
+/// Breaks out of a double-quoted HTML attribute (a `title="…"` built from a string, say).
+const BREAKOUT: &str = r#"" autofocus onfocus="window.__xss=1" x=""#;
+
+/// `value` as a quoted XML attribute value: single quotes when it holds double quotes only,
+/// so that such a value needs no character reference at all.
+fn xml_attr(value: &str) -> String {
+    let text = value.replace('&', "&amp;").replace('<', "&lt;");
+    if value.contains('"') && !value.contains('\'') {
+        format!("'{text}'")
+    } else {
+        format!("\"{}\"", text.replace('"', "&quot;"))
+    }
+}
+
+fn hostile_robot() -> Hostile {
+    // Eight links (base, six moving, tool) and seven joints (six moving, one fixed).
+    let links: Vec<String> = (0..8)
+        .map(|i| match PAYLOADS.get(i) {
+            Some(p) => p.to_string(),
+            None => format!("{} link {i}", PAYLOADS[i % PAYLOADS.len()]),
+        })
+        .collect();
+    let mut joints: Vec<String> = (1..=5).map(|i| format!("{} j{i}", PAYLOADS[i])).collect();
+    joints.push(BREAKOUT.to_string());
+    joints.push(format!("{} j7", PAYLOADS[0]));
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    // UR5's geometry. The first five joints are continuous; the sixth is revolute with
+    // lower = upper = 0 (free, with a warning that quotes its name).
+    let specs: [(&str, [f64; 3], [f64; 3], &str); 7] = [
+        ("continuous", [0.0, 0.0, 0.089159], [0.0; 3], "0 0 1"),
+        ("continuous", [0.0, 0.13585, 0.0], [0.0, half_pi, 0.0], "0 1 0"),
+        ("continuous", [0.0, -0.1197, 0.425], [0.0; 3], "0 1 0"),
+        ("continuous", [0.0, 0.0, 0.39225], [0.0, half_pi, 0.0], "0 1 0"),
+        ("continuous", [0.0, 0.093, 0.0], [0.0; 3], "0 0 1"),
+        ("revolute", [0.0, 0.0, 0.09465], [0.0; 3], "0 1 0"),
+        ("fixed", [0.0, 0.0823, 0.0], [-half_pi, 0.0, 0.0], ""),
+    ];
+    let mut urdf = format!("<?xml version=\"1.0\"?>\n<robot name={}>\n", xml_attr(PAYLOADS[0]));
+    urdf += &format!(
+        "  <link name={}><visual><origin xyz=\"0 0 0.03\"/><geometry><cylinder radius=\"0.08\" length=\"0.06\"/></geometry></visual></link>\n",
+        xml_attr(&links[0])
+    );
+    for link in &links[1..] {
+        urdf += &format!("  <link name={}/>\n", xml_attr(link));
+    }
+    for (i, (kind, xyz, rpy, axis)) in specs.iter().enumerate() {
+        let f = |v: &[f64; 3]| v.map(|x| x.to_string()).join(" ");
+        urdf += &format!(
+            "  <joint name={} type=\"{kind}\">\n    <parent link={}/>\n    <child link={}/>\n    <origin xyz=\"{}\" rpy=\"{}\"/>\n",
+            xml_attr(&joints[i]),
+            xml_attr(&links[i]),
+            xml_attr(&links[i + 1]),
+            f(xyz),
+            f(rpy),
+        );
+        if !axis.is_empty() {
+            urdf += &format!("    <axis xyz=\"{axis}\"/>\n");
+        }
+        if *kind == "revolute" {
+            urdf += "    <limit lower=\"0\" upper=\"0\" effort=\"28\" velocity=\"3.2\"/>\n";
+        }
+        urdf += "  </joint>\n";
+    }
+    urdf += "</robot>\n";
+    Hostile {
+        robot: PAYLOADS[0].to_string(),
+        links,
+        joints,
+        urdf,
+    }
+}
+
+#[tokio::test]
+#[ignore = "needs Chromium and chromedriver: run by .ci/run with --include-ignored"]
+async fn names_from_a_urdf_are_shown_as_text_and_never_run() {
+    let _one_browser = BROWSER.lock().await;
+    let (app, _dir) = helpers::spawn_app().await;
+    let hostile = hostile_robot();
+    let summary = upload(&app, hostile.urdf.clone()).await;
+    let id = summary["id"].as_str().unwrap().to_string();
+    assert_eq!(summary["name"], json!(hostile.robot));
+    assert_eq!(summary["links"].as_array().unwrap().len(), hostile.links.len());
+    let tip = hostile.links.last().unwrap().clone();
+    assert_eq!(summary["default_chain"]["tip"], json!(tip), "{summary}");
+    let warnings: Vec<String> = serde_json::from_value(summary["warnings"].clone()).unwrap();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(warnings[0].contains(&hostile.joints[5]), "{warnings:?}");
+
+    let (_driver, client) = start_browser().await;
+    client.goto(&app.url("/")).await.unwrap();
+    wait_ready(&client).await;
+    watch_csp(&client).await;
+    let robot_options = texts(&client, "#robot-select option").await;
+    assert!(
+        robot_options
+            .iter()
+            .any(|o| o.starts_with(&format!("{} · ", hostile.robot))),
+        "{robot_options:?}"
+    );
+    choose_robot(&client, &id, &hostile.links[0]).await;
+    assert!(text(&client, "#status")
+        .await
+        .starts_with(&format!("{}: ", hostile.robot)));
+
+    // Joint rows: the names, each in an element of its own, as text.
+    let names = texts(&client, "#joints .name").await;
+    assert_eq!(names, hostile.joints[..6], "the joint rows");
+    let labels = js(
+        &client,
+        "return [...document.querySelectorAll('#joints input[type=number]')].map((e) => e.getAttribute('aria-label'))",
+        vec![],
+    )
+    .await;
+    for (i, name) in hostile.joints[..6].iter().enumerate() {
+        assert_eq!(labels[i], json!(format!("q{} {name} value (rad)", i + 1)));
+    }
+    assert_eq!(
+        text(&client, "#chain-label").await,
+        format!("{} → {tip}: 6 joints", hostile.links[0])
+    );
+
+    // The kinematic tree: one button per link, the joints' labels.
+    assert_eq!(texts(&client, "#tree button").await, hostile.links, "the tree");
+    let joint_labels = texts(&client, "#tree .joint-label").await;
+    for (i, name) in hostile.joints.iter().enumerate() {
+        let kind = ["continuous", "revolute", "fixed"][i.saturating_sub(4).min(2)];
+        assert!(
+            joint_labels.contains(&format!("{name} ({kind})")),
+            "{name} in {joint_labels:?}"
+        );
+    }
+
+    // Base and tip lists.
+    assert_eq!(texts(&client, "#base-select option").await, hostile.links);
+    let tips = texts(&client, "#tip-select option").await;
+    assert!(tips.contains(&format!("{tip} (end link)")), "{tips:?}");
+    for link in &hostile.links[..7] {
+        assert!(tips.contains(link), "{link} in {tips:?}");
+    }
+
+    // The warnings panel: the warning, as text.
+    assert!(client
+        .find(Locator::Id("warnings"))
+        .await
+        .unwrap()
+        .is_displayed()
+        .await
+        .unwrap());
+    assert_eq!(texts(&client, "#warnings-list li").await, warnings);
+
+    // A link's frame and its label in the 3D view.
+    for (i, link) in [3usize, 1, 4].iter().map(|&i| (i, &hostile.links[i])) {
+        let button = format!("//div[@id='tree']//button[.={}]", xpath_literal(link));
+        click(&client, Locator::XPath(&button)).await;
+        wait_for("the frame readout", || async {
+            text(&client, "#frame-title").await == format!("Frame of {link} in {}", hostile.links[0])
+        })
+        .await;
+        wait_for(&format!("the label of link {i}"), || async {
+            texts(&client, ".frame-label").await.contains(link)
+        })
+        .await;
+    }
+    assert_eq!(texts(&client, ".frame-label").await.len(), 3);
+
+    // Choose another tip from the list (by position: the names hold quotes), then back.
+    let index = tips.iter().position(|t| t == &hostile.links[6]).unwrap();
+    client
+        .find(Locator::Id("tip-select"))
+        .await
+        .unwrap()
+        .select_by_index(index)
+        .await
+        .unwrap();
+    wait_for("the shorter chain", || async {
+        text(&client, "#chain-label").await == format!("{} → {}: 6 joints", hostile.links[0], hostile.links[6])
+    })
+    .await;
+    let index = tips.iter().position(|t| t == &format!("{tip} (end link)")).unwrap();
+    client
+        .find(Locator::Id("tip-select"))
+        .await
+        .unwrap()
+        .select_by_index(index)
+        .await
+        .unwrap();
+    wait_for("the whole chain", || async {
+        text(&client, "#chain-label").await == format!("{} → {tip}: 6 joints", hostile.links[0])
+    })
+    .await;
+    // The chosen frames survive a change of chain.
+    wait_for("three frame labels", || async {
+        let mut labels = texts(&client, ".frame-label").await;
+        labels.sort();
+        let mut want = vec![
+            hostile.links[1].clone(),
+            hostile.links[3].clone(),
+            hostile.links[4].clone(),
+        ];
+        want.sort();
+        labels == want
+    })
+    .await;
+
+    // IK: eight solutions; the joint names are the columns' titles; labels of every solution.
+    click(&client, Locator::Id("solve-ik")).await;
+    wait_for("eight solutions", || async { solution_rows(&client).await == 8 }).await;
+    let titles = js(
+        &client,
+        "return [...document.querySelectorAll('#solutions thead th')].map((th) => th.title)",
+        vec![],
+    )
+    .await;
+    for (i, name) in hostile.joints[..6].iter().enumerate() {
+        assert_eq!(titles[i + 1], json!(format!("{name} (rad)")));
+    }
+    click(&client, Locator::Id("show-all")).await;
+    wait_for("eight labels", || async {
+        texts(&client, ".ghost-label").await.len() == 8
+    })
+    .await;
+    let copied = copied(&client, "copy-ik-json").await;
+    let copied: Value = serde_json::from_str(&copied).unwrap();
+    assert_eq!(copied["joints"], json!(hostile.joints[..6]));
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    js(&client, "window.scrollTo(0, 0); return true", vec![]).await;
+    fit_page_height(&client, 1280).await;
+    screenshot(&client, "dashboard-hostile-names.png").await;
+    set_viewport(&client, 1280, 720).await;
+
+    // Nothing ran, nothing was parsed as HTML: no element the payloads would create.
+    assert!(!xss_fired(&client).await, "a payload ran");
+    let foreign = js(
+        &client,
+        "return [document.querySelectorAll('img, svg, iframe, object, embed, style, b').length, \
+         document.scripts.length]",
+        vec![],
+    )
+    .await;
+    assert_eq!(
+        foreign,
+        json!([0, 2]),
+        "elements from the payloads (or scripts) appeared"
+    );
+    for payload in PAYLOADS.iter().chain([&BREAKOUT]) {
+        let shown = js(
+            &client,
+            "return document.body.textContent.includes(arguments[0])",
+            vec![json!(payload)],
+        )
+        .await;
+        assert_eq!(shown, json!(true), "{payload} is not shown as text");
+    }
+
+    // Another robot: no label of these links stays, the IK target follows.
+    let x = number(&client, "#pose-0-3").await;
+    click(&client, Locator::Css("input[name=target-mode][value=rpy]")).await;
+    assert!((input_value(&client, "#target-x").await - x).abs() < 1e-4);
+    choose_robot(&client, "cobot", "base_link → link_6").await;
+    assert_eq!(texts(&client, ".frame-label").await, Vec::<String>::new());
+    assert_eq!(texts(&client, ".ghost-label").await, Vec::<String>::new());
+    assert!((input_value(&client, "#target-x").await - 1.0555).abs() < 1e-4);
+    assert!(!client
+        .find(Locator::Id("warnings"))
+        .await
+        .unwrap()
+        .is_displayed()
+        .await
+        .unwrap());
+    let viewport_text = text(&client, "#viewport").await;
+    assert!(viewport_text.trim().is_empty(), "left in the 3D view: {viewport_text}");
+    assert!(!xss_fired(&client).await, "a payload ran");
+    assert_no_csp_violations(&client).await;
+
+    // Fields the API may gain (an IK method per candidate tip, FK warnings, absent branches
+    // with a reason, no branch at all) are shown, as text, when they come; the page is fed
+    // them by wrapping its fetch.
+    js(
+        &client,
+        r#"const [warning, reason] = arguments;
+        const original = window.fetch;
+        window.fetch = async (path, init) => {
+          const response = await original(path, init);
+          const url = String(path);
+          if (!response.ok || !/^\/(fk|ik|robots\/)/.test(url)) return response;
+          const data = await response.json();
+          if (url.startsWith('/robots/')) data.candidate_tips.forEach((t, i) => (t.ik = i === 0 ? 'analytic' : null));
+          if (url === '/fk' && data.pose) data.warnings = [warning];
+          if (url === '/ik') {
+            data.missing = [{ branch: { shoulder: 'front', wrist: 'negative', elbow: 'positive' }, reason }];
+            data.details[1].branch = null;
+            delete data.details[2].branch;
+          }
+          return new Response(JSON.stringify(data), { status: response.status, headers: { 'content-type': 'application/json' } });
+        };
+        return true"#,
+        vec![json!(PAYLOADS[2]), json!(PAYLOADS[3])],
+    )
+    .await;
+    click(&client, Locator::Css("input[name=target-mode][value=current]")).await;
+    choose_robot(&client, &id, &hostile.links[0]).await;
+    let tips = texts(&client, "#tip-select option").await;
+    assert!(tips.contains(&format!("{tip} (end link, analytic IK)")), "{tips:?}");
+    wait_for("the FK warning", || async {
+        texts(&client, "#fk-warnings li").await == [PAYLOADS[2]]
+    })
+    .await;
+    assert!(client
+        .find(Locator::Id("fk-warnings"))
+        .await
+        .unwrap()
+        .is_displayed()
+        .await
+        .unwrap());
+    click(&client, Locator::Id("solve-ik")).await;
+    wait_for("eight solutions", || async { solution_rows(&client).await == 8 }).await;
+    let branches = texts(&client, "#solutions tbody td:nth-child(8)").await;
+    assert_eq!(branches[..3], ["front + +", "—", "—"], "{branches:?}");
+    assert_eq!(
+        texts(&client, "#ik-missing-list li").await,
+        [format!(
+            "front − + (shoulder front, wrist negative, elbow positive): {}",
+            PAYLOADS[3]
+        )]
+    );
+    assert!(client
+        .find(Locator::Id("ik-missing"))
+        .await
+        .unwrap()
+        .is_displayed()
+        .await
+        .unwrap());
+    assert!(!xss_fired(&client).await, "a payload ran");
+    let foreign = js(
+        &client,
+        "return document.querySelectorAll('img, svg, iframe, script:not([src]):not([type=importmap])').length",
+        vec![],
+    )
+    .await;
+    assert_eq!(foreign, json!(0));
+    assert_no_csp_violations(&client).await;
+
+    client.close().await.unwrap();
+    app.stop().await;
+}
+
+/// UR5 with its last joint's limits written as 0, 0 (a warning: exporters write free joints so).
+fn ur5_with_a_free_wrist() -> String {
+    let urdf = helpers::fixture("ur5_robot.urdf");
+    let wrist = urdf.find("<joint name=\"wrist_3_joint\"").unwrap();
+    let start = wrist + urdf[wrist..].find("<limit").unwrap();
+    let end = start + urdf[start..].find("/>").unwrap() + 2;
+    let urdf = format!(
+        "{}<limit effort=\"28.0\" lower=\"0\" upper=\"0\" velocity=\"3.2\"/>{}",
+        &urdf[..start],
+        &urdf[end..]
+    );
+    urdf.replacen("<robot name=\"ur5\"", "<robot name=\"ur5 (free wrist 3)\"", 1)
+}
+
+#[tokio::test]
+#[ignore = "needs Chromium and chromedriver: run by .ci/run with --include-ignored"]
+async fn dashboard_copies_flags_limits_shows_degrees_and_fits_every_width() {
+    let _one_browser = BROWSER.lock().await;
+    let (app, _dir) = helpers::spawn_app().await;
+    let summary = upload(&app, ur5_with_a_free_wrist()).await;
+    let id = summary["id"].as_str().unwrap().to_string();
+    let tip = summary["default_chain"]["tip"].as_str().unwrap().to_string();
+    let base = summary["default_chain"]["base"].as_str().unwrap().to_string();
+    let warnings: Vec<String> = serde_json::from_value(summary["warnings"].clone()).unwrap();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+
+    let (_driver, client) = start_browser().await;
+    set_viewport(&client, 1400, 900).await;
+    client.goto(&app.url("/")).await.unwrap();
+    wait_ready(&client).await;
+    watch_csp(&client).await;
+    choose_robot(&client, &id, &format!("{base} → {tip}")).await;
+    assert_eq!(texts(&client, "#warnings-list li").await, warnings);
+    assert!(warnings[0].contains("wrist_3_joint"));
+
+    // The start pose is generic, inside the limits: no box is flagged, IK has eight solutions.
+    for (j, want) in GENERIC_Q.iter().enumerate() {
+        assert!((input_value(&client, &format!("#qn-{j}")).await - want).abs() < 1e-9);
+        assert!(!has_class(&client, &format!("#qn-{j}"), "out-of-limits").await);
+    }
+    let fk = app
+        .post_json("/fk", &json!({"robot": id, "base": base, "tip": tip, "q": GENERIC_Q}))
+        .await
+        .json::<Value>()
+        .await
+        .unwrap();
+    let pose = rows(&fk["pose"]);
+    let ik = app
+        .post_json(
+            "/ik",
+            &json!({"robot": id, "base": base, "tip": tip, "target": fk["pose"]}),
+        )
+        .await
+        .json::<Value>()
+        .await
+        .unwrap();
+    let solutions = rows(&ik["solutions"]);
+    assert_eq!(solutions.len(), 8, "UR5 at the start pose has eight IK solutions: {ik}");
+    click(&client, Locator::Id("solve-ik")).await;
+    wait_for("eight solutions", || async { solution_rows(&client).await == 8 }).await;
+    assert_rows_close(&ik_rows(&client).await, &solutions, 5.1e-5, "the IK table (rad)");
+
+    // Copy as MATLAB and as JSON, at full precision.
+    let matlab = copied(&client, "copy-pose-matlab").await;
+    assert!(
+        matlab.starts_with("T = [") && matlab.ends_with("];") && matlab.matches("; ").count() == 3,
+        "{matlab}"
+    );
+    assert_rows_close(&parse_matlab(&matlab, "T"), &pose, 1e-12, "the copied pose");
+    assert!(
+        matlab
+            .split(['[', ' ', ';', ']'])
+            .any(|v| v.trim_start_matches('-').len() > 12),
+        "the pose is copied rounded: {matlab}"
+    );
+    assert_eq!(
+        js(&client, "return document.body.dataset.copiedVia", vec![])
+            .await
+            .as_str()
+            .map(|v| v != "failed"),
+        Some(true)
+    );
+    let json_pose: Value = serde_json::from_str(&copied(&client, "copy-pose-json").await).unwrap();
+    assert_rows_close(&rows(&json_pose), &pose, 1e-12, "the pose copied as JSON");
+    let q_matlab = copied(&client, "copy-ik-matlab").await;
+    assert!(
+        q_matlab.starts_with("Q = [") && q_matlab.matches("; ").count() == 7,
+        "{q_matlab}"
+    );
+    assert_rows_close(&parse_matlab(&q_matlab, "Q"), &solutions, 1e-12, "the copied solutions");
+    let q_json: Value = serde_json::from_str(&copied(&client, "copy-ik-json").await).unwrap();
+    assert_eq!(q_json["joints"], ik["joints"]);
+    assert_rows_close(
+        &rows(&q_json["solutions"]),
+        &solutions,
+        1e-12,
+        "the solutions copied as JSON",
+    );
+
+    // Without the clipboard API (an insecure page, say) the selected-textarea fallback copies.
+    js(
+        &client,
+        "Object.defineProperty(Navigator.prototype, 'clipboard', { get: () => undefined, configurable: true }); return true",
+        vec![],
+    )
+    .await;
+    let again = copied(&client, "copy-pose-matlab").await;
+    assert_eq!(again, matlab);
+    assert_eq!(
+        js(&client, "return document.body.dataset.copiedVia", vec![]).await,
+        json!("textarea")
+    );
+    assert_eq!(
+        texts(&client, "#copy-buffer").await.len(),
+        0,
+        "the fallback textarea is removed"
+    );
+
+    // Degrees: the boxes, the sliders and the table show degrees; q stays in radians.
+    click(&client, Locator::Id("unit-deg")).await;
+    wait_for("degrees", || async {
+        (input_value(&client, "#qn-0").await - GENERIC_Q[0].to_degrees()).abs() < 1e-3
+    })
+    .await;
+    // The slider moves in steps of 0.01°.
+    assert!((input_value(&client, "#q-0").await - GENERIC_Q[0].to_degrees()).abs() < 0.0051);
+    assert!(text(&client, "#joints .joint:nth-child(1) label")
+        .await
+        .ends_with("(revolute, deg)"));
+    let in_degrees: Vec<Vec<f64>> = solutions
+        .iter()
+        .map(|r| r.iter().map(|v| v.to_degrees()).collect())
+        .collect();
+    assert_rows_close(&ik_rows(&client).await, &in_degrees, 5.1e-4, "the IK table (deg)");
+    assert_rows_close(
+        &parse_matlab(&copied(&client, "copy-ik-matlab").await, "Q"),
+        &solutions,
+        1e-12,
+        "copied in radians",
+    );
+
+    // A value outside the limits (elbow: ±180°) is flagged, and sent in radians.
+    let elbow = client.find(Locator::Css("#qn-2")).await.unwrap();
+    elbow.clear().await.unwrap();
+    elbow.send_keys(&format!("200{}", char::from(Key::Tab))).await.unwrap();
+    wait_for("the limit flag", || async {
+        has_class(&client, "#qn-2", "out-of-limits").await
+    })
+    .await;
+    assert!(prop(&client, "#qn-2", "title")
+        .await
+        .starts_with("Outside the joint limits [-180.000, 180.000] deg"));
+    assert_eq!(prop(&client, "#qn-2", "ariaInvalid").await, "true");
+    for j in [0, 1, 3, 4, 5] {
+        assert!(
+            !has_class(&client, &format!("#qn-{j}"), "out-of-limits").await,
+            "q{}",
+            j + 1
+        );
+    }
+    let mut q = GENERIC_Q;
+    q[2] = 200f64.to_radians();
+    let fk200 = app
+        .post_json("/fk", &json!({"robot": id, "base": base, "tip": tip, "q": q}))
+        .await
+        .json::<Value>()
+        .await
+        .unwrap();
+    let want = fk200["pose"][0][3].as_f64().unwrap();
+    wait_for("the pose at q3 = 200°", || async {
+        (number(&client, "#pose-0-3").await - want).abs() < 1.5e-4
+    })
+    .await;
+    click(&client, Locator::Id("solve-ik")).await;
+    wait_for("the solutions at q3 = 200°", || async {
+        text(&client, "#ik-summary").await.contains("joint values in deg")
+    })
+    .await;
+    click(&client, Locator::Css("#tree button[data-link='forearm_link']")).await;
+
+    // Every width: nothing sticks out, the 3D view is usable, the header is whole.
+    for (width, height) in [(1400, 900), (1024, 768), (390, 844)] {
+        set_viewport(&client, width, height).await;
+        assert_fits(&client, width).await;
+        let (w, h) = viewport_size(&client).await;
+        let min_width = if width < 700 {
+            f64::from(width) - 60.0
+        } else {
+            0.45 * f64::from(width)
+        };
+        assert!(w >= min_width, "3D view {w} px wide at {width}");
+        assert!(h >= 0.5 * f64::from(height), "3D view {h} px high at {width}×{height}");
+        let header = js(
+            &client,
+            "return document.querySelector('header.bar').getBoundingClientRect().bottom",
+            vec![],
+        )
+        .await;
+        assert!(
+            header.as_f64().unwrap() < f64::from(height) * 0.4,
+            "the header fills the screen at {width}"
+        );
+        // The whole page, with the copy feedback on show.
+        fit_page_height(&client, width).await;
+        assert_fits(&client, width).await;
+        let t = parse_matlab(&copied(&client, "copy-pose-matlab").await, "T");
+        assert_rows_close(&t, &rows(&fk200["pose"]), 1e-12, "the pose at q3 = 200°");
+        screenshot(&client, &format!("dashboard-{width}.png")).await;
+    }
+    assert_no_csp_violations(&client).await;
 
     client.close().await.unwrap();
     app.stop().await;
