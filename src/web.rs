@@ -15,12 +15,11 @@ use crate::api::ApiError;
 #[folder = "static/"]
 struct Assets;
 
-/// The policy sent with every dashboard asset. `'sha256-…'` is the hash of the one inline
-/// script of `index.html`, its import map (three.js's modules import the bare name `three`,
-/// which only an import map resolves, and browsers take import maps inline only); a unit
-/// test keeps it in step with the page.
+/// The policy sent with every dashboard asset: nothing inline, nothing from elsewhere. (The
+/// vendored three.js addons import `three` by relative path, so no inline import map is
+/// needed; see `static/vendor/three/README.md`.)
 pub const CONTENT_SECURITY_POLICY: &str = "default-src 'self'; \
-     script-src 'self' 'sha256-dkIVxJOkhk+dsLekdBE1wjlHzMelv+mUnkUYQRC39To='; \
+     script-src 'self'; \
      style-src 'self'; img-src 'self' data: blob:; connect-src 'self'; object-src 'none'; \
      base-uri 'none'; form-action 'self'; frame-ancestors 'none'";
 
@@ -71,29 +70,9 @@ pub async fn serve_asset(method: Method, uri: Uri, headers: HeaderMap) -> Respon
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sha2::{Digest, Sha256};
 
     fn text(path: &str) -> String {
         String::from_utf8(Assets::get(path).unwrap().data.into_owned()).unwrap()
-    }
-
-    fn base64(bytes: &[u8]) -> String {
-        const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-        let mut out = String::new();
-        for chunk in bytes.chunks(3) {
-            let n = chunk
-                .iter()
-                .enumerate()
-                .fold(0u32, |n, (i, b)| n | u32::from(*b) << (16 - 8 * i));
-            for i in 0..4 {
-                if i <= chunk.len() {
-                    out.push(ALPHABET[(n >> (18 - 6 * i) & 63) as usize] as char);
-                } else {
-                    out.push('=');
-                }
-            }
-        }
-        out
     }
 
     async fn get(path: &str) -> Response {
@@ -132,16 +111,6 @@ mod tests {
                 "{path} references a remote URL"
             );
         }
-    }
-
-    #[test]
-    fn base64_matches_the_standard_alphabet_and_padding() {
-        assert_eq!(base64(b""), "");
-        assert_eq!(base64(b"f"), "Zg==");
-        assert_eq!(base64(b"fo"), "Zm8=");
-        assert_eq!(base64(b"foo"), "Zm9v");
-        assert_eq!(base64(b"foobar"), "Zm9vYmFy");
-        assert_eq!(base64(&[0xff, 0xfe, 0xfd]), "//79");
     }
 
     #[tokio::test]
@@ -187,10 +156,10 @@ mod tests {
         ] {
             assert!(directives.contains(&want), "missing {want}");
         }
-        let script = directives.iter().find(|d| d.starts_with("script-src")).unwrap();
-        let sources: Vec<&str> = script.split_whitespace().skip(1).collect();
-        assert_eq!(sources[0], "'self'");
-        assert!(sources[1..].iter().all(|s| s.starts_with("'sha256-")), "{script}");
+        assert!(
+            directives.contains(&"script-src 'self'"),
+            "scripts from this origin only"
+        );
         assert!(!CONTENT_SECURITY_POLICY.contains("unsafe"), "no unsafe-* source");
     }
 
@@ -213,32 +182,18 @@ mod tests {
         assert_eq!(content_type("image/svg+xml"), "image/svg+xml; charset=utf-8");
     }
 
-    /// The page has one inline script, its import map, whose hash the policy allows; no inline
-    /// style and no event-handler attributes (the policy would block them anyway).
+    /// The page has no inline script, no inline style and no event-handler attributes (the
+    /// policy would block them anyway).
     #[test]
-    fn the_page_needs_nothing_inline_but_its_hashed_import_map() {
-        let html = text("index.html");
-        let lower = html.to_ascii_lowercase();
-        let mut inline = Vec::new();
+    fn the_page_needs_nothing_inline() {
+        let lower = text("index.html").to_ascii_lowercase();
         let mut rest = lower.as_str();
-        let mut offset = 0;
         while let Some(start) = rest.find("<script") {
             let open_end = start + rest[start..].find('>').unwrap() + 1;
-            let close = open_end + rest[open_end..].find("</script>").unwrap();
             let tag = &rest[start..open_end];
-            if !tag.contains(" src=") {
-                assert!(tag.contains("type=\"importmap\""), "inline script {tag}");
-                inline.push(&html[offset + open_end..offset + close]);
-            }
-            offset += close;
-            rest = &lower[offset..];
+            assert!(tag.contains(" src="), "inline script {tag}");
+            rest = &rest[open_end..];
         }
-        assert_eq!(inline.len(), 1, "exactly one inline script, the import map");
-        let hash = format!("'sha256-{}'", base64(&Sha256::digest(inline[0].as_bytes())));
-        assert!(
-            CONTENT_SECURITY_POLICY.contains(&hash),
-            "the policy does not allow the import map: its hash is {hash}"
-        );
         assert!(!lower.contains("<style"), "a <style> block");
         assert!(!lower.contains(" style="), "a style attribute");
         for handler in ["onclick", "onload", "onerror", "onchange", "oninput", "onsubmit"] {

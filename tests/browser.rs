@@ -573,7 +573,7 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     })
     .await;
     assert!(text(&client, "#tree").await.contains("wrist_3_link"));
-    assert!(text(&client, "#chain-label").await.starts_with("world → ee_link"));
+    assert!(text(&client, "#chain-label").await.starts_with("world → tool0"));
     // A new robot starts at a generic pose, not at q = 0 (singular for UR5), and the IK
     // target boxes follow it.
     wait_for("the UR5 pose", || async {
@@ -803,7 +803,8 @@ async fn names_from_a_urdf_are_shown_as_text_and_never_run() {
     // Base and tip lists.
     assert_eq!(texts(&client, "#base-select option").await, hostile.links);
     let tips = texts(&client, "#tip-select option").await;
-    assert!(tips.contains(&format!("{tip} (end link)")), "{tips:?}");
+    // The service names each tip's IK method.
+    assert!(tips.contains(&format!("{tip} (end link, analytic IK)")), "{tips:?}");
     for link in &hostile.links[..7] {
         assert!(tips.contains(link), "{link} in {tips:?}");
     }
@@ -846,7 +847,10 @@ async fn names_from_a_urdf_are_shown_as_text_and_never_run() {
         text(&client, "#chain-label").await == format!("{} → {}: 6 joints", hostile.links[0], hostile.links[6])
     })
     .await;
-    let index = tips.iter().position(|t| t == &format!("{tip} (end link)")).unwrap();
+    let index = tips
+        .iter()
+        .position(|t| t == &format!("{tip} (end link, analytic IK)"))
+        .unwrap();
     client
         .find(Locator::Id("tip-select"))
         .await
@@ -907,9 +911,10 @@ async fn names_from_a_urdf_are_shown_as_text_and_never_run() {
         vec![],
     )
     .await;
+    // One script: the page's module (no inline script at all).
     assert_eq!(
         foreign,
-        json!([0, 2]),
+        json!([0, 1]),
         "elements from the payloads (or scripts) appeared"
     );
     for payload in PAYLOADS.iter().chain([&BREAKOUT]) {
@@ -1003,7 +1008,7 @@ async fn names_from_a_urdf_are_shown_as_text_and_never_run() {
     assert!(!xss_fired(&client).await, "a payload ran");
     let foreign = js(
         &client,
-        "return document.querySelectorAll('img, svg, iframe, script:not([src]):not([type=importmap])').length",
+        "return document.querySelectorAll('img, svg, iframe, script:not([src])').length",
         vec![],
     )
     .await;

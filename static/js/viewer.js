@@ -2,9 +2,9 @@
 // URDF is Z-up, so the camera's up is +Z. Links whose visuals are meshes (never loaded) or
 // absent show as a skeleton (segments between joint origins) with small axis triads.
 
-import * as THREE from 'three';
-import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
-import { CSS2DObject, CSS2DRenderer } from 'three/addons/renderers/CSS2DRenderer.js';
+import * as THREE from '../vendor/three/three.module.js';
+import { OrbitControls } from '../vendor/three/addons/controls/OrbitControls.js';
+import { CSS2DObject, CSS2DRenderer } from '../vendor/three/addons/renderers/CSS2DRenderer.js';
 
 /** Distinct colours for overlaid solutions. */
 export const PALETTE = ['#e6194b', '#3cb44b', '#4363d8', '#f58231', '#911eb4', '#00a3c4', '#f032e6', '#8a9a00'];
