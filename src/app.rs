@@ -155,11 +155,12 @@ pub fn build_app(state: AppState, config: &Config) -> Router {
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(config.max_json_bytes))
         .layer(Extension(BodyLimit(config.max_json_bytes)))
-        .layer(axum::middleware::map_response(problem_for_timeout))
         .layer(TimeoutLayer::with_status_code(
             StatusCode::SERVICE_UNAVAILABLE,
             Duration::from_secs(config.request_timeout_secs),
         ))
+        // Outside the timeout layer, so that its empty 503 gets a problem body.
+        .layer(axum::middleware::map_response(problem_for_timeout))
         .layer(axum::middleware::from_fn(security_headers))
         .layer(TraceLayer::new_for_http())
 }

@@ -83,9 +83,9 @@ pub fn check_response_bytes(
         return Err(ApiError::ResponseTooLarge {
             field,
             detail: format!(
-                "{what} would answer about {} MiB, over the limit of {} MiB per response; split the request",
-                estimate.div_ceil(1 << 20),
-                max >> 20
+                "{what} would answer about {} KiB, over the limit of {} KiB per response; split the request",
+                estimate.div_ceil(1 << 10),
+                max >> 10
             ),
         });
     }

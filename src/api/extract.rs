@@ -57,10 +57,12 @@ fn not_json(received: Option<&str>) -> ApiError {
         None => "no content type".to_string(),
         Some(t) => format!("'{}'", clip(t, 80)),
     };
-    let hint = if received == Some("application/x-www-form-urlencoded") {
-        " (curl -d sends that unless you add -H 'content-type: application/json')"
-    } else {
-        ""
+    let hint = match received {
+        Some("application/x-www-form-urlencoded") => {
+            " (curl -d sends that unless you add -H 'content-type: application/json')"
+        }
+        None => " (with curl add -H 'content-type: application/json'; with Python requests use json=…, not data=…)",
+        _ => "",
     };
     ApiError::UnsupportedMediaType(format!("this endpoint accepts application/json, got {got}{hint}"))
 }
@@ -91,6 +93,14 @@ fn without_position(message: &str) -> &str {
     match message.rfind(" at line ") {
         Some(i) if message[i..].contains(" column ") => &message[..i],
         _ => message,
+    }
+}
+
+/// serde's position suffix alone (`line 1 column 7`), for messages that point at the text.
+fn without_position_prefix(message: &str) -> &str {
+    match message.rfind(" at line ") {
+        Some(i) => &message[i + 4..],
+        None => message,
     }
 }
 
@@ -133,7 +143,7 @@ fn plain_words(message: &str, hint_for: impl Fn(&str) -> Option<&'static str>) -
     if let Some(rest) = message.strip_prefix("invalid type: ") {
         if let Some((found, expected)) = rest.split_once(", expected ") {
             let mut out = format!("expected {}, got {}", json_words(expected), json_words(found));
-            if found.trim() == "null" {
+            if found.trim() == "null" && json_words(expected) == "a number" {
                 out.push_str(" (MATLAB's jsonencode writes NaN as null: send finite numbers only)");
             }
             return out;
@@ -205,15 +215,25 @@ pub fn json_error(
     hint_for: impl Fn(&str) -> Option<&'static str>,
 ) -> ApiError {
     let message = e.to_string();
-    if e.is_data() {
+    // serde_json reports some type mismatches (null for an enum) as syntax errors; if the
+    // body is valid JSON, the fault is the field's.
+    let valid_json = || serde_json::from_slice::<serde::de::IgnoredAny>(body).is_ok();
+    let non_finite = message.contains("number out of range") || has_non_finite_token(body);
+    if e.is_data() || (!non_finite && !body.is_empty() && e.is_syntax() && valid_json()) {
         let field = if path.is_empty() || path == "." { "body" } else { path };
         let mut reason = plain_words(&message, hint_for);
         if field == "body" && message.starts_with("invalid type") {
             reason.push_str("; the body must be a JSON object");
         }
+        if !e.is_data() {
+            reason = "a value of the wrong type here (see the schema at /openapi.json)".into();
+        }
         ApiError::invalid(clip(field, 120), clip(&reason, 400))
-    } else if message.contains("number out of range") || has_non_finite_token(body) {
-        ApiError::NonFiniteNumber(clip(&message, 300))
+    } else if non_finite {
+        ApiError::NonFiniteNumber(format!(
+            "NaN, Infinity and numbers beyond ±1.8e308 are not JSON numbers; send finite numbers ({})",
+            clip(without_position_prefix(&message), 100)
+        ))
     } else {
         ApiError::MalformedJson(clip(&message, 300))
     }

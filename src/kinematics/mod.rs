@@ -29,9 +29,14 @@ use crate::model::{JointKind, LinkId, Robot};
 /// Why a kinematic request cannot be answered for this robot.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum KinematicsError {
-    /// No link of that name; `candidates` are links the client may have meant.
-    #[error("no link named '{name}'{}", candidates_hint(candidates))]
-    UnknownLink { name: String, candidates: Vec<String> },
+    /// No link of that name for the chain's `end` (`base` or `tip`); `candidates` are links
+    /// the client may have meant.
+    #[error("{end}: no link named '{name}'{}", candidates_hint(candidates))]
+    UnknownLink {
+        end: &'static str,
+        name: String,
+        candidates: Vec<String>,
+    },
     /// The base is below the tip's path by a moving joint.
     #[error(
         "link '{base}' is not above '{tip}': the path from '{base}' to '{tip}' goes up through moving joint '{joint}'"
@@ -157,16 +162,17 @@ impl RobotKinematics {
             .collect()
     }
 
-    fn find(&self, name: &str) -> Result<LinkId, KinematicsError> {
+    fn find(&self, end: &'static str, name: &str) -> Result<LinkId, KinematicsError> {
         self.robot.link_id(name).ok_or_else(|| KinematicsError::UnknownLink {
+            end,
             name: name.to_string(),
-            candidates: self.similar_links(name),
+            candidates: self.similar_links(end, name),
         })
     }
 
     /// Up to 12 link names for an unknown one: those that match it ignoring case or contain
-    /// it (or are contained in it), then the candidate tips.
-    fn similar_links(&self, name: &str) -> Vec<String> {
+    /// it (or are contained in it), then the root (for a base) or the candidate tips.
+    fn similar_links(&self, end: &str, name: &str) -> Vec<String> {
         let wanted = name.to_lowercase();
         let mut out: Vec<String> = Vec::new();
         let mut push = |n: &str| {
@@ -182,8 +188,12 @@ impl RobotKinematics {
                 }
             }
         }
-        for (l, _) in self.candidate_tips() {
-            push(&self.robot.links[l].name);
+        if end == "base" {
+            push(&self.robot.links[self.robot.root].name);
+        } else {
+            for (l, _) in self.candidate_tips() {
+                push(&self.robot.links[l].name);
+            }
         }
         out
     }
@@ -192,11 +202,11 @@ impl RobotKinematics {
     /// tip the default tip.
     pub fn ends(&self, base: Option<&str>, tip: Option<&str>) -> Result<(LinkId, LinkId), KinematicsError> {
         let base = match base {
-            Some(name) => self.find(name)?,
+            Some(name) => self.find("base", name)?,
             None => self.robot.root,
         };
         let tip = match tip {
-            Some(name) => self.find(name)?,
+            Some(name) => self.find("tip", name)?,
             None => self.default_tip,
         };
         Ok((base, tip))

@@ -32,9 +32,23 @@ async fn wrong_shapes_name_the_field_in_plain_words() {
     let (name, reason) = invalid_field(&app, "/fk", json!({"q": ["0.5", 1, -0.8, 0.2, -0.4, 0.6]})).await;
     assert_eq!(name, "q[0]");
     assert_eq!(reason, "expected a number, got the string \"0.5\"");
-    // Nested arrays: the path goes down to the entry.
-    let (name, reason) = invalid_field(&app, "/fk", json!({"qs": [COURSE_Q, [0, 0, "x", 0, 0, 0]]})).await;
-    assert_eq!(name, "qs[1][2]");
+    // Nested arrays: the path goes down to the entry (in a batch, that item's problem).
+    let answer: Value = app
+        .post_json("/fk", &json!({"qs": [COURSE_Q, [0, 0, "x", 0, 0, 0]]}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    let error = &answer["poses"][1]["error"]["errors"][0];
+    assert_eq!(error["name"], "qs[1][2]");
+    assert_eq!(error["reason"], "expected a number, got the string \"x\"");
+    let (name, reason) = invalid_field(
+        &app,
+        "/ik",
+        json!({"target": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, "x"], [0, 0, 0, 1]]}),
+    )
+    .await;
+    assert_eq!(name, "target[2][3]");
     assert_eq!(reason, "expected a number, got the string \"x\"");
     // null is what MATLAB's jsonencode writes for NaN.
     let (name, reason) = invalid_field(&app, "/fk", json!({"q": [null, 1, 1, 1, 1, 1]})).await;
@@ -135,10 +149,33 @@ async fn usual_mistakes_get_hints() {
     .await;
     let detail = problem["detail"].as_str().unwrap();
     assert!(
-        detail.starts_with("no link named 'tool'; candidates: tool0"),
+        detail.starts_with("tip: no link named 'tool'; candidates: tool0"),
         "{detail}"
     );
     assert!(detail.contains("ee_link"), "{detail}");
+
+    // An unknown base says it is the base, and offers the root.
+    let problem = expect_problem(
+        app.post_json("/fk", &json!({"base": "world", "q": COURSE_Q})).await,
+        404,
+        "link_not_found",
+    )
+    .await;
+    assert_eq!(problem["detail"], "base: no link named 'world'; candidates: base_link");
+    // A file path sent instead of the file.
+    let response = app
+        .client
+        .post(app.url("/robots"))
+        .header("content-type", "application/json")
+        .body(r#"{"urdf": "tests/fixtures/ur5_robot.urdf"}"#)
+        .send()
+        .await
+        .unwrap();
+    let problem = expect_problem(response, 422, "invalid_request").await;
+    assert!(problem["detail"].as_str().unwrap().contains("looks like a file path"));
+    // Valid JSON of the wrong type is the field's fault (a 422), never "malformed JSON".
+    let (name, _) = invalid_field(&app, "/fk", json!({"q": COURSE_Q, "angle_unit": null})).await;
+    assert_eq!(name, "angle_unit");
 
     // q sent to /ik, target sent to /fk.
     let (name, reason) = invalid_field(&app, "/ik", json!({"q": COURSE_Q})).await;
@@ -220,6 +257,18 @@ async fn degrees_are_opt_in_and_stated_and_limits_are_warned() {
         let (d, r) = (answer["rpy"][i].as_f64().unwrap(), radians["rpy"][i].as_f64().unwrap());
         assert!((d - r.to_degrees()).abs() < 1e-9);
     }
+    // IK with an RPY in degrees sent as radians: answered, with a warning.
+    let wrong = json!({"position": radians["position"], "rpy": answer["rpy"]});
+    let ik: Value = app
+        .post_json("/ik", &json!({"target": wrong}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert!(
+        ik["warnings"][0].as_str().unwrap().contains("is it in degrees?"),
+        "{ik}"
+    );
     // IK in degrees: rpy target and solutions in degrees, the same solutions.
     let target = json!({"position": radians["position"], "rpy": answer["rpy"]});
     let ik: Value = app
@@ -344,6 +393,23 @@ async fn batch_items_answer_their_own_problems() {
     assert!(e["detail"].as_str().unwrap().contains("quaternion's norm is 0"));
     let (_, e) = error(4);
     assert_eq!(e["errors"][0]["name"], "targets[4].position[2]");
+    // A quaternion as an array is ambiguous (x, y, z, w or w, x, y, z?): refused, saying so.
+    let ambiguous = json!({"targets": [{"position": [0.5, 0.2, 0.4], "quaternion": [0, 0, 0, 1]}]});
+    let answer: Value = app.post_json("/ik", &ambiguous).await.json().await.unwrap();
+    let e = &answer["results"][0]["error"];
+    assert_eq!(e["errors"][0]["name"], "targets[0].quaternion");
+    assert!(e["detail"].as_str().unwrap().contains("ambiguous"), "{e}");
+    // In an FK batch too, a row of the wrong shape (MATLAB's null for NaN) is its own problem.
+    let response = app
+        .post_json("/fk", &json!({"qs": [COURSE_Q, [null, 0, 0, 0, 0, 0], COURSE_Q]}))
+        .await;
+    assert_eq!(response.status(), 200);
+    let answer: Value = response.json().await.unwrap();
+    let poses = answer["poses"].as_array().unwrap();
+    assert!(poses[0]["pose"].is_array() && poses[2]["pose"].is_array());
+    assert_eq!(poses[1]["index"], 1);
+    assert_eq!(poses[1]["error"]["errors"][0]["name"], "qs[1][0]");
+    assert!(poses[1]["error"]["detail"].as_str().unwrap().contains("MATLAB"));
     // Unreachable is an answer, not an error.
     assert_eq!(results[5]["solutions"], json!([]));
     assert!(results[5]["reason"].as_str().unwrap().contains("out of reach"));

@@ -125,7 +125,7 @@ async fn answers_that_would_be_huge_are_refused_before_the_work() {
     let problem = crate::helpers::expect_problem(app.post_json("/fk", &body).await, 422, "response_too_large").await;
     let detail = problem["detail"].as_str().unwrap();
     assert!(
-        detail.contains("MiB per response") && detail.contains("frames"),
+        detail.contains("KiB per response") && detail.contains("frames"),
         "{detail}"
     );
     // Without frames the same batch is small and answered.
@@ -148,5 +148,44 @@ async fn a_robot_over_its_memory_budget_is_a_422_naming_the_limit() {
     // Nothing was stored.
     let robots: serde_json::Value = app.get("/robots").await.json().await.unwrap();
     assert_eq!(robots["robots"].as_array().unwrap().len(), 1);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_request_that_times_out_gets_a_problem_document() {
+    use std::io::{Read, Write};
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = urdfkin::app::Config::with_data_dir(dir.path());
+    config.request_timeout_secs = 1;
+    let app = crate::helpers::spawn_app_with(config).await;
+    let addr = app.base.trim_start_matches("http://").to_string();
+    let text = tokio::task::spawn_blocking(move || {
+        // Headers promising a body that never comes.
+        let mut stream = std::net::TcpStream::connect(addr).unwrap();
+        stream
+            .set_read_timeout(Some(std::time::Duration::from_secs(10)))
+            .unwrap();
+        stream
+            .write_all(
+                b"POST /fk HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\ncontent-length: 100\r\n\r\n{",
+            )
+            .unwrap();
+        let mut answer = Vec::new();
+        let mut buf = [0u8; 4096];
+        while let Ok(n) = stream.read(&mut buf) {
+            answer.extend_from_slice(&buf[..n]);
+            if n == 0 || String::from_utf8_lossy(&answer).contains("\"code\":\"timeout\"") {
+                break;
+            }
+        }
+        String::from_utf8_lossy(&answer).into_owned()
+    })
+    .await
+    .unwrap();
+    assert!(text.starts_with("HTTP/1.1 503"), "{text}");
+    assert!(
+        text.contains("application/problem+json") && text.contains("\"code\":\"timeout\""),
+        "{text}"
+    );
     app.stop().await;
 }

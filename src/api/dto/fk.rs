@@ -10,7 +10,7 @@ use crate::kinematics::Chain;
 use crate::model::Robot;
 
 /// `POST /fk`: give exactly one of `q` and `qs`.
-#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"robot": "cobot", "q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6]}))]
 pub struct FkRequest {

@@ -210,6 +210,9 @@ pub struct IkResponse {
     /// `{"index", "error"}` instead.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub results: Option<Vec<IkItem>>,
+    /// Things worth knowing, e.g. an RPY that looks like degrees sent as radians.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 impl IkResponse {
@@ -235,6 +238,7 @@ impl IkResponse {
             reason: None,
             missing: None,
             results: None,
+            warnings: Vec::new(),
         }
     }
 

@@ -62,21 +62,29 @@ impl<'de> Deserialize<'de> for Row {
 }
 
 /// A batch of configurations: an array of arrays, or (MATLAB's shape for one row, or for a
-/// one-joint chain) a flat array of numbers.
-#[derive(Debug, Clone, PartialEq)]
+/// one-joint chain) a flat array of numbers. A row of the wrong shape is kept as its own
+/// error, so that one bad row does not fail the batch.
+#[derive(Debug)]
 pub enum JointRows {
-    Rows(Vec<Vec<f64>>),
+    Rows(Vec<Result<Vec<f64>, RowError>>),
     Flat(Vec<f64>),
+}
+
+/// Why one row of `qs` could not be read: the path inside the row and serde's error.
+#[derive(Debug)]
+pub struct RowError {
+    pub path: String,
+    pub error: serde_json::Error,
 }
 
 impl JointRows {
     /// The rows for a chain of `dof` joints: a flat list is one row, or one row per number
     /// for a one-joint chain.
-    pub fn into_rows(self, dof: usize) -> Vec<Vec<f64>> {
+    pub fn into_rows(self, dof: usize) -> Vec<Result<Vec<f64>, RowError>> {
         match self {
             JointRows::Rows(rows) => rows,
-            JointRows::Flat(values) if dof == 1 => values.into_iter().map(|v| vec![v]).collect(),
-            JointRows::Flat(values) => vec![values],
+            JointRows::Flat(values) if dof == 1 => values.into_iter().map(|v| Ok(vec![v])).collect(),
+            JointRows::Flat(values) => vec![Ok(values)],
         }
     }
 
@@ -94,6 +102,16 @@ impl JointRows {
     }
 }
 
+fn read_row(value: &serde_json::Value) -> Result<Vec<f64>, RowError> {
+    serde_path_to_error::deserialize::<_, Vec<f64>>(value).map_err(|e| {
+        let path = e.path().to_string();
+        RowError {
+            path: if path == "." { String::new() } else { path },
+            error: e.into_inner(),
+        }
+    })
+}
+
 impl<'de> Deserialize<'de> for JointRows {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
         struct RowsVisitor;
@@ -105,10 +123,10 @@ impl<'de> Deserialize<'de> for JointRows {
             fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<JointRows, A::Error> {
                 let mut rows = Vec::new();
                 let mut flat = Vec::new();
-                while let Some(row) = seq.next_element::<Row>()? {
-                    match row {
-                        Row::Values(v) if flat.is_empty() => rows.push(v),
-                        Row::Scalar(v) if rows.is_empty() => flat.push(v),
+                while let Some(value) = seq.next_element::<serde_json::Value>()? {
+                    match value.as_f64() {
+                        Some(v) if rows.is_empty() => flat.push(v),
+                        None if flat.is_empty() => rows.push(read_row(&value)),
                         _ => {
                             return Err(de::Error::custom(
                                 "mixes numbers and arrays: give an array of rows, [[q1, q2, …], …]",
@@ -198,6 +216,16 @@ impl<'de> Deserialize<'de> for Target {
 }
 
 impl Target {
+    /// Whether the target's RPY looks like degrees sent as radians (an angle beyond 2π).
+    pub fn rpy_looks_like_degrees(&self, unit: AngleUnit) -> bool {
+        match self {
+            Target::PositionRpy { rpy, .. } => {
+                unit == AngleUnit::Rad && rpy.iter().any(|a| a.abs() > std::f64::consts::TAU)
+            }
+            _ => false,
+        }
+    }
+
     /// The rigid transform, with RPY read in `unit`; the error names the defect.
     pub fn to_isometry(&self, unit: AngleUnit) -> Result<IsometryMatrix3<f64>, KinematicsError> {
         match self {

@@ -21,14 +21,45 @@ use crate::model::Robot;
 /// A 4×4 homogeneous transform, row-major (`pose[0]` is the first row).
 pub type Matrix4Rows = [[f64; 4]; 4];
 
-/// A unit quaternion.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, ToSchema, PartialEq)]
-#[serde(deny_unknown_fields)]
+/// A unit quaternion, always written as an object: an array would be ambiguous (ROS and
+/// SciPy order it x, y, z, w; Eigen and nalgebra w, x, y, z).
+#[derive(Debug, Clone, Copy, Serialize, ToSchema, PartialEq)]
 pub struct Quaternion {
     pub w: f64,
     pub x: f64,
     pub y: f64,
     pub z: f64,
+}
+
+impl<'de> Deserialize<'de> for Quaternion {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Wxyz {
+            w: f64,
+            x: f64,
+            y: f64,
+            z: f64,
+        }
+        struct ObjectOnly;
+        impl<'de> serde::de::Visitor<'de> for ObjectOnly {
+            type Value = Quaternion;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("an object {\"w\", \"x\", \"y\", \"z\"}")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, _: A) -> Result<Quaternion, A::Error> {
+                Err(serde::de::Error::custom(
+                    "give the quaternion as an object {\"w\", \"x\", \"y\", \"z\"}: an array is ambiguous \
+                     (ROS and SciPy write x, y, z, w)",
+                ))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Quaternion, A::Error> {
+                let Wxyz { w, x, y, z } = Wxyz::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(Quaternion { w, x, y, z })
+            }
+        }
+        deserializer.deserialize_any(ObjectOnly)
+    }
 }
 
 /// The unit of angles in a request and its answer: joint values of rotational joints, seeds,

@@ -3,10 +3,10 @@ use axum::Json;
 
 use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, OneOrBatch};
 use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
-use crate::api::dto::input::JointValues;
+use crate::api::dto::input::{JointValues, RowError};
 use crate::api::dto::{AngleUnit, Pose};
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{ApiJson, RequestHints};
+use crate::api::extract::{json_error, ApiJson, RequestHints};
 use crate::api::AppState;
 use crate::kinematics::{fk, Chain};
 use crate::model::Robot;
@@ -28,6 +28,11 @@ const POSE_JSON_BYTES: usize = 640;
 fn limit_warnings(robot: &Robot, chain: &Chain, q: &[f64], unit: AngleUnit, field: &str, out: &mut Vec<String>) {
     for (i, value, (lower, upper)) in chain.outside_limits(q) {
         if out.len() >= MAX_WARNINGS {
+            if out.len() == MAX_WARNINGS {
+                out.push(format!(
+                    "… and more values outside the limits (only the first {MAX_WARNINGS} are listed)"
+                ));
+            }
             return;
         }
         let joint = &robot.joints[chain.joints[i]];
@@ -41,6 +46,11 @@ fn limit_warnings(robot: &Robot, chain: &Chain, q: &[f64], unit: AngleUnit, fiel
             )
         } else {
             (value, lower, upper, "m")
+        };
+        let shown = if shown.abs() < 1e6 {
+            format!("{shown:.6}")
+        } else {
+            format!("{shown:.3e}")
         };
         let mut warning = format!(
             "{field}[{i}] = {shown} {unit_name} is outside joint '{}' limits [{lower:.4}, {upper:.4}] {unit_name}",
@@ -81,13 +91,16 @@ fn evaluate(robot: &Robot, chain: &Chain, q: &[f64], frames: bool, unit: AngleUn
 fn batch_poses(
     robot: &Robot,
     chain: &Chain,
-    rows: &[Vec<f64>],
+    rows: &[Result<Vec<f64>, RowError>],
     frames: bool,
     unit: AngleUnit,
 ) -> (Vec<FkItem>, Vec<String>) {
     let mut warnings = Vec::new();
-    let poses = per_item(rows, |i, q| {
-        let mut q = q.clone();
+    let poses = per_item(rows, |i, row| {
+        let mut q = match row {
+            Ok(q) => q.clone(),
+            Err(RowError { path, error }) => return Err(json_error(error, &format!("qs[{i}]{path}"), &[], |_| None)),
+        };
         unit.q_to_rad(chain, &mut q);
         let pose = evaluate(robot, chain, &q, frames, unit)?;
         limit_warnings(robot, chain, &q, unit, &format!("qs[{i}]"), &mut warnings);

@@ -36,6 +36,9 @@ fn batch_targets(values: Vec<Value>) -> Vec<Value> {
 }
 
 /// Reads `targets[index]`, naming the field path of any defect.
+/// The warning for an RPY beyond 2π read as radians.
+const DEGREES_HINT: &str = "{field} has an angle beyond 2π rad: is it in degrees? send \"angle_unit\": \"deg\"";
+
 fn read_target(index: usize, value: &Value, unit: AngleUnit) -> Result<nalgebra::IsometryMatrix3<f64>, ApiError> {
     let target: Target = serde_path_to_error::deserialize(value).map_err(|e| {
         let path = e.path().to_string();
@@ -111,6 +114,9 @@ pub async fn solve_ik(
     let mut response = IkResponse::new(&stored.id, stored.kinematics.robot(), &chain, (method, family), unit);
     match one_or_batch(request.target, request.targets, ("target", "targets"), TARGET_SHAPES)? {
         OneOrBatch::One(target) => {
+            if target.rpy_looks_like_degrees(unit) {
+                response.warnings.push(DEGREES_HINT.replace("{field}", "target.rpy"));
+            }
             let target = target.to_isometry(unit)?;
             response.set_single(solve_one(&chain, &target, seed.as_deref(), limits, unit)?);
         }

@@ -57,6 +57,17 @@ pub async fn create_robot(
     if urdf.len() > limit {
         return Err(ApiError::BodyTooLarge { limit });
     }
+    let text = String::from_utf8_lossy(&urdf[..urdf.len().min(512)]);
+    if !text.contains('<') && (text.ends_with(".urdf") || text.ends_with(".xml") || text.contains('/')) {
+        return Err(ApiError::invalid(
+            "urdf",
+            format!(
+                "'{}' looks like a file path, not the URDF itself: send the file's contents \
+                 (curl --data-binary @FILE, or read the file into \"urdf\")",
+                clip(text.trim(), 80)
+            ),
+        ));
+    }
     let store = state.store.clone();
     let (stored, created) = state.run_blocking(move || store.insert(&urdf)).await??;
     let summary = RobotSummary::new(&stored, &state.chains);
