@@ -59,11 +59,11 @@ pub enum ApiError {
     Urdf(#[from] UrdfError),
     #[error(transparent)]
     Kinematics(#[from] KinematicsError),
-    /// A kinematics error about one entry of a batch.
-    #[error("{field}[{index}]: {source}")]
-    InBatch {
-        field: &'static str,
-        index: usize,
+    /// A kinematics error about one request field; `hint` says what the field should hold.
+    #[error("{source}")]
+    InField {
+        field: String,
+        hint: String,
         source: KinematicsError,
     },
     /// `named`: ids of robots whose *name* is the id asked for.
@@ -135,7 +135,7 @@ impl ApiError {
                     (S::UNPROCESSABLE_ENTITY, "invalid_urdf", "Invalid URDF")
                 }
             },
-            ApiError::Kinematics(e) | ApiError::InBatch { source: e, .. } => match e {
+            ApiError::Kinematics(e) | ApiError::InField { source: e, .. } => match e {
                 KinematicsError::UnknownLink { .. } => (S::NOT_FOUND, "link_not_found", "Unknown link"),
                 KinematicsError::BaseNotAbove { .. } | KinematicsError::Disconnected => {
                     (S::UNPROCESSABLE_ENTITY, "invalid_chain", "Invalid chain")
@@ -211,6 +211,10 @@ impl ApiError {
                     reason: clip(message, 600),
                 }]
             }
+            ApiError::InField { field, hint, source } => vec![InvalidParam {
+                name: clip(field, 200),
+                reason: clip(&format!("{source}; {hint}"), 600),
+            }],
             ApiError::ResponseTooLarge { field, detail } => vec![InvalidParam {
                 name: field.to_string(),
                 reason: detail.clone(),
@@ -224,6 +228,32 @@ impl ApiError {
             detail: clip(&self.to_string(), MAX_DETAIL),
             code: code.to_string(),
             errors,
+        }
+    }
+}
+
+impl ApiError {
+    /// A `q`-like field of the wrong length or with a non-finite entry, with the chain's joint
+    /// names as the hint.
+    pub fn joint_values(
+        field: impl Into<String>,
+        robot: &crate::model::Robot,
+        chain: &crate::kinematics::Chain,
+        source: KinematicsError,
+    ) -> Self {
+        let names: Vec<&str> = chain.joints.iter().map(|&j| robot.joints[j].name.as_str()).collect();
+        let hint = if names.is_empty() {
+            "this chain has no moving joints: send []".to_string()
+        } else {
+            format!(
+                "one value per joint of the chain, base to tip: {}",
+                clip(&names.join(", "), 400)
+            )
+        };
+        ApiError::InField {
+            field: field.into(),
+            hint,
+            source,
         }
     }
 }

@@ -304,10 +304,11 @@ fn independent(joint: &crate::model::Joint) -> bool {
 ///
 /// 1. The leaf with the most independent moving joints from the root (first in document
 ///    order on ties) gives the main path.
-/// 2. If a gripper ends that path, the arm ends where the gripper is mounted: the deepest
-///    link `L` on the path with at least 3 degrees of freedom above it and 1 or 2 below it
-///    (the fingers), where `L` is either attached by a fixed joint (a hand or gripper
-///    mount) or has two or more children that move (fingers branching).
+/// 2. If a gripper or hand ends that path, the arm ends where it is mounted: the deepest
+///    link `L` on the path with at least 3 degrees of freedom above it and some below it,
+///    where either 1 or 2 are below (a gripper's fingers) and `L` is attached by a fixed
+///    joint (a gripper mount) or has two or more children that move (fingers branching), or
+///    `L` has three or more children that move (a hand's palm).
 /// 3. Among the links rigidly attached to that end (through fixed joints, up or down), a
 ///    REP 199 tool frame is preferred: `tool0`, then `flange`, then a `*_tcp` or `tcp`.
 pub fn default_tip(robot: &Robot, depth_dof: &[usize]) -> LinkId {
@@ -324,9 +325,6 @@ pub fn default_tip(robot: &Robot, depth_dof: &[usize]) -> LinkId {
     let mut link = leaf;
     while let Some(j) = robot.links[link].parent_joint {
         let (above, below) = (depth_dof[link], total - depth_dof[link]);
-        if below > 2 {
-            break;
-        }
         if below >= 1 && above >= 3 {
             let mounted = robot.joints[j].kind == JointKind::Fixed;
             let moving_children = robot.links[link]
@@ -334,7 +332,9 @@ pub fn default_tip(robot: &Robot, depth_dof: &[usize]) -> LinkId {
                 .iter()
                 .filter(|&&c| robot.joints[c].kind.is_single_dof())
                 .count();
-            if mounted || moving_children >= 2 {
+            let gripper = below <= 2 && (mounted || moving_children >= 2);
+            let hand = moving_children >= 3;
+            if gripper || hand {
                 end = link;
                 break;
             }

@@ -122,6 +122,22 @@ async fn usual_mistakes_get_hints() {
         .unwrap()
         .contains("this looks transposed: rows are rows"));
 
+    // A q of the wrong length names the field and the chain's joints.
+    let problem = expect_problem(
+        app.post_json("/fk", &json!({"q": [0, 0, 0, 0, 0, 0, 0]})).await,
+        422,
+        "dimension_mismatch",
+    )
+    .await;
+    assert_eq!(problem["errors"][0]["name"], "q");
+    assert!(
+        problem["errors"][0]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("joint_0, joint_1"),
+        "{problem}"
+    );
+
     // A robot's name used as its id.
     let ur5 = upload_text(&app, fixture("ur5_robot.urdf")).await;
     let problem = expect_problem(
@@ -472,6 +488,17 @@ async fn default_tips_mean_the_arm_and_closed_forms_are_named() {
     let panda = summary(upload_text(&app, fixture("panda.urdf")).await).await;
     assert_eq!(panda["default_chain"]["tip"], "panda_hand_tcp");
     assert_eq!(panda["default_chain"]["dof"], 7);
+    // A five-fingered hand: the palm, not a finger.
+    let tiago = summary(
+        upload_text(
+            &app,
+            fixture("example-robot-data/robots/tiago_description/robots/tiago.urdf"),
+        )
+        .await,
+    )
+    .await;
+    assert_eq!(tiago["default_chain"]["tip"], "hand_palm_link");
+    assert_eq!(tiago["default_chain"]["dof"], 8);
     let z1_text = fixture("example-robot-data/robots/z1_description/urdf/z1.urdf");
     let z1_id = upload_text(&app, z1_text).await;
     let z1 = summary(z1_id.clone()).await;

@@ -64,13 +64,21 @@ fn limit_warnings(robot: &Robot, chain: &Chain, q: &[f64], unit: AngleUnit, fiel
 }
 
 /// The tip pose, and with `frames` every link's pose, at `q` (radians).
-fn evaluate(robot: &Robot, chain: &Chain, q: &[f64], frames: bool, unit: AngleUnit) -> Result<FkPose, ApiError> {
-    chain.check_q(q)?;
+fn evaluate(
+    robot: &Robot,
+    chain: &Chain,
+    (field, q): (&str, &[f64]),
+    frames: bool,
+    unit: AngleUnit,
+) -> Result<FkPose, ApiError> {
+    chain
+        .check_q(q)
+        .map_err(|e| ApiError::joint_values(field, robot, chain, e))?;
     let pose = Pose::new(&chain.tip_pose(q), unit);
     // Finite inputs can still overflow (a prismatic joint at 1e308 m): the client's doing.
     if !pose.is_finite() {
         return Err(ApiError::invalid(
-            "q",
+            field,
             "the joint values are so large that the pose overflows",
         ));
     }
@@ -102,8 +110,9 @@ fn batch_poses(
             Err(RowError { path, error }) => return Err(json_error(error, &format!("qs[{i}]{path}"), &[], |_| None)),
         };
         unit.q_to_rad(chain, &mut q);
-        let pose = evaluate(robot, chain, &q, frames, unit)?;
-        limit_warnings(robot, chain, &q, unit, &format!("qs[{i}]"), &mut warnings);
+        let field = format!("qs[{i}]");
+        let pose = evaluate(robot, chain, (&field, &q), frames, unit)?;
+        limit_warnings(robot, chain, &q, unit, &field, &mut warnings);
         Ok(pose)
     });
     (poses, warnings)
@@ -149,7 +158,7 @@ pub async fn compute_fk(
     match one_or_batch(request.q, request.qs, ("q", "qs"), "an array of joint values")? {
         OneOrBatch::One(JointValues(mut q)) => {
             unit.q_to_rad(&chain, &mut q);
-            response.set_single(evaluate(&robot, &chain, &q, frames, unit)?);
+            response.set_single(evaluate(&robot, &chain, ("q", &q), frames, unit)?);
             limit_warnings(&robot, &chain, &q, unit, "q", &mut response.warnings);
         }
         OneOrBatch::Batch(rows) => {

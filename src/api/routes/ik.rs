@@ -105,7 +105,8 @@ pub async fn solve_ik(
     let unit = request.angle_unit;
     let seed = match request.seed {
         Some(JointValues(mut seed)) => {
-            ik::check_seed(&chain, &seed)?;
+            ik::check_seed(&chain, &seed)
+                .map_err(|e| ApiError::joint_values("seed", stored.kinematics.robot(), &chain, e))?;
             unit.q_to_rad(&chain, &mut seed);
             Some(seed)
         }
