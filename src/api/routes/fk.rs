@@ -142,6 +142,7 @@ fn batch_poses(
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "A field of the wrong shape (named by its path), wrong number of joint values, non-finite numbers, a base that is not above the tip, or an answer over the size limit",
             body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn compute_fk(
     State(state): State<AppState>,

@@ -86,6 +86,7 @@ fn solve_one(
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Invalid target (bottom row, orthonormality, non-finite numbers), a field of the wrong shape, seed of the wrong length, or a chain outside every analytic family (the detail names tips that have one)",
             body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn solve_ik(
     State(state): State<AppState>,
