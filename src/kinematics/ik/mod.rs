@@ -293,16 +293,10 @@ fn equivalent_within(limits: (f64, f64), value: f64) -> Option<f64> {
 
 /// Checks that a seed has one finite value per degree of freedom of `chain`.
 pub fn check_seed(chain: &Chain, seed: &[f64]) -> Result<(), KinematicsError> {
-    if seed.len() != chain.dof() {
-        return Err(KinematicsError::SeedMismatch {
-            expected: chain.dof(),
-            got: seed.len(),
-        });
-    }
-    match seed.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(KinematicsError::NonFinite { index }),
-        None => Ok(()),
-    }
+    chain.check_q(seed).map_err(|e| match e {
+        KinematicsError::DimensionMismatch { expected, got } => KinematicsError::SeedMismatch { expected, got },
+        other => other,
+    })
 }
 
 /// Every solution of `chain` for `target` (the tip pose in the base frame), by `solver`
