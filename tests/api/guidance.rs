@@ -523,3 +523,40 @@ async fn default_tips_mean_the_arm_and_closed_forms_are_named() {
     assert!(detail.contains("have a closed form: gripperStator"), "{detail}");
     app.stop().await;
 }
+
+#[tokio::test]
+async fn enforced_limits_say_which_joint_in_the_request_unit() {
+    let (app, _dir) = spawn_app().await;
+    // UR5 with the elbow limited to [0, 3] rad: the negative-elbow branches are dropped.
+    let text = fixture("ur5_robot.urdf").replace(
+        r#"<limit effort="150.0" lower="-3.14159265359" upper="3.14159265359" velocity="3.15"/>"#,
+        r#"<limit effort="150.0" lower="0" upper="3" velocity="3.15"/>"#,
+    );
+    let id = upload_text(&app, text).await;
+    let q = [0.3, -0.9, 1.2, -0.6, 0.8, 0.4];
+    let fk: Value = app
+        .post_json("/fk", &json!({"robot": id, "q": q}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    let body = json!({"robot": id, "target": fk["pose"], "limits": "enforce", "angle_unit": "deg"});
+    let answer: Value = app.post_json("/ik", &body).await.json().await.unwrap();
+    let solutions = answer["solutions"].as_array().unwrap();
+    let missing = answer["missing"].as_array().unwrap();
+    assert_eq!(solutions.len() + missing.len(), 8, "{answer}");
+    assert!(!missing.is_empty() && !solutions.is_empty());
+    for m in missing {
+        let reason = m["reason"].as_str().unwrap();
+        assert!(
+            reason.starts_with("outside the joint limits: joint 'elbow_joint' (q[2]) would be -")
+                && reason.contains("outside [0.0000, 171.8873] deg even with 360° turns"),
+            "{reason}"
+        );
+    }
+    for s in solutions {
+        let elbow = s[2].as_f64().unwrap();
+        assert!((0.0..=3f64.to_degrees()).contains(&elbow), "{elbow}");
+    }
+    app.stop().await;
+}

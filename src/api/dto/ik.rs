@@ -6,7 +6,7 @@ use utoipa::ToSchema;
 use super::batch::ItemError;
 use super::input::{JointValues, Target};
 use super::{chain_names, AngleUnit};
-use crate::kinematics::ik::{BranchLabels, IkAnswer, Solver};
+use crate::kinematics::ik::{BranchLabels, IkAnswer, OutsideLimits, Solver};
 use crate::kinematics::Chain;
 use crate::model::Robot;
 
@@ -95,7 +95,7 @@ pub struct MissingBranchDto {
     pub branch: BranchDto,
     /// Plain words with the numbers behind them.
     #[schema(
-        example = "the elbow cannot reach: the wrist centre is 0.8531 m from the shoulder, beyond a2 + a3 = 0.8172 m"
+        example = "the target is out of reach: the elbow cannot reach, the wrist centre is 0.8298 m from the shoulder, beyond a2 + a3 = 0.8173 m"
     )]
     pub reason: String,
 }
@@ -116,8 +116,8 @@ pub struct IkResult {
 }
 
 impl IkResult {
-    /// The wire form of `answer`, angles in `unit`.
-    pub fn new(answer: IkAnswer, chain: &Chain, unit: AngleUnit) -> Self {
+    /// The wire form of `answer`, angles in `unit`, joints named from `robot`.
+    pub fn new(answer: IkAnswer, robot: &Robot, chain: &Chain, unit: AngleUnit) -> Self {
         let details = answer
             .solutions
             .iter()
@@ -155,11 +155,31 @@ impl IkResult {
                 .into_iter()
                 .map(|m| MissingBranchDto {
                     branch: BranchDto(m.branch),
-                    reason: m.reason,
+                    reason: match m.outside_limits {
+                        Some(outside) => outside_limits_reason(robot, chain, unit, outside),
+                        None => m.reason,
+                    },
                 })
                 .collect(),
         }
     }
+}
+
+/// Why a branch was dropped by `"limits": "enforce"`, with the joint's name, in `unit`.
+fn outside_limits_reason(robot: &Robot, chain: &Chain, unit: AngleUnit, o: OutsideLimits) -> String {
+    let name = crate::api::error::clip(&robot.joints[chain.joints[o.index]].name, 80);
+    let (scale, unit_name, turn) = match (chain.rotational[o.index], unit) {
+        (false, _) => (1.0, "m", ""),
+        (true, AngleUnit::Rad) => (1.0, "rad", " even with 2π turns"),
+        (true, AngleUnit::Deg) => (1f64.to_degrees(), "deg", " even with 360° turns"),
+    };
+    format!(
+        "outside the joint limits: joint '{name}' (q[{}]) would be {:.4} {unit_name}, outside [{:.4}, {:.4}] {unit_name}{turn}",
+        o.index,
+        o.value * scale,
+        o.lower * scale,
+        o.upper * scale
+    )
 }
 
 /// One item of `results`: the solutions, or the item's own problem.

@@ -11,6 +11,7 @@ use crate::api::extract::{json_error, ApiJson, RequestHints};
 use crate::api::AppState;
 use crate::kinematics::ik::{self, IkOptions, LimitsMode};
 use crate::kinematics::PreparedChain;
+use crate::model::Robot;
 
 impl RequestHints for IkRequest {
     fn unknown_field_hint(field: &str) -> Option<&'static str> {
@@ -53,6 +54,7 @@ fn read_target(index: usize, value: &Value, unit: AngleUnit) -> Result<nalgebra:
 }
 
 fn solve_one(
+    robot: &Robot,
     chain: &PreparedChain,
     target: &nalgebra::IsometryMatrix3<f64>,
     seed: Option<&[f64]>,
@@ -60,7 +62,7 @@ fn solve_one(
     unit: AngleUnit,
 ) -> Result<IkResult, ApiError> {
     let answer = chain.solve_ik(target, seed, limits, &IkOptions::default())?;
-    Ok(IkResult::new(answer, chain, unit))
+    Ok(IkResult::new(answer, robot, chain, unit))
 }
 
 /// Inverse kinematics: every closed-form solution for a tip pose.
@@ -120,18 +122,26 @@ pub async fn solve_ik(
                 response.warnings.push(DEGREES_HINT.replace("{field}", "target.rpy"));
             }
             let target = target.to_isometry(unit)?;
-            response.set_single(solve_one(&chain, &target, seed.as_deref(), limits, unit)?);
+            response.set_single(solve_one(
+                stored.kinematics.robot(),
+                &chain,
+                &target,
+                seed.as_deref(),
+                limits,
+                unit,
+            )?);
         }
         OneOrBatch::Batch(values) => {
             let targets = batch_targets(values);
             check_batch_len(&state, "targets", targets.len())?;
             let estimate = targets.len().saturating_mul(ANSWER_JSON_BYTES);
             check_response_bytes(&state, "targets", estimate, "this batch")?;
+            let robot = stored.kinematics.robot().clone();
             let results = state
                 .run_blocking(move || {
                     per_item(&targets, |i, value| {
                         let target = read_target(i, value, unit)?;
-                        solve_one(&chain, &target, seed.as_deref(), limits, unit)
+                        solve_one(&robot, &chain, &target, seed.as_deref(), limits, unit)
                     })
                 })
                 .await?;

@@ -177,6 +177,19 @@ pub struct MissingBranch {
     pub branch: BranchLabels,
     /// Plain words with the numbers behind them.
     pub reason: String,
+    /// When the branch was dropped by [`LimitsMode::Enforce`]: the first joint outside.
+    pub outside_limits: Option<OutsideLimits>,
+}
+
+/// A joint value outside its limits even with 2π turns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutsideLimits {
+    /// Index in `q`.
+    pub index: usize,
+    /// The value (rad or m).
+    pub value: f64,
+    pub lower: f64,
+    pub upper: f64,
 }
 
 /// All solutions for one target; `reason` says why there are none, `missing` why each
@@ -355,9 +368,14 @@ pub fn solve(
             missing.push(MissingBranch {
                 branch: labels,
                 reason: format!(
-                    "outside the joint limits: joint {} would be {value:.6}, outside [{lower}, {upper}] even with 2π turns",
-                    i + 1
+                    "outside the joint limits: q[{i}] would be {value:.6}, outside [{lower}, {upper}] even with 2π turns"
                 ),
+                outside_limits: Some(OutsideLimits {
+                    index: i,
+                    value,
+                    lower,
+                    upper,
+                }),
             });
             continue;
         }
@@ -374,6 +392,7 @@ pub fn solve(
                         "the candidate did not reproduce the target (off by {:.2e} m, {:.2e} rad; tolerance {:.0e})",
                         residual.position_m, residual.rotation_rad, options.max_residual
                     ),
+                    outside_limits: None,
                 });
                 continue;
             }
@@ -393,6 +412,7 @@ pub fn solve(
         missing.push(MissingBranch {
             branch: branch.labels(),
             reason: absence.to_string(),
+            outside_limits: None,
         });
     }
     missing.sort_by_key(|m| three_parallel::Branch::index_of_labels(m.branch));
