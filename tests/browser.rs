@@ -694,11 +694,13 @@ fn hostile_robot() -> Hostile {
     joints.push(BREAKOUT.to_string());
     joints.push(format!("{} j7", PAYLOADS[0]));
     let half_pi = std::f64::consts::FRAC_PI_2;
-    // UR5's geometry. The first five joints are continuous; the sixth is revolute with
-    // lower = upper = 0 (free, with a warning that quotes its name).
+    // UR5's geometry. Joints 1, 3, 4 and 5 are continuous; joint 2 is revolute with ±2π
+    // limits (a `<`-payload name on a joint that needs a <limit>, which entity decoding in
+    // the pre-scan must match); the sixth is revolute with lower = upper = 0 (free, with a
+    // warning that quotes its name).
     let specs: [(&str, [f64; 3], [f64; 3], &str); 7] = [
         ("continuous", [0.0, 0.0, 0.089159], [0.0; 3], "0 0 1"),
-        ("continuous", [0.0, 0.13585, 0.0], [0.0, half_pi, 0.0], "0 1 0"),
+        ("revolute", [0.0, 0.13585, 0.0], [0.0, half_pi, 0.0], "0 1 0"),
         ("continuous", [0.0, -0.1197, 0.425], [0.0; 3], "0 1 0"),
         ("continuous", [0.0, 0.0, 0.39225], [0.0, half_pi, 0.0], "0 1 0"),
         ("continuous", [0.0, 0.093, 0.0], [0.0; 3], "0 0 1"),
@@ -727,7 +729,9 @@ fn hostile_robot() -> Hostile {
             urdf += &format!("    <axis xyz=\"{axis}\"/>\n");
         }
         if *kind == "revolute" {
-            urdf += "    <limit lower=\"0\" upper=\"0\" effort=\"28\" velocity=\"3.2\"/>\n";
+            let range = if i == 1 { "-6.2831 6.2831" } else { "0 0" };
+            let (lower, upper) = range.split_once(' ').unwrap();
+            urdf += &format!("    <limit lower=\"{lower}\" upper=\"{upper}\" effort=\"28\" velocity=\"3.2\"/>\n");
         }
         urdf += "  </joint>\n";
     }
@@ -793,7 +797,11 @@ async fn names_from_a_urdf_are_shown_as_text_and_never_run() {
     assert_eq!(texts(&client, "#tree button").await, hostile.links, "the tree");
     let joint_labels = texts(&client, "#tree .joint-label").await;
     for (i, name) in hostile.joints.iter().enumerate() {
-        let kind = ["continuous", "revolute", "fixed"][i.saturating_sub(4).min(2)];
+        let kind = match i {
+            1 | 5 => "revolute",
+            6 => "fixed",
+            _ => "continuous",
+        };
         assert!(
             joint_labels.contains(&format!("{name} ({kind})")),
             "{name} in {joint_labels:?}"
