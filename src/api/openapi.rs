@@ -4,7 +4,7 @@ use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::routes::{fk, health, ik, robots};
+use super::routes::{fk, health, ik, jacobian, robots};
 use super::AppState;
 
 #[derive(OpenApi)]
@@ -19,7 +19,7 @@ use super::AppState;
     ),
     tags(
         (name = "robots", description = "Upload and inspect URDF robots"),
-        (name = "kinematics", description = "Forward and inverse kinematics"),
+        (name = "kinematics", description = "Forward and inverse kinematics, Jacobians"),
         (name = "service", description = "Health"),
     )
 )]
@@ -33,6 +33,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(robots::get_robot_urdf))
         .routes(routes!(fk::compute_fk))
         .routes(routes!(ik::solve_ik))
+        .routes(routes!(jacobian::compute_jacobian))
         .routes(routes!(health::get_health))
 }
 

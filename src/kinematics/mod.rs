@@ -13,6 +13,7 @@ pub mod chain;
 pub mod fk;
 pub mod geometry;
 pub mod ik;
+pub mod jacobian;
 pub mod prepared;
 
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -7,6 +7,7 @@ mod guidance;
 mod helpers;
 mod hostile;
 mod ik;
+mod jacobian;
 mod openapi;
 mod reference;
 mod robots;

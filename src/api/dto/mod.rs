@@ -9,6 +9,7 @@ pub mod batch;
 pub mod fk;
 pub mod ik;
 pub mod input;
+pub mod jacobian;
 pub mod robots;
 
 use nalgebra::{IsometryMatrix3, UnitQuaternion};

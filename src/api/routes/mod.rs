@@ -3,4 +3,5 @@
 pub mod fk;
 pub mod health;
 pub mod ik;
+pub mod jacobian;
 pub mod robots;

@@ -1,0 +1,232 @@
+//! The geometric Jacobian of a chain's tip, and the measures read off it.
+//!
+//! `J(q)` maps joint velocities to the tip's spatial velocity `[v; ω]` (rows vx vy vz wx wy
+//! wz), with `v` the velocity of the tip frame's origin. Column `i` belongs to `q[i]`; a
+//! mimic joint adds its multiplier times its own axis column to its leader's.
+
+use nalgebra::{DMatrix, IsometryMatrix3, Vector3};
+
+use super::chain::{Chain, Motion, Source};
+
+/// The frame a Jacobian's rows are expressed in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum JacobianFrame {
+    /// The chain's base frame.
+    #[default]
+    Base,
+    /// The tip frame (same reference point, the tip's origin; rows rotated by `R_base_tipᵀ`).
+    Tip,
+}
+
+/// A moving step's axis at `q`, in the base frame: its direction, a point on it, how it
+/// moves, and the column (and factor, for mimic joints) it adds to.
+struct JointAxis {
+    z: Vector3<f64>,
+    point: Vector3<f64>,
+    motion: Motion,
+    column: usize,
+    factor: f64,
+}
+
+/// The tip pose and the 6×dof geometric Jacobian at `q` (checked by the caller with
+/// [`Chain::check_q`]).
+pub fn geometric_jacobian(chain: &Chain, q: &[f64], frame: JacobianFrame) -> (IsometryMatrix3<f64>, DMatrix<f64>) {
+    let mut t = IsometryMatrix3::identity();
+    let mut axes: Vec<JointAxis> = Vec::with_capacity(chain.steps.len());
+    for step in &chain.steps {
+        t *= step.pre;
+        let z = t.rotation * Vector3::z();
+        let (column, factor) = match step.source {
+            Source::Independent(i) => (i, 1.0),
+            Source::Mimic { index, multiplier, .. } => (index, multiplier),
+        };
+        axes.push(JointAxis {
+            z,
+            point: t.translation.vector,
+            motion: step.motion,
+            column,
+            factor,
+        });
+        let value = step.source.value(q);
+        t *= match step.motion {
+            Motion::Rotation => IsometryMatrix3::rotation(Vector3::z() * value),
+            Motion::Translation => IsometryMatrix3::translation(0.0, 0.0, value),
+        };
+    }
+    let tip = t * chain.tail;
+    let p_tip = tip.translation.vector;
+    let mut j = DMatrix::zeros(6, chain.dof());
+    for JointAxis {
+        z,
+        point,
+        motion,
+        column,
+        factor,
+    } in axes
+    {
+        let (linear, angular) = match motion {
+            Motion::Rotation => (z.cross(&(p_tip - point)), z),
+            Motion::Translation => (z, Vector3::zeros()),
+        };
+        for r in 0..3 {
+            j[(r, column)] += factor * linear[r];
+            j[(r + 3, column)] += factor * angular[r];
+        }
+    }
+    if frame == JacobianFrame::Tip {
+        let rt = tip.rotation.inverse();
+        for c in 0..chain.dof() {
+            let linear = rt * Vector3::new(j[(0, c)], j[(1, c)], j[(2, c)]);
+            let angular = rt * Vector3::new(j[(3, c)], j[(4, c)], j[(5, c)]);
+            for r in 0..3 {
+                j[(r, c)] = linear[r];
+                j[(r + 3, c)] = angular[r];
+            }
+        }
+    }
+    (tip, j)
+}
+
+/// What the singular values of a Jacobian say about the configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Manipulability {
+    /// Singular values, largest first (min(6, dof) of them).
+    pub singular_values: Vec<f64>,
+    /// Yoshikawa's measure: the product of the singular values, `√det(J·Jᵀ)` for dof ≥ 6.
+    pub measure: f64,
+    /// `σ_max / σ_min`; `None` when `σ_min` is zero (a singular configuration).
+    pub condition_number: Option<f64>,
+}
+
+/// The singular values of `j` and the measures built on them. Linear rows are in m/s per
+/// unit joint velocity and angular rows in rad/s, so the values mix units, as is usual.
+pub fn manipulability(j: &DMatrix<f64>) -> Manipulability {
+    let mut singular_values: Vec<f64> = if j.ncols() == 0 {
+        Vec::new()
+    } else {
+        j.clone().svd(false, false).singular_values.iter().copied().collect()
+    };
+    singular_values.sort_by(|a, b| b.total_cmp(a));
+    let measure = if singular_values.is_empty() {
+        0.0
+    } else {
+        singular_values.iter().product()
+    };
+    let condition_number = match (singular_values.first(), singular_values.last()) {
+        (Some(&max), Some(&min)) if min > max * f64::EPSILON => Some(max / min),
+        _ => None,
+    };
+    Manipulability {
+        singular_values,
+        measure,
+        condition_number,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Rotation3;
+
+    use super::*;
+    use crate::kinematics::RobotKinematics;
+    use crate::model::{urdf, ScanLimits};
+
+    fn load(path: &str) -> RobotKinematics {
+        let text = std::fs::read_to_string(format!("{}/{path}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        RobotKinematics::new(urdf::parse(text.as_bytes(), &ScanLimits::default()).unwrap())
+    }
+
+    /// Central differences of FK: the linear part from positions, the angular part from
+    /// the rotation between the two perturbed orientations.
+    fn finite_differences(chain: &Chain, q: &[f64]) -> DMatrix<f64> {
+        let h = 1e-6;
+        let mut j = DMatrix::zeros(6, chain.dof());
+        for c in 0..chain.dof() {
+            let (mut plus, mut minus) = (q.to_vec(), q.to_vec());
+            plus[c] += h;
+            minus[c] -= h;
+            let (a, b) = (chain.tip_pose(&plus), chain.tip_pose(&minus));
+            let dp = (a.translation.vector - b.translation.vector) / (2.0 * h);
+            // sin θ · axis from the skew part (exact to θ²/6, where an acos loses digits).
+            let dr: Rotation3<f64> = a.rotation * b.rotation.inverse();
+            let m = dr.matrix();
+            let w = Vector3::new(m[(2, 1)] - m[(1, 2)], m[(0, 2)] - m[(2, 0)], m[(1, 0)] - m[(0, 1)]) / (4.0 * h);
+            for r in 0..3 {
+                j[(r, c)] = dp[r];
+                j[(r + 3, c)] = w[r];
+            }
+        }
+        j
+    }
+
+    #[test]
+    fn matches_finite_differences_of_fk_on_real_chains() {
+        type Case<'a> = (&'a str, Option<(&'a str, &'a str)>, Vec<f64>);
+        let cases: [Case; 4] = [
+            ("src/store/Cobot.urdf", None, vec![0.5, 1.0, -0.8, 0.2, -0.4, 0.6]),
+            (
+                "tests/fixtures/ur5_robot.urdf",
+                Some(("base", "tool0")),
+                vec![0.3, -0.9, 1.2, -0.6, 0.8, 0.4],
+            ),
+            (
+                "tests/fixtures/irb120.urdf",
+                Some(("base_link", "tool0")),
+                vec![0.2, 0.4, -0.3, 0.9, -0.7, 0.5],
+            ),
+            // Panda's right finger: a prismatic joint that mimics the left one.
+            (
+                "tests/fixtures/panda.urdf",
+                Some(("panda_link0", "panda_rightfinger")),
+                vec![0.1, -0.2, 0.3, -1.5, 0.2, 1.8, 0.4, 0.02],
+            ),
+        ];
+        for (path, ends, q) in cases {
+            let kin = load(path);
+            let chain = match ends {
+                Some((base, tip)) => kin.chain(Some(base), Some(tip)).unwrap(),
+                None => kin.default_chain().unwrap().clone(),
+            };
+            let (tip, j) = geometric_jacobian(&chain, &q, JacobianFrame::Base);
+            assert!((tip.to_homogeneous() - chain.tip_pose(&q).to_homogeneous()).abs().max() < 1e-14);
+            let fd = finite_differences(&chain, &q);
+            let err = (&j - &fd).abs().max();
+            assert!(
+                err < 1e-8,
+                "{path}: analytic vs finite differences differ by {err:e}\n{j}\n{fd}"
+            );
+            // In the tip frame the rows are the base rows rotated by R_base_tipᵀ.
+            let (_, jt) = geometric_jacobian(&chain, &q, JacobianFrame::Tip);
+            let r = tip.rotation.matrix();
+            for c in 0..chain.dof() {
+                let v = r * Vector3::new(jt[(0, c)], jt[(1, c)], jt[(2, c)]);
+                let w = r * Vector3::new(jt[(3, c)], jt[(4, c)], jt[(5, c)]);
+                for k in 0..3 {
+                    assert!((v[k] - j[(k, c)]).abs() < 1e-14 && (w[k] - j[(k + 3, c)]).abs() < 1e-14);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn manipulability_drops_to_zero_at_the_wrist_singularity() {
+        let kin = load("src/store/Cobot.urdf");
+        let chain = kin.default_chain().unwrap();
+        let (_, j) = geometric_jacobian(chain, &[0.5, 1.0, -0.8, 0.2, -0.4, 0.6], JacobianFrame::Base);
+        let m = manipulability(&j);
+        assert_eq!(m.singular_values.len(), 6);
+        assert!(m.singular_values.windows(2).all(|w| w[0] >= w[1]));
+        let det = j.determinant().abs();
+        assert!(
+            (m.measure - det).abs() < 1e-12 * det.max(1.0),
+            "{} vs |det J| {det}",
+            m.measure
+        );
+        assert!(m.condition_number.unwrap() >= 1.0);
+        // q5 = 0: axes 4 and 6 align, J loses rank.
+        let (_, j) = geometric_jacobian(chain, &[0.5, 1.0, -0.8, 0.2, 0.0, 0.6], JacobianFrame::Base);
+        let m = manipulability(&j);
+        assert!(m.measure.abs() < 1e-12, "{}", m.measure);
+        assert!(m.condition_number.is_none_or(|c| c > 1e10), "{:?}", m.condition_number);
+    }
+}
