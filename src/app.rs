@@ -31,7 +31,8 @@ use crate::store::{Store, StoreError, StoreLimits};
     about = "Forward and inverse kinematics for any URDF robot over HTTP/JSON, with an OpenAPI contract and a dashboard",
     long_about = "Forward and inverse kinematics for any URDF robot over HTTP/JSON.\n\n\
         Serves the built-in course robot (id `cobot`) and every robot uploaded with POST /robots; \
-        POST /fk answers poses, POST /ik every closed-form solution. The dashboard is at /, \
+        POST /fk answers poses, POST /jacobian Jacobians, POST /ik every closed-form solution \
+        (or numeric ones for chains without a closed form). The dashboard is at /, \
         Swagger UI at /docs, the OpenAPI document at /openapi.json."
 )]
 pub struct Config {
@@ -79,6 +80,9 @@ pub struct Config {
     /// Largest answer one request may cause, in bytes (estimated before the work starts).
     #[arg(long, env = "URDFKIN_MAX_RESPONSE_BYTES", default_value_t = 64 << 20)]
     pub max_response_bytes: usize,
+    /// Time budget of one numeric IK target, in milliseconds: no restart starts after it.
+    #[arg(long, env = "URDFKIN_IK_TIME_BUDGET_MS", default_value_t = 20)]
+    pub ik_time_budget_ms: u64,
     /// Print the OpenAPI document and exit.
     #[arg(long)]
     pub print_openapi: bool,
@@ -176,6 +180,7 @@ pub fn build_state(config: &Config) -> Result<AppState, StoreError> {
             max_json_bytes: config.max_json_bytes,
             max_batch: config.max_batch,
             max_response_bytes: config.max_response_bytes,
+            ik_time_budget: Duration::from_millis(config.ik_time_budget_ms),
         },
         chains: Arc::new(ChainCache::new(config.chain_cache_bytes)),
         cpu: Arc::new(Semaphore::new(cores)),

@@ -1,7 +1,8 @@
 //! # urdfkin
 //!
 //! An HTTP/JSON service (and a library) that loads URDF robots and answers forward
-//! kinematics and closed-form inverse kinematics, with an OpenAPI contract.
+//! kinematics, Jacobians and inverse kinematics (closed-form and numeric), with an OpenAPI
+//! contract.
 //!
 //! ## Layout
 //! - [`model`]: the validated, immutable robot tree, and the URDF adapter that builds it

@@ -31,6 +31,27 @@ pub struct ApiLimits {
     pub max_batch: usize,
     /// Largest answer a request may cause, in bytes (estimated before the work starts).
     pub max_response_bytes: usize,
+    /// Time budget of one numeric IK target.
+    pub ik_time_budget: std::time::Duration,
+}
+
+/// The IK method a request asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum IkMethod {
+    /// The closed form where one applies, else numeric.
+    #[default]
+    Auto,
+    /// The closed form only.
+    Analytic,
+    /// The numeric solver, even where a closed form applies (to cross-check it).
+    Numeric,
+}
+
+/// The method chosen for a request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IkMethodChoice {
+    Analytic { family: &'static str },
+    Numeric,
 }
 
 /// What every handler shares. Cloning is cheap (reference counts).
@@ -66,20 +87,28 @@ impl AppState {
         Ok((stored, chain))
     }
 
-    /// The chain's IK method and family, or a 422 that names the robot's tips that have one.
+    /// The IK method for `requested` on this chain: the closed form where one applies (for
+    /// `auto` and `analytic`), else the numeric solver (for `auto` and `numeric`). An explicit
+    /// `analytic` on a chain without a closed form is a 422 naming the robot's tips that have
+    /// one.
     pub fn ik_method(
         &self,
         stored: &StoredRobot,
         chain: &PreparedChain,
-    ) -> Result<(&'static str, &'static str), ApiError> {
-        chain.ik().method_and_family().map_err(|e| match e {
-            KinematicsError::NoAnalyticSolver { reason, .. } => KinematicsError::NoAnalyticSolver {
-                reason,
-                alternatives: stored.kinematics.closed_form_tips(chain.base, chain.tip, &self.chains),
-            }
-            .into(),
-            other => other.into(),
-        })
+        requested: IkMethod,
+    ) -> Result<IkMethodChoice, ApiError> {
+        match (requested, chain.ik().method_and_family()) {
+            (IkMethod::Numeric, _) | (IkMethod::Auto, Err(_)) => Ok(IkMethodChoice::Numeric),
+            (_, Ok((_, family))) => Ok(IkMethodChoice::Analytic { family }),
+            (IkMethod::Analytic, Err(e)) => Err(match e {
+                KinematicsError::NoAnalyticSolver { reason, .. } => KinematicsError::NoAnalyticSolver {
+                    reason,
+                    alternatives: stored.kinematics.closed_form_tips(chain.base, chain.tip, &self.chains),
+                }
+                .into(),
+                other => other.into(),
+            }),
+        }
     }
 
     /// Runs `work` on the blocking pool once a CPU permit is free.

@@ -249,14 +249,18 @@ impl RobotKinematics {
         }
     }
 
-    /// The IK method for the chain from the root to `link` (`None` when no solver applies).
-    /// Only 6-DOF chains can have a closed form, so others are not even built.
+    /// The IK method `auto` picks for the chain from the root to `link`: `analytic` where a
+    /// closed form applies, else `numeric`; `None` for a chain without joints. Only 6-DOF
+    /// chains can have a closed form, so others are not even built.
     pub fn ik_method_to(&self, link: LinkId, cache: &ChainCache) -> Option<&'static str> {
-        if self.depth_dof[link] != 6 {
-            return None;
+        match self.depth_dof[link] {
+            0 => None,
+            6 => {
+                let chain = self.chain_between(self.robot.root, link, Some(cache)).ok()?;
+                Some(chain.ik().method().unwrap_or(ik::numeric::METHOD))
+            }
+            _ => Some(ik::numeric::METHOD),
         }
-        let chain = self.chain_between(self.robot.root, link, Some(cache)).ok()?;
-        chain.ik().method()
     }
 
     /// Links that end a chain from `base` with a closed-form solver: the candidate tips that

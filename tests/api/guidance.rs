@@ -507,12 +507,15 @@ async fn default_tips_mean_the_arm_and_closed_forms_are_named() {
     assert_eq!(z1["default_chain"]["ik"]["method"], "analytic");
     let tips = z1["candidate_tips"].as_array().unwrap();
     let gripper = tips.iter().find(|t| t["link"] == "gripperMover").unwrap();
-    assert_eq!((gripper["dof"].as_u64(), gripper["ik"].as_str()), (Some(7), None));
-    // IK on the 7-joint gripper chain names the tips that do have a closed form.
+    assert_eq!(
+        (gripper["dof"].as_u64(), gripper["ik"].as_str()),
+        (Some(7), Some("numeric"))
+    );
+    // Closed-form IK asked for on the 7-joint gripper chain names the tips that have one.
     let problem = expect_problem(
         app.post_json(
             "/ik",
-            &json!({"robot": z1_id, "tip": "gripperMover", "target": {"position": [0.3, 0, 0.3], "rpy": [0, 0, 0]}}),
+            &json!({"robot": z1_id, "tip": "gripperMover", "method": "analytic", "target": {"position": [0.3, 0, 0.3], "rpy": [0, 0, 0]}}),
         )
         .await,
         422,

@@ -335,11 +335,12 @@ async fn ik_errors_are_problem_documents() {
     expect_problem(raw, 422, "non_finite").await;
     let panda: Value = app.post_urdf(fixture("panda.urdf")).await.json().await.unwrap();
     let id = panda["id"].as_str().unwrap();
-    assert_eq!(panda["default_chain"]["ik"]["method"], Value::Null);
+    // No closed form: `auto` solves numerically, an explicit `analytic` is refused.
+    assert_eq!(panda["default_chain"]["ik"]["method"], "numeric");
     let body = expect_problem(
         app.post_json(
             "/ik",
-            &json!({"robot": id, "tip": "panda_hand_tcp", "target": course_rounded_matrix()}),
+            &json!({"robot": id, "tip": "panda_hand_tcp", "method": "analytic", "target": course_rounded_matrix()}),
         )
         .await,
         422,

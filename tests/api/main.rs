@@ -8,6 +8,7 @@ mod helpers;
 mod hostile;
 mod ik;
 mod jacobian;
+mod numeric;
 mod openapi;
 mod reference;
 mod robots;

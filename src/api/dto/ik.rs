@@ -21,6 +21,17 @@ pub enum LimitsModeDto {
     Enforce,
 }
 
+/// How to solve: `auto` (default: the closed form where one applies, else numeric),
+/// `analytic` (the closed form only, else 422) or `numeric`.
+#[derive(Debug, Clone, Copy, Deserialize, ToSchema, Default, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum MethodDto {
+    #[default]
+    Auto,
+    Analytic,
+    Numeric,
+}
+
 /// `POST /ik`: give exactly one of `target` and `targets`.
 #[derive(Debug, Clone, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -49,6 +60,11 @@ pub struct IkRequest {
     /// `rad` (default) or `deg`, for `seed`, a target's `rpy` and the returned solutions.
     #[serde(default)]
     pub angle_unit: AngleUnit,
+    /// `auto` (default), `analytic` or `numeric`.
+    #[serde(default)]
+    pub method: MethodDto,
+    /// Numeric method: most distinct solutions returned (1 to 64, default 8).
+    pub max_solutions: Option<usize>,
 }
 
 /// A solution's branch: labels as the solver family defines them, in its order. For UR-style
@@ -208,10 +224,18 @@ pub struct IkResponse {
     pub tip: String,
     /// Names of the joints of each solution, base to tip.
     pub joints: Vec<String>,
+    /// `analytic` or `numeric`.
     #[schema(example = "analytic")]
     pub method: &'static str,
+    /// The closed form's geometry family; `null` for the numeric method.
     #[schema(example = "three_parallel_two_intersecting")]
-    pub family: &'static str,
+    pub family: Option<&'static str>,
+    /// Numeric method, single target: how many starts (the seed, then restarts) were tried.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub attempts: Option<usize>,
+    /// Numeric method, single target: whether the time budget (`--ik-time-budget-ms`) stopped the restarts.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub budget_exhausted: Option<bool>,
     /// The unit of the solutions' angles.
     pub angle_unit: AngleUnit,
     /// For `target`: the joint vectors, in branch order.
@@ -241,7 +265,7 @@ impl IkResponse {
         id: &str,
         robot: &Robot,
         chain: &Chain,
-        (method, family): (&'static str, &'static str),
+        (method, family): (&'static str, Option<&'static str>),
         angle_unit: AngleUnit,
     ) -> Self {
         let (base, tip, joints) = chain_names(robot, chain);
@@ -252,6 +276,8 @@ impl IkResponse {
             joints,
             method,
             family,
+            attempts: None,
+            budget_exhausted: None,
             angle_unit,
             solutions: None,
             details: None,
@@ -293,7 +319,8 @@ pub struct FamilyChecksDto {
 /// The IK solver of a chain.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct IkSummary {
-    /// `"analytic"`, or `null` when no closed form applies.
+    /// What `POST /ik` uses by default: `"analytic"` where a closed form applies, else
+    /// `"numeric"` (`null` for a chain without joints).
     pub method: Option<&'static str>,
     /// The geometry family, e.g. `three_parallel_two_intersecting`.
     pub family: Option<&'static str>,
@@ -302,6 +329,17 @@ pub struct IkSummary {
     /// The course's d1…d6, where they apply.
     pub parameters: Option<CourseParametersDto>,
     pub checks: Option<FamilyChecksDto>,
+}
+
+impl IkSummary {
+    /// The summary of `chain`'s solver.
+    pub fn new(chain: &crate::kinematics::PreparedChain) -> Self {
+        let mut summary = IkSummary::from(chain.ik());
+        if summary.method.is_none() && chain.dof() > 0 {
+            summary.method = Some(crate::kinematics::ik::numeric::METHOD);
+        }
+        summary
+    }
 }
 
 impl From<&Solver> for IkSummary {

@@ -162,7 +162,7 @@ impl ChainSummary {
             tip,
             joints,
             dof: chain.dof(),
-            ik: IkSummary::from(chain.ik()),
+            ik: IkSummary::new(chain),
         }
     }
 }
@@ -175,8 +175,8 @@ pub struct TipSummary {
     pub dof: usize,
     /// Whether this is the default tip.
     pub default: bool,
-    /// The IK method for the chain from the root: `"analytic"` when a closed form applies,
-    /// `null` when none does.
+    /// The IK method `POST /ik` picks for the chain from the root: `"analytic"` where a
+    /// closed form applies, else `"numeric"`; `null` for a chain without joints.
     #[schema(example = "analytic")]
     pub ik: Option<&'static str>,
 }

@@ -3,12 +3,13 @@ use axum::Json;
 use serde_json::Value;
 
 use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, OneOrBatch};
-use crate::api::dto::ik::{IkRequest, IkResponse, IkResult, LimitsModeDto};
+use crate::api::dto::ik::{IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
 use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{json_error, ApiJson, RequestHints};
-use crate::api::AppState;
+use crate::api::{AppState, IkMethod, IkMethodChoice};
+use crate::kinematics::ik::numeric::{self, NumericOptions};
 use crate::kinematics::ik::{self, IkOptions, LimitsMode};
 use crate::kinematics::PreparedChain;
 use crate::model::Robot;
@@ -53,22 +54,46 @@ fn read_target(index: usize, value: &Value, unit: AngleUnit) -> Result<nalgebra:
     Ok(target.to_isometry(unit)?)
 }
 
+/// How one request solves each of its targets (with its seed).
+#[derive(Clone, Copy)]
+struct Solve {
+    method: IkMethodChoice,
+    limits: LimitsMode,
+    unit: AngleUnit,
+    numeric: NumericOptions,
+}
+
+/// Wall-clock budget of a whole numeric batch: targets not started by then answer a
+/// `timeout` problem each, so that no request holds a core for minutes.
+const NUMERIC_BATCH_BUDGET: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// One target's answer, and (numeric method) the attempts it took and whether the time
+/// budget ran out.
 fn solve_one(
     robot: &Robot,
     chain: &PreparedChain,
     target: &nalgebra::IsometryMatrix3<f64>,
     seed: Option<&[f64]>,
-    limits: LimitsMode,
-    unit: AngleUnit,
-) -> Result<IkResult, ApiError> {
-    let answer = chain.solve_ik(target, seed, limits, &IkOptions::default())?;
-    Ok(IkResult::new(answer, robot, chain, unit))
+    how: Solve,
+) -> Result<(IkResult, Option<(usize, bool)>), ApiError> {
+    let (answer, attempts) = match how.method {
+        IkMethodChoice::Analytic { .. } => (chain.solve_ik(target, seed, how.limits, &IkOptions::default())?, None),
+        IkMethodChoice::Numeric => {
+            let n = numeric::solve(chain, target, seed, &how.numeric);
+            (n.answer, Some((n.attempts, n.budget_exhausted)))
+        }
+    };
+    Ok((IkResult::new(answer, robot, chain, how.unit), attempts))
 }
 
-/// Inverse kinematics: every closed-form solution for a tip pose.
+/// Inverse kinematics: every closed-form solution for a tip pose, or numeric solutions.
 ///
-/// For 6R arms whose axes 2, 3, 4 are parallel and whose axes 5 and 6 intersect (the course
-/// cobot, the Universal Robots family), detected from the URDF's geometry. Solutions come in
+/// `method: "auto"` (default) solves in closed form where one applies, else numerically;
+/// `"analytic"` and `"numeric"` force one. The closed form applies to 6R arms whose axes 2, 3,
+/// 4 are parallel and whose axes 5 and 6 intersect (the course cobot, the Universal Robots
+/// family), detected from the URDF's geometry. The numeric method (damped least squares with
+/// deterministic restarts) works on any chain and returns distinct solutions within the
+/// limits, nearest to the seed (default: mid-limits) first, without branches. Solutions come in
 /// branch order: shoulder `front` before `back`, then wrist `positive` before `negative`,
 /// then elbow `positive` before `negative` (the course's order). Angles are in (−π, π],
 /// moved by 2π toward `seed` where the limits allow. At the wrist singularity q6 is free and
@@ -99,8 +124,18 @@ pub async fn solve_ik(
         request.base.as_deref(),
         request.tip.as_deref(),
     )?;
-    // A chain outside every family is refused before any target is read.
-    let (method, family) = state.ik_method(&stored, &chain)?;
+    // An explicit `analytic` on a chain outside every family is refused before any target is read.
+    let requested = match request.method {
+        MethodDto::Auto => IkMethod::Auto,
+        MethodDto::Analytic => IkMethod::Analytic,
+        MethodDto::Numeric => IkMethod::Numeric,
+    };
+    let method = state.ik_method(&stored, &chain, requested)?;
+    let max_solutions = match request.max_solutions {
+        None => NumericOptions::default().max_solutions,
+        Some(n @ 1..=64) => n,
+        Some(n) => return Err(ApiError::invalid("max_solutions", format!("must be 1 to 64, got {n}"))),
+    };
     let limits = match request.limits {
         LimitsModeDto::Flag => LimitsMode::Flag,
         LimitsModeDto::Enforce => LimitsMode::Enforce,
@@ -115,21 +150,45 @@ pub async fn solve_ik(
         }
         None => None,
     };
-    let mut response = IkResponse::new(&stored.id, stored.kinematics.robot(), &chain, (method, family), unit);
+    let names = match method {
+        IkMethodChoice::Analytic { family } => ("analytic", Some(family)),
+        IkMethodChoice::Numeric => (numeric::METHOD, None),
+    };
+    let mut response = IkResponse::new(&stored.id, stored.kinematics.robot(), &chain, names, unit);
+    let numeric = NumericOptions {
+        max_solutions,
+        time_budget: state.limits.ik_time_budget,
+        ..NumericOptions::default()
+    };
     match one_or_batch(request.target, request.targets, ("target", "targets"), TARGET_SHAPES)? {
         OneOrBatch::One(target) => {
             if target.rpy_looks_like_degrees(unit) {
                 response.warnings.push(DEGREES_HINT.replace("{field}", "target.rpy"));
             }
             let target = target.to_isometry(unit)?;
-            response.set_single(solve_one(
-                stored.kinematics.robot(),
-                &chain,
-                &target,
-                seed.as_deref(),
+            let how = Solve {
+                method,
                 limits,
                 unit,
-            )?);
+                numeric,
+            };
+            let (result, attempts) = match method {
+                // Microseconds: answered on the async runtime.
+                IkMethodChoice::Analytic { .. } => {
+                    solve_one(stored.kinematics.robot(), &chain, &target, seed.as_deref(), how)?
+                }
+                // Restarts may take milliseconds: off the runtime, with bounded concurrency.
+                IkMethodChoice::Numeric => {
+                    let robot = stored.kinematics.robot().clone();
+                    let chain = chain.clone();
+                    state
+                        .run_blocking(move || solve_one(&robot, &chain, &target, seed.as_deref(), how))
+                        .await??
+                }
+            };
+            response.set_single(result);
+            response.attempts = attempts.map(|(n, _)| n);
+            response.budget_exhausted = attempts.map(|(_, exhausted)| exhausted);
         }
         OneOrBatch::Batch(values) => {
             let targets = batch_targets(values);
@@ -139,9 +198,19 @@ pub async fn solve_ik(
             let robot = stored.kinematics.robot().clone();
             let results = state
                 .run_blocking(move || {
+                    let how = Solve {
+                        method,
+                        limits,
+                        unit,
+                        numeric,
+                    };
+                    let deadline = std::time::Instant::now() + NUMERIC_BATCH_BUDGET;
                     per_item(&targets, |i, value| {
+                        if method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
+                            return Err(ApiError::Timeout);
+                        }
                         let target = read_target(i, value, unit)?;
-                        solve_one(&robot, &chain, &target, seed.as_deref(), limits, unit)
+                        solve_one(&robot, &chain, &target, seed.as_deref(), how).map(|(result, _)| result)
                     })
                 })
                 .await?;

@@ -10,6 +10,7 @@
 //! Branch labels and singularity kinds belong to the family that defines them; here they
 //! are generic: a branch is a list of `(label, value)` pairs, a singularity a name.
 
+pub mod numeric;
 pub mod subproblems;
 pub mod three_parallel;
 

@@ -1,0 +1,132 @@
+//! Numeric IK through the API: every chain gets solutions, each reproducing its target.
+
+use serde_json::{json, Value};
+
+use crate::helpers::{fixture, matrix, max_abs_diff, spawn_app_with, Lcg, TestApp};
+
+/// A server whose numeric time budget suits a debug build (the default 20 ms is for
+/// release builds; a budget that runs out is the only source of non-determinism).
+async fn spawn_app() -> (TestApp, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = urdfkin::app::Config::with_data_dir(dir.path());
+    config.ik_time_budget_ms = 60_000;
+    (spawn_app_with(config).await, dir)
+}
+
+async fn upload(app: &TestApp, name: &str) -> String {
+    let response = app.post_urdf(fixture(name)).await;
+    assert!(response.status().is_success());
+    response.json::<Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
+/// For each of `count` configurations drawn within the chain's limits: FK, then IK of that
+/// pose; every solution must reproduce the pose (checked by FK again) to 1e-9.
+async fn round_trips(app: &TestApp, chain: Value, count: usize, rng: &mut Lcg) -> usize {
+    // The chain's joints (an empty batch answers them), and their limits from the summary.
+    let mut names = chain.clone();
+    names["qs"] = json!([]);
+    let names: Value = app.post_json("/fk", &names).await.json().await.unwrap();
+    let robot = chain["robot"].as_str().unwrap();
+    let info: Value = app.get(&format!("/robots/{robot}")).await.json().await.unwrap();
+    let limits: Vec<(f64, f64)> = names["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|name| {
+            let joint = info["joints"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|j| &j["name"] == name)
+                .unwrap();
+            let lower = joint["limits"]["lower"].as_f64().unwrap_or(-3.0);
+            let upper = joint["limits"]["upper"].as_f64().unwrap_or(3.0);
+            (lower, upper)
+        })
+        .collect();
+    assert!(!limits.is_empty());
+    let mut solved = 0;
+    for _ in 0..count {
+        let q: Vec<f64> = limits.iter().map(|&(lo, hi)| rng.uniform(lo, hi)).collect();
+        let mut fk = chain.clone();
+        fk["q"] = json!(q);
+        let pose = app.post_json("/fk", &fk).await.json::<Value>().await.unwrap()["pose"].clone();
+        let mut ik = chain.clone();
+        ik["target"] = pose.clone();
+        ik["max_solutions"] = json!(2);
+        let answer: Value = app.post_json("/ik", &ik).await.json().await.unwrap();
+        assert_eq!(answer["method"], "numeric", "{answer}");
+        let solutions = answer["solutions"].as_array().unwrap();
+        assert!(solutions.len() <= 2);
+        for s in solutions {
+            let mut check = chain.clone();
+            check["q"] = s.clone();
+            let again = app.post_json("/fk", &check).await.json::<Value>().await.unwrap();
+            let err = max_abs_diff(&matrix(&again["pose"]), &matrix(&pose));
+            assert!(err < 1e-9, "solution {s} misses the target by {err:e}");
+        }
+        solved += usize::from(!solutions.is_empty());
+    }
+    solved
+}
+
+#[tokio::test]
+async fn arms_without_a_closed_form_are_solved_numerically() {
+    let (app, _dir) = spawn_app().await;
+    let mut rng = Lcg(42);
+    let panda = upload(&app, "panda.urdf").await;
+    let irb = upload(&app, "irb120.urdf").await;
+    let chains = [
+        json!({"robot": panda}),
+        json!({"robot": irb, "base": "base_link", "tip": "tool0"}),
+        json!({"robot": irb, "base": "world", "tip": "flange"}),
+    ];
+    for chain in chains {
+        let solved = round_trips(&app, chain.clone(), 12, &mut rng).await;
+        assert_eq!(solved, 12, "{chain}: solved {solved} of 12");
+    }
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn numeric_answers_are_deterministic_and_agree_with_the_closed_form() {
+    let (app, _dir) = spawn_app().await;
+    let q = [0.5, 1.0, -0.8, 0.2, -0.4, 0.6];
+    let pose = app
+        .post_json("/fk", &json!({"q": q}))
+        .await
+        .json::<Value>()
+        .await
+        .unwrap()["pose"]
+        .clone();
+    let numeric = json!({"target": pose, "method": "numeric", "max_solutions": 3});
+    let a: Value = app.post_json("/ik", &numeric).await.json().await.unwrap();
+    let b: Value = app.post_json("/ik", &numeric).await.json().await.unwrap();
+    assert_eq!(a, b, "the same request must give the same answer");
+    assert_eq!(a["method"], "numeric");
+    assert_eq!(a["family"], Value::Null);
+    assert!(a["attempts"].as_u64().unwrap() >= 1);
+    assert_eq!(a["budget_exhausted"], false);
+    let closed: Value = app
+        .post_json("/ik", &json!({"target": pose}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(closed["method"], "analytic");
+    let closed = closed["solutions"].as_array().unwrap();
+    let numeric = a["solutions"].as_array().unwrap();
+    assert!(!numeric.is_empty());
+    let wrap = |x: f64| (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    for s in numeric {
+        assert!(a["details"][0]["branch"].is_null());
+        let found = closed
+            .iter()
+            .any(|c| (0..6).all(|i| wrap(c[i].as_f64().unwrap() - s[i].as_f64().unwrap()).abs() < 1e-6));
+        assert!(found, "numeric solution {s} is not in the closed-form set");
+    }
+    app.stop().await;
+}
