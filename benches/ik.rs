@@ -1,4 +1,7 @@
-//! Inverse kinematics per call: all eight solutions of the course cobot and of UR5.
+//! Inverse kinematics per call: all eight solutions of the course cobot and of UR5, and the
+//! numeric solver's first solution on Panda (`numeric/panda_first`: 1,000 targets from FK of
+//! configurations drawn within the limits, cycled; the setup prints the success rate and the
+//! median and p99 latency over them).
 //!
 //! Run with `cargo bench --bench ik`. `raw` is the closed-form solver alone (solutions on the
 //! stack, no residual); `solve` adds limits, seeds and the wire-ready solution list; with
@@ -7,6 +10,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use urdfkin::kinematics::ik::numeric::{self, NumericOptions};
 use urdfkin::kinematics::ik::{IkOptions, LimitsMode, Solver};
 use urdfkin::kinematics::RobotKinematics;
 use urdfkin::model::{urdf, ScanLimits};
@@ -63,5 +67,58 @@ fn bench_ik(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_ik);
+fn bench_numeric(c: &mut Criterion) {
+    let panda =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/panda.urdf")).expect("fixture");
+    let kin = load(&panda);
+    let chain = kin.chain(Some("panda_link0"), Some("panda_hand_tcp")).expect("chain");
+    let mut state = 0x2545_F491_4F6C_DD1Du64;
+    let mut uniform = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let targets: Vec<_> = (0..1000)
+        .map(|_| {
+            let q: Vec<f64> = chain
+                .limits
+                .iter()
+                .map(|l| {
+                    let (lo, hi) = l.unwrap_or((-3.0, 3.0));
+                    lo + (hi - lo) * uniform()
+                })
+                .collect();
+            chain.tip_pose(&q)
+        })
+        .collect();
+    let options = NumericOptions {
+        max_solutions: 1,
+        ..NumericOptions::default()
+    };
+    let mut times = Vec::with_capacity(targets.len());
+    let mut solved = 0;
+    for t in &targets {
+        let start = std::time::Instant::now();
+        let answer = numeric::solve(&chain, t, None, &options);
+        times.push(start.elapsed().as_secs_f64() * 1e6);
+        solved += usize::from(!answer.answer.solutions.is_empty());
+    }
+    times.sort_by(f64::total_cmp);
+    eprintln!(
+        "numeric/panda_first: solved {solved} of {}; median {:.1} µs, p99 {:.1} µs",
+        targets.len(),
+        times[times.len() / 2],
+        times[times.len() * 99 / 100]
+    );
+    let mut i = 0;
+    c.bench_function("numeric/panda_first", |b| {
+        b.iter(|| {
+            i = (i + 1) % targets.len();
+            numeric::solve(&chain, black_box(&targets[i]), None, &options)
+        })
+    });
+}
+
+criterion_group!(benches, bench_ik, bench_numeric);
 criterion_main!(benches);
