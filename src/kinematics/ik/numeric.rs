@@ -60,6 +60,9 @@ pub struct NumericAnswer {
     pub budget_exhausted: bool,
 }
 
+/// Steps over which a descent must at least halve its squared error to go on.
+const STALL_WINDOW: usize = 20;
+
 /// Two solutions are the same when every joint agrees within this (modulo 2π on rotational
 /// joints).
 const SAME_SOLUTION: f64 = 1e-6;
@@ -149,9 +152,18 @@ fn descend(
     clamp(&mut q);
     let (mut e, mut ep, mut er) = error(chain, target, &q);
     let mut mu = 1.0;
-    for _ in 0..options.max_iterations {
+    let mut checkpoint = e.norm_squared();
+    for iteration in 0..options.max_iterations {
         if ep <= options.tolerance && er <= options.tolerance {
             return (q, true);
+        }
+        // A descent that has not halved its error in the last STALL_WINDOW steps is stuck
+        // (against a limit, in a local minimum): a fresh start is cheaper.
+        if iteration > 0 && iteration % STALL_WINDOW == 0 {
+            if e.norm_squared() > 0.25 * checkpoint {
+                break;
+            }
+            checkpoint = e.norm_squared();
         }
         let (_, j) = geometric_jacobian(chain, &q, JacobianFrame::Base);
         let jt = j.transpose();
