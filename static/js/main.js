@@ -377,7 +377,7 @@ async function solveIk() {
     renderSolutions();
     await updateGhosts();
     const n = answer.solutions.length;
-    setStatus(`${n} solution${n === 1 ? '' : 's'}${answer.family ? ` (${answer.family})` : ''}`);
+    setStatus(`${n} solution${n === 1 ? '' : 's'} (${answer.family ?? answer.method})`);
   } catch (e) {
     state.ik = null;
     renderSolutions();
