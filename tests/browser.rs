@@ -1241,3 +1241,49 @@ async fn dashboard_copies_flags_limits_shows_degrees_and_fits_every_width() {
     client.close().await.unwrap();
     app.stop().await;
 }
+
+#[tokio::test]
+#[ignore = "needs Chromium and chromedriver: run by .ci/run with --include-ignored"]
+async fn arms_without_a_closed_form_are_solved_numerically_in_the_dashboard() {
+    let _one_browser = BROWSER.lock().await;
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = urdfkin::app::Config::with_data_dir(dir.path());
+    // Debug builds are slow; the default 20 ms budget is for release builds.
+    config.ik_time_budget_ms = 10_000;
+    let app = helpers::spawn_app_with(config).await;
+    let (_driver, client) = start_browser().await;
+    set_viewport(&client, 1400, 900).await;
+    client.goto(&app.url("/")).await.unwrap();
+    wait_ready(&client).await;
+    watch_csp(&client).await;
+    for (file, shot) in [
+        ("panda.urdf", "dashboard-panda-numeric.png"),
+        ("irb120.urdf", "dashboard-irb120-numeric.png"),
+    ] {
+        let summary = upload(&app, helpers::fixture(file)).await;
+        let id = summary["id"].as_str().unwrap().to_string();
+        let chain = &summary["default_chain"];
+        assert_eq!(chain["ik"]["method"], "numeric", "{file}");
+        client.refresh().await.unwrap();
+        wait_ready(&client).await;
+        watch_csp(&client).await;
+        let (base, tip) = (chain["base"].as_str().unwrap(), chain["tip"].as_str().unwrap());
+        choose_robot(&client, &id, &format!("{base} → {tip}")).await;
+        click(&client, Locator::Id("solve-ik")).await;
+        wait_for("numeric IK solutions", || async { solution_rows(&client).await > 0 }).await;
+        let status = text(&client, "#status").await;
+        assert!(status.contains("(numeric)"), "{file}: {status}");
+        // One row per solution (the API checks each reproduces the pose), without branches.
+        let rows = ik_rows(&client).await;
+        let dof = chain["dof"].as_u64().unwrap() as usize;
+        assert!(rows.iter().all(|r| r.len() == dof.min(6)), "{file}: {rows:?}");
+        assert!(
+            text(&client, "#solutions tbody").await.contains('—'),
+            "no branch for numeric solutions"
+        );
+        assert!(!xss_fired(&client).await);
+        screenshot(&client, shot).await;
+    }
+    assert_no_csp_violations(&client).await;
+    app.stop().await;
+}
