@@ -290,12 +290,10 @@ async fn ik_errors_are_problem_documents() {
         "invalid_request",
     )
     .await;
-    expect_problem(
-        app.post_json("/ik", &json!({"target": {"position": [0, 0, 1]}})).await,
-        422,
-        "invalid_request",
-    )
-    .await;
+    // A position alone is a partial target (issue 8), solved numerically, not an error.
+    let partial = app.post_json("/ik", &json!({"target": {"position": [0, 0, 1]}})).await;
+    assert_eq!(partial.status(), 200);
+    assert_eq!(partial.json::<Value>().await.unwrap()["method"], "numeric");
     expect_problem(
         app.post_json(
             "/ik",

@@ -130,3 +130,48 @@ async fn numeric_answers_are_deterministic_and_agree_with_the_closed_form() {
     }
     app.stop().await;
 }
+
+#[tokio::test]
+async fn position_only_targets_are_solved_numerically() {
+    let (app, _dir) = spawn_app().await;
+    let so100 = upload(&app, "example-robot-data/robots/so_arm_description/urdf/so100.urdf").await;
+    let chain = json!({"robot": so100, "tip": "gripper"});
+    let mut fk = chain.clone();
+    fk["q"] = json!([0.3, -0.5, 0.8, 0.4, -0.2]);
+    let pose = app.post_json("/fk", &fk).await.json::<Value>().await.unwrap();
+    let mut ik = chain.clone();
+    ik["target"] = json!({"position": pose["position"]});
+    let answer: Value = app.post_json("/ik", &ik).await.json().await.unwrap();
+    assert_eq!(answer["method"], "numeric", "{answer}");
+    let solutions = answer["solutions"].as_array().unwrap();
+    assert!(!solutions.is_empty(), "{answer}");
+    for s in solutions {
+        let mut check = chain.clone();
+        check["q"] = s.clone();
+        let reached = app.post_json("/fk", &check).await.json::<Value>().await.unwrap();
+        for k in 0..3 {
+            let d = reached["position"][k].as_f64().unwrap() - pose["position"][k].as_f64().unwrap();
+            assert!(d.abs() < 1e-9, "{s}: off by {d:e}");
+        }
+    }
+    // On a chain with a closed form, a position-only target still goes to the numeric
+    // solver; insisting on the closed form is refused, saying why.
+    let target = json!({"position": [0.5, 0.2, 0.6]});
+    let answer: Value = app
+        .post_json("/ik", &json!({"target": target}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(answer["method"], "numeric");
+    assert!(!answer["solutions"].as_array().unwrap().is_empty());
+    let problem = crate::helpers::expect_problem(
+        app.post_json("/ik", &json!({"target": target, "method": "analytic"}))
+            .await,
+        422,
+        "invalid_target",
+    )
+    .await;
+    assert!(problem["detail"].as_str().unwrap().contains("position-only"));
+    app.stop().await;
+}

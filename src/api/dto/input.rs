@@ -158,6 +158,9 @@ pub enum Target {
     PositionQuaternion { position: [f64; 3], quaternion: Quaternion },
     /// Position (m) and `[roll, pitch, yaw]` in the request's `angle_unit`.
     PositionRpy { position: [f64; 3], rpy: [f64; 3] },
+    /// Position (m) alone, any orientation: solved by the numeric method (for arms with
+    /// fewer than 6 joints, or where only the point matters).
+    Position { position: [f64; 3] },
 }
 
 /// The object forms of [`Target`], as read.
@@ -170,8 +173,8 @@ struct TargetObject {
 }
 
 /// The forms a target may take, for messages.
-pub const TARGET_SHAPES: &str =
-    "a 4×4 matrix (an array of 4 rows), {\"position\", \"quaternion\"} or {\"position\", \"rpy\"}";
+pub const TARGET_SHAPES: &str = "a 4×4 matrix (an array of 4 rows), {\"position\", \"quaternion\"}, \
+     {\"position\", \"rpy\"} or {\"position\"} alone";
 
 impl<'de> Deserialize<'de> for Target {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
@@ -207,7 +210,9 @@ impl<'de> Deserialize<'de> for Target {
                         rpy,
                     }),
                     (Some(_), Some(_)) => Err(de::Error::custom("give either `quaternion` or `rpy`, not both")),
-                    (None, None) => Err(de::Error::custom("missing field `quaternion` or `rpy`")),
+                    (None, None) => Ok(Target::Position {
+                        position: object.position,
+                    }),
                 }
             }
         }
@@ -226,6 +231,11 @@ impl Target {
         }
     }
 
+    /// Whether only the position is asked for.
+    pub fn is_position_only(&self) -> bool {
+        matches!(self, Target::Position { .. })
+    }
+
     /// The rigid transform, with RPY read in `unit`; the error names the defect.
     pub fn to_isometry(&self, unit: AngleUnit) -> Result<IsometryMatrix3<f64>, KinematicsError> {
         match self {
@@ -238,6 +248,14 @@ impl Target {
                 ik::target_from_quaternion(*position, [w, x, y, z])
             }
             Target::PositionRpy { position, rpy } => Ok(ik::target_from_rpy(*position, rpy.map(|a| unit.to_rad(a)))),
+            Target::Position { position } => {
+                if position.iter().any(|v| !v.is_finite()) {
+                    return Err(KinematicsError::InvalidTarget(
+                        "the position has a non-finite number".into(),
+                    ));
+                }
+                Ok(ik::target_from_rpy(*position, [0.0; 3]))
+            }
         }
     }
 }

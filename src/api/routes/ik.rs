@@ -41,7 +41,11 @@ fn batch_targets(values: Vec<Value>) -> Vec<Value> {
 /// The warning for an RPY beyond 2π read as radians.
 const DEGREES_HINT: &str = "{field} has an angle beyond 2π rad: is it in degrees? send \"angle_unit\": \"deg\"";
 
-fn read_target(index: usize, value: &Value, unit: AngleUnit) -> Result<nalgebra::IsometryMatrix3<f64>, ApiError> {
+fn read_target(
+    index: usize,
+    value: &Value,
+    unit: AngleUnit,
+) -> Result<(nalgebra::IsometryMatrix3<f64>, bool), ApiError> {
     let target: Target = serde_path_to_error::deserialize(value).map_err(|e| {
         let path = e.path().to_string();
         let field = match path.as_str() {
@@ -51,7 +55,28 @@ fn read_target(index: usize, value: &Value, unit: AngleUnit) -> Result<nalgebra:
         };
         json_error(e.inner(), &field, &[], |_| None)
     })?;
-    Ok(target.to_isometry(unit)?)
+    Ok((target.to_isometry(unit)?, target.is_position_only()))
+}
+
+/// How to solve a target: position-only targets go to the numeric method with the
+/// orientation free (no closed form solves them), others as the request chose.
+fn for_target(how: Solve, position_only: bool, requested: IkMethod) -> Result<Solve, ApiError> {
+    if !position_only {
+        return Ok(how);
+    }
+    if requested == IkMethod::Analytic {
+        return Err(ApiError::Kinematics(crate::kinematics::KinematicsError::InvalidTarget(
+            "a position-only target has no closed form: use \"method\": \"auto\" or \"numeric\"".into(),
+        )));
+    }
+    Ok(Solve {
+        method: IkMethodChoice::Numeric,
+        numeric: NumericOptions {
+            orientation: false,
+            ..how.numeric
+        },
+        ..how
+    })
 }
 
 /// How one request solves each of its targets (with its seed).
@@ -165,14 +190,22 @@ pub async fn solve_ik(
             if target.rpy_looks_like_degrees(unit) {
                 response.warnings.push(DEGREES_HINT.replace("{field}", "target.rpy"));
             }
+            let position_only = target.is_position_only();
             let target = target.to_isometry(unit)?;
-            let how = Solve {
-                method,
-                limits,
-                unit,
-                numeric,
-            };
-            let (result, attempts) = match method {
+            let how = for_target(
+                Solve {
+                    method,
+                    limits,
+                    unit,
+                    numeric,
+                },
+                position_only,
+                requested,
+            )?;
+            if position_only {
+                (response.method, response.family) = (numeric::METHOD, None);
+            }
+            let (result, attempts) = match how.method {
                 // Microseconds: answered on the async runtime.
                 IkMethodChoice::Analytic { .. } => {
                     solve_one(stored.kinematics.robot(), &chain, &target, seed.as_deref(), how)?
@@ -206,10 +239,11 @@ pub async fn solve_ik(
                     };
                     let deadline = std::time::Instant::now() + NUMERIC_BATCH_BUDGET;
                     per_item(&targets, |i, value| {
-                        if method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
+                        let (target, position_only) = read_target(i, value, unit)?;
+                        let how = for_target(how, position_only, requested)?;
+                        if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }
-                        let target = read_target(i, value, unit)?;
                         solve_one(&robot, &chain, &target, seed.as_deref(), how).map(|(result, _)| result)
                     })
                 })

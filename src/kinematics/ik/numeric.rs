@@ -37,6 +37,9 @@ pub struct NumericOptions {
     /// No new attempt starts after this much time (the answer says so). The only source
     /// of non-determinism, and only when it runs out.
     pub time_budget: Duration,
+    /// Whether the target's orientation counts; `false` for a position-only target (any
+    /// chain with at least 3 joints can meet one).
+    pub orientation: bool,
 }
 
 impl Default for NumericOptions {
@@ -47,6 +50,7 @@ impl Default for NumericOptions {
             attempts: 64,
             max_solutions: 8,
             time_budget: Duration::from_millis(20),
+            orientation: true,
         }
     }
 }
@@ -124,11 +128,16 @@ fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
     }
 }
 
-/// Pose error `[e_p; e_r]` of the chain at `q`, and its position and rotation norms.
-fn error(chain: &Chain, target: &IsometryMatrix3<f64>, q: &[f64]) -> (DVector<f64>, f64, f64) {
+/// Pose error `[e_p; e_r]` of the chain at `q` (`e_r = 0` when the orientation is free),
+/// and its position and rotation norms.
+fn error(chain: &Chain, target: &IsometryMatrix3<f64>, q: &[f64], orientation: bool) -> (DVector<f64>, f64, f64) {
     let pose = chain.tip_pose(q);
     let ep = target.translation.vector - pose.translation.vector;
-    let er = rotation_vector(&(target.rotation.matrix() * pose.rotation.matrix().transpose()));
+    let er = if orientation {
+        rotation_vector(&(target.rotation.matrix() * pose.rotation.matrix().transpose()))
+    } else {
+        Vector3::zeros()
+    };
     let e = DVector::from_iterator(6, ep.iter().chain(er.iter()).copied());
     (e, ep.norm(), er.norm())
 }
@@ -150,7 +159,7 @@ fn descend(
         }
     };
     clamp(&mut q);
-    let (mut e, mut ep, mut er) = error(chain, target, &q);
+    let (mut e, mut ep, mut er) = error(chain, target, &q, options.orientation);
     let mut mu = 1.0;
     let mut checkpoint = e.norm_squared();
     for iteration in 0..options.max_iterations {
@@ -165,7 +174,10 @@ fn descend(
             }
             checkpoint = e.norm_squared();
         }
-        let (_, j) = geometric_jacobian(chain, &q, JacobianFrame::Base);
+        let (_, mut j) = geometric_jacobian(chain, &q, JacobianFrame::Base);
+        if !options.orientation {
+            j.rows_mut(3, 3).fill(0.0);
+        }
         let jt = j.transpose();
         let g = &jt * &e;
         let jtj = &jt * &j;
@@ -180,7 +192,7 @@ fn descend(
             let dq = cholesky.solve(&g);
             let mut next: Vec<f64> = q.iter().zip(dq.iter()).map(|(a, b)| a + b).collect();
             clamp(&mut next);
-            let (e2, ep2, er2) = error(chain, target, &next);
+            let (e2, ep2, er2) = error(chain, target, &next, options.orientation);
             if e2.norm_squared() < e.norm_squared() {
                 (q, e, ep, er) = (next, e2, ep2, er2);
                 mu = (mu * 0.5).max(1e-6);
@@ -267,7 +279,11 @@ pub fn solve(
             let pose = chain.tip_pose(&q);
             let residual = Residual {
                 position_m: (pose.translation.vector - target.translation.vector).norm(),
-                rotation_rad: rotation_distance(&pose.rotation, &target.rotation),
+                rotation_rad: if options.orientation {
+                    rotation_distance(&pose.rotation, &target.rotation)
+                } else {
+                    0.0
+                },
             };
             IkSolution {
                 q,
@@ -396,6 +412,31 @@ mod tests {
             );
         }
         assert!(a.answer.solutions.len() >= 6, "found {} of 8", a.answer.solutions.len());
+    }
+
+    #[test]
+    fn position_only_targets_are_met_by_a_five_joint_arm() {
+        let kin = load("tests/fixtures/example-robot-data/robots/so_arm_description/urdf/so100.urdf");
+        let chain = kin.chain(None, Some("gripper")).unwrap();
+        assert_eq!(chain.dof(), 5);
+        let options = NumericOptions {
+            orientation: false,
+            max_solutions: 1,
+            time_budget: Duration::from_secs(60),
+            ..NumericOptions::default()
+        };
+        let mut rng = SplitMix64(11);
+        for _ in 0..50 {
+            let q = random_q(&chain, &mut rng);
+            let position = chain.tip_pose(&q).translation;
+            let target = IsometryMatrix3::from_parts(position, nalgebra::Rotation3::identity());
+            let answer = solve(&chain, &target, None, &options).answer;
+            assert_eq!(answer.solutions.len(), 1, "{q:?}");
+            let s = &answer.solutions[0];
+            let reached = chain.tip_pose(&s.q).translation.vector;
+            assert!((reached - position.vector).norm() <= 1e-9);
+            assert_eq!(s.residual.unwrap().rotation_rad, 0.0);
+        }
     }
 
     #[test]
