@@ -1284,6 +1284,23 @@ async fn arms_without_a_closed_form_are_solved_numerically_in_the_dashboard() {
         assert!(!xss_fired(&client).await);
         screenshot(&client, shot).await;
     }
+    // A position-only target (the orientation free) from the dashboard's own form.
+    click(&client, Locator::Css("input[name=target-mode][value=position]")).await;
+    assert!(
+        js(
+            &client,
+            "return document.getElementById('target-angles').hidden",
+            vec![]
+        )
+        .await
+            == json!(true),
+        "the angles stay hidden for a position-only target"
+    );
+    click(&client, Locator::Id("solve-ik")).await;
+    wait_for("position-only solutions", || async {
+        text(&client, "#status").await.contains("(numeric)") && solution_rows(&client).await > 0
+    })
+    .await;
     assert_no_csp_violations(&client).await;
     app.stop().await;
 }

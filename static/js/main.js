@@ -347,10 +347,11 @@ function readTarget() {
     if ($(id).value.trim() === '' || !Number.isFinite(v)) throw new Error(`Enter a number for ${id.replace('target-', '')}.`);
     return v;
   };
-  return {
-    position: ['target-x', 'target-y', 'target-z'].map(read),
-    rpy: ['target-roll', 'target-pitch', 'target-yaw'].map(read),
-  };
+  const position = ['target-x', 'target-y', 'target-z'].map(read);
+  // A position alone leaves the orientation free (solved numerically): for arms with fewer
+  // than six joints, or when only the point matters.
+  if (mode === 'position') return { position };
+  return { position, rpy: ['target-roll', 'target-pitch', 'target-yaw'].map(read) };
 }
 
 async function solveIk() {
@@ -698,7 +699,8 @@ for (const radio of document.querySelectorAll('input[name=target-mode]')) {
   radio.addEventListener('change', () => {
     const mode = document.querySelector('input[name=target-mode]:checked').value;
     $('target-matrix-box').hidden = mode !== 'matrix';
-    $('target-rpy-box').hidden = mode !== 'rpy';
+    $('target-rpy-box').hidden = mode !== 'rpy' && mode !== 'position';
+    $('target-angles').hidden = mode === 'position';
   });
 }
 
