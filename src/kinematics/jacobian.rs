@@ -128,13 +128,7 @@ mod tests {
     use nalgebra::Rotation3;
 
     use super::*;
-    use crate::kinematics::RobotKinematics;
-    use crate::model::{urdf, ScanLimits};
-
-    fn load(path: &str) -> RobotKinematics {
-        let text = std::fs::read_to_string(format!("{}/{path}", env!("CARGO_MANIFEST_DIR"))).unwrap();
-        RobotKinematics::new(urdf::parse(text.as_bytes(), &ScanLimits::default()).unwrap())
-    }
+    use crate::kinematics::testing::load;
 
     /// Central differences of FK: the linear part from positions, the angular part from
     /// the rotation between the two perturbed orientations.

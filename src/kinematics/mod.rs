@@ -15,6 +15,8 @@ pub mod geometry;
 pub mod ik;
 pub mod jacobian;
 pub mod prepared;
+#[cfg(test)]
+mod testing;
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;

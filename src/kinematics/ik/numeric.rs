@@ -323,13 +323,7 @@ pub fn solve(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kinematics::RobotKinematics;
-    use crate::model::{urdf, ScanLimits};
-
-    fn load(path: &str) -> RobotKinematics {
-        let text = std::fs::read_to_string(format!("{}/{path}", env!("CARGO_MANIFEST_DIR"))).unwrap();
-        RobotKinematics::new(urdf::parse(text.as_bytes(), &ScanLimits::default()).unwrap())
-    }
+    use crate::kinematics::testing::load;
 
     /// Deterministic configurations within the limits.
     fn random_q(chain: &Chain, rng: &mut SplitMix64) -> Vec<f64> {
