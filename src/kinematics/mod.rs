@@ -251,17 +251,26 @@ impl RobotKinematics {
         }
     }
 
-    /// The IK method `auto` picks for the chain from the root to `link`: `analytic` where a
-    /// closed form applies, else `numeric`; `None` for a chain without joints. Only 6-DOF
-    /// chains can have a closed form, so others are not even built.
-    pub fn ik_method_to(&self, link: LinkId, cache: &ChainCache) -> Option<&'static str> {
+    /// The IK method `auto` picks for the chain from the root to `link` (`analytic` where a
+    /// closed form applies, else `numeric`; `None` for a chain without joints), and why no
+    /// closed form applies when none does. Only 6-DOF chains can have a closed form, so
+    /// others are not even built.
+    pub fn ik_method_to(&self, link: LinkId, cache: &ChainCache) -> (Option<&'static str>, Option<String>) {
         match self.depth_dof[link] {
-            0 => None,
-            6 => {
-                let chain = self.chain_between(self.robot.root, link, Some(cache)).ok()?;
-                Some(chain.ik().method().unwrap_or(ik::numeric::METHOD))
-            }
-            _ => Some(ik::numeric::METHOD),
+            0 => (None, Some("the chain has no moving joints".into())),
+            6 => match self.chain_between(self.robot.root, link, Some(cache)) {
+                Ok(chain) => match chain.ik() {
+                    ik::Solver::None { reason } => (Some(ik::numeric::METHOD), Some(reason.clone())),
+                    solver => (solver.method(), None),
+                },
+                Err(e) => (None, Some(e.to_string())),
+            },
+            dof => (
+                Some(ik::numeric::METHOD),
+                Some(format!(
+                    "the chain has {dof} degrees of freedom; the closed forms need 6 revolute joints"
+                )),
+            ),
         }
     }
 

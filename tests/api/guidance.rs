@@ -511,6 +511,12 @@ async fn default_tips_mean_the_arm_and_closed_forms_are_named() {
         (gripper["dof"].as_u64(), gripper["ik"].as_str()),
         (Some(7), Some("numeric"))
     );
+    assert!(
+        gripper["ik_reason"].as_str().unwrap().contains("7 degrees of freedom"),
+        "{gripper}"
+    );
+    let stator = tips.iter().find(|t| t["link"] == "gripperStator").unwrap();
+    assert!(stator.get("ik_reason").is_none(), "{stator}");
     // Closed-form IK asked for on the 7-joint gripper chain names the tips that have one.
     let problem = expect_problem(
         app.post_json(

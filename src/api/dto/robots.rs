@@ -179,6 +179,9 @@ pub struct TipSummary {
     /// closed form applies, else `"numeric"`; `null` for a chain without joints.
     #[schema(example = "analytic")]
     pub ik: Option<&'static str>,
+    /// Why no closed form applies (so `auto` picks `numeric`); absent when one does.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ik_reason: Option<String>,
 }
 
 /// Everything a client needs to know about a robot.
@@ -273,11 +276,15 @@ impl RobotSummary {
             candidate_tips: kin
                 .candidate_tips()
                 .into_iter()
-                .map(|(l, dof)| TipSummary {
-                    link: robot.links[l].name.clone(),
-                    dof,
-                    default: l == kin.default_tip(),
-                    ik: kin.ik_method_to(l, cache),
+                .map(|(l, dof)| {
+                    let (ik, ik_reason) = kin.ik_method_to(l, cache);
+                    TipSummary {
+                        link: robot.links[l].name.clone(),
+                        dof,
+                        default: l == kin.default_tip(),
+                        ik,
+                        ik_reason,
+                    }
                 })
                 .collect(),
             warnings,
