@@ -167,6 +167,18 @@ async fn choose_file(client: &Client, path: &str) {
         .unwrap();
 }
 
+/// Chooses the option with `value` in the `<select id=…>`.
+async fn select_value(client: &Client, id: &str, value: &str) {
+    let select = client.find(Locator::Id(id)).await.unwrap();
+    select.select_by_value(value).await.unwrap();
+}
+
+/// Chooses the option at `index` in the `<select id=…>`.
+async fn select_index(client: &Client, id: &str, index: usize) {
+    let select = client.find(Locator::Id(id)).await.unwrap();
+    select.select_by_index(index).await.unwrap();
+}
+
 async fn click(client: &Client, locator: Locator<'_>) {
     client.find(locator).await.unwrap().click().await.unwrap();
 }
@@ -377,13 +389,7 @@ async fn upload(app: &helpers::TestApp, urdf: String) -> Value {
 
 /// Chooses the robot `id` in the dashboard's robot list and waits until it is shown.
 async fn choose_robot(client: &Client, id: &str, chain_starts: &str) {
-    client
-        .find(Locator::Id("robot-select"))
-        .await
-        .unwrap()
-        .select_by_value(id)
-        .await
-        .unwrap();
+    select_value(client, "robot-select", id).await;
     wait_for("the robot to load", || async {
         text(client, "#chain-label").await.starts_with(chain_starts)
     })
@@ -597,13 +603,7 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     .await;
 
     // Choose another end link, and show a link's frame from the tree.
-    client
-        .find(Locator::Id("tip-select"))
-        .await
-        .unwrap()
-        .select_by_value("tool0")
-        .await
-        .unwrap();
+    select_value(&client, "tip-select", "tool0").await;
     wait_for("the chain to change", || async {
         text(&client, "#chain-label").await.starts_with("world → tool0")
     })
@@ -628,13 +628,7 @@ async fn dashboard_shows_the_course_robot_solves_ik_and_uploads() {
     screenshot(&client, "dashboard-ur5.png").await;
 
     // Back to the course robot: no label of the UR5's links stays, the target is the cobot's.
-    client
-        .find(Locator::Id("robot-select"))
-        .await
-        .unwrap()
-        .select_by_value("cobot")
-        .await
-        .unwrap();
+    select_value(&client, "robot-select", "cobot").await;
     wait_for("the course robot", || async {
         text(&client, "#chain-label").await.starts_with("base_link → link_6")
     })
@@ -844,13 +838,7 @@ async fn names_from_a_urdf_are_shown_as_text_and_never_run() {
 
     // Choose another tip from the list (by position: the names hold quotes), then back.
     let index = tips.iter().position(|t| t == &hostile.links[6]).unwrap();
-    client
-        .find(Locator::Id("tip-select"))
-        .await
-        .unwrap()
-        .select_by_index(index)
-        .await
-        .unwrap();
+    select_index(&client, "tip-select", index).await;
     wait_for("the shorter chain", || async {
         text(&client, "#chain-label").await == format!("{} → {}: 6 joints", hostile.links[0], hostile.links[6])
     })
@@ -859,13 +847,7 @@ async fn names_from_a_urdf_are_shown_as_text_and_never_run() {
         .iter()
         .position(|t| t == &format!("{tip} (end link, analytic IK)"))
         .unwrap();
-    client
-        .find(Locator::Id("tip-select"))
-        .await
-        .unwrap()
-        .select_by_index(index)
-        .await
-        .unwrap();
+    select_index(&client, "tip-select", index).await;
     wait_for("the whole chain", || async {
         text(&client, "#chain-label").await == format!("{} → {tip}: 6 joints", hostile.links[0])
     })

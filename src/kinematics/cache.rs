@@ -29,13 +29,11 @@ impl Weighter<ChainKey, Arc<PreparedChain>> for ByBytes {
 /// A byte-bounded cache of prepared chains.
 pub struct ChainCache {
     cache: Cache<ChainKey, Arc<PreparedChain>, ByBytes>,
-    budget: usize,
 }
 
 impl std::fmt::Debug for ChainCache {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ChainCache")
-            .field("budget", &self.budget)
             .field("bytes", &self.cache.weight())
             .field("chains", &self.cache.len())
             .finish()
@@ -51,7 +49,6 @@ impl ChainCache {
         let items = (budget / TYPICAL_CHAIN_BYTES).clamp(16, 1 << 16);
         ChainCache {
             cache: Cache::with_weighter(items, budget as u64, ByBytes),
-            budget,
         }
     }
 
@@ -62,25 +59,5 @@ impl ChainCache {
         build: impl FnOnce() -> Result<PreparedChain, KinematicsError>,
     ) -> Result<Arc<PreparedChain>, KinematicsError> {
         self.cache.get_or_insert_with(&key, || build().map(Arc::new))
-    }
-
-    /// Bytes held now.
-    pub fn bytes(&self) -> usize {
-        self.cache.weight() as usize
-    }
-
-    /// Chains held now.
-    pub fn len(&self) -> usize {
-        self.cache.len()
-    }
-
-    /// Whether the cache holds no chain.
-    pub fn is_empty(&self) -> bool {
-        self.cache.is_empty()
-    }
-
-    /// The byte budget.
-    pub fn budget(&self) -> usize {
-        self.budget
     }
 }

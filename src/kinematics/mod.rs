@@ -151,11 +151,6 @@ impl RobotKinematics {
         self.default_tip
     }
 
-    /// Independent moving joints from the root to `link`.
-    pub fn dof_to(&self, link: LinkId) -> usize {
-        self.depth_dof[link]
-    }
-
     /// Candidate tips with the independent moving joints from the root to each: the default
     /// tip first, then every leaf in document order.
     pub fn candidate_tips(&self) -> Vec<(LinkId, usize)> {

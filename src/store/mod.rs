@@ -196,11 +196,6 @@ impl Store {
         self.robots.load().is_empty()
     }
 
-    /// Approximate memory held by all robots, in bytes.
-    pub fn size_bytes(&self) -> usize {
-        self.robots.load().values().map(|r| r.size_bytes()).sum()
-    }
-
     /// All robots: the built-in one first, then by name and id.
     pub fn list(&self) -> Vec<Arc<StoredRobot>> {
         let mut all: Vec<_> = self.robots.load().values().cloned().collect();

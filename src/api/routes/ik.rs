@@ -185,6 +185,12 @@ pub async fn solve_ik(
         time_budget: state.limits.ik_time_budget,
         ..NumericOptions::default()
     };
+    let request_how = Solve {
+        method,
+        limits,
+        unit,
+        numeric,
+    };
     match one_or_batch(request.target, request.targets, ("target", "targets"), TARGET_SHAPES)? {
         OneOrBatch::One(target) => {
             if target.rpy_looks_like_degrees(unit) {
@@ -192,16 +198,7 @@ pub async fn solve_ik(
             }
             let position_only = target.is_position_only();
             let target = target.to_isometry(unit)?;
-            let how = for_target(
-                Solve {
-                    method,
-                    limits,
-                    unit,
-                    numeric,
-                },
-                position_only,
-                requested,
-            )?;
+            let how = for_target(request_how, position_only, requested)?;
             if position_only {
                 (response.method, response.family) = (numeric::METHOD, None);
             }
@@ -231,16 +228,10 @@ pub async fn solve_ik(
             let robot = stored.kinematics.robot().clone();
             let results = state
                 .run_blocking(move || {
-                    let how = Solve {
-                        method,
-                        limits,
-                        unit,
-                        numeric,
-                    };
                     let deadline = std::time::Instant::now() + NUMERIC_BATCH_BUDGET;
                     per_item(&targets, |i, value| {
                         let (target, position_only) = read_target(i, value, unit)?;
-                        let how = for_target(how, position_only, requested)?;
+                        let how = for_target(request_how, position_only, requested)?;
                         if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }
