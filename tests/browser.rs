@@ -1238,34 +1238,51 @@ async fn arms_without_a_closed_form_are_solved_numerically_in_the_dashboard() {
     client.goto(&app.url("/")).await.unwrap();
     wait_ready(&client).await;
     watch_csp(&client).await;
-    for (file, shot) in [
-        ("panda.urdf", "dashboard-panda-numeric.png"),
-        ("irb120.urdf", "dashboard-irb120-numeric.png"),
+    // Panda (7 joints) has no closed form; the IRB 120 (spherical wrist) has one, with branches.
+    for (file, shot, method) in [
+        ("panda.urdf", "dashboard-panda-numeric.png", "numeric"),
+        (
+            "irb120.urdf",
+            "dashboard-irb120-analytic.png",
+            "spherical_wrist_two_parallel",
+        ),
     ] {
         let summary = upload(&app, helpers::fixture(file)).await;
         let id = summary["id"].as_str().unwrap().to_string();
         let chain = &summary["default_chain"];
-        assert_eq!(chain["ik"]["method"], "numeric", "{file}");
+        let numeric = method == "numeric";
+        assert_eq!(
+            chain["ik"]["method"],
+            if numeric { "numeric" } else { "analytic" },
+            "{file}"
+        );
         client.refresh().await.unwrap();
         wait_ready(&client).await;
         watch_csp(&client).await;
         let (base, tip) = (chain["base"].as_str().unwrap(), chain["tip"].as_str().unwrap());
         choose_robot(&client, &id, &format!("{base} → {tip}")).await;
         click(&client, Locator::Id("solve-ik")).await;
-        wait_for("numeric IK solutions", || async { solution_rows(&client).await > 0 }).await;
+        wait_for("IK solutions", || async { solution_rows(&client).await > 0 }).await;
         let status = text(&client, "#status").await;
-        assert!(status.contains("(numeric)"), "{file}: {status}");
-        // One row per solution (the API checks each reproduces the pose), without branches.
+        assert!(status.contains(&format!("({method})")), "{file}: {status}");
+        // One row per solution (the API checks each reproduces the pose); branches only
+        // where the family has them.
         let rows = ik_rows(&client).await;
         let dof = chain["dof"].as_u64().unwrap() as usize;
         assert!(rows.iter().all(|r| r.len() == dof.min(6)), "{file}: {rows:?}");
-        assert!(
-            text(&client, "#solutions tbody").await.contains('—'),
-            "no branch for numeric solutions"
-        );
+        let table = text(&client, "#solutions tbody").await;
+        if numeric {
+            assert!(table.contains('—'), "no branch for numeric solutions");
+        } else {
+            assert!(
+                table.contains("elbow up") || table.contains("up"),
+                "{file}: branch labels missing: {table}"
+            );
+        }
         assert!(!xss_fired(&client).await);
         screenshot(&client, shot).await;
     }
+    // Back to Panda for the position-only target.
     // A position-only target (the orientation free) from the dashboard's own form.
     click(&client, Locator::Css("input[name=target-mode][value=position]")).await;
     assert!(

@@ -388,7 +388,7 @@ async function solveIk() {
   }
 }
 
-const BRANCH_SYMBOLS = { positive: '+', negative: '−' };
+const BRANCH_SYMBOLS = { positive: '+', negative: '−', no_flip: 'no flip' };
 
 /** A branch (an object of label → value) as short text, e.g. "front + +"; "—" when absent. */
 function branchText(branch) {

@@ -23,8 +23,16 @@ async fn upload(app: &TestApp, name: &str) -> String {
 }
 
 /// For each of `count` configurations drawn within the chain's limits: FK, then IK of that
-/// pose; every solution must reproduce the pose (checked by FK again) to 1e-9.
-async fn round_trips(app: &TestApp, chain: Value, count: usize, rng: &mut Lcg) -> usize {
+/// pose (by `method`, or what `auto` picks when `method` is `None`); every solution must
+/// reproduce the pose (checked by FK again) to 1e-9. `expect` is the method the answer names.
+async fn round_trips(
+    app: &TestApp,
+    chain: Value,
+    method: Option<&str>,
+    expect: &str,
+    count: usize,
+    rng: &mut Lcg,
+) -> usize {
     // The chain's joints (an empty batch answers them), and their limits from the summary.
     let mut names = chain.clone();
     names["qs"] = json!([]);
@@ -57,10 +65,15 @@ async fn round_trips(app: &TestApp, chain: Value, count: usize, rng: &mut Lcg) -
         let mut ik = chain.clone();
         ik["target"] = pose.clone();
         ik["max_solutions"] = json!(2);
+        if let Some(method) = method {
+            ik["method"] = json!(method);
+        }
         let answer: Value = app.post_json("/ik", &ik).await.json().await.unwrap();
-        assert_eq!(answer["method"], "numeric", "{answer}");
+        assert_eq!(answer["method"], expect, "{answer}");
         let solutions = answer["solutions"].as_array().unwrap();
-        assert!(solutions.len() <= 2);
+        if expect == "numeric" {
+            assert!(solutions.len() <= 2);
+        }
         for s in solutions {
             let mut check = chain.clone();
             check["q"] = s.clone();
@@ -74,18 +87,31 @@ async fn round_trips(app: &TestApp, chain: Value, count: usize, rng: &mut Lcg) -
 }
 
 #[tokio::test]
-async fn arms_without_a_closed_form_are_solved_numerically() {
+async fn every_arm_is_solved_by_the_method_auto_picks_and_numerically_on_request() {
     let (app, _dir) = spawn_app().await;
     let mut rng = Lcg(42);
     let panda = upload(&app, "panda.urdf").await;
     let irb = upload(&app, "irb120.urdf").await;
     let chains = [
-        json!({"robot": panda}),
-        json!({"robot": irb, "base": "base_link", "tip": "tool0"}),
-        json!({"robot": irb, "base": "world", "tip": "flange"}),
+        (json!({"robot": panda}), None, "numeric"),
+        (
+            json!({"robot": irb, "base": "base_link", "tip": "tool0"}),
+            None,
+            "analytic",
+        ),
+        (
+            json!({"robot": irb, "base": "world", "tip": "flange"}),
+            None,
+            "analytic",
+        ),
+        (
+            json!({"robot": irb, "base": "base_link", "tip": "tool0"}),
+            Some("numeric"),
+            "numeric",
+        ),
     ];
-    for chain in chains {
-        let solved = round_trips(&app, chain.clone(), 12, &mut rng).await;
+    for (chain, method, expect) in chains {
+        let solved = round_trips(&app, chain.clone(), method, expect, 12, &mut rng).await;
         assert_eq!(solved, 12, "{chain}: solved {solved} of 12");
     }
     app.stop().await;

@@ -67,10 +67,15 @@ pub struct IkRequest {
     pub max_solutions: Option<usize>,
 }
 
-/// A solution's branch: labels as the solver family defines them, in its order. For UR-style
-/// arms `shoulder` (`front`/`back`: the wrist centre lies on the side the upper arm points to
-/// at q = 0, or not), `wrist` (`positive` when sin q5 ≥ 0, measured from the wrist
-/// singularity) and `elbow` (`positive` when sin q3 ≥ 0, measured from full stretch).
+/// A solution's branch: labels as the solver family defines them, in its order (keys are
+/// written in that order). For UR-style arms (`three_parallel_two_intersecting`):
+/// `shoulder` (`front`/`back`: the wrist centre lies on the side the upper arm points to at
+/// q = 0, or not), `wrist` (`positive` when sin q5 ≥ 0, measured from the wrist singularity)
+/// and `elbow` (`positive` when sin q3 ≥ 0, measured from full stretch). For spherical-wrist
+/// arms (`spherical_wrist*`): `shoulder` (`front`/`back`: the wrist centre on the side of the
+/// plane through axis 1 and axis 2's direction that it is on at q = 0, or not), `elbow`
+/// (`up`/`down`: sin(q3 − q3 at full stretch) with the sign it has at q = 0, or not) and
+/// `wrist` (`no_flip`/`flip`: sin(q5 − q5 at the wrist singularity) ≥ 0, or not).
 #[derive(Debug, Clone, Copy, ToSchema)]
 #[schema(value_type = std::collections::HashMap<String, String>, example = json!({"shoulder": "front", "wrist": "positive", "elbow": "positive"}))]
 pub struct BranchDto(pub BranchLabels);
@@ -308,12 +313,26 @@ pub struct CourseParametersDto {
     pub d6: f64,
 }
 
-/// How far the URDF is from the family's ideal geometry.
-#[derive(Debug, Clone, Serialize, ToSchema)]
+/// How far the URDF is from the family's ideal geometry: the angles between axes that
+/// should be parallel and the distances between axes that should meet. Each family reports
+/// its own tests.
+#[derive(Debug, Clone, Default, Serialize, ToSchema)]
 pub struct FamilyChecksDto {
-    pub parallel_2_3_rad: f64,
-    pub parallel_2_4_rad: f64,
-    pub distance_5_6_m: f64,
+    /// UR-style arms: the angle between axes 2 and 3.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub parallel_2_3_rad: Option<f64>,
+    /// UR-style arms: the angle between axes 2 and 4.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub parallel_2_4_rad: Option<f64>,
+    /// UR-style arms: the distance between axes 5 and 6.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance_5_6_m: Option<f64>,
+    /// Spherical wrists: the distance between axes 4 and 5.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance_4_5_m: Option<f64>,
+    /// Spherical wrists: the distance from the point where axes 4 and 5 meet to axis 6.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance_wrist_centre_6_m: Option<f64>,
 }
 
 /// The IK solver of a chain.
@@ -358,9 +377,21 @@ impl From<&Solver> for IkSummary {
                     d6: p.d6,
                 }),
                 checks: Some(FamilyChecksDto {
-                    parallel_2_3_rad: s.checks.parallel_2_3_rad,
-                    parallel_2_4_rad: s.checks.parallel_2_4_rad,
-                    distance_5_6_m: s.checks.distance_5_6_m,
+                    parallel_2_3_rad: Some(s.checks.parallel_2_3_rad),
+                    parallel_2_4_rad: Some(s.checks.parallel_2_4_rad),
+                    distance_5_6_m: Some(s.checks.distance_5_6_m),
+                    ..FamilyChecksDto::default()
+                }),
+            },
+            Solver::SphericalWrist(s) => IkSummary {
+                method: solver.method(),
+                family: solver.family(),
+                reason: None,
+                parameters: None,
+                checks: Some(FamilyChecksDto {
+                    distance_4_5_m: Some(s.checks.distance_4_5_m),
+                    distance_wrist_centre_6_m: Some(s.checks.distance_c_6_m),
+                    ..FamilyChecksDto::default()
                 }),
             },
             Solver::None { reason } => IkSummary {

@@ -2,7 +2,8 @@
 //!
 //! [`Solver::detect`] chooses a chain's solver from its geometry alone (never from names):
 //! the closed-form [`three_parallel`] solver when axes 2 ∥ 3 ∥ 4 and axes 5 and 6 intersect,
-//! else none (with the reason). The choice is cached beside the chain
+//! the closed-form [`spherical_wrist`] solver when axes 4, 5 and 6 meet in a point, else none
+//! (with the reason; the [`numeric`] solver then applies). The choice is cached beside the chain
 //! ([`super::PreparedChain`]), not in it. [`solve`] returns every branch with its quality
 //! (branch labels, singularity, residual, limits) and says why each absent branch is absent;
 //! an empty answer is data, not an error.
@@ -10,7 +11,9 @@
 //! Branch labels and singularity kinds belong to the family that defines them; here they
 //! are generic: a branch is a list of `(label, value)` pairs, a singularity a name.
 
+pub mod branches;
 pub mod numeric;
+pub mod spherical_wrist;
 pub mod subproblems;
 pub mod three_parallel;
 
@@ -21,6 +24,8 @@ use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Quaternion, Rotation3, Transla
 use super::chain::{Chain, Motion};
 use super::geometry::{rotation_distance, wrap};
 use super::KinematicsError;
+use branches::{Choices, LabelTable, Solutions};
+use spherical_wrist::SphericalWrist;
 use subproblems::RootTolerances;
 use three_parallel::{SolveTolerances, ThreeParallel};
 
@@ -33,21 +38,36 @@ pub type BranchLabels = &'static [(&'static str, &'static str)];
 pub enum Solver {
     /// Closed form for axes 2 ∥ 3 ∥ 4 with axes 5 and 6 intersecting.
     ThreeParallel(Box<ThreeParallel>),
+    /// Closed form for axes 4, 5 and 6 meeting in a point.
+    SphericalWrist(Box<SphericalWrist>),
     /// No analytic solver applies; the reason says which test failed and by how much.
     None { reason: String },
 }
 
 impl Solver {
     /// Upper bound of a solver's size in bytes, for cache weights.
-    pub const MAX_SIZE_BYTES: usize = std::mem::size_of::<Solver>() + std::mem::size_of::<ThreeParallel>() + 256;
+    pub const MAX_SIZE_BYTES: usize = std::mem::size_of::<Solver>()
+        + if std::mem::size_of::<ThreeParallel>() > std::mem::size_of::<SphericalWrist>() {
+            std::mem::size_of::<ThreeParallel>()
+        } else {
+            std::mem::size_of::<SphericalWrist>()
+        }
+        + 512;
 
-    /// Picks the solver for `chain`.
+    /// Picks the solver for `chain`: the UR family's first, then the spherical wrist's.
     pub fn detect(chain: &Chain, tolerances: &three_parallel::DetectTolerances) -> Solver {
-        match zero_axes(chain) {
-            Err(reason) => Solver::None { reason },
-            Ok((axes, m)) => match ThreeParallel::detect(&axes, &m, tolerances) {
-                Ok(solver) => Solver::ThreeParallel(Box::new(solver)),
-                Err(reason) => Solver::None { reason },
+        let (axes, m) = match zero_axes(chain) {
+            Err(reason) => return Solver::None { reason },
+            Ok(zero) => zero,
+        };
+        let not_three_parallel = match ThreeParallel::detect(&axes, &m, tolerances) {
+            Ok(solver) => return Solver::ThreeParallel(Box::new(solver)),
+            Err(reason) => reason,
+        };
+        match SphericalWrist::detect(&axes, &m, tolerances) {
+            Ok(solver) => Solver::SphericalWrist(Box::new(solver)),
+            Err(not_spherical) => Solver::None {
+                reason: format!("not a UR-style arm: {not_three_parallel}; not a spherical-wrist arm: {not_spherical}"),
             },
         }
     }
@@ -56,6 +76,7 @@ impl Solver {
     pub fn method_and_family(&self) -> Result<(&'static str, &'static str), KinematicsError> {
         match self {
             Solver::ThreeParallel(_) => Ok(("analytic", three_parallel::FAMILY)),
+            Solver::SphericalWrist(solver) => Ok(("analytic", solver.family())),
             Solver::None { reason } => Err(Solver::unavailable(reason)),
         }
     }
@@ -328,17 +349,53 @@ pub fn solve(
     limits: LimitsMode,
     options: &IkOptions,
 ) -> Result<IkAnswer, KinematicsError> {
-    let solver = match solver {
-        Solver::ThreeParallel(solver) => solver,
-        Solver::None { reason } => return Err(Solver::unavailable(reason)),
-    };
     if let Some(seed) = seed {
         check_seed(chain, seed)?;
     }
-    let (free_q1, free_q6) = seed.map_or((0.0, 0.0), |s| (wrap(s[0]), wrap(s[5])));
-    let raw = solver.solve(target, free_q1, free_q6, &options.tolerances);
+    let tol = &options.tolerances;
+    match solver {
+        Solver::ThreeParallel(solver) => {
+            let (free_q1, free_q6) = seed.map_or((0.0, 0.0), |s| (wrap(s[0]), wrap(s[5])));
+            let raw = solver.solve(target, free_q1, free_q6, tol);
+            Ok(finish(
+                chain,
+                &raw,
+                &three_parallel::BRANCH_LABELS,
+                target,
+                seed,
+                limits,
+                options,
+            ))
+        }
+        Solver::SphericalWrist(solver) => {
+            let raw = solver.solve(target, seed, tol);
+            Ok(finish(
+                chain,
+                &raw,
+                &spherical_wrist::BRANCH_LABELS,
+                target,
+                seed,
+                limits,
+                options,
+            ))
+        }
+        Solver::None { reason } => Err(Solver::unavailable(reason)),
+    }
+}
+
+/// A closed-form family's raw solutions made into an answer: turns toward the seed, limits,
+/// residuals, and the reasons of absent branches.
+fn finish<A: Copy + std::fmt::Display>(
+    chain: &Chain,
+    raw: &Solutions<A>,
+    labels: &'static LabelTable,
+    target: &IsometryMatrix3<f64>,
+    seed: Option<&[f64]>,
+    limits: LimitsMode,
+    options: &IkOptions,
+) -> IkAnswer {
     let mut solutions = Vec::with_capacity(raw.as_slice().len());
-    let mut missing = Vec::new();
+    let mut missing: Vec<(usize, MissingBranch)> = Vec::new();
     for s in raw.as_slice() {
         let mut q = s.q.to_vec();
         let mut within_limits = true;
@@ -364,20 +421,24 @@ pub fn solve(
                 }
             }
         }
-        let labels = s.branch.labels();
+        let index = s.branch.index();
+        let branch: BranchLabels = &labels[index];
         if let (Some((i, value, (lower, upper))), LimitsMode::Enforce) = (outside, limits) {
-            missing.push(MissingBranch {
-                branch: labels,
-                reason: format!(
-                    "outside the joint limits: q[{i}] would be {value:.6}, outside [{lower}, {upper}] even with 2π turns"
-                ),
-                outside_limits: Some(OutsideLimits {
-                    index: i,
-                    value,
-                    lower,
-                    upper,
-                }),
-            });
+            missing.push((
+                index,
+                MissingBranch {
+                    branch,
+                    reason: format!(
+                        "outside the joint limits: q[{i}] would be {value:.6}, outside [{lower}, {upper}] even with 2π turns"
+                    ),
+                    outside_limits: Some(OutsideLimits {
+                        index: i,
+                        value,
+                        lower,
+                        upper,
+                    }),
+                },
+            ));
             continue;
         }
         let residual = if options.residual {
@@ -387,14 +448,17 @@ pub fn solve(
                 rotation_rad: rotation_distance(&pose.rotation, &target.rotation),
             };
             if !(residual.position_m <= options.max_residual && residual.rotation_rad <= options.max_residual) {
-                missing.push(MissingBranch {
-                    branch: labels,
-                    reason: format!(
-                        "the candidate did not reproduce the target (off by {:.2e} m, {:.2e} rad; tolerance {:.0e})",
-                        residual.position_m, residual.rotation_rad, options.max_residual
-                    ),
-                    outside_limits: None,
-                });
+                missing.push((
+                    index,
+                    MissingBranch {
+                        branch,
+                        reason: format!(
+                            "the candidate did not reproduce the target (off by {:.2e} m, {:.2e} rad; tolerance {:.0e})",
+                            residual.position_m, residual.rotation_rad, options.max_residual
+                        ),
+                        outside_limits: None,
+                    },
+                ));
                 continue;
             }
             Some(residual)
@@ -403,30 +467,34 @@ pub fn solve(
         };
         solutions.push(IkSolution {
             q,
-            branch: Some(labels),
+            branch: Some(branch),
             within_limits,
             singular: s.singular.map(|k| k.as_str()),
             residual,
         });
     }
-    for (branch, absence) in raw.absent() {
-        missing.push(MissingBranch {
-            branch: branch.labels(),
-            reason: absence.to_string(),
-            outside_limits: None,
-        });
+    for (choices, absence) in raw.absent() {
+        let index = Choices::index(choices);
+        missing.push((
+            index,
+            MissingBranch {
+                branch: &labels[index],
+                reason: absence.to_string(),
+                outside_limits: None,
+            },
+        ));
     }
-    missing.sort_by_key(|m| three_parallel::Branch::index_of_labels(m.branch));
+    missing.sort_by_key(|(index, _)| *index);
     let reason = solutions.is_empty().then(|| match raw.unreachable() {
         Some(absence) => absence.to_string(),
         None if limits == LimitsMode::Enforce => "every solution is outside the joint limits".to_string(),
         None => "no solution reproduces the target within tolerance".to_string(),
     });
-    Ok(IkAnswer {
+    IkAnswer {
         solutions,
         reason,
-        missing,
-    })
+        missing: missing.into_iter().map(|(_, m)| m).collect(),
+    }
 }
 
 #[cfg(test)]

@@ -77,12 +77,218 @@ pub fn sp4(h: &Vector3<f64>, k: &Vector3<f64>, p: &Vector3<f64>, d: f64, tol: &R
     Roots::Two(phi + alpha, phi - alpha)
 }
 
+/// Subproblem 4 for unit vectors, exact at the double root: every θ with
+/// `hᵀ·rot(k, θ)·p = hᵀ·y`, where `y` is a unit vector known to be at the same angle from `k`
+/// as `p` (e.g. `p` turned by the joints that are solved for).
+///
+/// Like [`sp4`], but the sine of the half-angle comes from `y`'s component normal to `h`
+/// rather than from `1 − cos²`, so the roots stay exact where they coincide (a wrist
+/// singularity): roots closer than `snap` (rad) merge into a double root, and `|cos|` may
+/// exceed 1 by `clamp`.
+pub fn sp4_unit(
+    h: &Vector3<f64>,
+    k: &Vector3<f64>,
+    p: &Vector3<f64>,
+    y: &Vector3<f64>,
+    clamp: f64,
+    snap: f64,
+) -> Roots {
+    let o = k * k.dot(p);
+    let p_perp = p - o;
+    let rho = p_perp.norm();
+    let h_perp = h - k * k.dot(h);
+    let eta = h_perp.norm();
+    if rho * eta < 1e-12 {
+        return Roots::None;
+    }
+    let e1 = h_perp / eta;
+    let phi = e1.dot(&k.cross(&p_perp)).atan2(e1.dot(&p_perp));
+    let r = rho * eta;
+    let cos_alpha = (h.dot(y) - h.dot(&o)) / r;
+    if cos_alpha.abs() > 1.0 + clamp {
+        return Roots::None;
+    }
+    let cos_alpha = cos_alpha.clamp(-1.0, 1.0);
+    // ‖C⊥h‖² = ‖(o + ρ·cosα·e1)⊥h‖² + ρ²·sin²α for C = rot(k, φ ± α)·p, and ‖C⊥h‖ = ‖y⊥h‖.
+    let g = o + e1 * (rho * cos_alpha);
+    let g_perp = g - h * h.dot(&g);
+    let y_perp = y - h * h.dot(y);
+    let sin2 = (y_perp.norm_squared() - g_perp.norm_squared()) / (rho * rho);
+    let alpha = sin2.max(0.0).sqrt().atan2(cos_alpha);
+    if alpha <= snap {
+        Roots::Double(phi)
+    } else if std::f64::consts::PI - alpha <= snap {
+        Roots::Double(phi + std::f64::consts::PI)
+    } else {
+        Roots::Two(phi + alpha, phi - alpha)
+    }
+}
+
 /// Subproblem 3: every θ with `‖rot(k, θ)·p1 − p2‖ = d`, given `d²`.
 #[inline]
 pub fn sp3(k: &Vector3<f64>, p1: &Vector3<f64>, p2: &Vector3<f64>, d_squared: f64, tol: &RootTolerances) -> Roots {
     // ‖R p1 − p2‖² = ‖p1‖² + ‖p2‖² − 2 p2ᵀ R p1
     let target = 0.5 * (p1.norm_squared() + p2.norm_squared() - d_squared);
     sp4(p2, k, p1, target, tol)
+}
+
+/// Subproblem 2: every `(θ1, θ2)` with `rot(k1, θ1)·p1 = rot(k2, θ2)·p2`, for `‖p1‖ = ‖p2‖`
+/// and axes that are not parallel. Up to two pairs, in the order of the sign of the common
+/// point's component along `k1 × k2` (positive first). An angle is `None` where it is free
+/// (its vector lies on its axis).
+pub fn sp2(
+    k1: &Vector3<f64>,
+    p1: &Vector3<f64>,
+    k2: &Vector3<f64>,
+    p2: &Vector3<f64>,
+    tol: &RootTolerances,
+) -> Sp2Roots {
+    let c12 = k1.dot(k2);
+    let n = k1.cross(k2);
+    let n2 = n.norm_squared();
+    let (alpha, beta) = (k1.dot(p1), k2.dot(p2));
+    let a = (alpha - c12 * beta) / n2;
+    let b = (beta - c12 * alpha) / n2;
+    let norm2 = 0.5 * (p1.norm_squared() + p2.norm_squared());
+    let gamma2 = (norm2 - (a * a + b * b + 2.0 * a * b * c12)) / n2;
+    let scale = norm2.max(1e-300) / n2;
+    if gamma2 < -tol.clamp * scale {
+        return Sp2Roots::None;
+    }
+    let angles = |v: &Vector3<f64>| (sp1(k1, p1, v, tol.degenerate), sp1(k2, p2, v, tol.degenerate));
+    if gamma2 <= tol.snap * scale {
+        let v = k1 * a + k2 * b;
+        return Sp2Roots::Double(angles(&v));
+    }
+    let gamma = gamma2.sqrt();
+    let base = k1 * a + k2 * b;
+    Sp2Roots::Two(angles(&(base + n * gamma)), angles(&(base - n * gamma)))
+}
+
+/// The roots of [`sp2`]: angle pairs, `None` for a free angle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Sp2Roots {
+    None,
+    Two((Option<f64>, Option<f64>), (Option<f64>, Option<f64>)),
+    Double((Option<f64>, Option<f64>)),
+}
+
+/// A trigonometric polynomial of degree 2:
+/// `c0 + c1·cos θ + s1·sin θ + c2·cos 2θ + s2·sin 2θ`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrigQuadratic {
+    pub c0: f64,
+    pub c1: f64,
+    pub s1: f64,
+    pub c2: f64,
+    pub s2: f64,
+}
+
+impl TrigQuadratic {
+    /// The value at `theta`.
+    pub fn at(&self, theta: f64) -> f64 {
+        let (s, c) = theta.sin_cos();
+        let (s2, c2) = (2.0 * s * c, c * c - s * s);
+        self.c0 + self.c1 * c + self.s1 * s + self.c2 * c2 + self.s2 * s2
+    }
+
+    /// The derivative at `theta`.
+    fn slope(&self, theta: f64) -> f64 {
+        let (s, c) = theta.sin_cos();
+        let (s2, c2) = (2.0 * s * c, c * c - s * s);
+        -self.c1 * s + self.s1 * c - 2.0 * self.c2 * s2 + 2.0 * self.s2 * c2
+    }
+
+    /// The polynomial of `θ ↦ P(θ + offset)`.
+    fn shifted(&self, offset: f64) -> TrigQuadratic {
+        let (s, c) = offset.sin_cos();
+        let (s2, c2) = (2.0 * s * c, c * c - s * s);
+        TrigQuadratic {
+            c0: self.c0,
+            c1: self.c1 * c + self.s1 * s,
+            s1: self.s1 * c - self.c1 * s,
+            c2: self.c2 * c2 + self.s2 * s2,
+            s2: self.s2 * c2 - self.c2 * s2,
+        }
+    }
+
+    /// Every real root in (−π, π] (at most four, ascending), polished by Newton's method.
+    /// Roots closer than `merge` (rad) count once. Empty when the polynomial vanishes
+    /// identically (every angle is a root) or has no real root.
+    ///
+    /// With `t = tan(θ/2)` the equation is a quartic in `t`, solved as the eigenvalues of its
+    /// companion matrix; the variable is first turned so that no root sits at `t = ∞`.
+    pub fn roots(&self, merge: f64) -> ([f64; 4], usize) {
+        let mut out = ([0.0; 4], 0);
+        let scale = self.c0.abs() + self.c1.abs() + self.s1.abs() + self.c2.abs() + self.s2.abs();
+        if scale == 0.0 || !scale.is_finite() {
+            return out;
+        }
+        // θ = π + offset maps to t = ∞: pick the offset where |P| is largest there.
+        let offset = (0..8)
+            .map(|i| f64::from(i) * std::f64::consts::FRAC_PI_4)
+            .max_by(|a, b| {
+                self.at(a + std::f64::consts::PI)
+                    .abs()
+                    .total_cmp(&self.at(b + std::f64::consts::PI).abs())
+            })
+            .unwrap_or(0.0);
+        let p = self.shifted(offset);
+        // (1 + t²)²·P in powers of t.
+        let coefficients = [
+            p.c0 + p.c1 + p.c2,
+            2.0 * p.s1 + 4.0 * p.s2,
+            2.0 * p.c0 - 6.0 * p.c2,
+            2.0 * p.s1 - 4.0 * p.s2,
+            p.c0 - p.c1 + p.c2,
+        ];
+        let lead = coefficients[4];
+        if lead.abs() <= 1e-12 * scale {
+            return out;
+        }
+        let mut companion = nalgebra::Matrix4::<f64>::zeros();
+        for i in 0..3 {
+            companion[(i + 1, i)] = 1.0;
+        }
+        for i in 0..4 {
+            companion[(i, 3)] = -coefficients[i] / lead;
+        }
+        let Some(schur) = nalgebra::linalg::Schur::try_new(companion, f64::EPSILON, 200) else {
+            return out;
+        };
+        for t in schur.complex_eigenvalues().iter() {
+            // Near-double roots come out as conjugate pairs with a small imaginary part:
+            // take their real part and let Newton's method and the caller's check decide.
+            if t.im.abs() > 1e-5 * (1.0 + t.re.abs()) {
+                continue;
+            }
+            let mut theta = 2.0 * t.re.atan() + offset;
+            for _ in 0..4 {
+                let slope = self.slope(theta);
+                if slope == 0.0 {
+                    break;
+                }
+                let step = self.at(theta) / slope;
+                if !step.is_finite() || step.abs() > 0.1 {
+                    break;
+                }
+                theta -= step;
+                if step.abs() < 1e-15 {
+                    break;
+                }
+            }
+            let theta = crate::kinematics::geometry::wrap(theta);
+            let (roots, len) = &mut out;
+            let close = |r: &f64| crate::kinematics::geometry::wrap(r - theta).abs() < merge;
+            if *len < 4 && !roots[..*len].iter().any(close) {
+                roots[*len] = theta;
+                *len += 1;
+            }
+        }
+        let (roots, len) = &mut out;
+        roots[..*len].sort_by(f64::total_cmp);
+        out
+    }
 }
 
 #[cfg(test)]
@@ -167,5 +373,65 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn sp2_finds_both_pairs() {
+        let (k1, k2) = (unit(0.1, 0.2, 1.0), unit(1.0, -0.3, 0.2));
+        let p2 = Vector3::new(0.3, 0.8, -0.4);
+        let (t1, t2) = (0.7, -1.9);
+        // rot(k1, t1)·p1 = rot(k2, t2)·p2 for p1 = rot(k1, −t1)·rot(k2, t2)·p2.
+        let p1 = rotate(&k1, -t1, &rotate(&k2, t2, &p2));
+        let Sp2Roots::Two(a, b) = sp2(&k1, &p1, &k2, &p2, &TOL) else {
+            panic!("two pairs expected")
+        };
+        let mut found = false;
+        for (x, y) in [a, b] {
+            let (x, y) = (x.unwrap(), y.unwrap());
+            assert!((rotate(&k1, x, &p1) - rotate(&k2, y, &p2)).norm() < 1e-14);
+            found |= (x - t1).abs() < 1e-12 && (y - t2).abs() < 1e-12;
+        }
+        assert!(found);
+    }
+
+    #[test]
+    fn trig_quadratic_roots_are_every_real_root() {
+        // Built from four chosen roots: P(θ) = Π sin((θ − r_i)/2)·… is degree 2 when written as
+        // (cos θ − cos r1)(cos θ − cos r2) for roots ±r1, ±r2.
+        let (r1, r2) = (0.4_f64, 2.5_f64);
+        // (c − a)(c − b) = c² − (a + b)c + ab with c² = (1 + cos 2θ)/2.
+        let (a, b) = (r1.cos(), r2.cos());
+        let p = TrigQuadratic {
+            c0: 0.5 + a * b,
+            c1: -(a + b),
+            s1: 0.0,
+            c2: 0.5,
+            s2: 0.0,
+        };
+        for shift in [0.0, 0.3, -2.0, std::f64::consts::PI] {
+            let q = p.shifted(-shift);
+            let (roots, n) = q.roots(1e-9);
+            assert_eq!(n, 4, "shift {shift}: {roots:?}");
+            let mut want: Vec<f64> = [r1, -r1, r2, -r2]
+                .iter()
+                .map(|r| crate::kinematics::geometry::wrap(r + shift))
+                .collect();
+            want.sort_by(f64::total_cmp);
+            for (got, want) in roots[..n].iter().zip(&want) {
+                assert!(
+                    crate::kinematics::geometry::wrap(got - want).abs() < 1e-13,
+                    "{got} vs {want}"
+                );
+            }
+        }
+        // No real root: P = 2 + cos θ.
+        let none = TrigQuadratic {
+            c0: 2.0,
+            c1: 1.0,
+            s1: 0.0,
+            c2: 0.0,
+            s2: 0.0,
+        };
+        assert_eq!(none.roots(1e-9).1, 0);
     }
 }

@@ -154,11 +154,25 @@ fn chains_outside_the_family_say_why() {
         Solver::None { reason } => assert!(reason.contains("7 degrees of freedom"), "{reason}"),
         other => panic!("{other:?}"),
     }
+    // The IRB 120 is outside this family but has a spherical wrist.
     let irb =
         load(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/irb120.urdf")).unwrap());
     let chain = irb.chain(Some("base_link"), Some("tool0")).unwrap();
+    assert_eq!(chain.ik().family(), Some(spherical_wrist::FAMILY_TWO_PARALLEL));
+    // A cobot with a slightly tilted elbow is outside the tolerance, and the reason gives the number.
+    let tilted = COBOT.replace(
+        r#"<origin xyz="0.694 0 0" rpy="0 0 0"/>"#,
+        r#"<origin xyz="0.694 0 0" rpy="0.00001 0 0"/>"#,
+    );
+    let kin = load(&tilted);
+    let chain = kin.default_chain().unwrap();
     match &chain.ik() {
-        Solver::None { reason } => assert!(reason.contains("axes 2 and 4 are not parallel"), "{reason}"),
+        Solver::None { reason } => assert!(
+            reason.contains("axes 2 and 3 are not parallel")
+                && reason.contains("1.000e-5")
+                && reason.contains("the wrist is not spherical"),
+            "{reason}"
+        ),
         other => panic!("{other:?}"),
     }
     let target = chain.tip_pose(&[0.0; 6]);
@@ -166,19 +180,6 @@ fn chains_outside_the_family_say_why() {
         chain.solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default()),
         Err(KinematicsError::NoAnalyticSolver { .. })
     ));
-    // A cobot with a slightly tilted elbow is outside the tolerance, and the reason gives the number.
-    let tilted = COBOT.replace(
-        r#"<origin xyz="0.694 0 0" rpy="0 0 0"/>"#,
-        r#"<origin xyz="0.694 0 0" rpy="0.00001 0 0"/>"#,
-    );
-    let kin = load(&tilted);
-    match &kin.default_chain().unwrap().ik() {
-        Solver::None { reason } => assert!(
-            reason.contains("axes 2 and 3 are not parallel") && reason.contains("1.000e-5"),
-            "{reason}"
-        ),
-        other => panic!("{other:?}"),
-    }
 }
 
 /// The cobot as Denavit–Hartenberg parameters `(d, a, α)` (θ offsets are zero): the

@@ -23,12 +23,13 @@
 //!
 //! The course's closed-form equations are the special case of this for its own frames.
 
-use std::f64::consts::PI;
 use std::fmt;
 
 use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 
-use super::subproblems::{sp1, sp3, sp4, RootTolerances, Roots};
+pub use super::branches::Singularity;
+use super::branches::{self, index_of_labels, label_table, Choices, LabelTable, RawSolution};
+use super::subproblems::{sp1, sp3, sp4, sp4_unit, RootTolerances, Roots};
 use super::BranchLabels;
 use crate::kinematics::geometry::{closest_points, line_angle, perpendicular_part, rodrigues as rotation};
 
@@ -44,41 +45,30 @@ pub struct Branch {
 }
 
 /// The eight branches' labels, in the canonical order (see [`Branch::index`]).
-static BRANCH_LABELS: [[(&str, &str); 3]; 8] = {
-    const fn labels(front: bool, wrist: bool, elbow: bool) -> [(&'static str, &'static str); 3] {
-        [
-            ("shoulder", if front { "front" } else { "back" }),
-            ("wrist", if wrist { "positive" } else { "negative" }),
-            ("elbow", if elbow { "positive" } else { "negative" }),
-        ]
-    }
-    [
-        labels(true, true, true),
-        labels(true, true, false),
-        labels(true, false, true),
-        labels(true, false, false),
-        labels(false, true, true),
-        labels(false, true, false),
-        labels(false, false, true),
-        labels(false, false, false),
-    ]
-};
+pub static BRANCH_LABELS: LabelTable = label_table([
+    ("shoulder", "front", "back"),
+    ("wrist", "positive", "negative"),
+    ("elbow", "positive", "negative"),
+]);
 
 impl Branch {
+    fn choices(self) -> Choices {
+        Choices([self.shoulder_front, self.wrist_positive, self.elbow_positive])
+    }
+
     /// Position in the canonical order: shoulder front before back, then wrist positive
     /// before negative, then elbow positive before negative (the course's order).
     pub fn index(self) -> usize {
-        usize::from(!self.shoulder_front) * 4
-            + usize::from(!self.wrist_positive) * 2
-            + usize::from(!self.elbow_positive)
+        self.choices().index()
     }
 
     /// The branch at `index` of the canonical order.
     pub fn from_index(index: usize) -> Branch {
+        let Choices([shoulder_front, wrist_positive, elbow_positive]) = Choices::from_index(index);
         Branch {
-            shoulder_front: index & 4 == 0,
-            wrist_positive: index & 2 == 0,
-            elbow_positive: index & 1 == 0,
+            shoulder_front,
+            wrist_positive,
+            elbow_positive,
         }
     }
 
@@ -89,32 +79,7 @@ impl Branch {
 
     /// The canonical index of labels made by [`Branch::labels`] (8 for others).
     pub fn index_of_labels(labels: BranchLabels) -> usize {
-        BRANCH_LABELS
-            .iter()
-            .position(|l| std::ptr::eq(l.as_slice(), labels) || l.as_slice() == labels)
-            .unwrap_or(BRANCH_LABELS.len())
-    }
-}
-
-/// A singular configuration of a solution.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Singularity {
-    /// The shoulder branches coincide, or the wrist centre is on axis 1 and q1 is free.
-    Shoulder,
-    /// Axes 4 and 6 are aligned (sin q5 = 0 for the course): q6 is free.
-    Wrist,
-    /// Full stretch or full fold: the elbow branches coincide.
-    Elbow,
-}
-
-impl Singularity {
-    /// The wire name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Singularity::Shoulder => "shoulder",
-            Singularity::Wrist => "wrist",
-            Singularity::Elbow => "elbow",
-        }
+        index_of_labels(&BRANCH_LABELS, labels)
     }
 }
 
@@ -274,68 +239,8 @@ impl fmt::Display for Absence {
     }
 }
 
-/// One solution of [`ThreeParallel::solve`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RawSolution {
-    /// Joint values in (−π, π], base to tip.
-    pub q: [f64; 6],
-    pub branch: Branch,
-    pub singular: Option<Singularity>,
-}
-
-/// Up to eight solutions, on the stack, in branch order, and why the others are absent.
-#[derive(Debug, Clone, Copy)]
-pub struct Solutions {
-    items: [RawSolution; 8],
-    len: usize,
-    /// Per branch (by [`Branch::index`]): why it is absent, when it is.
-    absent: [Option<Absence>; 8],
-}
-
-impl Solutions {
-    /// The solutions found.
-    pub fn as_slice(&self) -> &[RawSolution] {
-        &self.items[..self.len]
-    }
-
-    /// The absent branches, in canonical order, with the reason for each.
-    pub fn absent(&self) -> impl Iterator<Item = (Branch, Absence)> + '_ {
-        (0..8).filter_map(|i| {
-            let present = self.as_slice().iter().any(|s| s.branch.index() == i);
-            match self.absent[i] {
-                Some(a) if !present => Some((Branch::from_index(i), a)),
-                _ => None,
-            }
-        })
-    }
-
-    /// When there is no solution at all: the reason of the first absent branch.
-    pub fn unreachable(&self) -> Option<Absence> {
-        if self.len > 0 {
-            return None;
-        }
-        self.absent.iter().flatten().next().copied()
-    }
-
-    fn mark_absent(&mut self, shoulder: Option<bool>, wrist: Option<bool>, elbow: Option<bool>, why: Absence) {
-        for i in 0..8 {
-            let b = Branch::from_index(i);
-            let matches = shoulder.is_none_or(|s| s == b.shoulder_front)
-                && wrist.is_none_or(|w| w == b.wrist_positive)
-                && elbow.is_none_or(|e| e == b.elbow_positive);
-            if matches && self.absent[i].is_none() {
-                self.absent[i] = Some(why);
-            }
-        }
-    }
-
-    fn push(&mut self, s: RawSolution) {
-        if self.len < self.items.len() {
-            self.items[self.len] = s;
-            self.len += 1;
-        }
-    }
-}
+/// Up to eight solutions in branch order, and why the others are absent.
+pub type Solutions = branches::Solutions<Absence>;
 
 pub use crate::kinematics::geometry::wrap;
 
@@ -460,51 +365,15 @@ impl ThreeParallel {
     }
 
     /// The wrist angles: every q5 with `rot(h5, q5)·h6` at the angle from `h` that `y` has.
-    ///
-    /// Like subproblem 4, but the sine of the half-angle comes from `y`'s component normal to
-    /// `h` rather than from `1 − cos²`, so the roots stay exact at the wrist singularity.
     fn wrist_roots(&self, y: &Vector3<f64>, tol: &SolveTolerances) -> Roots {
-        let (k, p, h) = (&self.h5, &self.h6, &self.h);
-        let o = k * k.dot(p);
-        let p_perp = p - o;
-        let rho = p_perp.norm();
-        let h_perp = h - k * k.dot(h);
-        let eta = h_perp.norm();
-        let e1 = h_perp / eta;
-        let phi = e1.dot(&k.cross(&p_perp)).atan2(e1.dot(&p_perp));
-        let r = rho * eta;
-        let cos_alpha = (h.dot(y) - h.dot(&o)) / r;
-        if cos_alpha.abs() > 1.0 + tol.roots.clamp {
-            return Roots::None;
-        }
-        let cos_alpha = cos_alpha.clamp(-1.0, 1.0);
-        // ‖C⊥h‖² = ‖(o + ρ·cosα·e1)⊥h‖² + ρ²·sin²α for C = rot(k, φ ± α)·p, and ‖C⊥h‖ = ‖y⊥h‖.
-        let g = perpendicular_part(&(o + e1 * (rho * cos_alpha)), h);
-        let sin2 = (perpendicular_part(y, h).norm_squared() - g.norm_squared()) / (rho * rho);
-        let alpha = sin2.max(0.0).sqrt().atan2(cos_alpha);
-        if alpha <= tol.wrist_snap {
-            Roots::Double(phi)
-        } else if PI - alpha <= tol.wrist_snap {
-            Roots::Double(phi + PI)
-        } else {
-            Roots::Two(phi + alpha, phi - alpha)
-        }
+        sp4_unit(&self.h, &self.h5, &self.h6, y, tol.roots.clamp, tol.wrist_snap)
     }
 
     /// Every solution for the tip pose `target` (base frame), in branch order: shoulder
     /// front before back, then wrist positive before negative, then elbow positive before
     /// negative. Free joints at a singularity take `free_q1` and `free_q6`.
     pub fn solve(&self, target: &IsometryMatrix3<f64>, free_q1: f64, free_q6: f64, tol: &SolveTolerances) -> Solutions {
-        let empty = RawSolution {
-            q: [0.0; 6],
-            branch: Branch::default(),
-            singular: None,
-        };
-        let mut out = Solutions {
-            items: [empty; 8],
-            len: 0,
-            absent: [None; 8],
-        };
+        let mut out = Solutions::default();
         let r06 = target.rotation.matrix() * self.m_rotation_t;
         let w = target.translation.vector - self.p1 - r06 * self.pc_t;
 
@@ -519,7 +388,7 @@ impl ThreeParallel {
                     distance_m: perpendicular_part(&w, &self.h1).norm(),
                     offset_m: (self.d - along).abs() / h_off_axis1,
                 };
-                out.mark_absent(None, None, None, why);
+                out.mark_absent([None; 3], why);
                 return out;
             }
         };
@@ -534,7 +403,7 @@ impl ThreeParallel {
                 Roots::Two(a, b) => ([a, b], 2),
                 Roots::Double(a) => ([a, a], 1),
                 Roots::Any | Roots::None => {
-                    out.mark_absent(Some(front), None, None, Absence::WristUnreachable);
+                    out.mark_absent([Some(front), None, None], Absence::WristUnreachable);
                     continue;
                 }
             };
@@ -542,7 +411,7 @@ impl ThreeParallel {
             for &q5 in &q5_roots[..n5] {
                 let wrist_positive = (q5 - self.q5_singular).sin() >= 0.0;
                 if n5 == 1 {
-                    out.mark_absent(Some(front), Some(!wrist_positive), None, Absence::WristCoincides);
+                    out.mark_absent([Some(front), Some(!wrist_positive), None], Absence::WristCoincides);
                 }
                 let r5 = rotation(&self.h5, q5);
                 let r5t_h = r5.transpose() * self.h;
@@ -563,7 +432,7 @@ impl ThreeParallel {
                             min_m: self.reach.0,
                             max_m: self.reach.1,
                         };
-                        out.mark_absent(Some(front), Some(wrist_positive), None, why);
+                        out.mark_absent([Some(front), Some(wrist_positive), None], why);
                         continue;
                     }
                 };
@@ -571,9 +440,7 @@ impl ThreeParallel {
                     let elbow_positive = (q3 - self.q3_straight).sin() >= 0.0;
                     if n3 == 1 {
                         out.mark_absent(
-                            Some(front),
-                            Some(wrist_positive),
-                            Some(!elbow_positive),
+                            [Some(front), Some(wrist_positive), Some(!elbow_positive)],
                             Absence::ElbowCoincides,
                         );
                     }
@@ -595,26 +462,22 @@ impl ThreeParallel {
                         wrist_positive,
                         elbow_positive,
                     };
-                    out.push(RawSolution { q, branch, singular });
+                    out.push(RawSolution {
+                        q,
+                        branch: branch.choices(),
+                        singular,
+                    });
                 }
             }
         }
         if shoulder_singular == 1 {
             for front in [true, false] {
                 if !fronts_seen[usize::from(front)] {
-                    out.mark_absent(Some(front), None, None, Absence::ShoulderCoincides);
+                    out.mark_absent([Some(front), None, None], Absence::ShoulderCoincides);
                 }
             }
         }
-        // Branch order; at most eight items, so an insertion sort.
-        let key = |s: &RawSolution| s.branch.index();
-        for i in 1..out.len {
-            let mut j = i;
-            while j > 0 && key(&out.items[j - 1]) > key(&out.items[j]) {
-                out.items.swap(j - 1, j);
-                j -= 1;
-            }
-        }
+        out.sort();
         out
     }
 }

@@ -1,0 +1,188 @@
+//! What the closed-form families share: eight branches named by three binary choices,
+//! solutions on the stack in branch order, and the reason each absent branch is absent.
+//!
+//! A family names its three choices (e.g. shoulder front/back, wrist, elbow); branch `i` of
+//! the canonical order takes the first value of choice `k` when bit `2 − k` of `i` is 0, so
+//! the order is the first choice's first value before its second, then the second choice's,
+//! then the third's.
+
+use super::BranchLabels;
+
+/// The wire labels of the eight branches of a family, in the canonical order.
+pub type LabelTable = [[(&'static str, &'static str); 3]; 8];
+
+/// The label table of a family whose choices are `(label, first value, second value)`.
+pub const fn label_table(choices: [(&'static str, &'static str, &'static str); 3]) -> LabelTable {
+    let mut table = [[("", ""); 3]; 8];
+    let mut i = 0;
+    while i < 8 {
+        let mut k = 0;
+        while k < 3 {
+            let (label, first, second) = choices[k];
+            table[i][k] = (label, if i & (4 >> k) == 0 { first } else { second });
+            k += 1;
+        }
+        i += 1;
+    }
+    table
+}
+
+/// A branch as its three choices, `true` for each choice's first value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Choices(pub [bool; 3]);
+
+impl Choices {
+    /// Position in the canonical order.
+    pub fn index(self) -> usize {
+        let [a, b, c] = self.0;
+        usize::from(!a) * 4 + usize::from(!b) * 2 + usize::from(!c)
+    }
+
+    /// The branch at `index` of the canonical order.
+    pub fn from_index(index: usize) -> Choices {
+        Choices([index & 4 == 0, index & 2 == 0, index & 1 == 0])
+    }
+}
+
+/// The canonical index of `labels` in `table` (8 for labels not in it).
+pub fn index_of_labels(table: &LabelTable, labels: BranchLabels) -> usize {
+    table
+        .iter()
+        .position(|l| std::ptr::eq(l.as_slice(), labels) || l.as_slice() == labels)
+        .unwrap_or(table.len())
+}
+
+/// A singular configuration of a solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Singularity {
+    /// The shoulder branches coincide, or the wrist centre is on axis 1 and q1 is free.
+    Shoulder,
+    /// The wrist's first and last axes are aligned: their angles are free up to a sum.
+    Wrist,
+    /// Full stretch or full fold: the elbow branches coincide.
+    Elbow,
+}
+
+impl Singularity {
+    /// The wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Singularity::Shoulder => "shoulder",
+            Singularity::Wrist => "wrist",
+            Singularity::Elbow => "elbow",
+        }
+    }
+}
+
+/// One closed-form solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawSolution {
+    /// Joint values in (−π, π], base to tip.
+    pub q: [f64; 6],
+    pub branch: Choices,
+    pub singular: Option<Singularity>,
+}
+
+/// Up to eight solutions, on the stack, and why the other branches are absent.
+#[derive(Debug, Clone, Copy)]
+pub struct Solutions<A> {
+    items: [RawSolution; 8],
+    len: usize,
+    /// Per branch (by [`Choices::index`]): why it is absent, when it is.
+    absent: [Option<A>; 8],
+}
+
+impl<A: Copy> Default for Solutions<A> {
+    fn default() -> Self {
+        let empty = RawSolution {
+            q: [0.0; 6],
+            branch: Choices::default(),
+            singular: None,
+        };
+        Solutions {
+            items: [empty; 8],
+            len: 0,
+            absent: [None; 8],
+        }
+    }
+}
+
+impl<A: Copy> Solutions<A> {
+    /// The solutions found.
+    pub fn as_slice(&self) -> &[RawSolution] {
+        &self.items[..self.len]
+    }
+
+    /// The absent branches, in canonical order, with the reason for each.
+    pub fn absent(&self) -> impl Iterator<Item = (Choices, A)> + '_ {
+        (0..8).filter_map(|i| {
+            let present = self.as_slice().iter().any(|s| s.branch.index() == i);
+            match self.absent[i] {
+                Some(a) if !present => Some((Choices::from_index(i), a)),
+                _ => None,
+            }
+        })
+    }
+
+    /// When there is no solution at all: the reason of the first absent branch.
+    pub fn unreachable(&self) -> Option<A> {
+        if self.len > 0 {
+            return None;
+        }
+        self.absent.iter().flatten().next().copied()
+    }
+
+    /// Marks every branch that matches the given choices (`None` matches both values) as
+    /// absent for `why`, unless a reason is already recorded.
+    pub fn mark_absent(&mut self, choices: [Option<bool>; 3], why: A) {
+        for i in 0..8 {
+            let b = Choices::from_index(i).0;
+            let matches = (0..3).all(|k| choices[k].is_none_or(|c| c == b[k]));
+            if matches && self.absent[i].is_none() {
+                self.absent[i] = Some(why);
+            }
+        }
+    }
+
+    /// Adds a solution (beyond eight, it is dropped).
+    pub fn push(&mut self, s: RawSolution) {
+        if self.len < self.items.len() {
+            self.items[self.len] = s;
+            self.len += 1;
+        }
+    }
+
+    /// Puts the solutions in branch order (stable).
+    pub fn sort(&mut self) {
+        // At most eight items, so an insertion sort.
+        let key = |s: &RawSolution| s.branch.index();
+        for i in 1..self.len {
+            let mut j = i;
+            while j > 0 && key(&self.items[j - 1]) > key(&self.items[j]) {
+                self.items.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_follows_the_index() {
+        const T: LabelTable = label_table([("a", "a1", "a2"), ("b", "b1", "b2"), ("c", "c1", "c2")]);
+        assert_eq!(T[0], [("a", "a1"), ("b", "b1"), ("c", "c1")]);
+        assert_eq!(T[1], [("a", "a1"), ("b", "b1"), ("c", "c2")]);
+        assert_eq!(T[6], [("a", "a2"), ("b", "b2"), ("c", "c1")]);
+        for (i, labels) in T.iter().enumerate() {
+            assert_eq!(Choices::from_index(i).index(), i);
+            let c = Choices::from_index(i).0;
+            for (k, (_, value)) in labels.iter().enumerate() {
+                assert_eq!(value.ends_with('1'), c[k]);
+            }
+            assert_eq!(index_of_labels(&T, labels), i);
+        }
+    }
+}
