@@ -10,6 +10,8 @@
 
 pub mod cache;
 pub mod chain;
+#[cfg(test)]
+mod fixtures_tests;
 pub mod fk;
 pub mod geometry;
 pub mod ik;
