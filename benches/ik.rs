@@ -1,5 +1,5 @@
-//! Inverse kinematics per call: all eight solutions of the course cobot and of UR5, and the
-//! numeric solver's first solution on Panda (`numeric/panda_first`: 1,000 targets from FK of
+//! Inverse kinematics per call: all eight solutions of the course cobot, UR5 and the IRB 120
+//! (spherical wrist), and the numeric solver's first solution on Panda (`numeric/panda_first`: 1,000 targets from FK of
 //! configurations drawn within the limits, cycled; the setup prints the success rate and the
 //! median and p99 latency over them).
 //!
@@ -64,6 +64,30 @@ fn bench_ik(c: &mut Criterion) {
             })
         });
     }
+    // The spherical wrist (axes 2 ∥ 3, the OPW layout): IRB 120.
+    let irb120 = load(
+        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/irb120.urdf")).expect("fixture"),
+    );
+    let chain = irb120.chain(Some("base_link"), Some("tool0")).expect("chain");
+    let Solver::SphericalWrist(solver) = chain.ik() else {
+        panic!("irb120: not a spherical wrist")
+    };
+    let options = IkOptions::default();
+    let target = [[0.3, 0.2, -0.4, 0.5, 0.7, 0.6], [0.5, -0.3, 0.2, 1.0, -0.8, 0.3]]
+        .iter()
+        .map(|q| chain.tip_pose(q))
+        .find(|t| solver.solve(t, None, &options.tolerances).as_slice().len() == 8)
+        .expect("a pose with eight solutions");
+    group.bench_function("irb120_base_link_tool0/raw_all8", |b| {
+        b.iter(|| solver.solve(black_box(&target), None, &options.tolerances))
+    });
+    group.bench_function("irb120_base_link_tool0/solve_all8_with_residual", |b| {
+        b.iter(|| {
+            chain
+                .solve_ik(black_box(&target), None, LimitsMode::Flag, &options)
+                .expect("solvable")
+        })
+    });
     group.finish();
 }
 

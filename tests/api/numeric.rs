@@ -201,3 +201,105 @@ async fn position_only_targets_are_solved_numerically() {
     assert!(problem["detail"].as_str().unwrap().contains("position-only"));
     app.stop().await;
 }
+
+/// Every URDF fixture, every candidate tip (the chain from the root): IK of FK poses gets
+/// solutions by the method the summary announces, each reproducing its pose to 1e-9; where a
+/// closed form applies, the numeric solver's solutions belong to the closed-form set.
+#[tokio::test]
+async fn every_chain_of_every_fixture_is_solved() {
+    let (app, _dir) = spawn_app().await;
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures");
+    let mut files: Vec<String> = [
+        "ur5_robot.urdf",
+        "panda.urdf",
+        "irb120.urdf",
+        "irb120_reframed.urdf",
+        "puma560.urdf",
+        "kuka_kr6r900sixx.urdf",
+    ]
+    .iter()
+    .map(|f| f.to_string())
+    .collect();
+    let mut stack = vec![format!("{root}/example-robot-data/robots")];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path.display().to_string());
+            } else if path.extension().is_some_and(|e| e == "urdf") {
+                files.push(
+                    path.strip_prefix(root)
+                        .unwrap()
+                        .display()
+                        .to_string()
+                        .trim_start_matches('/')
+                        .to_string(),
+                );
+            }
+        }
+    }
+    files.sort();
+    assert!(files.len() >= 70, "{} files", files.len());
+    let mut rng = Lcg(7);
+    let (mut chains, mut analytic, mut refused) = (0, 0, Vec::new());
+    for file in &files {
+        let response = app.post_urdf(fixture(file)).await;
+        if !response.status().is_success() {
+            refused.push(file.clone());
+            continue;
+        }
+        let summary: Value = response.json().await.unwrap();
+        let id = summary["id"].as_str().unwrap();
+        for tip in summary["candidate_tips"].as_array().unwrap() {
+            let Some(method) = tip["ik"].as_str() else { continue };
+            let chain = json!({"robot": id, "tip": tip["link"]});
+            let solved = round_trips(&app, chain.clone(), None, method, 2, &mut rng).await;
+            assert_eq!(solved, 2, "{file}: {chain}: solved {solved} of 2");
+            chains += 1;
+            if method == "analytic" {
+                analytic += 1;
+                let solved = round_trips(&app, chain.clone(), Some("numeric"), "numeric", 1, &mut rng).await;
+                assert_eq!(solved, 1, "{file}: {chain}: numeric");
+                numeric_within_closed_form(&app, &chain, &mut rng).await;
+            }
+        }
+    }
+    eprintln!(
+        "{} files, {chains} chains ({analytic} analytic), refused: {refused:?}",
+        files.len()
+    );
+    // The one file without a robot name is refused, with a 4xx (tested elsewhere).
+    assert!(refused.len() <= 1, "refused: {refused:?}");
+    assert!(chains >= 100 && analytic >= 10, "{chains} chains, {analytic} analytic");
+    app.stop().await;
+}
+
+/// For one FK pose of `chain`: every numeric solution is in the closed-form set (modulo 2π).
+async fn numeric_within_closed_form(app: &TestApp, chain: &Value, rng: &mut Lcg) {
+    let mut names = chain.clone();
+    names["qs"] = json!([]);
+    let dof = app.post_json("/fk", &names).await.json::<Value>().await.unwrap()["joints"]
+        .as_array()
+        .unwrap()
+        .len();
+    let q: Vec<f64> = (0..dof).map(|_| rng.uniform(-1.5, 1.5)).collect();
+    let mut fk = chain.clone();
+    fk["q"] = json!(q);
+    let pose = app.post_json("/fk", &fk).await.json::<Value>().await.unwrap()["pose"].clone();
+    let mut ik = chain.clone();
+    ik["target"] = pose;
+    let closed: Value = app.post_json("/ik", &ik).await.json().await.unwrap();
+    ik["method"] = json!("numeric");
+    let numeric: Value = app.post_json("/ik", &ik).await.json().await.unwrap();
+    let wrap = |x: f64| (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let closed = closed["solutions"].as_array().unwrap();
+    for s in numeric["solutions"].as_array().unwrap() {
+        let found = closed
+            .iter()
+            .any(|c| (0..dof).all(|i| wrap(c[i].as_f64().unwrap() - s[i].as_f64().unwrap()).abs() < 1e-6));
+        assert!(
+            found,
+            "{chain}: numeric solution {s} is not in the closed-form set {closed:?}"
+        );
+    }
+}

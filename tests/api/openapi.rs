@@ -51,3 +51,33 @@ async fn swagger_ui_is_served_without_external_assets() {
     }
     app.stop().await;
 }
+
+/// The worked examples of `POST /ik` in the spec (one per family) run as written, once the
+/// fixtures they name are uploaded, and answer with the family they announce.
+#[tokio::test]
+async fn the_ik_examples_in_the_spec_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = urdfkin::app::Config::with_data_dir(dir.path());
+    config.ik_time_budget_ms = 60_000;
+    let app = crate::helpers::spawn_app_with(config).await;
+    for file in ["irb120.urdf", "panda.urdf"] {
+        assert!(app.post_urdf(crate::helpers::fixture(file)).await.status().is_success());
+    }
+    let spec: Value = app.get("/openapi.json").await.json().await.unwrap();
+    let examples = spec["paths"]["/ik"]["post"]["requestBody"]["content"]["application/json"]["examples"]
+        .as_object()
+        .expect("examples of POST /ik");
+    assert!(examples.len() >= 4);
+    for (name, example) in examples {
+        let answer: Value = app.post_json("/ik", &example["value"]).await.json().await.unwrap();
+        let solutions = answer["solutions"].as_array().unwrap_or_else(|| panic!("{name}: {answer}"));
+        assert!(!solutions.is_empty(), "{name}: {answer}");
+        let summary = example["summary"].as_str().unwrap();
+        let named = match answer["family"].as_str() {
+            Some(family) => summary.contains(family),
+            None => summary.contains("numeric"),
+        };
+        assert!(named, "{name}: the summary does not name {}: {summary}", answer["family"]);
+    }
+    app.stop().await;
+}

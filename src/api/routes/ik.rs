@@ -129,7 +129,22 @@ fn solve_one(
 /// target is a `200` with no solutions and a `reason`. In a batch each target is answered on
 /// its own, a bad one with its own problem.
 #[utoipa::path(post, path = "/ik", operation_id = "solve_ik", tag = "kinematics",
-    request_body(content = IkRequest, content_type = "application/json"),
+    request_body(content = IkRequest, content_type = "application/json", examples(
+        ("ur_style_course_cobot" = (
+            summary = "UR-style arm (closed form, family three_parallel_two_intersecting): the course's 4×4 gives its 8×6 table",
+            value = json!({"target": [[0.2674, -0.5970, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0, 0, 0, 1]]}))),
+        ("spherical_wrist_irb120" = (
+            summary = "Spherical-wrist arm (closed form, spherical_wrist_two_parallel): ABB IRB 120, 8 solutions labelled shoulder/elbow/wrist",
+            description = "`robot` is the id that `POST /robots` answers for the IRB 120's URDF (the project's `tests/fixtures/irb120.urdf` gives this one); the default chain is world → tool0.",
+            value = json!({"robot": "6b789e09446a6af2", "target": {"position": [0.3734, 0.1388, 0.6543], "rpy": [2.0, 0.4, 2.4]}}))),
+        ("numeric_panda" = (
+            summary = "7-joint arm (numeric): Franka Panda, up to 4 solutions nearest to the seed",
+            description = "`robot` is the id of `tests/fixtures/panda.urdf` after `POST /robots`; `method` may be left out (`auto` picks numeric for 7 joints).",
+            value = json!({"robot": "63792d2679f22c4e", "tip": "panda_hand_tcp", "target": {"position": [0.4, 0.1, 0.5], "quaternion": {"w": 0, "x": 1, "y": 0, "z": 0}}, "max_solutions": 4}))),
+        ("position_only" = (
+            summary = "Position only (numeric, orientation free): any arm, here the course cobot",
+            value = json!({"target": {"position": [0.5, 0.2, 0.6]}}))),
+    )),
     responses(
         (status = 200, description = "Every solution (possibly none, with a `reason`)", body = IkResponse),
         (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),

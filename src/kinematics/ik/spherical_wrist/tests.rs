@@ -141,6 +141,24 @@ fn solve(chain: &Chain, target: &IsometryMatrix3<f64>, seed: Option<&[f64]>) -> 
 fn cases() -> Vec<(&'static str, RobotKinematics, &'static str, &'static str)> {
     vec![
         ("irb120", irb120(), "base_link", "link_6"),
+        (
+            "irb120_reframed",
+            testing::load("tests/fixtures/irb120_reframed.urdf"),
+            "world",
+            "tool0",
+        ),
+        (
+            "puma560",
+            testing::load("tests/fixtures/puma560.urdf"),
+            "base_link",
+            "tool0",
+        ),
+        (
+            "kuka_kr6r900sixx",
+            testing::load("tests/fixtures/kuka_kr6r900sixx.urdf"),
+            "base_link",
+            "tool0",
+        ),
         ("two_parallel", two_parallel(), "world", "tool0"),
         ("two_intersecting", two_intersecting(), "world", "tool0"),
         ("general", general(), "world", "tool0"),
@@ -152,10 +170,15 @@ fn each_layout_is_detected_as_its_family() {
     let want = [
         FAMILY_TWO_PARALLEL,
         FAMILY_TWO_PARALLEL,
+        FAMILY_TWO_PARALLEL,
+        FAMILY_TWO_PARALLEL,
+        FAMILY_TWO_PARALLEL,
         FAMILY_TWO_INTERSECTING,
         FAMILY_GENERAL,
     ];
-    for ((name, kin, base, tip), family) in cases().into_iter().zip(want) {
+    let cases = cases();
+    assert_eq!(cases.len(), want.len());
+    for ((name, kin, base, tip), family) in cases.into_iter().zip(want) {
         let chain = kin.chain(Some(base), Some(tip)).unwrap();
         assert_eq!(chain.ik().family(), Some(family), "{name}");
         assert_eq!(chain.ik().method(), Some("analytic"), "{name}");
