@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Benchmarks urdfkin's closed-form IK against the ik-geo crate in one run, so the ratio is
+# Benchmarks urdfkin's closed-form IK against ik-geo and rs-opw-kinematics in one run, so the ratio is
 # measured on the same machine. ik-geo builds nlopt, which needs cmake: install it if missing.
 set -euo pipefail
 cd "$(dirname "$0")"
