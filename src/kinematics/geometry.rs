@@ -8,6 +8,10 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 /// Angle in (−π, π].
 #[inline]
 pub fn wrap(x: f64) -> f64 {
+    // Most angles (from atan2, or one step from it) are already in range: skip the division.
+    if -PI < x && x <= PI {
+        return x;
+    }
     let y = x.rem_euclid(TAU);
     if y > PI {
         y - TAU

@@ -28,7 +28,7 @@ use std::fmt;
 use nalgebra::{IsometryMatrix3, Matrix2, Matrix3, Vector2, Vector3};
 
 use super::branches::{self, index_of_labels, label_table, Choices, LabelTable, RawSolution, Singularity};
-use super::subproblems::{sp1, sp2, sp3, sp4, sp4_unit, Roots, Sp2Roots, TrigQuadratic};
+use super::subproblems::{rotate, sp1, sp2, sp3, sp4, sp4_unit, Roots, Sp2Roots, TrigQuadratic};
 use super::three_parallel::{DetectTolerances, SolveTolerances};
 use super::{BranchLabels, ZeroAxes};
 use crate::kinematics::geometry::{closest_points, line_angle, perpendicular_part, rodrigues as rotation, wrap};
@@ -218,10 +218,12 @@ impl fmt::Display for Absence {
 /// Up to eight solutions in branch order, and why the others are absent.
 pub type Solutions = branches::Solutions<Absence>;
 
-/// One position solution: joints 1–3 and the shoulder and elbow choices.
+/// One position solution: joints 1–3, their rotation `R_1·R_2·R_3`, and the shoulder and
+/// elbow choices.
 #[derive(Debug, Clone, Copy)]
 struct Arm {
     q: [f64; 3],
+    r03: Matrix3<f64>,
     shoulder_front: bool,
     elbow_up: bool,
     singular: Option<Singularity>,
@@ -391,16 +393,19 @@ impl SphericalWrist {
         self.q3_straight
     }
 
-    fn x(&self, q3: f64) -> Vector3<f64> {
-        self.p23 + rotation(&self.h[2], q3) * self.p3c
+    /// `x(q3) = p_23 + R_3·p_3c` and `R_3`.
+    fn x(&self, q3: f64) -> (Vector3<f64>, Matrix3<f64>) {
+        let r3 = rotation(&self.h[2], q3);
+        (self.p23 + r3 * self.p3c, r3)
     }
 
     fn elbow_up(&self, q3: f64) -> bool {
         self.elbow_sign * (q3 - self.q3_straight).sin() >= 0.0
     }
 
-    fn shoulder_front(&self, q1: f64, w: &Vector3<f64>) -> bool {
-        self.front.dot(&(rotation(&self.h[0], q1).transpose() * w)) >= 0.0
+    /// `r1t_w = R_1ᵀ·w`.
+    fn shoulder_front(&self, r1t_w: &Vector3<f64>) -> bool {
+        self.front.dot(r1t_w) >= 0.0
     }
 
     fn elbow_out_of_reach(&self, distance_m: f64) -> Absence {
@@ -415,6 +420,7 @@ impl SphericalWrist {
     fn arms(&self, w: &Vector3<f64>, free_q1: f64, tol: &SolveTolerances, out: &mut Solutions) -> ([Arm; 4], usize) {
         let mut arms = [Arm {
             q: [0.0; 3],
+            r03: Matrix3::identity(),
             shoulder_front: true,
             elbow_up: true,
             singular: None,
@@ -448,9 +454,11 @@ impl SphericalWrist {
                 };
                 let mut fronts = [false; 2];
                 for &q1 in &q1_roots[..count] {
-                    let front = self.shoulder_front(q1, w);
+                    let r1 = rotation(h1, q1);
+                    let r1t_w = r1.transpose() * w;
+                    let front = self.shoulder_front(&r1t_w);
                     fronts[usize::from(front)] = true;
-                    let u = rotation(h1, q1).transpose() * w - self.p12;
+                    let u = r1t_w - self.p12;
                     let (q3_roots, n3) = match sp3(h3, &self.p3c, &(-self.p23), u.norm_squared(), &tol.roots) {
                         Roots::Two(a, b) => ([a, b], 2),
                         Roots::Double(a) => ([a, a], 1),
@@ -464,9 +472,11 @@ impl SphericalWrist {
                         if n3 == 1 {
                             out.mark_absent([Some(front), Some(!up), None], Absence::ElbowCoincides);
                         }
-                        let q2 = sp1(h2, &self.x(q3), &u, 1e-12).unwrap_or(0.0);
+                        let (x, r3) = self.x(q3);
+                        let q2 = sp1(h2, &x, &u, 1e-12).unwrap_or(0.0);
                         push(Arm {
                             q: [q1, q2, q3],
+                            r03: r1 * rotation(h2, q2) * r3,
                             shoulder_front: front,
                             elbow_up: up,
                             singular: if count == 1 {
@@ -501,7 +511,7 @@ impl SphericalWrist {
                     if n3 == 1 {
                         out.mark_absent([None, Some(!up), None], Absence::ElbowCoincides);
                     }
-                    let x = self.x(q3);
+                    let (x, r3) = self.x(q3);
                     // rot(h2, q2)·x = rot(h1, −q1)·w.
                     let (pairs, count) = match sp2(h1, w, h2, &x, &tol.roots) {
                         Sp2Roots::Two(a, b) => ([a, b], 2),
@@ -514,11 +524,14 @@ impl SphericalWrist {
                     let mut fronts = [false; 2];
                     for &(minus_q1, q2) in &pairs[..count] {
                         let q1 = minus_q1.map_or(free_q1, |a| -a);
-                        let front = self.shoulder_front(q1, w);
+                        let q2 = q2.unwrap_or(0.0);
+                        let r1 = rotation(h1, q1);
+                        let front = self.shoulder_front(&(r1.transpose() * w));
                         fronts[usize::from(front)] = true;
                         let shoulder_singular = count == 1 || minus_q1.is_none();
                         push(Arm {
-                            q: [q1, q2.unwrap_or(0.0), q3],
+                            q: [q1, q2, q3],
+                            r03: r1 * rotation(h2, q2) * r3,
                             shoulder_front: front,
                             elbow_up: up,
                             singular: if shoulder_singular {
@@ -564,11 +577,15 @@ impl SphericalWrist {
                     let (s1, c1) = q1.sin_cos();
                     let unit = a + b * c1 + c * s1;
                     let q3 = unit.y.atan2(unit.x);
-                    let u = rotation(h1, q1).transpose() * w - self.p12;
-                    let q2 = sp1(h2, &self.x(q3), &u, 1e-12).unwrap_or(0.0);
+                    let r1 = rotation(h1, q1);
+                    let r1t_w = r1.transpose() * w;
+                    let u = r1t_w - self.p12;
+                    let (x, r3) = self.x(q3);
+                    let q2 = sp1(h2, &x, &u, 1e-12).unwrap_or(0.0);
                     push(Arm {
                         q: [q1, q2, q3],
-                        shoulder_front: self.shoulder_front(q1, w),
+                        r03: r1 * rotation(h2, q2) * r3,
+                        shoulder_front: self.shoulder_front(&r1t_w),
                         elbow_up: self.elbow_up(q3),
                         singular: None,
                     });
@@ -586,16 +603,16 @@ impl SphericalWrist {
     /// nearest to the seed at the wrist, q4 = 0 without a seed).
     pub fn solve(&self, target: &IsometryMatrix3<f64>, seed: Option<&[f64]>, tol: &SolveTolerances) -> Solutions {
         let mut out = Solutions::default();
-        let [h1, h2, h3, h4, h5, h6] = &self.h;
+        let [_, _, _, h4, h5, h6] = &self.h;
         let r06 = target.rotation.matrix() * self.m_rotation_t;
         let w = target.translation.vector - self.p1 - r06 * self.pc_t;
         let free_q1 = seed.map_or(0.0, |s| wrap(s[0]));
         let (arms, count) = self.arms(&w, free_q1, tol, &mut out);
         for arm in &arms[..count] {
             let [q1, q2, q3] = arm.q;
-            let r03 = rotation(h1, q1) * rotation(h2, q2) * rotation(h3, q3);
-            let wrist = r03.transpose() * r06;
+            let wrist = arm.r03.transpose() * r06;
             let y = wrist * h6;
+            let wn6 = wrist * self.n6;
             let (q5_roots, n5) = match sp4_unit(h4, h5, h6, &y, tol.roots.clamp, tol.wrist_snap) {
                 Roots::Two(a, b) => ([a, b], 2),
                 Roots::Double(a) => ([a, a], 1),
@@ -619,17 +636,18 @@ impl SphericalWrist {
                 }
                 let r5 = rotation(h5, q5);
                 let v5 = r5 * h6;
+                // R_6·n6 = R_5ᵀ·R_4ᵀ·W·n6.
+                let q6_for = |q4: f64| {
+                    let turned = r5.transpose() * rotate(h4, -q4, &wn6);
+                    sp1(h6, &self.n6, &turned, 1e-12).unwrap_or(0.0)
+                };
                 let (q4, q6, wrist_singular) = match sp1(h4, &v5, &y, tol.singular) {
-                    Some(q4) => {
-                        let r6 = r5.transpose() * rotation(h4, q4).transpose() * wrist;
-                        (q4, sp1(h6, &self.n6, &(r6 * self.n6), 1e-12).unwrap_or(0.0), false)
-                    }
+                    Some(q4) => (q4, q6_for(q4), false),
                     None => {
                         // Axes 4 and 6 aligned: only q4 + σ·q6 is fixed (σ = ±1 as they point
                         // the same way or not); move both equally toward the seed.
                         let q4_seed = seed.map_or(0.0, |s| s[3]);
-                        let r6 = r5.transpose() * rotation(h4, q4_seed).transpose() * wrist;
-                        let q6 = sp1(h6, &self.n6, &(r6 * self.n6), 1e-12).unwrap_or(0.0);
+                        let q6 = q6_for(q4_seed);
                         match seed {
                             Some(s) => {
                                 let sigma = h4.dot(&v5).signum();
