@@ -70,14 +70,20 @@ async fn the_ik_examples_in_the_spec_work() {
     assert!(examples.len() >= 4);
     for (name, example) in examples {
         let answer: Value = app.post_json("/ik", &example["value"]).await.json().await.unwrap();
-        let solutions = answer["solutions"].as_array().unwrap_or_else(|| panic!("{name}: {answer}"));
+        let solutions = answer["solutions"]
+            .as_array()
+            .unwrap_or_else(|| panic!("{name}: {answer}"));
         assert!(!solutions.is_empty(), "{name}: {answer}");
         let summary = example["summary"].as_str().unwrap();
         let named = match answer["family"].as_str() {
             Some(family) => summary.contains(family),
             None => summary.contains("numeric"),
         };
-        assert!(named, "{name}: the summary does not name {}: {summary}", answer["family"]);
+        assert!(
+            named,
+            "{name}: the summary does not name {}: {summary}",
+            answer["family"]
+        );
     }
     app.stop().await;
 }

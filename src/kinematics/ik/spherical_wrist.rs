@@ -28,7 +28,9 @@ use std::fmt;
 use nalgebra::{IsometryMatrix3, Matrix2, Matrix3, Vector2, Vector3};
 
 use super::branches::{self, index_of_labels, label_table, Choices, LabelTable, RawSolution, Singularity};
-use super::subproblems::{rotate, sp1, sp2, sp3, sp4, sp4_unit, Roots, Sp2Roots, TrigQuadratic};
+use super::subproblems::{
+    sp1, sp1_angle, sp2, sp3_angle, sp4_angle, sp4_unit_angle, Angle, AngleRoots, Sp2Roots, TrigQuadratic,
+};
 use super::three_parallel::{DetectTolerances, SolveTolerances};
 use super::{BranchLabels, ZeroAxes};
 use crate::kinematics::geometry::{closest_points, line_angle, perpendicular_part, rodrigues as rotation, wrap};
@@ -125,10 +127,10 @@ pub struct SphericalWrist {
     n6: Vector3<f64>,
     /// The wrist centre lies toward `front` (normal to axes 1 and 2) on the front branch.
     front: Vector3<f64>,
-    q3_straight: f64,
+    q3_straight: Angle,
     /// The sign of `sin(q3 − q3_straight)` on the elbow-up branch.
     elbow_sign: f64,
-    q5_singular: f64,
+    q5_singular: Angle,
     /// Least and greatest `‖x(q3)‖`: the distance from the point on axis 2 to the wrist centre.
     reach: (f64, f64),
     /// How close the URDF is to a spherical wrist.
@@ -363,9 +365,9 @@ impl SphericalWrist {
             m_rotation_t: m.rotation.matrix().transpose(),
             n6,
             front,
-            q3_straight,
+            q3_straight: Angle::new(q3_straight),
             elbow_sign,
-            q5_singular,
+            q5_singular: Angle::new(q5_singular),
             reach,
             checks: WristChecks {
                 distance_4_5_m: distance_4_5,
@@ -385,22 +387,22 @@ impl SphericalWrist {
 
     /// The q5 of the wrist singularity (axes 4 and 6 aligned) nearest to zero.
     pub fn wrist_singular_q5(&self) -> f64 {
-        self.q5_singular
+        self.q5_singular.theta
     }
 
     /// The q3 at which the upper arm and forearm are aligned.
     pub fn elbow_straight_q3(&self) -> f64 {
-        self.q3_straight
+        self.q3_straight.theta
     }
 
     /// `x(q3) = p_23 + R_3·p_3c` and `R_3`.
-    fn x(&self, q3: f64) -> (Vector3<f64>, Matrix3<f64>) {
-        let r3 = rotation(&self.h[2], q3);
+    fn x(&self, q3: &Angle) -> (Vector3<f64>, Matrix3<f64>) {
+        let r3 = q3.rotation(&self.h[2]);
         (self.p23 + r3 * self.p3c, r3)
     }
 
-    fn elbow_up(&self, q3: f64) -> bool {
-        self.elbow_sign * (q3 - self.q3_straight).sin() >= 0.0
+    fn elbow_up(&self, q3: &Angle) -> bool {
+        self.elbow_sign * q3.sin_minus(&self.q3_straight) >= 0.0
     }
 
     /// `r1t_w = R_1ᵀ·w`.
@@ -413,6 +415,24 @@ impl SphericalWrist {
             distance_m,
             min_m: self.reach.0,
             max_m: self.reach.1,
+        }
+    }
+
+    /// The arm of `(q1, q2, q3)`, with `R_1` and `R_3` given.
+    fn arm(
+        &self,
+        (q1, r1): (Angle, Matrix3<f64>),
+        q2: Angle,
+        (q3, r3): (Angle, Matrix3<f64>),
+        front: bool,
+        singular: Option<Singularity>,
+    ) -> Arm {
+        Arm {
+            q: [q1.theta, q2.theta, q3.theta],
+            r03: r1 * q2.rotation(&self.h[1]) * r3,
+            shoulder_front: front,
+            elbow_up: self.elbow_up(&q3),
+            singular,
         }
     }
 
@@ -432,14 +452,15 @@ impl SphericalWrist {
                 n += 1;
             }
         };
+        let zero = Angle::new(0.0);
         let [h1, h2, h3, ..] = &self.h;
         match &self.position {
             Position::TwoParallel { d } => {
-                let (q1_roots, count) = match sp4(w, h1, h2, *d, &tol.roots) {
-                    Roots::Two(a, b) => ([a, b], 2),
-                    Roots::Double(a) => ([a, a], 1),
-                    Roots::Any => ([free_q1, free_q1], 1),
-                    Roots::None => {
+                let (q1_roots, count) = match sp4_angle(w, h1, h2, *d, &tol.roots) {
+                    AngleRoots::Two(a, b) => ([a, b], 2),
+                    AngleRoots::Double(a) => ([a, a], 1),
+                    AngleRoots::Any => ([Angle::new(free_q1); 2], 1),
+                    AngleRoots::None => {
                         let h_off_axis1 = perpendicular_part(h2, h1).norm();
                         let along = h2.dot(h1) * h1.dot(w);
                         out.mark_absent(
@@ -454,39 +475,31 @@ impl SphericalWrist {
                 };
                 let mut fronts = [false; 2];
                 for &q1 in &q1_roots[..count] {
-                    let r1 = rotation(h1, q1);
+                    let r1 = q1.rotation(h1);
                     let r1t_w = r1.transpose() * w;
                     let front = self.shoulder_front(&r1t_w);
                     fronts[usize::from(front)] = true;
                     let u = r1t_w - self.p12;
-                    let (q3_roots, n3) = match sp3(h3, &self.p3c, &(-self.p23), u.norm_squared(), &tol.roots) {
-                        Roots::Two(a, b) => ([a, b], 2),
-                        Roots::Double(a) => ([a, a], 1),
-                        Roots::Any | Roots::None => {
+                    let (q3_roots, n3) = match sp3_angle(h3, &self.p3c, &(-self.p23), u.norm_squared(), &tol.roots) {
+                        AngleRoots::Two(a, b) => ([a, b], 2),
+                        AngleRoots::Double(a) => ([a, a], 1),
+                        AngleRoots::Any | AngleRoots::None => {
                             out.mark_absent([Some(front), None, None], self.elbow_out_of_reach(u.norm()));
                             continue;
                         }
                     };
                     for &q3 in &q3_roots[..n3] {
-                        let up = self.elbow_up(q3);
                         if n3 == 1 {
-                            out.mark_absent([Some(front), Some(!up), None], Absence::ElbowCoincides);
+                            out.mark_absent([Some(front), Some(!self.elbow_up(&q3)), None], Absence::ElbowCoincides);
                         }
-                        let (x, r3) = self.x(q3);
-                        let q2 = sp1(h2, &x, &u, 1e-12).unwrap_or(0.0);
-                        push(Arm {
-                            q: [q1, q2, q3],
-                            r03: r1 * rotation(h2, q2) * r3,
-                            shoulder_front: front,
-                            elbow_up: up,
-                            singular: if count == 1 {
-                                Some(Singularity::Shoulder)
-                            } else if n3 == 1 {
-                                Some(Singularity::Elbow)
-                            } else {
-                                None
-                            },
-                        });
+                        let (x, r3) = self.x(&q3);
+                        let q2 = sp1_angle(h2, &x, &u, 1e-12).unwrap_or(zero);
+                        let singular = if count == 1 {
+                            Some(Singularity::Shoulder)
+                        } else {
+                            (n3 == 1).then_some(Singularity::Elbow)
+                        };
+                        push(self.arm((q1, r1), q2, (q3, r3), front, singular));
                     }
                 }
                 if count == 1 {
@@ -498,20 +511,20 @@ impl SphericalWrist {
                 }
             }
             Position::TwoIntersecting => {
-                let (q3_roots, n3) = match sp3(h3, &self.p3c, &(-self.p23), w.norm_squared(), &tol.roots) {
-                    Roots::Two(a, b) => ([a, b], 2),
-                    Roots::Double(a) => ([a, a], 1),
-                    Roots::Any | Roots::None => {
+                let (q3_roots, n3) = match sp3_angle(h3, &self.p3c, &(-self.p23), w.norm_squared(), &tol.roots) {
+                    AngleRoots::Two(a, b) => ([a, b], 2),
+                    AngleRoots::Double(a) => ([a, a], 1),
+                    AngleRoots::Any | AngleRoots::None => {
                         out.mark_absent([None; 3], self.elbow_out_of_reach(w.norm()));
                         return (arms, 0);
                     }
                 };
                 for &q3 in &q3_roots[..n3] {
-                    let up = self.elbow_up(q3);
+                    let up = self.elbow_up(&q3);
                     if n3 == 1 {
                         out.mark_absent([None, Some(!up), None], Absence::ElbowCoincides);
                     }
-                    let (x, r3) = self.x(q3);
+                    let (x, r3) = self.x(&q3);
                     // rot(h2, q2)·x = rot(h1, −q1)·w.
                     let (pairs, count) = match sp2(h1, w, h2, &x, &tol.roots) {
                         Sp2Roots::Two(a, b) => ([a, b], 2),
@@ -523,25 +536,16 @@ impl SphericalWrist {
                     };
                     let mut fronts = [false; 2];
                     for &(minus_q1, q2) in &pairs[..count] {
-                        let q1 = minus_q1.map_or(free_q1, |a| -a);
-                        let q2 = q2.unwrap_or(0.0);
-                        let r1 = rotation(h1, q1);
+                        let q1 = minus_q1.map_or(Angle::new(free_q1), |a| -a);
+                        let r1 = q1.rotation(h1);
                         let front = self.shoulder_front(&(r1.transpose() * w));
                         fronts[usize::from(front)] = true;
-                        let shoulder_singular = count == 1 || minus_q1.is_none();
-                        push(Arm {
-                            q: [q1, q2, q3],
-                            r03: r1 * rotation(h2, q2) * r3,
-                            shoulder_front: front,
-                            elbow_up: up,
-                            singular: if shoulder_singular {
-                                Some(Singularity::Shoulder)
-                            } else if n3 == 1 {
-                                Some(Singularity::Elbow)
-                            } else {
-                                None
-                            },
-                        });
+                        let singular = if count == 1 || minus_q1.is_none() {
+                            Some(Singularity::Shoulder)
+                        } else {
+                            (n3 == 1).then_some(Singularity::Elbow)
+                        };
+                        push(self.arm((q1, r1), q2.unwrap_or(zero), (q3, r3), front, singular));
                     }
                     if count == 1 {
                         for front in [true, false] {
@@ -574,21 +578,15 @@ impl SphericalWrist {
                 };
                 let (roots, count) = polynomial.roots(1e-9);
                 for &q1 in &roots[..count] {
-                    let (s1, c1) = q1.sin_cos();
-                    let unit = a + b * c1 + c * s1;
-                    let q3 = unit.y.atan2(unit.x);
-                    let r1 = rotation(h1, q1);
+                    let q1 = Angle::new(q1);
+                    let unit = a + b * q1.cos + c * q1.sin;
+                    let q3 = Angle::from_cos_sin(unit.x, unit.y);
+                    let r1 = q1.rotation(h1);
                     let r1t_w = r1.transpose() * w;
                     let u = r1t_w - self.p12;
-                    let (x, r3) = self.x(q3);
-                    let q2 = sp1(h2, &x, &u, 1e-12).unwrap_or(0.0);
-                    push(Arm {
-                        q: [q1, q2, q3],
-                        r03: r1 * rotation(h2, q2) * r3,
-                        shoulder_front: self.shoulder_front(&r1t_w),
-                        elbow_up: self.elbow_up(q3),
-                        singular: None,
-                    });
+                    let (x, r3) = self.x(&q3);
+                    let q2 = sp1_angle(h2, &x, &u, 1e-12).unwrap_or(zero);
+                    push(self.arm((q1, r1), q2, (q3, r3), self.shoulder_front(&r1t_w), None));
                 }
                 if count < 4 {
                     out.mark_absent([None; 3], Absence::PositionRoots { found: count });
@@ -613,12 +611,12 @@ impl SphericalWrist {
             let wrist = arm.r03.transpose() * r06;
             let y = wrist * h6;
             let wn6 = wrist * self.n6;
-            let (q5_roots, n5) = match sp4_unit(h4, h5, h6, &y, tol.roots.clamp, tol.wrist_snap) {
-                Roots::Two(a, b) => ([a, b], 2),
-                Roots::Double(a) => ([a, a], 1),
+            let (q5_roots, n5) = match sp4_unit_angle(h4, h5, h6, &y, tol.roots.clamp, tol.wrist_snap) {
+                AngleRoots::Two(a, b) => ([a, b], 2),
+                AngleRoots::Double(a) => ([a, a], 1),
                 // A wrist whose axes 4 and 6 are at different angles from axis 5 cannot reach
                 // every orientation.
-                Roots::Any | Roots::None => {
+                AngleRoots::Any | AngleRoots::None => {
                     out.mark_absent(
                         [Some(arm.shoulder_front), Some(arm.elbow_up), None],
                         Absence::WristUnreachable,
@@ -627,27 +625,27 @@ impl SphericalWrist {
                 }
             };
             for &q5 in &q5_roots[..n5] {
-                let no_flip = (q5 - self.q5_singular).sin() >= 0.0;
+                let no_flip = q5.sin_minus(&self.q5_singular) >= 0.0;
                 if n5 == 1 {
                     out.mark_absent(
                         [Some(arm.shoulder_front), Some(arm.elbow_up), Some(!no_flip)],
                         Absence::WristCoincides,
                     );
                 }
-                let r5 = rotation(h5, q5);
-                let v5 = r5 * h6;
+                let r5t = q5.rotation(h5).transpose();
+                let v5 = q5.rotate(h5, h6);
                 // R_6·n6 = R_5ᵀ·R_4ᵀ·W·n6.
-                let q6_for = |q4: f64| {
-                    let turned = r5.transpose() * rotate(h4, -q4, &wn6);
-                    sp1(h6, &self.n6, &turned, 1e-12).unwrap_or(0.0)
+                let q6_for = |q4: &Angle| {
+                    let turned = r5t * (-*q4).rotate(h4, &wn6);
+                    sp1_angle(h6, &self.n6, &turned, 1e-12).map_or(0.0, |a| a.theta)
                 };
-                let (q4, q6, wrist_singular) = match sp1(h4, &v5, &y, tol.singular) {
-                    Some(q4) => (q4, q6_for(q4), false),
+                let (q4, q6, wrist_singular) = match sp1_angle(h4, &v5, &y, tol.singular) {
+                    Some(q4) => (q4.theta, q6_for(&q4), false),
                     None => {
                         // Axes 4 and 6 aligned: only q4 + σ·q6 is fixed (σ = ±1 as they point
                         // the same way or not); move both equally toward the seed.
                         let q4_seed = seed.map_or(0.0, |s| s[3]);
-                        let q6 = q6_for(q4_seed);
+                        let q6 = q6_for(&Angle::new(q4_seed));
                         match seed {
                             Some(s) => {
                                 let sigma = h4.dot(&v5).signum();
@@ -667,7 +665,7 @@ impl SphericalWrist {
                     wrist_no_flip: no_flip,
                 };
                 out.push(RawSolution {
-                    q: [wrap(q1), wrap(q2), wrap(q3), wrap(q4), wrap(q5), wrap(q6)],
+                    q: [wrap(q1), wrap(q2), wrap(q3), wrap(q4), wrap(q5.theta), wrap(q6)],
                     branch: branch.choices(),
                     singular,
                 });

@@ -47,34 +47,10 @@ pub struct RootTolerances {
     pub degenerate: f64,
 }
 
-/// Subproblem 4: every θ with `hᵀ·rot(k, θ)·p = d`.
+/// Subproblem 4: every θ with `hᵀ·rot(k, θ)·p = d` (see [`sp4_angle`]).
 #[inline]
 pub fn sp4(h: &Vector3<f64>, k: &Vector3<f64>, p: &Vector3<f64>, d: f64, tol: &RootTolerances) -> Roots {
-    let kp = k.dot(p);
-    // hᵀ rot(k,θ) p = (hᵀk)(kᵀp) + cosθ·hᵀ(p − k kᵀp) + sinθ·hᵀ(k × p)
-    let a = h.dot(&k.cross(p));
-    let b = h.dot(&(p - k * kp));
-    let c = d - h.dot(k) * kp;
-    let r = a.hypot(b);
-    if r < tol.degenerate {
-        return if c.abs() < tol.degenerate {
-            Roots::Any
-        } else {
-            Roots::None
-        };
-    }
-    let phi = a.atan2(b);
-    let gap = (r - c.abs()) / r;
-    if gap < -tol.clamp {
-        return Roots::None;
-    }
-    if gap <= tol.snap {
-        let alpha = if c > 0.0 { 0.0 } else { std::f64::consts::PI };
-        return Roots::Double(phi + alpha);
-    }
-    // α = acos(c / r), computed from both sides for accuracy near ±1.
-    let alpha = ((r - c) * (r + c)).sqrt().atan2(c);
-    Roots::Two(phi + alpha, phi - alpha)
+    sp4_angle(h, k, p, d, tol).into()
 }
 
 /// Subproblem 4 for unit vectors, exact at the double root: every θ with
@@ -93,35 +69,7 @@ pub fn sp4_unit(
     clamp: f64,
     snap: f64,
 ) -> Roots {
-    let o = k * k.dot(p);
-    let p_perp = p - o;
-    let rho = p_perp.norm();
-    let h_perp = h - k * k.dot(h);
-    let eta = h_perp.norm();
-    if rho * eta < 1e-12 {
-        return Roots::None;
-    }
-    let e1 = h_perp / eta;
-    let phi = e1.dot(&k.cross(&p_perp)).atan2(e1.dot(&p_perp));
-    let r = rho * eta;
-    let cos_alpha = (h.dot(y) - h.dot(&o)) / r;
-    if cos_alpha.abs() > 1.0 + clamp {
-        return Roots::None;
-    }
-    let cos_alpha = cos_alpha.clamp(-1.0, 1.0);
-    // ‖C⊥h‖² = ‖(o + ρ·cosα·e1)⊥h‖² + ρ²·sin²α for C = rot(k, φ ± α)·p, and ‖C⊥h‖ = ‖y⊥h‖.
-    let g = o + e1 * (rho * cos_alpha);
-    let g_perp = g - h * h.dot(&g);
-    let y_perp = y - h * h.dot(y);
-    let sin2 = (y_perp.norm_squared() - g_perp.norm_squared()) / (rho * rho);
-    let alpha = sin2.max(0.0).sqrt().atan2(cos_alpha);
-    if alpha <= snap {
-        Roots::Double(phi)
-    } else if std::f64::consts::PI - alpha <= snap {
-        Roots::Double(phi + std::f64::consts::PI)
-    } else {
-        Roots::Two(phi + alpha, phi - alpha)
-    }
+    sp4_unit_angle(h, k, p, y, clamp, snap).into()
 }
 
 /// Subproblem 3: every θ with `‖rot(k, θ)·p1 − p2‖ = d`, given `d²`.
@@ -130,6 +78,208 @@ pub fn sp3(k: &Vector3<f64>, p1: &Vector3<f64>, p2: &Vector3<f64>, d_squared: f6
     // ‖R p1 − p2‖² = ‖p1‖² + ‖p2‖² − 2 p2ᵀ R p1
     let target = 0.5 * (p1.norm_squared() + p2.norm_squared() - d_squared);
     sp4(p2, k, p1, target, tol)
+}
+
+/// An angle with its cosine and sine, so that rotations by it need no `sin_cos`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Angle {
+    /// In (−π, π] when it comes from a subproblem.
+    pub theta: f64,
+    pub cos: f64,
+    pub sin: f64,
+}
+
+impl Angle {
+    /// The angle `theta`.
+    #[inline]
+    pub fn new(theta: f64) -> Angle {
+        let (sin, cos) = theta.sin_cos();
+        Angle { theta, cos, sin }
+    }
+
+    /// The angle whose cosine and sine are proportional to `c` and `s` (not both 0).
+    #[inline]
+    pub fn from_cos_sin(c: f64, s: f64) -> Angle {
+        let r = (c * c + s * s).sqrt();
+        Angle {
+            theta: s.atan2(c),
+            cos: c / r,
+            sin: s / r,
+        }
+    }
+
+    /// `sin(θ − other)`.
+    #[inline]
+    pub fn sin_minus(&self, other: &Angle) -> f64 {
+        self.sin * other.cos - self.cos * other.sin
+    }
+
+    /// `rot(k, θ)` as a matrix (`k` a unit vector), by Rodrigues' formula.
+    #[inline]
+    pub fn rotation(&self, k: &Vector3<f64>) -> nalgebra::Matrix3<f64> {
+        let (s, c) = (self.sin, self.cos);
+        let t = 1.0 - c;
+        let (x, y, z) = (k.x, k.y, k.z);
+        nalgebra::Matrix3::new(
+            t * x * x + c,
+            t * x * y - s * z,
+            t * x * z + s * y,
+            t * x * y + s * z,
+            t * y * y + c,
+            t * y * z - s * x,
+            t * x * z - s * y,
+            t * y * z + s * x,
+            t * z * z + c,
+        )
+    }
+
+    /// `rot(k, θ)·p` without forming the matrix.
+    #[inline]
+    pub fn rotate(&self, k: &Vector3<f64>, p: &Vector3<f64>) -> Vector3<f64> {
+        let along = k * k.dot(p);
+        along + (p - along) * self.cos + k.cross(p) * self.sin
+    }
+}
+
+impl std::ops::Neg for Angle {
+    type Output = Angle;
+
+    /// `−θ`.
+    #[inline]
+    fn neg(self) -> Angle {
+        Angle {
+            theta: -self.theta,
+            cos: self.cos,
+            sin: -self.sin,
+        }
+    }
+}
+
+/// Roots of a subproblem with up to two solutions, as [`Angle`]s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AngleRoots {
+    None,
+    /// In the order `φ + α`, `φ − α`.
+    Two(Angle, Angle),
+    Double(Angle),
+    Any,
+}
+
+impl From<AngleRoots> for Roots {
+    fn from(roots: AngleRoots) -> Roots {
+        match roots {
+            AngleRoots::None => Roots::None,
+            AngleRoots::Two(a, b) => Roots::Two(a.theta, b.theta),
+            AngleRoots::Double(a) => Roots::Double(a.theta),
+            AngleRoots::Any => Roots::Any,
+        }
+    }
+}
+
+/// [`sp1`] with the angle's cosine and sine.
+#[inline]
+pub fn sp1_angle(k: &Vector3<f64>, p1: &Vector3<f64>, p2: &Vector3<f64>, degenerate: f64) -> Option<Angle> {
+    let a = p1 - k * k.dot(p1);
+    let b = p2 - k * k.dot(p2);
+    if a.norm_squared() < degenerate * degenerate || b.norm_squared() < degenerate * degenerate {
+        return None;
+    }
+    Some(Angle::from_cos_sin(a.dot(&b), k.dot(&a.cross(&b))))
+}
+
+/// `φ ± α` from `r·(cos φ, sin φ) = (b, a)` and `r·(cos α, sin α) = (c, √(r² − c²))`.
+#[inline]
+fn plus_minus(a: f64, b: f64, c: f64, sin_alpha_r: f64, r: f64) -> (Angle, Angle) {
+    let (cp, sp) = (b / r, a / r);
+    let (ca, sa) = (c / r, sin_alpha_r / r);
+    (
+        Angle::from_cos_sin(cp * ca - sp * sa, sp * ca + cp * sa),
+        Angle::from_cos_sin(cp * ca + sp * sa, sp * ca - cp * sa),
+    )
+}
+
+/// [`sp4`] with the roots' cosines and sines.
+#[inline]
+pub fn sp4_angle(h: &Vector3<f64>, k: &Vector3<f64>, p: &Vector3<f64>, d: f64, tol: &RootTolerances) -> AngleRoots {
+    let kp = k.dot(p);
+    let a = h.dot(&k.cross(p));
+    let b = h.dot(&(p - k * kp));
+    let c = d - h.dot(k) * kp;
+    let r = a.hypot(b);
+    if r < tol.degenerate {
+        return if c.abs() < tol.degenerate {
+            AngleRoots::Any
+        } else {
+            AngleRoots::None
+        };
+    }
+    let gap = (r - c.abs()) / r;
+    if gap < -tol.clamp {
+        return AngleRoots::None;
+    }
+    if gap <= tol.snap {
+        let sign = if c > 0.0 { 1.0 } else { -1.0 };
+        return AngleRoots::Double(Angle::from_cos_sin(sign * b, sign * a));
+    }
+    let (plus, minus) = plus_minus(a, b, c, ((r - c) * (r + c)).sqrt(), r);
+    AngleRoots::Two(plus, minus)
+}
+
+/// [`sp3`] with the roots' cosines and sines.
+#[inline]
+pub fn sp3_angle(
+    k: &Vector3<f64>,
+    p1: &Vector3<f64>,
+    p2: &Vector3<f64>,
+    d_squared: f64,
+    tol: &RootTolerances,
+) -> AngleRoots {
+    let target = 0.5 * (p1.norm_squared() + p2.norm_squared() - d_squared);
+    sp4_angle(p2, k, p1, target, tol)
+}
+
+/// [`sp4_unit`] with the roots' cosines and sines.
+pub fn sp4_unit_angle(
+    h: &Vector3<f64>,
+    k: &Vector3<f64>,
+    p: &Vector3<f64>,
+    y: &Vector3<f64>,
+    clamp: f64,
+    snap: f64,
+) -> AngleRoots {
+    let o = k * k.dot(p);
+    let p_perp = p - o;
+    let rho = p_perp.norm();
+    let h_perp = h - k * k.dot(h);
+    let eta = h_perp.norm();
+    if rho * eta < 1e-12 {
+        return AngleRoots::None;
+    }
+    let e1 = h_perp / eta;
+    // r·(cos φ, sin φ) = (b, a) with r = ρ.
+    let (b, a) = (e1.dot(&p_perp), e1.dot(&k.cross(&p_perp)));
+    let r = rho * eta;
+    let cos_alpha = (h.dot(y) - h.dot(&o)) / r;
+    if cos_alpha.abs() > 1.0 + clamp {
+        return AngleRoots::None;
+    }
+    let cos_alpha = cos_alpha.clamp(-1.0, 1.0);
+    let g = o + e1 * (rho * cos_alpha);
+    let g_perp = g - h * h.dot(&g);
+    let y_perp = y - h * h.dot(y);
+    let sin_alpha = ((y_perp.norm_squared() - g_perp.norm_squared()) / (rho * rho))
+        .max(0.0)
+        .sqrt();
+    let alpha = sin_alpha.atan2(cos_alpha);
+    if alpha <= snap {
+        AngleRoots::Double(Angle::from_cos_sin(b, a))
+    } else if std::f64::consts::PI - alpha <= snap {
+        AngleRoots::Double(Angle::from_cos_sin(-b, -a))
+    } else {
+        // Here ρ·(cos φ, sin φ) = (b, a): scale α's cosine and sine by ρ alike.
+        let (plus, minus) = plus_minus(a, b, cos_alpha * rho, sin_alpha * rho, rho);
+        AngleRoots::Two(plus, minus)
+    }
 }
 
 /// Subproblem 2: every `(θ1, θ2)` with `rot(k1, θ1)·p1 = rot(k2, θ2)·p2`, for `‖p1‖ = ‖p2‖`
@@ -155,13 +305,17 @@ pub fn sp2(
     if gamma2 < -tol.clamp * scale {
         return Sp2Roots::None;
     }
-    let angles = |v: &Vector3<f64>| (sp1(k1, p1, v, tol.degenerate), sp1(k2, p2, v, tol.degenerate));
+    let angles = |v: &Vector3<f64>| {
+        (
+            sp1_angle(k1, p1, v, tol.degenerate),
+            sp1_angle(k2, p2, v, tol.degenerate),
+        )
+    };
+    let base = k1 * a + k2 * b;
     if gamma2 <= tol.snap * scale {
-        let v = k1 * a + k2 * b;
-        return Sp2Roots::Double(angles(&v));
+        return Sp2Roots::Double(angles(&base));
     }
     let gamma = gamma2.sqrt();
-    let base = k1 * a + k2 * b;
     Sp2Roots::Two(angles(&(base + n * gamma)), angles(&(base - n * gamma)))
 }
 
@@ -169,8 +323,8 @@ pub fn sp2(
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Sp2Roots {
     None,
-    Two((Option<f64>, Option<f64>), (Option<f64>, Option<f64>)),
-    Double((Option<f64>, Option<f64>)),
+    Two((Option<Angle>, Option<Angle>), (Option<Angle>, Option<Angle>)),
+    Double((Option<Angle>, Option<Angle>)),
 }
 
 /// A trigonometric polynomial of degree 2:
@@ -387,7 +541,7 @@ mod tests {
         };
         let mut found = false;
         for (x, y) in [a, b] {
-            let (x, y) = (x.unwrap(), y.unwrap());
+            let (x, y) = (x.unwrap().theta, y.unwrap().theta);
             assert!((rotate(&k1, x, &p1) - rotate(&k2, y, &p2)).norm() < 1e-14);
             found |= (x - t1).abs() < 1e-12 && (y - t2).abs() < 1e-12;
         }
