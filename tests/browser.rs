@@ -1226,7 +1226,7 @@ async fn dashboard_copies_flags_limits_shows_degrees_and_fits_every_width() {
 
 #[tokio::test]
 #[ignore = "needs Chromium and chromedriver: run by .ci/run with --include-ignored"]
-async fn arms_without_a_closed_form_are_solved_numerically_in_the_dashboard() {
+async fn panda_is_solved_numerically_and_the_irb120_in_closed_form_in_the_dashboard() {
     let _one_browser = BROWSER.lock().await;
     let dir = tempfile::tempdir().unwrap();
     let mut config = urdfkin::app::Config::with_data_dir(dir.path());
@@ -1275,14 +1275,25 @@ async fn arms_without_a_closed_form_are_solved_numerically_in_the_dashboard() {
             assert!(table.contains('—'), "no branch for numeric solutions");
         } else {
             assert!(
-                table.contains("elbow up") || table.contains("up"),
+                table.contains("front up no flip"),
                 "{file}: branch labels missing: {table}"
             );
+            screenshot(&client, shot).await;
+            // The method selector: the same target numerically, as a cross-check.
+            select_value(&client, "ik-method", "numeric").await;
+            click(&client, Locator::Id("solve-ik")).await;
+            wait_for("numeric solutions", || async {
+                text(&client, "#status").await.contains("(numeric)")
+            })
+            .await;
+            assert!(solution_rows(&client).await > 0);
+            select_value(&client, "ik-method", "auto").await;
         }
         assert!(!xss_fired(&client).await);
-        screenshot(&client, shot).await;
+        if numeric {
+            screenshot(&client, shot).await;
+        }
     }
-    // Back to Panda for the position-only target.
     // A position-only target (the orientation free) from the dashboard's own form.
     click(&client, Locator::Css("input[name=target-mode][value=position]")).await;
     assert!(

@@ -371,6 +371,7 @@ async function solveIk() {
       target,
       ...($('use-seed').checked ? { seed: state.q } : {}),
       limits: $('limits-mode').value,
+      method: $('ik-method').value,
     });
     state.ik = answer;
     state.selected = -1;
