@@ -114,16 +114,22 @@ fn solve_one(
 /// Inverse kinematics: every closed-form solution for a tip pose, or numeric solutions.
 ///
 /// `method: "auto"` (default) solves in closed form where one applies, else numerically;
-/// `"analytic"` and `"numeric"` force one. The closed form applies to 6R arms whose axes 2, 3,
-/// 4 are parallel and whose axes 5 and 6 intersect (the course cobot, the Universal Robots
-/// family), detected from the URDF's geometry. The numeric method (damped least squares with
-/// deterministic restarts) works on any chain and returns distinct solutions within the
-/// limits, nearest to the seed (default: mid-limits) first, without branches. Solutions come in
-/// branch order: shoulder `front` before `back`, then wrist `positive` before `negative`,
-/// then elbow `positive` before `negative` (the course's order). Angles are in (−π, π],
-/// moved by 2π toward `seed` where the limits allow. At the wrist singularity q6 is free and
-/// taken from the seed (or 0), flagged `singular: "wrist"`; likewise q1 when the wrist centre
-/// is on axis 1 (`"shoulder"`); at full stretch the elbow branches coincide (`"elbow"`).
+/// `"analytic"` and `"numeric"` force one. Two closed forms, detected from the URDF's
+/// geometry: 6R arms whose axes 2, 3, 4 are parallel and whose axes 5 and 6 intersect (family
+/// `three_parallel_two_intersecting`: the course cobot, the Universal Robots), and 6R arms with
+/// a spherical wrist, axes 4, 5 and 6 meeting in a point (families `spherical_wrist_two_parallel`
+/// for axes 2 ∥ 3, the OPW arms such as ABB, KUKA, Fanuc, Stäubli and the PUMA 560;
+/// `spherical_wrist_two_intersecting` for axes 1 and 2 meeting; `spherical_wrist` otherwise).
+/// The numeric method (damped least squares with deterministic restarts) works on any chain
+/// and returns distinct solutions within the limits, nearest to the seed (default:
+/// mid-limits) first, without branches. Closed-form solutions come in branch order: for
+/// UR-style arms shoulder `front` before `back`, then wrist `positive` before `negative`, then
+/// elbow `positive` before `negative` (the course's order); for spherical wrists shoulder
+/// `front`/`back`, then elbow `up`/`down`, then wrist `no_flip`/`flip`. Angles are in (−π, π],
+/// moved by 2π toward `seed` where the limits allow. At a wrist singularity the free angles
+/// are split from the seed (or q6 = 0 for UR-style arms, q4 = 0 for spherical wrists), flagged
+/// `singular: "wrist"`; likewise q1 when the wrist centre is on axis 1 (`"shoulder"`); at full
+/// stretch the elbow branches coincide (`"elbow"`).
 /// Branches that coincide are returned once; `missing` says why each absent branch is
 /// absent. Every solution reproduces the target: its residual is reported. An unreachable
 /// target is a `200` with no solutions and a `reason`. In a batch each target is answered on
