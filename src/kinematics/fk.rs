@@ -7,7 +7,7 @@ use crate::model::{JointKind, Robot};
 
 /// Post-multiplies `t` by `Rz(angle)`: only the first two rotation columns change.
 #[inline(always)]
-fn rotate_z(t: &mut IsometryMatrix3<f64>, angle: f64) {
+pub(crate) fn rotate_z(t: &mut IsometryMatrix3<f64>, angle: f64) {
     let (s, c) = angle.sin_cos();
     let m = t.rotation.matrix_mut_unchecked();
     for row in 0..3 {
@@ -20,7 +20,7 @@ fn rotate_z(t: &mut IsometryMatrix3<f64>, angle: f64) {
 
 /// Post-multiplies `t` by `Tz(distance)`.
 #[inline(always)]
-fn translate_z(t: &mut IsometryMatrix3<f64>, distance: f64) {
+pub(crate) fn translate_z(t: &mut IsometryMatrix3<f64>, distance: f64) {
     let z = t.rotation.matrix().column(2).into_owned();
     t.translation.vector += z * distance;
 }

@@ -7,6 +7,7 @@
 use nalgebra::{DMatrix, IsometryMatrix3, Vector3};
 
 use super::chain::{Chain, Motion, Source};
+use super::fk::{rotate_z, translate_z};
 
 /// The frame a Jacobian's rows are expressed in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -18,61 +19,60 @@ pub enum JacobianFrame {
     Tip,
 }
 
-/// A moving step's axis at `q`, in the base frame: its direction, a point on it, how it
-/// moves, and the column (and factor, for mimic joints) it adds to.
-struct JointAxis {
-    z: Vector3<f64>,
-    point: Vector3<f64>,
-    motion: Motion,
-    column: usize,
-    factor: f64,
+/// The tip pose at `q` and the base-frame Jacobian, in one sweep down the chain: `columns`
+/// (one `[vx vy vz wx wy wz]` per entry of `q`, so dim [`Chain::dof`]) is overwritten, and
+/// the pose is [`Chain::tip_pose`]'s, bit for bit. Allocates nothing: the numeric IK solver
+/// calls it at every step.
+///
+/// A rotational step with axis `z` through `p` adds `[z × (p_tip − p); z]` to its column. As
+/// `p_tip` is only known at the end, the sweep adds `[−z × p; z]` and the end adds
+/// `ω × p_tip` to each column (`ω` its angular part), which sums to the same.
+pub fn tip_pose_and_jacobian(chain: &Chain, q: &[f64], columns: &mut [[f64; 6]]) -> IsometryMatrix3<f64> {
+    columns.fill([0.0; 6]);
+    let mut t = IsometryMatrix3::identity();
+    for step in &chain.steps {
+        t *= step.pre;
+        let (column, factor) = match step.source {
+            Source::Independent(i) => (i, 1.0),
+            Source::Mimic { index, multiplier, .. } => (index, multiplier),
+        };
+        let m = t.rotation.matrix();
+        let z = Vector3::new(m[(0, 2)], m[(1, 2)], m[(2, 2)]);
+        let column = &mut columns[column];
+        let value = step.source.value(q);
+        match step.motion {
+            Motion::Rotation => {
+                let moment = z.cross(&t.translation.vector);
+                for r in 0..3 {
+                    column[r] -= factor * moment[r];
+                    column[r + 3] += factor * z[r];
+                }
+                rotate_z(&mut t, value);
+            }
+            Motion::Translation => {
+                for r in 0..3 {
+                    column[r] += factor * z[r];
+                }
+                translate_z(&mut t, value);
+            }
+        }
+    }
+    let tip = t * chain.tail;
+    let p = tip.translation.vector;
+    for c in columns.iter_mut() {
+        c[0] += c[4] * p[2] - c[5] * p[1];
+        c[1] += c[5] * p[0] - c[3] * p[2];
+        c[2] += c[3] * p[1] - c[4] * p[0];
+    }
+    tip
 }
 
 /// The tip pose and the 6×dof geometric Jacobian at `q` (checked by the caller with
 /// [`Chain::check_q`]).
 pub fn geometric_jacobian(chain: &Chain, q: &[f64], frame: JacobianFrame) -> (IsometryMatrix3<f64>, DMatrix<f64>) {
-    let mut t = IsometryMatrix3::identity();
-    let mut axes: Vec<JointAxis> = Vec::with_capacity(chain.steps.len());
-    for step in &chain.steps {
-        t *= step.pre;
-        let z = t.rotation * Vector3::z();
-        let (column, factor) = match step.source {
-            Source::Independent(i) => (i, 1.0),
-            Source::Mimic { index, multiplier, .. } => (index, multiplier),
-        };
-        axes.push(JointAxis {
-            z,
-            point: t.translation.vector,
-            motion: step.motion,
-            column,
-            factor,
-        });
-        let value = step.source.value(q);
-        t *= match step.motion {
-            Motion::Rotation => IsometryMatrix3::rotation(Vector3::z() * value),
-            Motion::Translation => IsometryMatrix3::translation(0.0, 0.0, value),
-        };
-    }
-    let tip = t * chain.tail;
-    let p_tip = tip.translation.vector;
-    let mut j = DMatrix::zeros(6, chain.dof());
-    for JointAxis {
-        z,
-        point,
-        motion,
-        column,
-        factor,
-    } in axes
-    {
-        let (linear, angular) = match motion {
-            Motion::Rotation => (z.cross(&(p_tip - point)), z),
-            Motion::Translation => (z, Vector3::zeros()),
-        };
-        for r in 0..3 {
-            j[(r, column)] += factor * linear[r];
-            j[(r + 3, column)] += factor * angular[r];
-        }
-    }
+    let mut columns = vec![[0.0; 6]; chain.dof()];
+    let tip = tip_pose_and_jacobian(chain, q, &mut columns);
+    let mut j = DMatrix::from_fn(6, chain.dof(), |r, c| columns[c][r]);
     if frame == JacobianFrame::Tip {
         let rt = tip.rotation.inverse();
         for c in 0..chain.dof() {
@@ -182,7 +182,7 @@ mod tests {
                 None => kin.default_chain().unwrap().clone(),
             };
             let (tip, j) = geometric_jacobian(&chain, &q, JacobianFrame::Base);
-            assert!((tip.to_homogeneous() - chain.tip_pose(&q).to_homogeneous()).abs().max() < 1e-14);
+            assert_eq!(tip, chain.tip_pose(&q), "{path}: the sweep's pose is FK's, bit for bit");
             let fd = finite_differences(&chain, &q);
             let err = (&j - &fd).abs().max();
             assert!(
@@ -200,6 +200,32 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_mimic_joint_adds_its_column_to_its_leader() {
+        // j3 mimics j2 (×0.5, +0.1) on the same chain: two steps, one column.
+        let urdf = r#"<robot name="mimic">
+            <link name="base"/><link name="a"/><link name="b"/><link name="c"/><link name="tip"/>
+            <joint name="j1" type="revolute"><parent link="base"/><child link="a"/>
+                <origin xyz="0 0 0.3"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+            <joint name="j2" type="revolute"><parent link="a"/><child link="b"/>
+                <origin xyz="0.1 0 0.2"/><axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+            <joint name="j3" type="revolute"><parent link="b"/><child link="c"/>
+                <origin xyz="0.3 0 0"/><axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/>
+                <mimic joint="j2" multiplier="0.5" offset="0.1"/></joint>
+            <joint name="j4" type="prismatic"><parent link="c"/><child link="tip"/>
+                <origin xyz="0.2 0 0" rpy="0.3 0 0"/><axis xyz="1 0 0"/><limit lower="0" upper="0.1" effort="1" velocity="1"/></joint>
+        </robot>"#;
+        let robot = crate::model::urdf::parse(urdf.as_bytes(), &crate::model::ScanLimits::default()).unwrap();
+        let kin = crate::kinematics::RobotKinematics::new(robot);
+        let chain = kin.chain(Some("base"), Some("tip")).unwrap();
+        assert_eq!((chain.dof(), chain.steps.len()), (3, 4));
+        let q = [0.4, -0.7, 0.05];
+        let (tip, j) = geometric_jacobian(&chain, &q, JacobianFrame::Base);
+        assert_eq!(tip, chain.tip_pose(&q));
+        let err = (&j - finite_differences(&chain, &q)).abs().max();
+        assert!(err < 1e-8, "analytic vs finite differences differ by {err:e}\n{j}");
     }
 
     #[test]

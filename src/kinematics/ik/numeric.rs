@@ -2,23 +2,31 @@
 //! the geometric Jacobian, with deterministic restarts.
 //!
 //! The error is the tip's position error and the rotation vector `log(R_target·Rᵀ)`, both in
-//! the base frame, so that `e ≈ J·Δq`. Each step solves `(JᵀJ + λI)·Δq = Jᵀe` with
-//! `λ = μ·‖e‖² + λ_min` (the damping of Sugihara's rule, with `μ` adapted as in
-//! Levenberg–Marquardt: halved after a step that lowers the error, quadrupled and retried
-//! after one that does not). Joint values are clamped to their limits after every step.
+//! the base frame, so that `e ≈ J·Δq`; the position rows are weighted by the inverse of the
+//! chain's size (see [`POSITION_SCALE`]). Each step solves `(JᵀJ + λI)·Δq = Jᵀe` in the form
+//! `Δq = Jᵀ(JJᵀ + λI)⁻¹e` when there are at least as many joints as error rows, so the system
+//! is never larger than 6×6 and is solved by a fixed-size Cholesky factorisation, whatever
+//! the number of joints. The damping is `λ = μ·‖e‖² + bias` (Sugihara's rule), with `μ`
+//! adapted by Nielsen's gain-ratio rule and the step retried with more damping when it does
+//! not lower the error; close to a solution the bias goes and the steps are Gauss–Newton's,
+//! so the last ones converge quadratically to the tolerance. A joint that a step would take
+//! past a limit is held at the limit while the other joints are solved again for the rest
+//! of the error. One sweep down the chain gives the pose and the Jacobian; the buffers of a
+//! solve are reused by all its steps, which allocate nothing.
 //!
-//! The first attempt starts from the seed (default: the middle of the limits); the others
-//! from configurations drawn within the limits by a generator seeded from the target and the
-//! seed, so the same request always gives the same answer, bit for bit.
+//! The first attempt starts from the seed (default: the middle of the limits); a descent
+//! that stops making progress is abandoned early for the next attempt, from a configuration
+//! drawn within the limits by a generator seeded from the target and the seed, so the same
+//! request always gives the same answer, bit for bit.
 
 use std::time::{Duration, Instant};
 
-use nalgebra::{DMatrix, DVector, IsometryMatrix3, Matrix3, Vector3};
+use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 
 use super::{IkAnswer, IkSolution, Residual};
 use crate::kinematics::chain::Chain;
 use crate::kinematics::geometry::{rotation_distance, wrap};
-use crate::kinematics::jacobian::{geometric_jacobian, JacobianFrame};
+use crate::kinematics::jacobian::tip_pose_and_jacobian;
 
 /// Name of the method in answers.
 pub const METHOD: &str = "numeric";
@@ -63,9 +71,6 @@ pub struct NumericAnswer {
     /// Whether the time budget stopped the attempts early.
     pub budget_exhausted: bool,
 }
-
-/// Steps over which a descent must at least halve its squared error to go on.
-const STALL_WINDOW: usize = 20;
 
 /// Two solutions are the same when every joint agrees within this (modulo 2π on rotational
 /// joints).
@@ -128,85 +133,385 @@ fn rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
     }
 }
 
-/// Pose error `[e_p; e_r]` of the chain at `q` (`e_r = 0` when the orientation is free),
-/// and its position and rotation norms.
-fn error(chain: &Chain, target: &IsometryMatrix3<f64>, q: &[f64], orientation: bool) -> (DVector<f64>, f64, f64) {
-    let pose = chain.tip_pose(q);
-    let ep = target.translation.vector - pose.translation.vector;
-    let er = if orientation {
-        rotation_vector(&(target.rotation.matrix() * pose.rotation.matrix().transpose()))
-    } else {
-        Vector3::zeros()
-    };
-    let e = DVector::from_iterator(6, ep.iter().chain(er.iter()).copied());
-    (e, ep.norm(), er.norm())
+/// Bounds a joint is clamped to (infinite for an unlimited one).
+fn bounds(chain: &Chain, i: usize) -> (f64, f64) {
+    chain.limits[i].unwrap_or((f64::NEG_INFINITY, f64::INFINITY))
 }
 
-/// One damped-least-squares descent from `q`; the converged configuration, if it converged.
-fn descend(
-    chain: &Chain,
-    target: &IsometryMatrix3<f64>,
-    mut q: Vec<f64>,
-    options: &NumericOptions,
-) -> (Vec<f64>, bool) {
-    let n = chain.dof();
-    let clamp = |q: &mut [f64]| {
-        for (i, v) in q.iter_mut().enumerate() {
-            if chain.limits[i].is_some() {
-                let (lower, upper) = range(chain, i);
-                *v = v.clamp(lower, upper);
-            }
-        }
-    };
-    clamp(&mut q);
-    let (mut e, mut ep, mut er) = error(chain, target, &q, options.orientation);
-    let mut mu = 1.0;
-    let mut checkpoint = e.norm_squared();
-    for iteration in 0..options.max_iterations {
-        if ep <= options.tolerance && er <= options.tolerance {
-            return (q, true);
-        }
-        // A descent that has not halved its error in the last STALL_WINDOW steps is stuck
-        // (against a limit, in a local minimum): a fresh start is cheaper.
-        if iteration > 0 && iteration % STALL_WINDOW == 0 {
-            if e.norm_squared() > 0.25 * checkpoint {
-                break;
-            }
-            checkpoint = e.norm_squared();
-        }
-        let (_, mut j) = geometric_jacobian(chain, &q, JacobianFrame::Base);
-        if !options.orientation {
-            j.rows_mut(3, 3).fill(0.0);
-        }
-        let jt = j.transpose();
-        let g = &jt * &e;
-        let jtj = &jt * &j;
-        let mut improved = false;
-        for _ in 0..8 {
-            let damping = mu * e.norm_squared() + 1e-12;
-            let a = &jtj + DMatrix::identity(n, n) * damping;
-            let Some(cholesky) = a.cholesky() else {
-                mu *= 4.0;
-                continue;
-            };
-            let dq = cholesky.solve(&g);
-            let mut next: Vec<f64> = q.iter().zip(dq.iter()).map(|(a, b)| a + b).collect();
-            clamp(&mut next);
-            let (e2, ep2, er2) = error(chain, target, &next, options.orientation);
-            if e2.norm_squared() < e.norm_squared() {
-                (q, e, ep, er) = (next, e2, ep2, er2);
-                mu = (mu * 0.5).max(1e-6);
-                improved = true;
-                break;
-            }
-            mu *= 4.0;
-        }
-        if !improved {
-            break;
+/// The weight of the position error, in rad per m: `POSITION_SCALE / L` with `L` the sum
+/// of the chain's constant offsets (a bound on its reach), so that an error across the arm
+/// counts about as much as a turn of the tool whatever the robot's size. The weight only
+/// shapes the descent; convergence is tested on the unweighted errors.
+const POSITION_SCALE: f64 = 3.0;
+
+/// A descent whose squared (weighted) error has not dropped below `STALL_FACTOR` times what
+/// it was `STALL_WINDOW` steps before is stuck (against a limit, in a local minimum): a
+/// fresh start is cheaper. A descent near a solution converges quadratically and passes
+/// easily; one near a singular solution converges linearly but still steadily.
+const STALL_WINDOW: usize = 4;
+const STALL_FACTOR: f64 = 0.75;
+
+/// Damping `λ = μ·‖e‖² + BIAS` (Sugihara's rule, with the LM factor `μ` adapted by
+/// Nielsen's gain-ratio rule) while `‖e‖² > POLISH`; below, the bias goes and the steps
+/// are Gauss–Newton's (damped by `μ·‖e‖²` only), converging quadratically to the tolerance.
+const BIAS: f64 = 1e-6;
+const POLISH: f64 = 1e-8;
+/// The damping floor: keeps the normal equations positive definite at a singularity.
+const FLOOR: f64 = 1e-12;
+/// `μ` at the start of every attempt, and its floor.
+const MU_START: f64 = 0.1;
+const MU_MIN: f64 = 1e-6;
+/// Steps retried with more damping before an attempt gives up.
+const RETRIES: usize = 8;
+
+/// A configuration with what a step needs there: the weighted error `[w·e_p; e_r]`
+/// (`e_r = 0` when the orientation is free), the unweighted norms, and the base-frame
+/// Jacobian's columns with their linear rows weighted alike.
+struct Point {
+    q: Vec<f64>,
+    columns: Vec<[f64; 6]>,
+    e: [f64; 6],
+    /// `‖e‖²` of the weighted error.
+    squared: f64,
+    position: f64,
+    rotation: f64,
+}
+
+impl Point {
+    fn new(n: usize) -> Point {
+        Point {
+            q: vec![0.0; n],
+            columns: vec![[0.0; 6]; n],
+            e: [0.0; 6],
+            squared: 0.0,
+            position: 0.0,
+            rotation: 0.0,
         }
     }
-    let converged = ep <= options.tolerance && er <= options.tolerance;
-    (q, converged)
+}
+
+/// What a descent aims at.
+struct Goal<'a> {
+    chain: &'a Chain,
+    target: &'a IsometryMatrix3<f64>,
+    options: &'a NumericOptions,
+    /// The position error's weight (see [`POSITION_SCALE`]).
+    weight: f64,
+}
+
+impl Goal<'_> {
+    /// Fills `point`'s error and Jacobian from its `q`: one sweep down the chain.
+    fn evaluate(&self, point: &mut Point) {
+        let pose = tip_pose_and_jacobian(self.chain, &point.q, &mut point.columns);
+        let ep = self.target.translation.vector - pose.translation.vector;
+        let er = if self.options.orientation {
+            rotation_vector(&(self.target.rotation.matrix() * pose.rotation.matrix().transpose()))
+        } else {
+            Vector3::zeros()
+        };
+        let w = self.weight;
+        point.e = [w * ep.x, w * ep.y, w * ep.z, er.x, er.y, er.z];
+        for c in point.columns.iter_mut() {
+            for v in &mut c[..3] {
+                *v *= w;
+            }
+        }
+        point.position = ep.norm();
+        point.rotation = er.norm();
+        point.squared = point.e.iter().map(|v| v * v).sum();
+    }
+
+    fn converged(&self, point: &Point) -> bool {
+        point.position <= self.options.tolerance && point.rotation <= self.options.tolerance
+    }
+}
+
+/// A Cholesky factorisation `a = L·Lᵀ` of a symmetric positive definite `K×K` matrix (the
+/// leading block of a 6×6 array), with the reciprocals of `L`'s diagonal.
+struct Cholesky<const K: usize> {
+    l: [[f64; 6]; 6],
+    inverse_diagonal: [f64; K],
+}
+
+impl<const K: usize> Cholesky<K> {
+    /// Factors the leading `K×K` block of `a` (only its lower triangle is read); `None` when
+    /// it is not numerically positive definite.
+    fn new(a: &[[f64; 6]; 6]) -> Option<Self> {
+        let mut l = *a;
+        let mut inverse_diagonal = [0.0; K];
+        for j in 0..K {
+            let mut d = l[j][j];
+            for v in &l[j][..j] {
+                d -= v * v;
+            }
+            // Not positive (or NaN): not positive definite.
+            if d.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+                return None;
+            }
+            let inverse = 1.0 / d.sqrt();
+            inverse_diagonal[j] = inverse;
+            for i in j + 1..K {
+                let mut s = l[i][j];
+                for (a, b) in l[i][..j].iter().zip(&l[j][..j]) {
+                    s -= a * b;
+                }
+                l[i][j] = s * inverse;
+            }
+        }
+        Some(Cholesky { l, inverse_diagonal })
+    }
+
+    /// Solves `L·Lᵀ·x = b` in place.
+    fn solve(&self, b: &mut [f64; 6]) {
+        let l = &self.l;
+        for i in 0..K {
+            let mut s = b[i];
+            for p in 0..i {
+                s -= l[i][p] * b[p];
+            }
+            b[i] = s * self.inverse_diagonal[i];
+        }
+        for i in (0..K).rev() {
+            let mut s = b[i];
+            for p in i + 1..K {
+                s -= l[p][i] * b[p];
+            }
+            b[i] = s * self.inverse_diagonal[i];
+        }
+    }
+}
+
+/// Solves `a·x = b` for the symmetric positive definite leading `k×k` block of `a` (lower
+/// triangle read), `k ≤ 6`, by a Cholesky factorisation of that fixed size; `b` becomes `x`.
+/// `false` when the block is not numerically positive definite.
+fn solve_spd(a: &[[f64; 6]; 6], k: usize, b: &mut [f64; 6]) -> bool {
+    fn solve<const K: usize>(a: &[[f64; 6]; 6], b: &mut [f64; 6]) -> bool {
+        Cholesky::<K>::new(a).map(|c| c.solve(b)).is_some()
+    }
+    match k {
+        0 => true,
+        1 => solve::<1>(a, b),
+        2 => solve::<2>(a, b),
+        3 => solve::<3>(a, b),
+        4 => solve::<4>(a, b),
+        5 => solve::<5>(a, b),
+        6 => solve::<6>(a, b),
+        _ => unreachable!("the normal equations are at most 6×6"),
+    }
+}
+
+/// One solve's problem and buffers, reused by every step of every attempt: a step allocates
+/// nothing.
+struct Descent<'a> {
+    goal: Goal<'a>,
+    /// Error rows that count: 6, or 3 when the orientation is free.
+    rows: usize,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    /// The current configuration, and the one a step tries.
+    at: Point,
+    trial: Point,
+    dq: Vec<f64>,
+    /// The joints a step moves freely (the others are held at a limit).
+    free: Vec<bool>,
+}
+
+impl<'a> Descent<'a> {
+    fn new(chain: &'a Chain, target: &'a IsometryMatrix3<f64>, options: &'a NumericOptions) -> Descent<'a> {
+        let n = chain.dof();
+        let (lower, upper) = (0..n).map(|i| bounds(chain, i)).unzip();
+        let length: f64 = chain.steps.iter().map(|s| s.pre.translation.vector.norm()).sum::<f64>()
+            + chain.tail.translation.vector.norm();
+        let weight = if length > 1e-9 { POSITION_SCALE / length } else { 1.0 };
+        Descent {
+            goal: Goal {
+                chain,
+                target,
+                options,
+                weight,
+            },
+            rows: if options.orientation { 6 } else { 3 },
+            lower,
+            upper,
+            at: Point::new(n),
+            trial: Point::new(n),
+            dq: vec![0.0; n],
+            free: vec![true; n],
+        }
+    }
+
+    /// The damped least-squares step at `self.at` for damping `lambda`, kept within the
+    /// limits: a joint the step would take past a limit goes to the limit and is held there
+    /// while the other joints are solved again for what it leaves of the error (so the step
+    /// is not lost to clamping, as when a solution lies near a limit). `false` when the
+    /// normal equations cannot be solved.
+    fn step(&mut self, lambda: f64) -> bool {
+        let n = self.dq.len();
+        self.free.fill(true);
+        let mut e = self.at.e;
+        for _ in 0..=n {
+            if !self.free_step(lambda, &e) {
+                return false;
+            }
+            let mut held = false;
+            for i in 0..n {
+                if !self.free[i] {
+                    continue;
+                }
+                let q = self.at.q[i];
+                let next = (q + self.dq[i]).clamp(self.lower[i], self.upper[i]);
+                if next != q + self.dq[i] {
+                    self.dq[i] = next - q;
+                    self.free[i] = false;
+                    held = true;
+                    let c = &self.at.columns[i];
+                    for r in 0..self.rows {
+                        e[r] -= c[r] * self.dq[i];
+                    }
+                }
+            }
+            if !held {
+                break;
+            }
+        }
+        self.dq.iter().all(|d| d.is_finite())
+    }
+
+    /// The damped least-squares step of the free joints toward `e`: `dq = Jᵀ(JJᵀ + λI)⁻¹e`,
+    /// or `(JᵀJ + λI)⁻¹Jᵀe` when fewer joints are free than there are error rows, so the
+    /// system solved is never larger than 6×6 whatever the number of joints.
+    fn free_step(&mut self, lambda: f64, e: &[f64; 6]) -> bool {
+        if self.rows == 6 {
+            self.free_step_rows::<6>(lambda, e)
+        } else {
+            self.free_step_rows::<3>(lambda, e)
+        }
+    }
+
+    /// [`Descent::free_step`] for `M` error rows.
+    fn free_step_rows<const M: usize>(&mut self, lambda: f64, e: &[f64; 6]) -> bool {
+        let columns = &self.at.columns;
+        let mut a = [[0.0; 6]; 6];
+        let mut b = [0.0; 6];
+        let k = self.free.iter().filter(|f| **f).count();
+        if k >= M {
+            for (c, _) in columns.iter().zip(&self.free).filter(|(_, f)| **f) {
+                for r in 0..M {
+                    for s in 0..=r {
+                        a[r][s] += c[r] * c[s];
+                    }
+                }
+            }
+            for (r, row) in a.iter_mut().enumerate().take(M) {
+                row[r] += lambda;
+            }
+            b[..M].copy_from_slice(&e[..M]);
+            if !solve_spd(&a, M, &mut b) {
+                return false;
+            }
+            for ((d, c), f) in self.dq.iter_mut().zip(columns).zip(&self.free) {
+                if *f {
+                    let mut sum = 0.0;
+                    for r in 0..M {
+                        sum += c[r] * b[r];
+                    }
+                    *d = sum;
+                }
+            }
+        } else {
+            let mut free = [0usize; 6];
+            for (slot, (i, _)) in free.iter_mut().zip(self.free.iter().enumerate().filter(|(_, f)| **f)) {
+                *slot = i;
+            }
+            for (x, &i) in free[..k].iter().enumerate() {
+                let ci = &columns[i];
+                for (y, &j) in free[..=x].iter().enumerate() {
+                    let cj = &columns[j];
+                    let mut sum = 0.0;
+                    for r in 0..M {
+                        sum += ci[r] * cj[r];
+                    }
+                    a[x][y] = sum;
+                }
+                a[x][x] += lambda;
+                let mut sum = 0.0;
+                for r in 0..M {
+                    sum += ci[r] * e[r];
+                }
+                b[x] = sum;
+            }
+            if !solve_spd(&a, k, &mut b) {
+                return false;
+            }
+            for (x, &i) in free[..k].iter().enumerate() {
+                self.dq[i] = b[x];
+            }
+        }
+        true
+    }
+
+    /// `‖e‖²` that the linear model predicts the step `self.dq` removes: `‖e‖² − ‖e − J·dq‖²`.
+    fn predicted_reduction(&self) -> f64 {
+        let mut rest = self.at.e;
+        for (c, d) in self.at.columns.iter().zip(&self.dq) {
+            for r in 0..self.rows {
+                rest[r] -= c[r] * d;
+            }
+        }
+        self.at.squared - rest[..self.rows].iter().map(|v| v * v).sum::<f64>()
+    }
+
+    /// One damped-least-squares descent from `start`; whether it converged (to `self.at.q`).
+    fn descend(&mut self, start: &[f64]) -> bool {
+        for (i, (q, s)) in self.at.q.iter_mut().zip(start).enumerate() {
+            *q = s.clamp(self.lower[i], self.upper[i]);
+        }
+        self.goal.evaluate(&mut self.at);
+        let (mut mu, mut nu) = (MU_START, 2.0);
+        // The squared error of the last STALL_WINDOW steps, by step number modulo the window.
+        let mut history = [0.0; STALL_WINDOW];
+        for iteration in 0..self.goal.options.max_iterations {
+            if self.goal.converged(&self.at) {
+                return true;
+            }
+            let past = &mut history[iteration % STALL_WINDOW];
+            if iteration >= STALL_WINDOW && self.at.squared > STALL_FACTOR * *past {
+                return false;
+            }
+            *past = self.at.squared;
+            let bias = if self.at.squared > POLISH { BIAS } else { 0.0 };
+            let mut improved = false;
+            for _ in 0..RETRIES {
+                if self.step(mu * self.at.squared + bias + FLOOR) {
+                    for i in 0..self.dq.len() {
+                        self.trial.q[i] = (self.at.q[i] + self.dq[i]).clamp(self.lower[i], self.upper[i]);
+                    }
+                    self.goal.evaluate(&mut self.trial);
+                    if self.trial.squared < self.at.squared {
+                        // Nielsen's rule on the gain ratio ρ (actual over predicted reduction).
+                        let predicted = self.predicted_reduction();
+                        let rho = if predicted > 0.0 {
+                            (self.at.squared - self.trial.squared) / predicted
+                        } else {
+                            1.0
+                        };
+                        let t = 2.0 * rho - 1.0;
+                        mu = (mu * (1.0 - t * t * t).max(1.0 / 3.0)).max(MU_MIN);
+                        nu = 2.0;
+                        std::mem::swap(&mut self.at, &mut self.trial);
+                        improved = true;
+                        break;
+                    }
+                }
+                mu *= nu;
+                nu *= 2.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        self.goal.converged(&self.at)
+    }
 }
 
 /// A seed for the restart generator from the target and the seed's bits.
@@ -242,26 +547,24 @@ pub fn solve(
     let mut attempts = 0;
     let started = Instant::now();
     let mut budget_exhausted = false;
+    let mut descent = Descent::new(chain, target, options);
+    let mut start = seed.clone();
     while attempts < options.attempts && found.len() < options.max_solutions {
         if attempts > 0 && started.elapsed() > options.time_budget {
             budget_exhausted = true;
             break;
         }
-        let start = if attempts == 0 {
-            seed.clone()
-        } else {
-            (0..chain.dof())
-                .map(|i| {
-                    let (lower, upper) = range(chain, i);
-                    lower + (upper - lower) * rng.next_f64()
-                })
-                .collect()
-        };
+        if attempts > 0 {
+            for (i, v) in start.iter_mut().enumerate() {
+                let (lower, upper) = range(chain, i);
+                *v = lower + (upper - lower) * rng.next_f64();
+            }
+        }
         attempts += 1;
-        let (mut q, converged) = descend(chain, target, start, options);
-        if !converged {
+        if !descent.descend(&start) {
             continue;
         }
+        let mut q = descent.at.q.clone();
         for (i, v) in q.iter_mut().enumerate() {
             if chain.rotational[i] && chain.limits[i].is_none() {
                 *v = wrap(*v);
@@ -342,6 +645,77 @@ mod tests {
             let r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle);
             let v = rotation_vector(r.matrix());
             assert!((v - axis * angle).norm() < 1e-9 * angle.max(1e-3), "{angle}: {v}");
+        }
+    }
+
+    #[test]
+    fn the_fixed_size_cholesky_solves_every_size_up_to_six() {
+        let mut rng = SplitMix64(3);
+        for k in 1..=6 {
+            let m = nalgebra::DMatrix::from_fn(k, k + 2, |_, _| rng.next_f64() - 0.5);
+            let spd = &m * m.transpose() + nalgebra::DMatrix::identity(k, k) * 1e-3;
+            let rhs = nalgebra::DVector::from_fn(k, |_, _| rng.next_f64() - 0.5);
+            let mut a = [[f64::NAN; 6]; 6];
+            let mut b = [f64::NAN; 6];
+            for r in 0..k {
+                for c in 0..=r {
+                    a[r][c] = spd[(r, c)];
+                }
+                b[r] = rhs[r];
+            }
+            assert!(solve_spd(&a, k, &mut b));
+            let x = nalgebra::DVector::from_column_slice(&b[..k]);
+            assert!((&spd * x - &rhs).norm() < 1e-12, "k = {k}");
+        }
+        let mut singular = [[0.0; 6]; 6];
+        singular[0][0] = 1.0;
+        assert!(!solve_spd(&singular, 2, &mut [1.0; 6]));
+    }
+
+    #[test]
+    fn solutions_at_the_joint_limits_are_found() {
+        // Every joint at a limit in turn (the others mid-range): clamping alone loses the
+        // steps toward such a solution; holding the joint and solving the rest does not.
+        let kin = load("tests/fixtures/panda.urdf");
+        let chain = kin.chain(Some("panda_link0"), Some("panda_hand_tcp")).unwrap();
+        let options = NumericOptions {
+            max_solutions: 1,
+            time_budget: Duration::from_secs(60),
+            ..NumericOptions::default()
+        };
+        let mut rng = SplitMix64(5);
+        for i in 0..chain.dof() {
+            for end in [0, 1] {
+                let mut q = random_q(&chain, &mut rng);
+                let (lower, upper) = range(&chain, i);
+                q[i] = if end == 0 { lower } else { upper };
+                let target = chain.tip_pose(&q);
+                let answer = solve(&chain, &target, None, &options).answer;
+                assert_eq!(answer.solutions.len(), 1, "joint {i} at {}", q[i]);
+                assert!(chain.outside_limits(&answer.solutions[0].q).next().is_none());
+            }
+        }
+    }
+
+    #[test]
+    fn chains_of_more_than_seven_joints_are_solved() {
+        // Talos from its base to the left wrist: 2 torso joints and a 7-joint arm.
+        let kin = load("tests/fixtures/example-robot-data/robots/talos_data/robots/talos_reduced.urdf");
+        let chain = kin.chain(Some("base_link"), Some("arm_left_7_link")).unwrap();
+        assert_eq!(chain.dof(), 9);
+        let options = NumericOptions {
+            max_solutions: 1,
+            time_budget: Duration::from_secs(60),
+            ..NumericOptions::default()
+        };
+        let mut rng = SplitMix64(13);
+        for _ in 0..50 {
+            let q = random_q(&chain, &mut rng);
+            let target = chain.tip_pose(&q);
+            let answer = solve(&chain, &target, None, &options).answer;
+            assert_eq!(answer.solutions.len(), 1, "{q:?}");
+            let r = answer.solutions[0].residual.unwrap();
+            assert!(r.position_m <= 1e-9 && r.rotation_rad <= 1e-9, "{r:?}");
         }
     }
 
