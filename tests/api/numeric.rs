@@ -303,3 +303,100 @@ async fn numeric_within_closed_form(app: &TestApp, chain: &Value, rng: &mut Lcg)
         );
     }
 }
+
+/// Partial targets and the least-squares best: a 5-joint arm meets a position and a tool
+/// axis exactly; a full pose it cannot meet answers no solution, a reason and the closest
+/// configuration, which weights steer; bad partial targets are 4xx naming the field.
+#[tokio::test]
+async fn tool_axis_targets_and_the_least_squares_best() {
+    let (app, _dir) = spawn_app().await;
+    let so100 = upload(&app, "example-robot-data/robots/so_arm_description/urdf/so100.urdf").await;
+    let chain = json!({"robot": so100, "tip": "gripper"});
+    let mut fk = chain.clone();
+    fk["q"] = json!([0.3, -0.5, 0.8, 0.4, -0.2]);
+    let pose = app.post_json("/fk", &fk).await.json::<Value>().await.unwrap();
+    let m = matrix(&pose["pose"]);
+    // The tip's x axis (first column) as the direction, with an explicit tool axis.
+    let direction = [m[0][0], m[1][0], m[2][0]];
+    let mut ik = chain.clone();
+    ik["target"] = json!({"position": pose["position"], "direction": direction, "axis": [1, 0, 0]});
+    let answer: Value = app.post_json("/ik", &ik).await.json().await.unwrap();
+    assert_eq!(answer["method"], "numeric", "{answer}");
+    let solutions = answer["solutions"].as_array().unwrap();
+    assert!(!solutions.is_empty(), "{answer}");
+    for s in solutions {
+        let mut check = chain.clone();
+        check["q"] = s.clone();
+        let reached = matrix(&app.post_json("/fk", &check).await.json::<Value>().await.unwrap()["pose"]);
+        for k in 0..3 {
+            assert!((reached[k][3] - m[k][3]).abs() < 1e-9, "{s}: position");
+            assert!((reached[k][0] - direction[k]).abs() < 1e-9, "{s}: tool axis");
+        }
+    }
+    assert!(answer.get("least_squares").is_none());
+
+    // The full pose turned about its own x axis by 0.2 rad: a roll five joints lack.
+    let (c, s) = (0.2f64.cos(), 0.2f64.sin());
+    let turned: Vec<Vec<f64>> = (0..4)
+        .map(|r| {
+            let row = &m[r];
+            vec![row[0], row[1] * c + row[2] * s, -row[1] * s + row[2] * c, row[3]]
+        })
+        .collect();
+    let mut full = chain.clone();
+    full["target"] = json!(turned);
+    let answer: Value = app.post_json("/ik", &full).await.json().await.unwrap();
+    assert_eq!(answer["solutions"], json!([]), "{answer}");
+    let reason = answer["reason"].as_str().unwrap();
+    assert!(
+        reason.contains("5 degrees of freedom") && reason.contains("least_squares"),
+        "{reason}"
+    );
+    let closest = &answer["least_squares"];
+    assert_eq!(closest["q"].as_array().unwrap().len(), 5, "{answer}");
+    let miss = |a: &Value| {
+        (
+            a["residual"]["position_m"].as_f64().unwrap(),
+            a["residual"]["rotation_rad"].as_f64().unwrap(),
+        )
+    };
+    let mut weighted = full.clone();
+    weighted["weights"] = json!({"position": 1000, "rotation": 1});
+    let position_first: Value = app.post_json("/ik", &weighted).await.json().await.unwrap();
+    weighted["weights"] = json!({"position": 1, "rotation": 1000});
+    let rotation_first: Value = app.post_json("/ik", &weighted).await.json().await.unwrap();
+    let (p1, r1) = miss(&position_first["least_squares"]);
+    let (p2, r2) = miss(&rotation_first["least_squares"]);
+    assert!(p1 < p2 && r1 > r2, "weights do not steer: {p1} {r1} vs {p2} {r2}");
+
+    // Mistakes: a zero direction, an axis without a direction, a closed form for a partial
+    // target, a weight that is not positive.
+    let cases = [
+        (
+            json!({"robot": so100, "target": {"position": [0.1, 0, 0.1], "direction": [0, 0, 0]}}),
+            "invalid_target",
+            "direction",
+        ),
+        (
+            json!({"robot": so100, "target": {"position": [0.1, 0, 0.1], "axis": [0, 0, 1]}}),
+            "invalid_request",
+            "needs \"direction\"",
+        ),
+        (
+            json!({"target": {"position": [0.5, 0.2, 0.6], "direction": [0, 0, -1]}, "method": "analytic"}),
+            "invalid_target",
+            "no closed form",
+        ),
+        (
+            json!({"robot": so100, "target": {"position": [0.1, 0, 0.1]}, "weights": {"position": 0, "rotation": 1}}),
+            "invalid_request",
+            "weights.position",
+        ),
+    ];
+    for (body, code, words) in cases {
+        let problem = crate::helpers::expect_problem(app.post_json("/ik", &body).await, 422, code).await;
+        let detail = problem["detail"].as_str().unwrap();
+        assert!(detail.contains(words), "{body}: {detail}");
+    }
+    app.stop().await;
+}

@@ -6,7 +6,7 @@ use utoipa::ToSchema;
 use super::batch::ItemError;
 use super::input::{JointValues, Target};
 use super::{chain_names, AngleUnit};
-use crate::kinematics::ik::{BranchLabels, IkAnswer, OutsideLimits, Solver};
+use crate::kinematics::ik::{BranchLabels, IkAnswer, IkSolution, OutsideLimits, Solver};
 use crate::kinematics::Chain;
 use crate::model::Robot;
 
@@ -65,6 +65,31 @@ pub struct IkRequest {
     pub method: MethodDto,
     /// Numeric method: most distinct solutions returned (1 to 64, default 8).
     pub max_solutions: Option<usize>,
+    /// Numeric method: weights of the position error (per m) and the rotation error (per
+    /// rad) in the least squares. They decide which compromise `least_squares` is for a target
+    /// no configuration meets (e.g. a full pose for a 5-joint arm); exact solutions meet both
+    /// tolerances whatever the weights. Default: rotation 1, position 3 over the chain's length.
+    pub weights: Option<WeightsDto>,
+}
+
+/// Weights of the numeric least squares (both positive).
+#[derive(Debug, Clone, Copy, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"position": 10.0, "rotation": 1.0}))]
+pub struct WeightsDto {
+    /// Per metre of position error.
+    pub position: f64,
+    /// Per radian of rotation error.
+    pub rotation: f64,
+}
+
+/// The closest configuration to a target no configuration meets: not a solution.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct LeastSquaresDto {
+    /// Joint values (in `angle_unit`; m for prismatic joints), within the limits.
+    pub q: Vec<f64>,
+    /// How far it is from the target.
+    pub residual: ResidualDto,
 }
 
 /// A solution's branch: labels as the solver family defines them, in its order (keys are
@@ -134,9 +159,33 @@ pub struct IkResult {
     /// Branches of the family's full set that are absent, each with the reason.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub missing: Vec<MissingBranchDto>,
+    /// Numeric method, no solution: the closest configuration found (the least-squares best),
+    /// flagged by being here and not in `solutions`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub least_squares: Option<LeastSquaresDto>,
 }
 
 impl IkResult {
+    /// Adds the closest configuration of a numeric answer without solutions.
+    pub fn with_closest(mut self, closest: Option<IkSolution>, chain: &Chain, unit: AngleUnit) -> Self {
+        self.least_squares = closest.map(|c| {
+            let mut q = c.q;
+            unit.q_from_rad(chain, &mut q);
+            let r = c.residual.unwrap_or(crate::kinematics::ik::Residual {
+                position_m: f64::NAN,
+                rotation_rad: f64::NAN,
+            });
+            LeastSquaresDto {
+                q,
+                residual: ResidualDto {
+                    position_m: r.position_m,
+                    rotation_rad: r.rotation_rad,
+                },
+            }
+        });
+        self
+    }
+
     /// The wire form of `answer`, angles in `unit`, joints named from `robot`.
     pub fn new(answer: IkAnswer, robot: &Robot, chain: &Chain, unit: AngleUnit) -> Self {
         let details = answer
@@ -182,6 +231,7 @@ impl IkResult {
                     },
                 })
                 .collect(),
+            least_squares: None,
         }
     }
 }
@@ -255,6 +305,9 @@ pub struct IkResponse {
     /// For `target`: branches of the family's full set that are absent, with the reason.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub missing: Option<Vec<MissingBranchDto>>,
+    /// For `target`, numeric method, no solution: the closest configuration found.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub least_squares: Option<LeastSquaresDto>,
     /// For `targets`: one item per target, in order; a target that cannot be answered has
     /// `{"index", "error"}` instead.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -288,6 +341,7 @@ impl IkResponse {
             details: None,
             reason: None,
             missing: None,
+            least_squares: None,
             results: None,
             warnings: Vec::new(),
         }
@@ -299,6 +353,7 @@ impl IkResponse {
         self.details = Some(result.details);
         self.reason = result.reason;
         self.missing = Some(result.missing);
+        self.least_squares = result.least_squares;
     }
 }
 

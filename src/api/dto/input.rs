@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 use super::{AngleUnit, Matrix4Rows, Quaternion};
+use crate::kinematics::ik::numeric::Orientation;
 use crate::kinematics::{ik, KinematicsError};
 
 /// Joint values: an array of numbers, or one number for a one-joint chain.
@@ -158,6 +159,15 @@ pub enum Target {
     PositionQuaternion { position: [f64; 3], quaternion: Quaternion },
     /// Position (m) and `[roll, pitch, yaw]` in the request's `angle_unit`.
     PositionRpy { position: [f64; 3], rpy: [f64; 3] },
+    /// Position (m) and a direction (base frame) for the tool axis `axis` (tip frame,
+    /// default `[0, 0, 1]`), the rotation about it free: solved by the numeric method (5
+    /// conditions, so 5-joint arms can meet it; IKFast's TranslationDirection5D).
+    PositionDirection {
+        position: [f64; 3],
+        direction: [f64; 3],
+        #[serde(skip_serializing_if = "Option::is_none")]
+        axis: Option<[f64; 3]>,
+    },
     /// Position (m) alone, any orientation: solved by the numeric method (for arms with
     /// fewer than 6 joints, or where only the point matters).
     Position { position: [f64; 3] },
@@ -170,11 +180,14 @@ struct TargetObject {
     position: [f64; 3],
     quaternion: Option<Quaternion>,
     rpy: Option<[f64; 3]>,
+    direction: Option<[f64; 3]>,
+    axis: Option<[f64; 3]>,
 }
 
 /// The forms a target may take, for messages.
 pub const TARGET_SHAPES: &str = "a 4×4 matrix (an array of 4 rows), {\"position\", \"quaternion\"}, \
-     {\"position\", \"rpy\"} or {\"position\"} alone";
+     {\"position\", \"rpy\"}, {\"position\", \"direction\"} (a tool axis, optionally with \"axis\") or \
+     {\"position\"} alone";
 
 impl<'de> Deserialize<'de> for Target {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
@@ -200,19 +213,23 @@ impl<'de> Deserialize<'de> for Target {
             }
             fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Target, A::Error> {
                 let object = TargetObject::deserialize(de::value::MapAccessDeserializer::new(map))?;
-                match (object.quaternion, object.rpy) {
-                    (Some(quaternion), None) => Ok(Target::PositionQuaternion {
-                        position: object.position,
-                        quaternion,
+                let position = object.position;
+                match (object.quaternion, object.rpy, object.direction) {
+                    (Some(_), Some(_), _) => Err(de::Error::custom("give either `quaternion` or `rpy`, not both")),
+                    (Some(_), _, Some(_)) | (_, Some(_), Some(_)) => Err(de::Error::custom(
+                        "give either a full orientation (`quaternion` or `rpy`) or a tool axis `direction`, not both",
+                    )),
+                    (_, _, None) if object.axis.is_some() => Err(de::Error::custom(
+                        "`axis` (the tool axis in the tip frame) needs `direction` (where it must point)",
+                    )),
+                    (Some(quaternion), None, None) => Ok(Target::PositionQuaternion { position, quaternion }),
+                    (None, Some(rpy), None) => Ok(Target::PositionRpy { position, rpy }),
+                    (None, None, Some(direction)) => Ok(Target::PositionDirection {
+                        position,
+                        direction,
+                        axis: object.axis,
                     }),
-                    (None, Some(rpy)) => Ok(Target::PositionRpy {
-                        position: object.position,
-                        rpy,
-                    }),
-                    (Some(_), Some(_)) => Err(de::Error::custom("give either `quaternion` or `rpy`, not both")),
-                    (None, None) => Ok(Target::Position {
-                        position: object.position,
-                    }),
+                    (None, None, None) => Ok(Target::Position { position }),
                 }
             }
         }
@@ -231,9 +248,28 @@ impl Target {
         }
     }
 
-    /// Whether only the position is asked for.
-    pub fn is_position_only(&self) -> bool {
-        matches!(self, Target::Position { .. })
+    /// What of the orientation the target asks for; the error names a zero or non-finite
+    /// direction or axis.
+    pub fn orientation(&self) -> Result<Orientation, KinematicsError> {
+        let unit = |name: &str, v: [f64; 3]| {
+            let v = nalgebra::Vector3::from(v);
+            let norm = v.norm();
+            if !norm.is_finite() || norm < 1e-9 {
+                return Err(KinematicsError::InvalidTarget(format!(
+                    "the {name} must be a non-zero vector of finite numbers, got {:?}",
+                    v.as_slice()
+                )));
+            }
+            Ok(v / norm)
+        };
+        Ok(match self {
+            Target::Position { .. } => Orientation::Free,
+            Target::PositionDirection { direction, axis, .. } => Orientation::Axis {
+                tool: unit("tool axis", axis.unwrap_or([0.0, 0.0, 1.0]))?,
+                direction: unit("direction", *direction)?,
+            },
+            _ => Orientation::Full,
+        })
     }
 
     /// The rigid transform, with RPY read in `unit`; the error names the defect.
@@ -248,7 +284,7 @@ impl Target {
                 ik::target_from_quaternion(*position, [w, x, y, z])
             }
             Target::PositionRpy { position, rpy } => Ok(ik::target_from_rpy(*position, rpy.map(|a| unit.to_rad(a)))),
-            Target::Position { position } => {
+            Target::Position { position } | Target::PositionDirection { position, .. } => {
                 if position.iter().any(|v| !v.is_finite()) {
                     return Err(KinematicsError::InvalidTarget(
                         "the position has a non-finite number".into(),

@@ -9,7 +9,7 @@ use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{json_error, ApiJson, RequestHints};
 use crate::api::{AppState, IkMethod, IkMethodChoice};
-use crate::kinematics::ik::numeric::{self, NumericOptions};
+use crate::kinematics::ik::numeric::{self, NumericOptions, Orientation};
 use crate::kinematics::ik::{self, IkOptions, LimitsMode};
 use crate::kinematics::PreparedChain;
 use crate::model::Robot;
@@ -45,7 +45,7 @@ fn read_target(
     index: usize,
     value: &Value,
     unit: AngleUnit,
-) -> Result<(nalgebra::IsometryMatrix3<f64>, bool), ApiError> {
+) -> Result<(nalgebra::IsometryMatrix3<f64>, Orientation), ApiError> {
     let target: Target = serde_path_to_error::deserialize(value).map_err(|e| {
         let path = e.path().to_string();
         let field = match path.as_str() {
@@ -55,24 +55,27 @@ fn read_target(
         };
         json_error(e.inner(), &field, &[], |_| None)
     })?;
-    Ok((target.to_isometry(unit)?, target.is_position_only()))
+    Ok((target.to_isometry(unit)?, target.orientation()?))
 }
 
-/// How to solve a target: position-only targets go to the numeric method with the
-/// orientation free (no closed form solves them), others as the request chose.
-fn for_target(how: Solve, position_only: bool, requested: IkMethod) -> Result<Solve, ApiError> {
-    if !position_only {
-        return Ok(how);
-    }
+/// How to solve a target: partial targets (a position alone, or with a tool axis) go to the
+/// numeric method with the rest of the orientation free (no closed form solves them), full
+/// poses as the request chose.
+fn for_target(how: Solve, orientation: Orientation, requested: IkMethod) -> Result<Solve, ApiError> {
+    let kind = match orientation {
+        Orientation::Full => return Ok(how),
+        Orientation::Free => "a position-only target",
+        Orientation::Axis { .. } => "a position-and-direction target",
+    };
     if requested == IkMethod::Analytic {
         return Err(ApiError::Kinematics(crate::kinematics::KinematicsError::InvalidTarget(
-            "a position-only target has no closed form: use \"method\": \"auto\" or \"numeric\"".into(),
+            format!("{kind} has no closed form: use \"method\": \"auto\" or \"numeric\""),
         )));
     }
     Ok(Solve {
         method: IkMethodChoice::Numeric,
         numeric: NumericOptions {
-            orientation: false,
+            orientation,
             ..how.numeric
         },
         ..how
@@ -105,7 +108,8 @@ fn solve_one(
         IkMethodChoice::Analytic { .. } => (chain.solve_ik(target, seed, how.limits, &IkOptions::default())?, None),
         IkMethodChoice::Numeric => {
             let n = numeric::solve(chain, target, seed, &how.numeric);
-            (n.answer, Some((n.attempts, n.budget_exhausted)))
+            let result = IkResult::new(n.answer, robot, chain, how.unit).with_closest(n.closest, chain, how.unit);
+            return Ok((result, Some((n.attempts, n.budget_exhausted))));
         }
     };
     Ok((IkResult::new(answer, robot, chain, how.unit), attempts))
@@ -201,9 +205,24 @@ pub async fn solve_ik(
         IkMethodChoice::Numeric => (numeric::METHOD, None),
     };
     let mut response = IkResponse::new(&stored.id, stored.kinematics.robot(), &chain, names, unit);
+    let weights = match request.weights {
+        None => None,
+        Some(w) => {
+            for (name, value) in [("weights.position", w.position), ("weights.rotation", w.rotation)] {
+                if !(value.is_finite() && value > 0.0) {
+                    return Err(ApiError::invalid(
+                        name,
+                        format!("must be a positive number, got {value}"),
+                    ));
+                }
+            }
+            Some((w.position, w.rotation))
+        }
+    };
     let numeric = NumericOptions {
         max_solutions,
         time_budget: state.limits.ik_time_budget,
+        weights,
         ..NumericOptions::default()
     };
     let request_how = Solve {
@@ -217,10 +236,10 @@ pub async fn solve_ik(
             if target.rpy_looks_like_degrees(unit) {
                 response.warnings.push(DEGREES_HINT.replace("{field}", "target.rpy"));
             }
-            let position_only = target.is_position_only();
+            let orientation = target.orientation()?;
             let target = target.to_isometry(unit)?;
-            let how = for_target(request_how, position_only, requested)?;
-            if position_only {
+            let how = for_target(request_how, orientation, requested)?;
+            if how.method == IkMethodChoice::Numeric {
                 (response.method, response.family) = (numeric::METHOD, None);
             }
             let (result, attempts) = match how.method {
@@ -251,8 +270,8 @@ pub async fn solve_ik(
                 .run_blocking(move || {
                     let deadline = std::time::Instant::now() + NUMERIC_BATCH_BUDGET;
                     per_item(&targets, |i, value| {
-                        let (target, position_only) = read_target(i, value, unit)?;
-                        let how = for_target(request_how, position_only, requested)?;
+                        let (target, orientation) = read_target(i, value, unit)?;
+                        let how = for_target(request_how, orientation, requested)?;
                         if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }

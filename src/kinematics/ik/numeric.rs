@@ -45,9 +45,53 @@ pub struct NumericOptions {
     /// No new attempt starts after this much time (the answer says so). The only source
     /// of non-determinism, and only when it runs out.
     pub time_budget: Duration,
-    /// Whether the target's orientation counts; `false` for a position-only target (any
-    /// chain with at least 3 joints can meet one).
-    pub orientation: bool,
+    /// What of the target's orientation counts.
+    pub orientation: Orientation,
+    /// Weights of the position error (per m) and the rotation error (per rad) in the least
+    /// squares; `None` for the default (rotation 1, position 3 over the chain's length, see
+    /// [`POSITION_SCALE`]). They shape the descent and, for a target no configuration meets,
+    /// which compromise is closest; an exact solution meets both errors' tolerance anyway.
+    pub weights: Option<(f64, f64)>,
+}
+
+/// What of the target's orientation a numeric solve must meet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Orientation {
+    /// All of it: a full pose (6 conditions).
+    Full,
+    /// None: a position alone (3 conditions; any chain with at least 3 joints can meet one).
+    Free,
+    /// A tool axis: the unit vector `tool` of the tip frame must point along the unit vector
+    /// `direction` of the base frame, the rotation about it free (5 conditions, as IKFast's
+    /// TranslationDirection5D).
+    Axis {
+        tool: Vector3<f64>,
+        direction: Vector3<f64>,
+    },
+}
+
+impl Orientation {
+    /// How many conditions a target of this kind sets.
+    pub fn conditions(&self) -> usize {
+        match self {
+            Orientation::Full => 6,
+            Orientation::Free => 3,
+            Orientation::Axis { .. } => 5,
+        }
+    }
+
+    /// The rotation error of `rotation` (rad): the angle to the target's orientation, 0
+    /// when free, the angle between the tool axis and the direction.
+    pub fn error(&self, rotation: &nalgebra::Rotation3<f64>, target: &nalgebra::Rotation3<f64>) -> f64 {
+        match self {
+            Orientation::Full => rotation_distance(rotation, target),
+            Orientation::Free => 0.0,
+            Orientation::Axis { tool, direction } => {
+                let u = rotation * tool;
+                u.cross(direction).norm().atan2(u.dot(direction))
+            }
+        }
+    }
 }
 
 impl Default for NumericOptions {
@@ -58,7 +102,8 @@ impl Default for NumericOptions {
             attempts: 64,
             max_solutions: 8,
             time_budget: Duration::from_millis(20),
-            orientation: true,
+            orientation: Orientation::Full,
+            weights: None,
         }
     }
 }
@@ -67,6 +112,10 @@ impl Default for NumericOptions {
 #[derive(Debug, Clone, PartialEq)]
 pub struct NumericAnswer {
     pub answer: IkAnswer,
+    /// When no configuration meets the target: the closest one found (the least-squares
+    /// best of the weighted errors, within the limits), with its residual. It is not a
+    /// solution and is never among `answer.solutions`.
+    pub closest: Option<IkSolution>,
     pub attempts: usize,
     /// Whether the time budget stopped the attempts early.
     pub budget_exhausted: bool,
@@ -195,8 +244,9 @@ struct Goal<'a> {
     chain: &'a Chain,
     target: &'a IsometryMatrix3<f64>,
     options: &'a NumericOptions,
-    /// The position error's weight (see [`POSITION_SCALE`]).
+    /// The position error's weight (see [`POSITION_SCALE`]) and the rotation error's.
     weight: f64,
+    rotation_weight: f64,
 }
 
 impl Goal<'_> {
@@ -204,20 +254,34 @@ impl Goal<'_> {
     fn evaluate(&self, point: &mut Point) {
         let pose = tip_pose_and_jacobian(self.chain, &point.q, &mut point.columns);
         let ep = self.target.translation.vector - pose.translation.vector;
-        let er = if self.options.orientation {
-            rotation_vector(&(self.target.rotation.matrix() * pose.rotation.matrix().transpose()))
-        } else {
-            Vector3::zeros()
+        let (w, wr) = (self.weight, self.rotation_weight);
+        let (er, rotation) = match &self.options.orientation {
+            Orientation::Full => {
+                let er = rotation_vector(&(self.target.rotation.matrix() * pose.rotation.matrix().transpose()));
+                (er, er.norm())
+            }
+            Orientation::Free => (Vector3::zeros(), 0.0),
+            Orientation::Axis { tool, direction } => {
+                // The error is `d − u` with `u = R·tool`; a joint turning at ω moves u at ω × u.
+                let u = pose.rotation * tool;
+                for c in point.columns.iter_mut() {
+                    let turned = Vector3::new(c[3], c[4], c[5]).cross(&u);
+                    c[3..].copy_from_slice(turned.as_slice());
+                }
+                (direction - u, u.cross(direction).norm().atan2(u.dot(direction)))
+            }
         };
-        let w = self.weight;
-        point.e = [w * ep.x, w * ep.y, w * ep.z, er.x, er.y, er.z];
+        point.e = [w * ep.x, w * ep.y, w * ep.z, wr * er.x, wr * er.y, wr * er.z];
         for c in point.columns.iter_mut() {
             for v in &mut c[..3] {
                 *v *= w;
             }
+            for v in &mut c[3..] {
+                *v *= wr;
+            }
         }
         point.position = ep.norm();
-        point.rotation = er.norm();
+        point.rotation = rotation;
         point.squared = point.e.iter().map(|v| v * v).sum();
     }
 
@@ -306,6 +370,9 @@ struct Descent<'a> {
     goal: Goal<'a>,
     /// Error rows that count: 6, or 3 when the orientation is free.
     rows: usize,
+    /// Whether a descent that stops making progress is abandoned (for a fresh start); off
+    /// when polishing the closest configuration to a target no configuration meets.
+    give_up_on_stall: bool,
     lower: Vec<f64>,
     upper: Vec<f64>,
     /// The current configuration, and the one a step tries.
@@ -322,15 +389,21 @@ impl<'a> Descent<'a> {
         let (lower, upper) = (0..n).map(|i| bounds(chain, i)).unzip();
         let length: f64 = chain.steps.iter().map(|s| s.pre.translation.vector.norm()).sum::<f64>()
             + chain.tail.translation.vector.norm();
-        let weight = if length > 1e-9 { POSITION_SCALE / length } else { 1.0 };
+        let (weight, rotation_weight) = match options.weights {
+            Some(weights) => weights,
+            None if length > 1e-9 => (POSITION_SCALE / length, 1.0),
+            None => (1.0, 1.0),
+        };
         Descent {
             goal: Goal {
                 chain,
                 target,
                 options,
                 weight,
+                rotation_weight,
             },
-            rows: if options.orientation { 6 } else { 3 },
+            rows: if options.orientation == Orientation::Free { 3 } else { 6 },
+            give_up_on_stall: true,
             lower,
             upper,
             at: Point::new(n),
@@ -475,7 +548,7 @@ impl<'a> Descent<'a> {
                 return true;
             }
             let past = &mut history[iteration % STALL_WINDOW];
-            if iteration >= STALL_WINDOW && self.at.squared > STALL_FACTOR * *past {
+            if self.give_up_on_stall && iteration >= STALL_WINDOW && self.at.squared > STALL_FACTOR * *past {
                 return false;
             }
             *past = self.at.squared;
@@ -549,6 +622,8 @@ pub fn solve(
     let mut budget_exhausted = false;
     let mut descent = Descent::new(chain, target, options);
     let mut start = seed.clone();
+    // The lowest weighted error of the attempts that did not converge, and where.
+    let mut closest: Option<(f64, Vec<f64>)> = None;
     while attempts < options.attempts && found.len() < options.max_solutions {
         if attempts > 0 && started.elapsed() > options.time_budget {
             budget_exhausted = true;
@@ -562,6 +637,13 @@ pub fn solve(
         }
         attempts += 1;
         if !descent.descend(&start) {
+            if found.is_empty()
+                && closest
+                    .as_ref()
+                    .is_none_or(|(squared, _)| descent.at.squared < *squared)
+            {
+                closest = Some((descent.at.squared, descent.at.q.clone()));
+            }
             continue;
         }
         let mut q = descent.at.q.clone();
@@ -576,27 +658,38 @@ pub fn solve(
     }
     let distance = |q: &[f64]| -> f64 { q.iter().zip(&seed).map(|(a, b)| (a - b) * (a - b)).sum() };
     found.sort_by(|a, b| distance(a).total_cmp(&distance(b)));
-    let solutions: Vec<IkSolution> = found
-        .into_iter()
-        .map(|q| {
-            let pose = chain.tip_pose(&q);
-            let residual = Residual {
-                position_m: (pose.translation.vector - target.translation.vector).norm(),
-                rotation_rad: if options.orientation {
-                    rotation_distance(&pose.rotation, &target.rotation)
-                } else {
-                    0.0
-                },
-            };
-            IkSolution {
-                q,
-                branch: None,
-                within_limits: true,
-                singular: None,
-                residual: Some(residual),
+    let residual_of = |q: &[f64]| {
+        let pose = chain.tip_pose(q);
+        Residual {
+            position_m: (pose.translation.vector - target.translation.vector).norm(),
+            rotation_rad: options.orientation.error(&pose.rotation, &target.rotation),
+        }
+    };
+    let as_solution = |q: Vec<f64>| IkSolution {
+        residual: Some(residual_of(&q)),
+        q,
+        branch: None,
+        within_limits: true,
+        singular: None,
+    };
+    let mut solutions: Vec<IkSolution> = found.into_iter().map(as_solution).collect();
+    // No solution: descend from the closest end without giving up, to the least-squares
+    // minimum near it (which may yet be a solution, when the descent had only slowed down).
+    let closest = match closest {
+        Some((_, q)) if solutions.is_empty() => {
+            descent.give_up_on_stall = false;
+            let converged = descent.descend(&q);
+            let q = descent.at.q.clone();
+            if converged {
+                solutions.push(as_solution(q));
+                None
+            } else {
+                Some(as_solution(q))
             }
-        })
-        .collect();
+        }
+        _ => None,
+    };
+    let under_actuated = chain.dof() < options.orientation.conditions();
     let reason = solutions.is_empty().then(|| {
         let budget = if budget_exhausted {
             format!(
@@ -606,11 +699,27 @@ pub fn solve(
         } else {
             String::new()
         };
-        format!(
-            "no configuration within the joint limits reached the target in {attempts} attempts{budget} \
-             (tolerance {:.0e} m and rad): it may be out of reach",
-            options.tolerance
-        )
+        let closest = closest.as_ref().and_then(|c| c.residual).map_or(String::new(), |r| {
+            format!(
+                "; the closest configuration found (`least_squares`) misses by {:.3e} m and {:.3e} rad",
+                r.position_m, r.rotation_rad
+            )
+        });
+        if under_actuated {
+            format!(
+                "the chain has {} degrees of freedom, fewer than the {} conditions of this target, so it cannot meet \
+                 every such target and no configuration within the joint limits met this one in {attempts} \
+                 attempts{budget}{closest}; a position alone (or a position and a tool axis, for 5 joints) can be met",
+                chain.dof(),
+                options.orientation.conditions()
+            )
+        } else {
+            format!(
+                "no configuration within the joint limits reached the target in {attempts} attempts{budget} \
+                 (tolerance {:.0e} m and rad): it may be out of reach{closest}",
+                options.tolerance
+            )
+        }
     });
     NumericAnswer {
         answer: IkAnswer {
@@ -618,6 +727,7 @@ pub fn solve(
             reason,
             missing: Vec::new(),
         },
+        closest,
         attempts,
         budget_exhausted,
     }
@@ -788,7 +898,7 @@ mod tests {
         let chain = kin.chain(None, Some("gripper")).unwrap();
         assert_eq!(chain.dof(), 5);
         let options = NumericOptions {
-            orientation: false,
+            orientation: Orientation::Free,
             max_solutions: 1,
             time_budget: Duration::from_secs(60),
             ..NumericOptions::default()
@@ -829,5 +939,103 @@ mod tests {
         let answer = solve(chain, &far, None, &tight);
         assert!(answer.budget_exhausted && answer.attempts == 1);
         assert!(answer.answer.reason.unwrap().contains("time budget"));
+    }
+
+    #[test]
+    fn a_position_and_a_tool_axis_are_met_with_the_roll_free() {
+        // SO-100 (5 joints) and UR5 (6): the tool's z axis along a direction reached at some q.
+        for (file, tip) in [
+            (
+                "tests/fixtures/example-robot-data/robots/so_arm_description/urdf/so100.urdf",
+                "gripper",
+            ),
+            ("tests/fixtures/ur5_robot.urdf", "tool0"),
+        ] {
+            let kin = load(file);
+            let chain = kin.chain(None, Some(tip)).unwrap();
+            let tool = Vector3::z();
+            let mut rng = SplitMix64(5);
+            for _ in 0..30 {
+                let q = random_q(&chain, &mut rng);
+                let pose = chain.tip_pose(&q);
+                let direction = pose.rotation * tool;
+                // A target orientation unrelated to the pose: only its position and the axis count.
+                let target = IsometryMatrix3::from_parts(
+                    pose.translation,
+                    nalgebra::Rotation3::from_euler_angles(0.3, 1.0, -2.0),
+                );
+                let options = NumericOptions {
+                    orientation: Orientation::Axis { tool, direction },
+                    max_solutions: 3,
+                    time_budget: Duration::from_secs(60),
+                    ..NumericOptions::default()
+                };
+                let answer = solve(&chain, &target, None, &options);
+                assert!(
+                    !answer.answer.solutions.is_empty(),
+                    "{file}: {q:?}: {:?}",
+                    answer.answer.reason
+                );
+                for s in &answer.answer.solutions {
+                    let reached = chain.tip_pose(&s.q);
+                    assert!((reached.translation.vector - pose.translation.vector).norm() <= 1e-9);
+                    let axis = reached.rotation * tool;
+                    assert!(
+                        axis.cross(&direction).norm() <= 1e-9 && axis.dot(&direction) > 0.0,
+                        "{file}: {axis} vs {direction}"
+                    );
+                    assert!(s.residual.unwrap().rotation_rad <= 1e-9);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_full_pose_a_five_joint_arm_cannot_meet_gets_the_least_squares_best() {
+        let kin = load("tests/fixtures/example-robot-data/robots/so_arm_description/urdf/so100.urdf");
+        let chain = kin.chain(None, Some("gripper")).unwrap();
+        let q = [0.3, -0.5, 0.8, 0.4, -0.2];
+        let reached = chain.tip_pose(&q);
+        // The reached pose, turned by 0.2 rad about its own x axis: a roll five joints lack.
+        let target = reached * nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), 0.2);
+        let solve_with = |weights| {
+            let options = NumericOptions {
+                weights,
+                time_budget: Duration::from_secs(60),
+                ..NumericOptions::default()
+            };
+            solve(&chain, &target, None, &options)
+        };
+        let answer = solve_with(None);
+        assert!(answer.answer.solutions.is_empty());
+        let reason = answer.answer.reason.as_deref().unwrap();
+        assert!(
+            reason.contains("5 degrees of freedom") && reason.contains("least_squares"),
+            "{reason}"
+        );
+        let closest = answer.closest.as_ref().expect("the least-squares best");
+        let r = closest.residual.unwrap();
+        assert!(r.position_m > 0.0 || r.rotation_rad > 0.0);
+        // No worse, in the weighted sense, than q itself (position exact, rotation off by 0.2).
+        assert!(r.rotation_rad <= 0.2 + 1e-9, "{r:?}");
+        assert!(chain
+            .tip_pose(&closest.q)
+            .translation
+            .vector
+            .iter()
+            .all(|v| v.is_finite()));
+        // Weights trade position for rotation: heavy position weight, smaller position error.
+        let position_first = solve_with(Some((1000.0, 1.0))).closest.unwrap().residual.unwrap();
+        let rotation_first = solve_with(Some((1.0, 1000.0))).closest.unwrap().residual.unwrap();
+        assert!(
+            position_first.position_m < rotation_first.position_m,
+            "{position_first:?} vs {rotation_first:?}"
+        );
+        assert!(
+            position_first.rotation_rad > rotation_first.rotation_rad,
+            "{position_first:?} vs {rotation_first:?}"
+        );
+        // Deterministic like every answer.
+        assert_eq!(solve_with(None), answer);
     }
 }
