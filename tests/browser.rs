@@ -1311,6 +1311,37 @@ async fn panda_is_solved_numerically_and_the_irb120_in_closed_form_in_the_dashbo
         text(&client, "#status").await.contains("(numeric)") && solution_rows(&client).await > 0
     })
     .await;
+    // A position and a tool axis (the tip's z pointing down), the roll free.
+    click(&client, Locator::Css("input[name=target-mode][value=direction]")).await;
+    let shown = js(
+        &client,
+        "return [document.getElementById('target-direction').hidden, document.getElementById('target-angles').hidden]",
+        vec![],
+    )
+    .await;
+    assert_eq!(shown, json!([false, true]), "the direction replaces the angles");
+    click(&client, Locator::Id("solve-ik")).await;
+    wait_for("tool-axis solutions", || async {
+        text(&client, "#status").await.contains("(numeric)") && solution_rows(&client).await > 0
+    })
+    .await;
+    // Out of reach: no solution, and the closest configuration listed as not a solution.
+    click(&client, Locator::Css("input[name=target-mode][value=position]")).await;
+    js(&client, "document.getElementById('target-x').value = '5'", vec![]).await;
+    click(&client, Locator::Id("solve-ik")).await;
+    wait_for("the closest configuration", || async {
+        js(
+            &client,
+            "return document.querySelectorAll('#solutions tbody tr.closest').length",
+            vec![],
+        )
+        .await
+            == json!(1)
+    })
+    .await;
+    assert!(text(&client, "#ik-summary").await.contains("No solution"));
+    assert!(text(&client, "#solutions tbody").await.contains("not a solution"));
+    screenshot(&client, "dashboard-closest.png").await;
     assert_no_csp_violations(&client).await;
     app.stop().await;
 }

@@ -351,6 +351,12 @@ function readTarget() {
   // A position alone leaves the orientation free (solved numerically): for arms with fewer
   // than six joints, or when only the point matters.
   if (mode === 'position') return { position };
+  // A position and the direction a tool axis must point in (the roll about it free): five
+  // conditions, so five-joint arms can meet it.
+  if (mode === 'direction') {
+    const axis = { x: [1, 0, 0], y: [0, 1, 0], z: [0, 0, 1] }[$('target-axis').value];
+    return { position, direction: ['target-dx', 'target-dy', 'target-dz'].map(read), axis };
+  }
   return { position, rpy: ['target-roll', 'target-pitch', 'target-yaw'].map(read) };
 }
 
@@ -485,6 +491,30 @@ function renderSolutions() {
     tr.addEventListener('click', () => chooseSolution(i));
     tbody.appendChild(tr);
   });
+  // No solution: the closest configuration the numeric solver found, flagged as such.
+  const closest = answer.least_squares;
+  if (!solutions.length && closest && Array.isArray(closest.q)) {
+    const residual = closest.residual || {};
+    const button = el('button', { type: 'button', textContent: 'closest' });
+    button.setAttribute('aria-label', 'Pose the robot in the closest configuration (not a solution)');
+    const tr = el('tr', { className: 'closest', title: 'The least-squares best: not a solution' }, [
+      el('td', { className: 'text' }, [button]),
+      ...closest.q.map((v, j) => el('td', { textContent: fmtJoint(joints[j], v), title: String(v) })),
+      el('td', { className: 'text', textContent: 'not a solution' }),
+      el('td', { className: 'text yes', textContent: 'within' }),
+      el('td', { className: 'text', textContent: '—' }),
+      el('td', {
+        textContent: [residual.position_m, residual.rotation_rad]
+          .map((v, k) => (Number.isFinite(v) ? `${fmt(v, 4)} ${k ? 'rad' : 'm'}` : '—'))
+          .join(', '),
+        title: `${residual.position_m} m, ${residual.rotation_rad} rad`,
+      }),
+    ]);
+    tr.addEventListener('click', () => setQ(closest.q));
+    tbody.appendChild(tr);
+    const said = $('ik-summary').textContent;
+    $('ik-summary').textContent = `${said}${/[.!?]$/.test(said) ? '' : '.'} The closest configuration found is listed below; it misses the target.`;
+  }
   markSelected(state.selected);
 }
 
@@ -700,8 +730,9 @@ for (const radio of document.querySelectorAll('input[name=target-mode]')) {
   radio.addEventListener('change', () => {
     const mode = document.querySelector('input[name=target-mode]:checked').value;
     $('target-matrix-box').hidden = mode !== 'matrix';
-    $('target-rpy-box').hidden = mode !== 'rpy' && mode !== 'position';
-    $('target-angles').hidden = mode === 'position';
+    $('target-rpy-box').hidden = !['rpy', 'position', 'direction'].includes(mode);
+    $('target-angles').hidden = mode !== 'rpy';
+    $('target-direction').hidden = mode !== 'direction';
   });
 }
 

@@ -699,11 +699,20 @@ pub fn solve(
         } else {
             String::new()
         };
+        // Plain decimals for what a person reads, exponents for what is tiny.
+        let amount = |v: f64, unit: &str| {
+            if v == 0.0 || v >= 1e-3 {
+                format!("{v:.4} {unit}")
+            } else {
+                format!("{v:.2e} {unit}")
+            }
+        };
         let closest = closest.as_ref().and_then(|c| c.residual).map_or(String::new(), |r| {
-            format!(
-                "; the closest configuration found (`least_squares`) misses by {:.3e} m and {:.3e} rad",
-                r.position_m, r.rotation_rad
-            )
+            let miss = match options.orientation {
+                Orientation::Free => amount(r.position_m, "m"),
+                _ => format!("{} and {}", amount(r.position_m, "m"), amount(r.rotation_rad, "rad")),
+            };
+            format!("; the closest configuration found (`least_squares`) misses by {miss}")
         });
         if under_actuated {
             format!(
