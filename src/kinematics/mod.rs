@@ -100,6 +100,17 @@ const TOOL_FRAMES: [&str; 2] = ["tool0", "flange"];
 /// Source of [`RobotKinematics::key`].
 static NEXT_KEY: AtomicU64 = AtomicU64::new(1);
 
+/// What `POST /ik` does for the chain to a candidate tip (see [`RobotKinematics::ik_method_to`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TipIk {
+    /// `"analytic"`, `"numeric"`, or `None` for a chain without joints.
+    pub method: Option<&'static str>,
+    /// The closed form's family, when one applies.
+    pub family: Option<&'static str>,
+    /// Why no closed form applies, when none does.
+    pub reason: Option<String>,
+}
+
 /// A robot with what every request on it needs: its default chain (built at load), the
 /// degrees of freedom from the root to each link, and a key for the shared [`ChainCache`].
 /// Immutable; costs O(links) memory whatever the tree's shape.
@@ -249,25 +260,39 @@ impl RobotKinematics {
     }
 
     /// The IK method `auto` picks for the chain from the root to `link` (`analytic` where a
-    /// closed form applies, else `numeric`; `None` for a chain without joints), and why no
-    /// closed form applies when none does. Only 6-DOF chains can have a closed form, so
-    /// others are not even built.
-    pub fn ik_method_to(&self, link: LinkId, cache: &ChainCache) -> (Option<&'static str>, Option<String>) {
+    /// closed form applies, else `numeric`; `None` for a chain without joints), and why: the
+    /// closed form's family, or why no closed form applies. Only 6-DOF chains can have a
+    /// closed form, so others are not even built.
+    pub fn ik_method_to(&self, link: LinkId, cache: &ChainCache) -> TipIk {
+        let numeric = |reason: String| TipIk {
+            method: Some(ik::numeric::METHOD),
+            family: None,
+            reason: Some(reason),
+        };
         match self.depth_dof[link] {
-            0 => (None, Some("the chain has no moving joints".into())),
+            0 => TipIk {
+                method: None,
+                family: None,
+                reason: Some("the chain has no moving joints".into()),
+            },
             6 => match self.chain_between(self.robot.root, link, Some(cache)) {
                 Ok(chain) => match chain.ik() {
-                    ik::Solver::None { reason } => (Some(ik::numeric::METHOD), Some(reason.clone())),
-                    solver => (solver.method(), None),
+                    ik::Solver::None { reason } => numeric(reason.clone()),
+                    solver => TipIk {
+                        method: solver.method(),
+                        family: solver.family(),
+                        reason: None,
+                    },
                 },
-                Err(e) => (None, Some(e.to_string())),
+                Err(e) => TipIk {
+                    method: None,
+                    family: None,
+                    reason: Some(e.to_string()),
+                },
             },
-            dof => (
-                Some(ik::numeric::METHOD),
-                Some(format!(
-                    "the chain has {dof} degrees of freedom; the closed forms need 6 revolute joints"
-                )),
-            ),
+            dof => numeric(format!(
+                "the chain has {dof} degrees of freedom; the closed forms need 6 revolute joints"
+            )),
         }
     }
 

@@ -517,6 +517,9 @@ async fn default_tips_mean_the_arm_and_closed_forms_are_named() {
     );
     let stator = tips.iter().find(|t| t["link"] == "gripperStator").unwrap();
     assert!(stator.get("ik_reason").is_none(), "{stator}");
+    // Why `auto` picks the closed form: its family.
+    assert!(stator["ik_family"].as_str().is_some_and(|f| !f.is_empty()), "{stator}");
+    assert!(gripper.get("ik_family").is_none(), "{gripper}");
     // Closed-form IK asked for on the 7-joint gripper chain names the tips that have one.
     let problem = expect_problem(
         app.post_json(

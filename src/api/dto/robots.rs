@@ -179,6 +179,9 @@ pub struct TipSummary {
     /// closed form applies, else `"numeric"`; `null` for a chain without joints.
     #[schema(example = "analytic")]
     pub ik: Option<&'static str>,
+    /// The closed form's family, when `ik` is `"analytic"` (e.g. `spherical_wrist_two_parallel`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ik_family: Option<&'static str>,
     /// Why no closed form applies (so `auto` picks `numeric`); absent when one does.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ik_reason: Option<String>,
@@ -277,12 +280,17 @@ impl RobotSummary {
                 .candidate_tips()
                 .into_iter()
                 .map(|(l, dof)| {
-                    let (ik, ik_reason) = kin.ik_method_to(l, cache);
+                    let crate::kinematics::TipIk {
+                        method: ik,
+                        family: ik_family,
+                        reason: ik_reason,
+                    } = kin.ik_method_to(l, cache);
                     TipSummary {
                         link: robot.links[l].name.clone(),
                         dof,
                         default: l == kin.default_tip(),
                         ik,
+                        ik_family,
                         ik_reason,
                     }
                 })
