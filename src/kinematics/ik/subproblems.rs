@@ -270,10 +270,11 @@ pub fn sp4_unit_angle(
     let sin_alpha = ((y_perp.norm_squared() - g_perp.norm_squared()) / (rho * rho))
         .max(0.0)
         .sqrt();
-    let alpha = sin_alpha.atan2(cos_alpha);
-    if alpha <= snap {
+    // α within `snap` of 0 or π (tan α ≈ α there), without computing α.
+    let merged = sin_alpha <= snap * cos_alpha.abs();
+    if merged && cos_alpha > 0.0 {
         AngleRoots::Double(Angle::from_cos_sin(b, a))
-    } else if std::f64::consts::PI - alpha <= snap {
+    } else if merged {
         AngleRoots::Double(Angle::from_cos_sin(-b, -a))
     } else {
         // Here ρ·(cos φ, sin φ) = (b, a): scale α's cosine and sine by ρ alike.
