@@ -83,6 +83,10 @@ pub struct Config {
     /// Time budget of one numeric IK target, in milliseconds: no restart starts after it.
     #[arg(long, env = "URDFKIN_IK_TIME_BUDGET_MS", default_value_t = 20)]
     pub ik_time_budget_ms: u64,
+    /// Largest numeric IK time budget a request may ask for (`numeric.time_budget_ms`), in
+    /// milliseconds (never below `--ik-time-budget-ms`).
+    #[arg(long, env = "URDFKIN_IK_MAX_TIME_BUDGET_MS", default_value_t = 1000)]
+    pub ik_max_time_budget_ms: u64,
     /// Print the OpenAPI document and exit.
     #[arg(long)]
     pub print_openapi: bool,
@@ -181,6 +185,7 @@ pub fn build_state(config: &Config) -> Result<AppState, StoreError> {
             max_batch: config.max_batch,
             max_response_bytes: config.max_response_bytes,
             ik_time_budget: Duration::from_millis(config.ik_time_budget_ms),
+            ik_max_time_budget: Duration::from_millis(config.ik_max_time_budget_ms.max(config.ik_time_budget_ms)),
         },
         chains: Arc::new(ChainCache::new(config.chain_cache_bytes)),
         cpu: Arc::new(Semaphore::new(cores)),

@@ -33,6 +33,8 @@ pub struct ApiLimits {
     pub max_response_bytes: usize,
     /// Time budget of one numeric IK target.
     pub ik_time_budget: std::time::Duration,
+    /// Largest time budget a request may ask for.
+    pub ik_max_time_budget: std::time::Duration,
 }
 
 /// The IK method a request asks for.

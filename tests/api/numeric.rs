@@ -400,3 +400,31 @@ async fn tool_axis_targets_and_the_least_squares_best() {
     }
     app.stop().await;
 }
+
+/// The numeric options of a request: honoured within their ranges, refused outside, naming
+/// the field and the range.
+#[tokio::test]
+async fn numeric_options_are_honoured_and_checked() {
+    let (app, _dir) = spawn_app().await;
+    let panda = upload(&app, "panda.urdf").await;
+    let target = json!({"position": [0.4, 0.1, 0.5], "quaternion": {"w": 0, "x": 1, "y": 0, "z": 0}});
+    let body = json!({"robot": panda, "target": target, "max_solutions": 1,
+        "numeric": {"tolerance": 1e-4, "max_iterations": 50, "attempts": 3, "time_budget_ms": 1000}});
+    let answer: Value = app.post_json("/ik", &body).await.json().await.unwrap();
+    assert!(answer["attempts"].as_u64().unwrap() <= 3, "{answer}");
+    for d in answer["details"].as_array().unwrap() {
+        assert!(d["residual"]["position_m"].as_f64().unwrap() <= 1e-4, "{d}");
+    }
+    let cases = [
+        (json!({"tolerance": 0.0}), "numeric.tolerance"),
+        (json!({"max_iterations": 0}), "numeric.max_iterations"),
+        (json!({"attempts": 100000}), "numeric.attempts"),
+        (json!({"time_budget_ms": 3_600_000}), "numeric.time_budget_ms"),
+    ];
+    for (numeric, field) in cases {
+        let body = json!({"robot": panda, "target": target, "numeric": numeric});
+        let problem = crate::helpers::expect_problem(app.post_json("/ik", &body).await, 422, "invalid_request").await;
+        assert!(problem["detail"].as_str().unwrap().contains(field), "{problem}");
+    }
+    app.stop().await;
+}

@@ -70,6 +70,26 @@ pub struct IkRequest {
     /// no configuration meets (e.g. a full pose for a 5-joint arm); exact solutions meet both
     /// tolerances whatever the weights. Default: rotation 1, position 3 over the chain's length.
     pub weights: Option<WeightsDto>,
+    /// Numeric method: tolerances and budgets, each optional.
+    pub numeric: Option<NumericOptionsDto>,
+}
+
+/// Options of the numeric method (defaults in brackets).
+#[derive(Debug, Clone, Copy, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"tolerance": 1e-10, "attempts": 64, "time_budget_ms": 20}))]
+pub struct NumericOptionsDto {
+    /// Convergence: position error (m) and rotation error (rad) both at most this, 1e-12 to
+    /// 1e-3 [1e-10].
+    pub tolerance: Option<f64>,
+    /// Steps per attempt, 1 to 1000 [200].
+    pub max_iterations: Option<usize>,
+    /// Starts: the seed, then restarts drawn by a generator seeded from the request, 1 to
+    /// 256 [64].
+    pub attempts: Option<usize>,
+    /// No restart starts after this, in ms: 1 to the server's cap (`--ik-max-time-budget-ms`,
+    /// default 1000) [the server's `--ik-time-budget-ms`, default 20].
+    pub time_budget_ms: Option<u64>,
 }
 
 /// Weights of the numeric least squares (both positive).

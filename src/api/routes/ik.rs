@@ -82,6 +82,58 @@ fn for_target(how: Solve, orientation: Orientation, requested: IkMethod) -> Resu
     })
 }
 
+/// The numeric method's options of a request, each checked against its range.
+fn numeric_options(
+    state: &AppState,
+    asked: crate::api::dto::ik::NumericOptionsDto,
+    max_solutions: usize,
+    weights: Option<(f64, f64)>,
+) -> Result<NumericOptions, ApiError> {
+    let defaults = NumericOptions::default();
+    let tolerance = match asked.tolerance {
+        None => defaults.tolerance,
+        Some(t) if (1e-12..=1e-3).contains(&t) => t,
+        Some(t) => {
+            return Err(ApiError::invalid(
+                "numeric.tolerance",
+                format!("must be 1e-12 to 1e-3, got {t}"),
+            ))
+        }
+    };
+    let in_range = |name: &str, value: Option<usize>, default: usize, max: usize| match value {
+        None => Ok(default),
+        Some(v) if (1..=max).contains(&v) => Ok(v),
+        Some(v) => Err(ApiError::invalid(name, format!("must be 1 to {max}, got {v}"))),
+    };
+    let max_iterations = in_range(
+        "numeric.max_iterations",
+        asked.max_iterations,
+        defaults.max_iterations,
+        1000,
+    )?;
+    let attempts = in_range("numeric.attempts", asked.attempts, defaults.attempts, 256)?;
+    let cap = state.limits.ik_max_time_budget;
+    let time_budget = match asked.time_budget_ms {
+        None => state.limits.ik_time_budget,
+        Some(ms) if ms >= 1 && u128::from(ms) <= cap.as_millis() => std::time::Duration::from_millis(ms),
+        Some(ms) => {
+            return Err(ApiError::invalid(
+                "numeric.time_budget_ms",
+                format!("must be 1 to {} (this server's cap), got {ms}", cap.as_millis()),
+            ))
+        }
+    };
+    Ok(NumericOptions {
+        tolerance,
+        max_iterations,
+        attempts,
+        max_solutions,
+        time_budget,
+        weights,
+        ..defaults
+    })
+}
+
 /// How one request solves each of its targets (with its seed).
 #[derive(Clone, Copy)]
 struct Solve {
@@ -219,12 +271,7 @@ pub async fn solve_ik(
             Some((w.position, w.rotation))
         }
     };
-    let numeric = NumericOptions {
-        max_solutions,
-        time_budget: state.limits.ik_time_budget,
-        weights,
-        ..NumericOptions::default()
-    };
+    let numeric = numeric_options(&state, request.numeric.unwrap_or_default(), max_solutions, weights)?;
     let request_how = Solve {
         method,
         limits,
