@@ -174,14 +174,23 @@ async fn target_forms_agree() {
     }
     let batch = ik(
         &app,
-        json!({ "targets": [pose["pose"], {"position": [3.0, 0.0, 0.5], "rpy": [0, 0, 0]}] }),
+        json!({ "targets": [pose["pose"], {"position": [3.0, 0.0, 0.5], "rpy": [0, 0, 0]}, {"position": [0.5, 0.2, 0.6]}] }),
     )
     .await;
     let results = batch["results"].as_array().unwrap();
-    assert_eq!(results.len(), 2);
+    assert_eq!(results.len(), 3);
     assert_eq!(results[0]["solutions"], by_matrix["solutions"]);
     assert_eq!(results[1]["solutions"], json!([]));
     assert!(results[1]["reason"].as_str().unwrap().contains("out of reach"));
+    // Each item names the method that solved it: a position alone goes to the numeric solver.
+    assert_eq!(
+        results
+            .iter()
+            .map(|r| r["method"].as_str().unwrap())
+            .collect::<Vec<_>>(),
+        ["analytic", "analytic", "numeric"]
+    );
+    assert!(!results[2]["solutions"].as_array().unwrap().is_empty());
     app.stop().await;
 }
 

@@ -169,6 +169,11 @@ pub struct MissingBranchDto {
 /// Solutions for one target.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct IkResult {
+    /// In `results`: the method that solved this target (`numeric` for a partial target in a
+    /// batch otherwise solved in closed form).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(example = "analytic")]
+    pub method: Option<&'static str>,
     /// Joint vectors (in `angle_unit`; m for prismatic joints), base to tip, in branch order.
     pub solutions: Vec<Vec<f64>>,
     /// One entry per solution.
@@ -237,6 +242,7 @@ impl IkResult {
             })
             .collect();
         IkResult {
+            method: None,
             solutions,
             details,
             reason: answer.reason,

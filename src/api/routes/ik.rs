@@ -322,7 +322,14 @@ pub async fn solve_ik(
                         if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }
-                        solve_one(&robot, &chain, &target, seed.as_deref(), how).map(|(result, _)| result)
+                        let method = match how.method {
+                            IkMethodChoice::Analytic { .. } => "analytic",
+                            IkMethodChoice::Numeric => numeric::METHOD,
+                        };
+                        solve_one(&robot, &chain, &target, seed.as_deref(), how).map(|(result, _)| IkResult {
+                            method: Some(method),
+                            ..result
+                        })
                     })
                 })
                 .await?;
