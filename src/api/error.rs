@@ -213,7 +213,14 @@ impl ApiError {
             }
             ApiError::InField { field, hint, source } => vec![InvalidParam {
                 name: clip(field, 200),
-                reason: clip(&format!("{source}; {hint}"), 600),
+                reason: clip(
+                    &if hint.is_empty() {
+                        source.to_string()
+                    } else {
+                        format!("{source}; {hint}")
+                    },
+                    600,
+                ),
             }],
             ApiError::ResponseTooLarge { field, detail } => vec![InvalidParam {
                 name: field.to_string(),
@@ -253,6 +260,15 @@ impl ApiError {
         ApiError::InField {
             field: field.into(),
             hint,
+            source,
+        }
+    }
+
+    /// A kinematics error about `field` (e.g. a target), named in the problem's `errors`.
+    pub fn in_field(field: impl Into<String>, source: KinematicsError) -> Self {
+        ApiError::InField {
+            field: field.into(),
+            hint: String::new(),
             source,
         }
     }

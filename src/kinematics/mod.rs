@@ -291,7 +291,8 @@ impl RobotKinematics {
                 },
             },
             dof => numeric(format!(
-                "the chain has {dof} degrees of freedom; the closed forms need 6 revolute joints"
+                "the chain has {}; the closed forms need 6 revolute joints",
+                ik::degrees_of_freedom(dof)
             )),
         }
     }

@@ -428,3 +428,63 @@ async fn numeric_options_are_honoured_and_checked() {
     }
     app.stop().await;
 }
+
+/// Targets a hostile or careless client sends: refused with a 4xx naming the field, never a
+/// NaN in an answer.
+#[tokio::test]
+async fn implausible_targets_are_refused_naming_the_field() {
+    let (app, _dir) = spawn_app().await;
+    let cases = [
+        (
+            json!({"target": {"position": [1e155, 0, 0.5], "rpy": [0, 0, 0]}}),
+            "invalid_target",
+            "target",
+        ),
+        (
+            json!({"target": {"position": [1e308, 0, 0.5]}}),
+            "invalid_target",
+            "target",
+        ),
+        (
+            json!({"target": {"position": [0.5, 0, 0.5], "rpy": null}}),
+            "invalid_request",
+            "target",
+        ),
+        (
+            json!({"target": {"position": [0.5, 0, 0.5], "direction": [0, 0, 0]}}),
+            "invalid_target",
+            "target",
+        ),
+        (
+            json!({"target": {"position": [0.5, 0, 0.5]}, "weights": {"position": 1e-8, "rotation": 1}}),
+            "invalid_request",
+            "weights",
+        ),
+        (
+            json!({"target": [[0, 0, 0, 1], [0, 1, 0, 0], [0, 0, 1, 0], [0.5, 0, 0, 1]]}),
+            "invalid_target",
+            "target",
+        ),
+    ];
+    for (body, code, field) in cases {
+        let problem = crate::helpers::expect_problem(app.post_json("/ik", &body).await, 422, code).await;
+        assert_eq!(problem["errors"][0]["name"], field, "{body}: {problem}");
+    }
+    // In a batch, the item's own error names its index.
+    let batch: Value = app
+        .post_json(
+            "/ik",
+            &json!({"targets": [{"position": [0.5, 0.2, 0.6]}, {"position": [0, 0, 1e9]}]}),
+        )
+        .await
+        .json()
+        .await
+        .unwrap();
+    let item = &batch["results"][1]["error"];
+    assert_eq!(item["errors"][0]["name"], "targets[1]", "{batch}");
+    assert!(
+        !batch["results"][0]["solutions"].as_array().unwrap().is_empty(),
+        "{batch}"
+    );
+    app.stop().await;
+}

@@ -64,6 +64,7 @@ pub struct IkRequest {
     #[serde(default)]
     pub method: MethodDto,
     /// Numeric method: most distinct solutions returned (1 to 64, default 8).
+    #[schema(minimum = 1, maximum = 64)]
     pub max_solutions: Option<usize>,
     /// Numeric method: weights of the position error (per m) and the rotation error (per
     /// rad) in the least squares. They decide which compromise `least_squares` is for a target
@@ -305,7 +306,8 @@ pub struct IkResponse {
     pub tip: String,
     /// Names of the joints of each solution, base to tip.
     pub joints: Vec<String>,
-    /// `analytic` or `numeric`.
+    /// `analytic` or `numeric`. For `targets`, the method of full poses; each item of
+    /// `results` names the method that solved it (partial targets are always numeric).
     #[schema(example = "analytic")]
     pub method: &'static str,
     /// The closed form's geometry family; `null` for the numeric method.

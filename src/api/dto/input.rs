@@ -146,7 +146,8 @@ impl<'de> Deserialize<'de> for JointRows {
     }
 }
 
-/// A target pose, in one of three forms (the shape tells which).
+/// A target pose, in one of five forms (the shape tells which): a 4×4 matrix, or an object
+/// with `position` and a quaternion, an RPY, a tool axis `direction`, or nothing more.
 #[derive(Debug, Clone, Serialize, ToSchema, PartialEq)]
 #[serde(untagged)]
 #[schema(example = json!([[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0.0, 0.0, 0.0, 1.0]]))]
@@ -178,11 +179,25 @@ pub enum Target {
 #[serde(deny_unknown_fields)]
 struct TargetObject {
     position: [f64; 3],
-    quaternion: Option<Quaternion>,
-    rpy: Option<[f64; 3]>,
-    direction: Option<[f64; 3]>,
-    axis: Option<[f64; 3]>,
+    #[serde(default, deserialize_with = "present")]
+    quaternion: Option<Option<Quaternion>>,
+    #[serde(default, deserialize_with = "present")]
+    rpy: Option<Option<[f64; 3]>>,
+    #[serde(default, deserialize_with = "present")]
+    direction: Option<Option<[f64; 3]>>,
+    #[serde(default, deserialize_with = "present")]
+    axis: Option<Option<[f64; 3]>>,
 }
+
+/// A field that is present: `Some(None)` for an explicit `null`, so that a `null` orientation
+/// is refused rather than read as "no orientation" (absent fields default to `None`).
+fn present<'de, D: Deserializer<'de>, T: Deserialize<'de>>(deserializer: D) -> Result<Option<Option<T>>, D::Error> {
+    Option::<T>::deserialize(deserializer).map(Some)
+}
+
+/// Largest distance of a target position from the base accepted (m): beyond it no robot
+/// reaches, and squared distances would lose all precision.
+pub const MAX_TARGET_DISTANCE_M: f64 = 1e6;
 
 /// The forms a target may take, for messages.
 pub const TARGET_SHAPES: &str = "a 4×4 matrix (an array of 4 rows), {\"position\", \"quaternion\"}, \
@@ -214,12 +229,31 @@ impl<'de> Deserialize<'de> for Target {
             fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Target, A::Error> {
                 let object = TargetObject::deserialize(de::value::MapAccessDeserializer::new(map))?;
                 let position = object.position;
-                match (object.quaternion, object.rpy, object.direction) {
+                for (name, value) in [
+                    ("quaternion", object.quaternion.is_some_and(|v| v.is_none())),
+                    ("rpy", object.rpy.is_some_and(|v| v.is_none())),
+                    ("direction", object.direction.is_some_and(|v| v.is_none())),
+                    ("axis", object.axis.is_some_and(|v| v.is_none())),
+                ] {
+                    if value {
+                        return Err(de::Error::custom(format!(
+                            "`{name}` is null: give its numbers, or leave it out (a position alone leaves the \
+                             orientation free)"
+                        )));
+                    }
+                }
+                let (quaternion, rpy, direction, axis) = (
+                    object.quaternion.flatten(),
+                    object.rpy.flatten(),
+                    object.direction.flatten(),
+                    object.axis.flatten(),
+                );
+                match (quaternion, rpy, direction) {
                     (Some(_), Some(_), _) => Err(de::Error::custom("give either `quaternion` or `rpy`, not both")),
                     (Some(_), _, Some(_)) | (_, Some(_), Some(_)) => Err(de::Error::custom(
                         "give either a full orientation (`quaternion` or `rpy`) or a tool axis `direction`, not both",
                     )),
-                    (_, _, None) if object.axis.is_some() => Err(de::Error::custom(
+                    (_, _, None) if axis.is_some() => Err(de::Error::custom(
                         "`axis` (the tool axis in the tip frame) needs `direction` (where it must point)",
                     )),
                     (Some(quaternion), None, None) => Ok(Target::PositionQuaternion { position, quaternion }),
@@ -227,7 +261,7 @@ impl<'de> Deserialize<'de> for Target {
                     (None, None, Some(direction)) => Ok(Target::PositionDirection {
                         position,
                         direction,
-                        axis: object.axis,
+                        axis,
                     }),
                     (None, None, None) => Ok(Target::Position { position }),
                 }
@@ -274,6 +308,18 @@ impl Target {
 
     /// The rigid transform, with RPY read in `unit`; the error names the defect.
     pub fn to_isometry(&self, unit: AngleUnit) -> Result<IsometryMatrix3<f64>, KinematicsError> {
+        let pose = self.to_isometry_unchecked(unit)?;
+        let distance = pose.translation.vector.norm();
+        if distance > MAX_TARGET_DISTANCE_M {
+            return Err(KinematicsError::InvalidTarget(format!(
+                "the position is {distance:.3e} m from the base; positions beyond {MAX_TARGET_DISTANCE_M:.0e} m are refused \
+                 (is it in mm, or garbage?)"
+            )));
+        }
+        Ok(pose)
+    }
+
+    fn to_isometry_unchecked(&self, unit: AngleUnit) -> Result<IsometryMatrix3<f64>, KinematicsError> {
         match self {
             Target::Matrix(rows) => {
                 let m = Matrix4::from_fn(|r, c| rows[r][c]);

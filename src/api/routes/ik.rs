@@ -55,7 +55,12 @@ fn read_target(
         };
         json_error(e.inner(), &field, &[], |_| None)
     })?;
-    Ok((target.to_isometry(unit)?, target.orientation()?))
+    let field = format!("targets[{index}]");
+    let in_field = |e| ApiError::in_field(field.clone(), e);
+    Ok((
+        target.to_isometry(unit).map_err(in_field)?,
+        target.orientation().map_err(in_field)?,
+    ))
 }
 
 /// How to solve a target: partial targets (a position alone, or with a tool axis) go to the
@@ -268,7 +273,18 @@ pub async fn solve_ik(
                     ));
                 }
             }
-            Some((w.position, w.rotation))
+            // Only the ratio matters; beyond these the least squares ignore one error entirely.
+            let ratio = w.position / w.rotation;
+            if !(1e-6..=1e6).contains(&ratio) {
+                return Err(ApiError::invalid(
+                    "weights",
+                    format!(
+                        "position / rotation must be 1e-6 to 1e6 (per m over per rad), got {ratio:e}: beyond that one \
+                         error is ignored entirely; for a position alone send {{\"position\"}} as the target"
+                    ),
+                ));
+            }
+            Some((ratio, 1.0))
         }
     };
     let numeric = numeric_options(&state, request.numeric.unwrap_or_default(), max_solutions, weights)?;
@@ -283,9 +299,13 @@ pub async fn solve_ik(
             if target.rpy_looks_like_degrees(unit) {
                 response.warnings.push(DEGREES_HINT.replace("{field}", "target.rpy"));
             }
-            let orientation = target.orientation()?;
-            let target = target.to_isometry(unit)?;
-            let how = for_target(request_how, orientation, requested)?;
+            let in_field = |e| ApiError::in_field("target", e);
+            let orientation = target.orientation().map_err(in_field)?;
+            let target = target.to_isometry(unit).map_err(in_field)?;
+            let how = for_target(request_how, orientation, requested).map_err(|e| match e {
+                ApiError::Kinematics(e) => ApiError::in_field("target", e),
+                other => other,
+            })?;
             if how.method == IkMethodChoice::Numeric {
                 (response.method, response.family) = (numeric::METHOD, None);
             }
@@ -318,7 +338,10 @@ pub async fn solve_ik(
                     let deadline = std::time::Instant::now() + NUMERIC_BATCH_BUDGET;
                     per_item(&targets, |i, value| {
                         let (target, orientation) = read_target(i, value, unit)?;
-                        let how = for_target(request_how, orientation, requested)?;
+                        let how = for_target(request_how, orientation, requested).map_err(|e| match e {
+                            ApiError::Kinematics(e) => ApiError::in_field(format!("targets[{i}]"), e),
+                            other => other,
+                        })?;
                         if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }

@@ -99,6 +99,15 @@ impl Solver {
     }
 }
 
+/// "1 degree of freedom", "7 degrees of freedom".
+pub fn degrees_of_freedom(n: usize) -> String {
+    if n == 1 {
+        "1 degree of freedom".into()
+    } else {
+        format!("{n} degrees of freedom")
+    }
+}
+
 /// Unit axis `h_i` and a point `p_i` on it for each of six joints (base frame, q = 0).
 pub type ZeroAxes = [(Vector3<f64>, Vector3<f64>); 6];
 
@@ -107,16 +116,16 @@ pub type ZeroAxes = [(Vector3<f64>, Vector3<f64>); 6];
 pub fn zero_axes(chain: &Chain) -> Result<(ZeroAxes, IsometryMatrix3<f64>), String> {
     if chain.dof() != 6 {
         return Err(format!(
-            "the chain has {} degrees of freedom; the analytic solvers need 6 revolute joints",
-            chain.dof()
+            "the chain has {}; the closed forms need 6 revolute joints",
+            degrees_of_freedom(chain.dof())
         ));
     }
     if chain.steps.len() != 6 {
-        return Err("the chain has mimic joints; the analytic solvers need 6 independent revolute joints".into());
+        return Err("the chain has mimic joints; the closed forms need 6 independent revolute joints".into());
     }
     if let Some(i) = chain.steps.iter().position(|s| s.motion != Motion::Rotation) {
         return Err(format!(
-            "joint {} of the chain is prismatic; the analytic solvers need 6 revolute joints",
+            "joint {} of the chain is prismatic; the closed forms need 6 revolute joints",
             i + 1
         ));
     }

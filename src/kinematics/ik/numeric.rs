@@ -48,9 +48,9 @@ pub struct NumericOptions {
     /// What of the target's orientation counts.
     pub orientation: Orientation,
     /// Weights of the position error (per m) and the rotation error (per rad) in the least
-    /// squares; `None` for the default (rotation 1, position 3 over the chain's length, see
-    /// [`POSITION_SCALE`]). They shape the descent and, for a target no configuration meets,
-    /// which compromise is closest; an exact solution meets both errors' tolerance anyway.
+    /// squares of a target no configuration meets: they choose and refine the closest
+    /// configuration (`None`: rotation 1, position 3 over the chain's length, see
+    /// [`POSITION_SCALE`]). The search for exact solutions always uses the default weights.
     pub weights: Option<(f64, f64)>,
 }
 
@@ -389,10 +389,12 @@ impl<'a> Descent<'a> {
         let (lower, upper) = (0..n).map(|i| bounds(chain, i)).unzip();
         let length: f64 = chain.steps.iter().map(|s| s.pre.translation.vector.norm()).sum::<f64>()
             + chain.tail.translation.vector.norm();
-        let (weight, rotation_weight) = match options.weights {
-            Some(weights) => weights,
-            None if length > 1e-9 => (POSITION_SCALE / length, 1.0),
-            None => (1.0, 1.0),
+        // The search uses the default weights, which its damping and stall tests are tuned
+        // for; the request's weights only choose and refine the closest configuration.
+        let (weight, rotation_weight) = if length > 1e-9 {
+            (POSITION_SCALE / length, 1.0)
+        } else {
+            (1.0, 1.0)
         };
         Descent {
             goal: Goal {
@@ -622,8 +624,11 @@ pub fn solve(
     let mut budget_exhausted = false;
     let mut descent = Descent::new(chain, target, options);
     let mut start = seed.clone();
-    // The lowest weighted error of the attempts that did not converge, and where.
+    // The lowest error (by the request's weights) of the attempts that did not converge, and where.
     let mut closest: Option<(f64, Vec<f64>)> = None;
+    let user_weights = options
+        .weights
+        .unwrap_or((descent.goal.weight, descent.goal.rotation_weight));
     while attempts < options.attempts && found.len() < options.max_solutions {
         if attempts > 0 && started.elapsed() > options.time_budget {
             budget_exhausted = true;
@@ -637,12 +642,13 @@ pub fn solve(
         }
         attempts += 1;
         if !descent.descend(&start) {
-            if found.is_empty()
-                && closest
-                    .as_ref()
-                    .is_none_or(|(squared, _)| descent.at.squared < *squared)
-            {
-                closest = Some((descent.at.squared, descent.at.q.clone()));
+            let (position, rotation) = (
+                descent.at.position * user_weights.0,
+                descent.at.rotation * user_weights.1,
+            );
+            let squared = position * position + rotation * rotation;
+            if found.is_empty() && closest.as_ref().is_none_or(|(best, _)| squared < *best) {
+                closest = Some((squared, descent.at.q.clone()));
             }
             continue;
         }
@@ -678,6 +684,7 @@ pub fn solve(
     let closest = match closest {
         Some((_, q)) if solutions.is_empty() => {
             descent.give_up_on_stall = false;
+            (descent.goal.weight, descent.goal.rotation_weight) = user_weights;
             let converged = descent.descend(&q);
             let q = descent.at.q.clone();
             if converged {
@@ -716,16 +723,16 @@ pub fn solve(
         });
         if under_actuated {
             format!(
-                "the chain has {} degrees of freedom, fewer than the {} conditions of this target, so it cannot meet \
+                "the chain has {}, fewer than the {} conditions of this target, so it cannot meet \
                  every such target and no configuration within the joint limits met this one in {attempts} \
                  attempts{budget}{closest}; a position alone (or a position and a tool axis, for 5 joints) can be met",
-                chain.dof(),
+                super::degrees_of_freedom(chain.dof()),
                 options.orientation.conditions()
             )
         } else {
             format!(
                 "no configuration within the joint limits reached the target in {attempts} attempts{budget} \
-                 (tolerance {:.0e} m and rad): it may be out of reach{closest}",
+                 (tolerance {:.0e} m and rad): it may be out of reach, or reachable only outside the limits{closest}",
                 options.tolerance
             )
         }

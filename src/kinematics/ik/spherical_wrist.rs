@@ -217,6 +217,10 @@ impl fmt::Display for Absence {
     }
 }
 
+/// Below this (the sine of the angle between the axes that a singularity aligns) an angle is
+/// free rather than read from the geometry.
+pub const FREE_ANGLE: f64 = 1e-14;
+
 /// Up to eight solutions in branch order, and why the others are absent.
 pub type Solutions = branches::Solutions<Absence>;
 
@@ -639,8 +643,11 @@ impl SphericalWrist {
                     let turned = r5t * (-*q4).rotate(h4, &wn6);
                     sp1_angle(h6, &self.n6, &turned, 1e-12).map_or(0.0, |a| a.theta)
                 };
-                let (q4, q6, wrist_singular) = match sp1_angle(h4, &v5, &y, tol.singular) {
-                    Some(q4) => (q4.theta, q6_for(&q4), false),
+                // Flagged singular within `tol.singular` of alignment, but q4 is read from the
+                // geometry down to rounding (a near-singular pose keeps its exact solution).
+                let off_axis = (v5 - h4 * h4.dot(&v5)).norm();
+                let (q4, q6, wrist_singular) = match sp1_angle(h4, &v5, &y, FREE_ANGLE) {
+                    Some(q4) => (q4.theta, q6_for(&q4), off_axis < tol.singular),
                     None => {
                         // Axes 4 and 6 aligned: only q4 + σ·q6 is fixed (σ = ±1 as they point
                         // the same way or not); move both equally toward the seed.

@@ -415,8 +415,11 @@ impl ThreeParallel {
                 }
                 let r5 = rotation(&self.h5, q5);
                 let r5t_h = r5.transpose() * self.h;
-                let (q6, wrist_singular) = match sp1(&self.h6, &r06t_r1_h, &r5t_h, tol.singular) {
-                    Some(q6) => (q6, false),
+                // Flagged singular within `tol.singular` of alignment, but q6 is read from the
+                // geometry down to rounding (a near-singular pose keeps its exact solution).
+                let off_axis = (r5t_h - self.h6 * self.h6.dot(&r5t_h)).norm();
+                let (q6, wrist_singular) = match sp1(&self.h6, &r06t_r1_h, &r5t_h, super::spherical_wrist::FREE_ANGLE) {
+                    Some(q6) => (q6, off_axis < tol.singular),
                     None => (free_q6, true),
                 };
                 let r6 = rotation(&self.h6, q6);

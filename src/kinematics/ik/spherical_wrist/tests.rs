@@ -377,3 +377,39 @@ fn irb120_home_is_elbow_up_shoulder_front() {
         "canonical order starts with front/up/no_flip"
     );
 }
+
+#[test]
+fn nearly_singular_wrists_keep_their_exact_solutions() {
+    // Within 1e-9 of the wrist singularity the solution is flagged, yet read from the
+    // geometry: residuals stay at rounding level on both closed forms.
+    let ur5 = testing::load("tests/fixtures/ur5_robot.urdf");
+    let arms = [(irb120(), "base_link", "link_6"), (ur5, "base_link", "tool0")];
+    for (kin, base, tip) in &arms {
+        let chain = kin.chain(Some(base), Some(tip)).unwrap();
+        let q5_singular = match chain.ik() {
+            Solver::SphericalWrist(s) => s.wrist_singular_q5(),
+            Solver::ThreeParallel(s) => s.wrist_singular_q5(),
+            Solver::None { reason } => panic!("{reason}"),
+        };
+        for offset in [5e-10, -5e-10, 1e-7, -1e-7] {
+            let q = [0.3, 0.2, -0.3, 0.5, q5_singular + offset, 0.4];
+            let target = chain.tip_pose(&q);
+            let answer = solve(&chain, &target, None);
+            assert!(!answer.solutions.is_empty());
+            for s in &answer.solutions {
+                let r = residual(&chain, &s.q, &target);
+                assert!(r <= 1e-12, "{tip}: q5 offset {offset:e}: {:?} misses by {r:e}", s.q);
+            }
+            let own = answer
+                .solutions
+                .iter()
+                .min_by(|a, b| q_distance(&a.q, &q).total_cmp(&q_distance(&b.q, &q)))
+                .unwrap();
+            assert_eq!(
+                own.singular == Some("wrist"),
+                offset.abs() < 1e-9,
+                "{tip}: offset {offset:e}: {own:?}"
+            );
+        }
+    }
+}
