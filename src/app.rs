@@ -186,6 +186,7 @@ pub fn build_state(config: &Config) -> Result<AppState, StoreError> {
             max_response_bytes: config.max_response_bytes,
             ik_time_budget: Duration::from_millis(config.ik_time_budget_ms),
             ik_max_time_budget: Duration::from_millis(config.ik_max_time_budget_ms.max(config.ik_time_budget_ms)),
+            request_timeout: Duration::from_secs(config.request_timeout_secs),
         },
         chains: Arc::new(ChainCache::new(config.chain_cache_bytes)),
         cpu: Arc::new(Semaphore::new(cores)),

@@ -35,6 +35,8 @@ pub struct ApiLimits {
     pub ik_time_budget: std::time::Duration,
     /// Largest time budget a request may ask for.
     pub ik_max_time_budget: std::time::Duration,
+    /// The request timeout: blocking work of a request stops starting new items after it.
+    pub request_timeout: std::time::Duration,
 }
 
 /// The IK method a request asks for.

@@ -333,9 +333,11 @@ pub async fn solve_ik(
             let estimate = targets.len().saturating_mul(ANSWER_JSON_BYTES);
             check_response_bytes(&state, "targets", estimate, "this batch")?;
             let robot = stored.kinematics.robot().clone();
+            // Past the request's timeout its client has had a 503: stop starting targets.
+            let budget = NUMERIC_BATCH_BUDGET.min(state.limits.request_timeout);
             let results = state
                 .run_blocking(move || {
-                    let deadline = std::time::Instant::now() + NUMERIC_BATCH_BUDGET;
+                    let deadline = std::time::Instant::now() + budget;
                     per_item(&targets, |i, value| {
                         let (target, orientation) = read_target(i, value, unit)?;
                         let how = for_target(request_how, orientation, requested).map_err(|e| match e {
