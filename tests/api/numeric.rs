@@ -488,3 +488,25 @@ async fn implausible_targets_are_refused_naming_the_field() {
     );
     app.stop().await;
 }
+
+/// Options that do nothing on a closed form, and a seed in degrees sent as radians, are
+/// answered with a warning rather than silently.
+#[tokio::test]
+async fn ignored_options_and_a_seed_in_degrees_are_warned_about() {
+    let (app, _dir) = spawn_app().await;
+    let pose = app
+        .post_json("/fk", &json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6]}))
+        .await
+        .json::<Value>()
+        .await
+        .unwrap();
+    let body = json!({"target": pose["pose"], "max_solutions": 3, "weights": {"position": 1, "rotation": 1},
+        "seed": [28.6, 57.3, -45.8, 11.5, -22.9, 34.4]});
+    let answer: Value = app.post_json("/ik", &body).await.json().await.unwrap();
+    assert_eq!(answer["solutions"].as_array().unwrap().len(), 8, "{answer}");
+    let warnings = answer["warnings"].as_array().unwrap();
+    let said = |words: &str| warnings.iter().any(|w| w.as_str().unwrap().contains(words));
+    assert!(said("ignored: max_solutions, weights"), "{warnings:?}");
+    assert!(said("seed[0]") && said("is it in degrees?"), "{warnings:?}");
+    app.stop().await;
+}

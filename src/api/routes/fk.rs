@@ -25,7 +25,14 @@ const POSE_JSON_BYTES: usize = 640;
 
 /// Joint values outside the URDF limits, in the request's unit, with a hint when a value
 /// looks like degrees sent as radians.
-fn limit_warnings(robot: &Robot, chain: &Chain, q: &[f64], unit: AngleUnit, field: &str, out: &mut Vec<String>) {
+pub(crate) fn limit_warnings(
+    robot: &Robot,
+    chain: &Chain,
+    q: &[f64],
+    unit: AngleUnit,
+    field: &str,
+    out: &mut Vec<String>,
+) {
     for (i, value, (lower, upper)) in chain.outside_limits(q) {
         if out.len() >= MAX_WARNINGS {
             if out.len() == MAX_WARNINGS {

@@ -262,6 +262,24 @@ pub async fn solve_ik(
         IkMethodChoice::Numeric => (numeric::METHOD, None),
     };
     let mut response = IkResponse::new(&stored.id, stored.kinematics.robot(), &chain, names, unit);
+    if let Some(seed) = &seed {
+        super::fk::limit_warnings(
+            stored.kinematics.robot(),
+            &chain,
+            seed,
+            unit,
+            "seed",
+            &mut response.warnings,
+        );
+    }
+    let numeric_only = [
+        ("max_solutions", request.max_solutions.is_some()),
+        ("weights", request.weights.is_some()),
+        ("numeric", request.numeric.is_some()),
+    ]
+    .iter()
+    .filter_map(|(name, given)| given.then_some(*name))
+    .collect::<Vec<_>>();
     let weights = match request.weights {
         None => None,
         Some(w) => {
@@ -323,6 +341,13 @@ pub async fn solve_ik(
                         .await??
                 }
             };
+            if matches!(how.method, IkMethodChoice::Analytic { .. }) && !numeric_only.is_empty() {
+                response.warnings.push(format!(
+                    "ignored: {} apply to the numeric method, and this target was solved in closed form (every \
+                     solution is returned); send \"method\": \"numeric\" to use them",
+                    numeric_only.join(", ")
+                ));
+            }
             response.set_single(result);
             response.attempts = attempts.map(|(n, _)| n);
             response.budget_exhausted = attempts.map(|(_, exhausted)| exhausted);
