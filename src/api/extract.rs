@@ -108,15 +108,16 @@ fn without_position_prefix(message: &str) -> &str {
 fn json_words(what: &str) -> String {
     let what = what.trim();
     match what {
-        "f64" | "f32" | "a number" | "i64" | "u64" | "usize" => "a number".into(),
+        "f64" | "f32" | "a number" | "i64" => "a number".into(),
+        "u64" | "usize" | "u32" | "u16" | "u8" => "a whole number, 0 or more".into(),
         "a sequence" | "sequence" => "an array".into(),
         "a map" | "map" => "an object".into(),
         "a string" | "a borrowed string" => "a string".into(),
         "a boolean" | "bool" => "true or false".into(),
         "null" | "unit value" => "null".into(),
         _ => {
-            if let Some(name) = what.strip_prefix("struct ") {
-                return format!("an object ({})", name.trim_end_matches("Request").to_lowercase());
+            if what.starts_with("struct ") {
+                return "an object".into();
             }
             if let Some(rest) = what.strip_prefix("string ") {
                 return format!("the string {rest}");
@@ -147,6 +148,15 @@ fn plain_words(message: &str, hint_for: impl Fn(&str) -> Option<&'static str>) -
                 out.push_str(" (MATLAB's jsonencode writes NaN as null: send finite numbers only)");
             }
             return out;
+        }
+    }
+    if let Some(rest) = message.strip_prefix("invalid value: ") {
+        if let Some((found, expected)) = rest.split_once(", expected ") {
+            return format!(
+                "expected {}, got {}",
+                json_words(expected),
+                json_words(&found.replace('`', ""))
+            );
         }
     }
     if let Some(rest) = message.strip_prefix("invalid length ") {
@@ -226,7 +236,12 @@ pub fn json_error(
             reason.push_str("; the body must be a JSON object");
         }
         if !e.is_data() {
-            reason = "a value of the wrong type here (see the schema at /openapi.json)".into();
+            // serde_json reports these as syntax errors at the value's position.
+            reason = if message.starts_with("trailing characters") {
+                "too many values in this array (see the schema at /openapi.json)".into()
+            } else {
+                "a value of the wrong type here (see the schema at /openapi.json)".into()
+            };
         }
         ApiError::invalid(clip(field, 120), clip(&reason, 400))
     } else if non_finite {
@@ -284,6 +299,15 @@ mod tests {
             "expected a number, got the string \"0.5\""
         );
         assert!(plain_words("invalid type: null, expected f64", none).contains("MATLAB"));
+        // No Rust type names leak.
+        assert_eq!(
+            plain_words("invalid value: integer `-1`, expected usize", none),
+            "expected a whole number, 0 or more, got the number -1"
+        );
+        assert_eq!(
+            plain_words("invalid type: string \"abc\", expected struct WeightsDto", none),
+            "expected an object, got the string \"abc\""
+        );
         assert_eq!(
             plain_words("invalid type: map, expected a sequence", none),
             "expected an array, got an object"
