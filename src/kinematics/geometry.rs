@@ -25,6 +25,12 @@ pub fn wrap(x: f64) -> f64 {
 #[inline]
 pub fn rodrigues(k: &Vector3<f64>, theta: f64) -> Matrix3<f64> {
     let (s, c) = theta.sin_cos();
+    rodrigues_cos_sin(k, c, s)
+}
+
+/// `rot(k, θ)` from `cos θ` and `sin θ`.
+#[inline]
+pub fn rodrigues_cos_sin(k: &Vector3<f64>, c: f64, s: f64) -> Matrix3<f64> {
     let t = 1.0 - c;
     let (x, y, z) = (k.x, k.y, k.z);
     Matrix3::new(

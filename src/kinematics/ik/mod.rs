@@ -138,6 +138,23 @@ pub fn zero_axes(chain: &Chain) -> Result<(ZeroAxes, IsometryMatrix3<f64>), Stri
     Ok((axes, frame * chain.tail))
 }
 
+/// Where zero-configuration axes `i` and `j` (1-based) meet, and how far apart they pass; the
+/// error says they are parallel or miss each other by more than `tolerance_m`.
+pub fn meeting_point(axes: &ZeroAxes, i: usize, j: usize, tolerance_m: f64) -> Result<(Vector3<f64>, f64), String> {
+    let ((hi, pi), (hj, pj)) = (axes[i - 1], axes[j - 1]);
+    if super::geometry::line_angle(&hi, &hj) < 1e-6 {
+        return Err(format!("axes {i} and {j} are parallel, so they do not intersect"));
+    }
+    let (on_i, on_j) = super::geometry::closest_points(&pi, &hi, &pj, &hj);
+    let distance = (on_i - on_j).norm();
+    if distance > tolerance_m {
+        return Err(format!(
+            "axes {i} and {j} do not intersect (they pass {distance:.3e} m apart; tolerance {tolerance_m:.0e} m)"
+        ));
+    }
+    Ok(((on_i + on_j) * 0.5, distance))
+}
+
 /// What to do with solutions outside the URDF's position limits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum LimitsMode {

@@ -239,23 +239,12 @@ impl SphericalWrist {
     /// Checks the family's geometry on the zero-configuration axes `(h_i, p_i)` and tip pose
     /// `m`, and precomputes the solver. The error says which test failed and by how much.
     pub fn detect(axes: &ZeroAxes, m: &IsometryMatrix3<f64>, tol: &DetectTolerances) -> Result<Self, String> {
-        let [(h1, p1), (h2, p2), (h3, p3), (h4, p4), (h5, p5), (h6, p6)] = *axes;
-        if line_angle(&h4, &h5) < 1e-6 {
-            return Err("axes 4 and 5 are parallel, so the wrist is not spherical".into());
-        }
+        let [(h1, p1), (h2, p2), (h3, p3), (h4, _), (h5, _), (h6, p6)] = *axes;
         if line_angle(&h5, &h6) < 1e-6 {
             return Err("axes 5 and 6 are parallel, so the wrist is not spherical".into());
         }
-        let (on4, on5) = closest_points(&p4, &h4, &p5, &h5);
-        let distance_4_5 = (on4 - on5).norm();
-        if distance_4_5 > tol.intersect_m {
-            return Err(format!(
-                "axes 4 and 5 do not intersect (they pass {distance_4_5:.3e} m apart; tolerance {:.0e} m), so the wrist \
-                 is not spherical",
-                tol.intersect_m
-            ));
-        }
-        let c = (on4 + on5) * 0.5;
+        let (c, distance_4_5) = super::meeting_point(axes, 4, 5, tol.intersect_m)
+            .map_err(|e| format!("{e}; the wrist is not spherical"))?;
         let distance_c_6 = perpendicular_part(&(c - p6), &h6).norm();
         if distance_c_6 > tol.intersect_m {
             return Err(format!(

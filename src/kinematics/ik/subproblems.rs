@@ -117,20 +117,7 @@ impl Angle {
     /// `rot(k, θ)` as a matrix (`k` a unit vector), by Rodrigues' formula.
     #[inline]
     pub fn rotation(&self, k: &Vector3<f64>) -> nalgebra::Matrix3<f64> {
-        let (s, c) = (self.sin, self.cos);
-        let t = 1.0 - c;
-        let (x, y, z) = (k.x, k.y, k.z);
-        nalgebra::Matrix3::new(
-            t * x * x + c,
-            t * x * y - s * z,
-            t * x * z + s * y,
-            t * x * y + s * z,
-            t * y * y + c,
-            t * y * z - s * x,
-            t * x * z - s * y,
-            t * y * z + s * x,
-            t * z * z + c,
-        )
+        crate::kinematics::geometry::rodrigues_cos_sin(k, self.cos, self.sin)
     }
 
     /// `rot(k, θ)·p` without forming the matrix.

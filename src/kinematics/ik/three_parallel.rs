@@ -252,7 +252,7 @@ impl ThreeParallel {
         m: &IsometryMatrix3<f64>,
         tol: &DetectTolerances,
     ) -> Result<Self, String> {
-        let [(h1, p1), (h2, p2), (h3, p3), (h4, p4), (h5, p5), (h6, p6)] = *axes;
+        let [(h1, p1), (h2, p2), (h3, p3), (h4, p4), (h5, p5), (h6, _)] = *axes;
         let parallel_2_3 = line_angle(&h2, &h3);
         let parallel_2_4 = line_angle(&h2, &h4);
         if parallel_2_3 > tol.parallel_rad {
@@ -274,18 +274,7 @@ impl ThreeParallel {
         if line_angle(&h5, &h) < 1e-6 {
             return Err("axis 5 is parallel to axes 2-4".into());
         }
-        if line_angle(&h5, &h6) < 1e-6 {
-            return Err("axes 5 and 6 are parallel, so they do not intersect".into());
-        }
-        let (on5, on6) = closest_points(&p5, &h5, &p6, &h6);
-        let distance_5_6 = (on5 - on6).norm();
-        if distance_5_6 > tol.intersect_m {
-            return Err(format!(
-                "axes 5 and 6 do not intersect (they pass {distance_5_6:.3e} m apart; tolerance {:.0e} m)",
-                tol.intersect_m
-            ));
-        }
-        let c = (on5 + on6) * 0.5;
+        let (c, distance_5_6) = super::meeting_point(axes, 5, 6, tol.intersect_m)?;
         let (s3, s4) = (h3.dot(&h).signum(), h4.dot(&h).signum());
         let (p12, p23, p34, p4c) = (p2 - p1, p3 - p2, p4 - p3, c - p4);
         let (upper, fore) = (perpendicular_part(&p23, &h), perpendicular_part(&p34, &h));
