@@ -22,6 +22,16 @@ async fn upload(app: &TestApp, name: &str) -> String {
         .to_string()
 }
 
+/// SO-100 uploaded, its 5-joint chain to `gripper`, and FK's answer at a fixed q.
+async fn so100_pose(app: &TestApp) -> (String, Value, Value) {
+    let so100 = upload(app, "example-robot-data/robots/so_arm_description/urdf/so100.urdf").await;
+    let chain = json!({"robot": so100, "tip": "gripper"});
+    let mut fk = chain.clone();
+    fk["q"] = json!([0.3, -0.5, 0.8, 0.4, -0.2]);
+    let pose = app.post_json("/fk", &fk).await.json::<Value>().await.unwrap();
+    (so100, chain, pose)
+}
+
 /// For each of `count` configurations drawn within the chain's limits: FK, then IK of that
 /// pose (by `method`, or what `auto` picks when `method` is `None`); every solution must
 /// reproduce the pose (checked by FK again) to 1e-9. `expect` is the method the answer names.
@@ -160,11 +170,7 @@ async fn numeric_answers_are_deterministic_and_agree_with_the_closed_form() {
 #[tokio::test]
 async fn position_only_targets_are_solved_numerically() {
     let (app, _dir) = spawn_app().await;
-    let so100 = upload(&app, "example-robot-data/robots/so_arm_description/urdf/so100.urdf").await;
-    let chain = json!({"robot": so100, "tip": "gripper"});
-    let mut fk = chain.clone();
-    fk["q"] = json!([0.3, -0.5, 0.8, 0.4, -0.2]);
-    let pose = app.post_json("/fk", &fk).await.json::<Value>().await.unwrap();
+    let (_, chain, pose) = so100_pose(&app).await;
     let mut ik = chain.clone();
     ik["target"] = json!({"position": pose["position"]});
     let answer: Value = app.post_json("/ik", &ik).await.json().await.unwrap();
@@ -310,11 +316,7 @@ async fn numeric_within_closed_form(app: &TestApp, chain: &Value, rng: &mut Lcg)
 #[tokio::test]
 async fn tool_axis_targets_and_the_least_squares_best() {
     let (app, _dir) = spawn_app().await;
-    let so100 = upload(&app, "example-robot-data/robots/so_arm_description/urdf/so100.urdf").await;
-    let chain = json!({"robot": so100, "tip": "gripper"});
-    let mut fk = chain.clone();
-    fk["q"] = json!([0.3, -0.5, 0.8, 0.4, -0.2]);
-    let pose = app.post_json("/fk", &fk).await.json::<Value>().await.unwrap();
+    let (so100, chain, pose) = so100_pose(&app).await;
     let m = matrix(&pose["pose"]);
     // The tip's x axis (first column) as the direction, with an explicit tool axis.
     let direction = [m[0][0], m[1][0], m[2][0]];

@@ -119,6 +119,15 @@ fn q_distance(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| wrap(x - y).abs()).fold(0.0, f64::max)
 }
 
+/// Distance from `q` to the nearest solution (max over joints, modulo 2π).
+fn nearest(answer: &IkAnswer, q: &[f64]) -> f64 {
+    answer
+        .solutions
+        .iter()
+        .map(|s| q_distance(&s.q, q))
+        .fold(f64::MAX, f64::min)
+}
+
 fn residual(chain: &Chain, q: &[f64], target: &IsometryMatrix3<f64>) -> f64 {
     let pose = chain.tip_pose(q);
     (pose.translation.vector - target.translation.vector)
@@ -200,11 +209,7 @@ fn round_trips_find_the_original_q_with_tiny_residuals() {
                 worst = worst.max(r);
                 assert!(r <= 1e-10, "{name}: q {q:?} -> {:?} misses by {r:e}", s.q);
             }
-            let nearest = answer
-                .solutions
-                .iter()
-                .map(|s| q_distance(&s.q, &q))
-                .fold(f64::MAX, f64::min);
+            let nearest = nearest(&answer, &q);
             assert!(
                 nearest < 1e-7,
                 "{name}: q {q:?} not recovered (nearest {nearest:e}): {answer:?}"
@@ -293,11 +298,7 @@ fn exactly_singular_wrists_are_exact_and_follow_the_seed() {
                         assert_eq!(s.singular, Some("wrist"), "{name}: {s:?}");
                     }
                 }
-                let nearest = answer
-                    .solutions
-                    .iter()
-                    .map(|s| q_distance(&s.q, &q))
-                    .fold(f64::MAX, f64::min);
+                let nearest = nearest(&answer, &q);
                 assert!(
                     nearest < 1e-9,
                     "{name}: seeded with q, the split of q4/q6 is off by {nearest:e}"
