@@ -191,6 +191,8 @@ async fn target_forms_agree() {
         ["analytic", "analytic", "numeric"]
     );
     assert!(!results[2]["solutions"].as_array().unwrap().is_empty());
+    assert!(results[2]["attempts"].as_u64().unwrap() >= 1 && results[2]["budget_exhausted"].is_boolean());
+    assert!(results[0].get("attempts").is_none());
     app.stop().await;
 }
 

@@ -175,6 +175,12 @@ pub struct IkResult {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(example = "analytic")]
     pub method: Option<&'static str>,
+    /// In `results`, numeric method: how many starts were tried.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub attempts: Option<usize>,
+    /// In `results`, numeric method: whether the time budget stopped the restarts.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub budget_exhausted: Option<bool>,
     /// Joint vectors (in `angle_unit`; m for prismatic joints), base to tip, in branch order.
     pub solutions: Vec<Vec<f64>>,
     /// One entry per solution.
@@ -244,6 +250,8 @@ impl IkResult {
             .collect();
         IkResult {
             method: None,
+            attempts: None,
+            budget_exhausted: None,
             solutions,
             details,
             reason: answer.reason,

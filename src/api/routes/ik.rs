@@ -376,8 +376,10 @@ pub async fn solve_ik(
                             IkMethodChoice::Analytic { .. } => "analytic",
                             IkMethodChoice::Numeric => numeric::METHOD,
                         };
-                        solve_one(&robot, &chain, &target, seed.as_deref(), how).map(|(result, _)| IkResult {
+                        solve_one(&robot, &chain, &target, seed.as_deref(), how).map(|(result, attempts)| IkResult {
                             method: Some(method),
+                            attempts: attempts.map(|(n, _)| n),
+                            budget_exhausted: attempts.map(|(_, exhausted)| exhausted),
                             ..result
                         })
                     })
