@@ -481,6 +481,7 @@ function renderSolutions() {
       el('td', {
         className: `text ${limits === null ? '' : limits ? 'yes' : 'no'}`,
         textContent: limits === null ? '—' : limits ? 'within' : 'outside',
+        title: Array.isArray(d.outside_limits) && d.outside_limits.length ? `outside: ${d.outside_limits.join(', ')}` : '',
       }),
       el('td', { className: 'text', textContent: describe(d.singular) }),
       el('td', {

@@ -84,6 +84,18 @@ async fn the_ik_examples_in_the_spec_work() {
             "{name}: the summary does not name {}: {summary}",
             answer["family"]
         );
+        // A solution outside the limits names the joints outside.
+        for d in answer["details"].as_array().unwrap() {
+            let outside = d.get("outside_limits").and_then(Value::as_array).map_or(0, Vec::len);
+            assert_eq!(d["within_limits"] == false, outside > 0, "{name}: {d}");
+        }
+        if name == "spherical_wrist_irb120" {
+            assert_eq!(
+                answer["details"][2]["outside_limits"],
+                serde_json::json!(["joint_3"]),
+                "{answer}"
+            );
+        }
     }
     app.stop().await;
 }

@@ -149,6 +149,9 @@ pub struct IkDetail {
     pub branch: Option<BranchDto>,
     /// Whether every joint (up to multiples of 2π) is within its URDF limits.
     pub within_limits: bool,
+    /// When not: the joints outside, by name.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub outside_limits: Vec<String>,
     /// `null`, or the kind of singularity (for UR-style arms `"wrist"`, `"shoulder"` or
     /// `"elbow"`).
     #[schema(value_type = Option<String>, example = json!(null))]
@@ -226,6 +229,14 @@ impl IkResult {
             .map(|s| IkDetail {
                 branch: s.branch.map(BranchDto),
                 within_limits: s.within_limits,
+                outside_limits: if s.within_limits {
+                    Vec::new()
+                } else {
+                    crate::kinematics::ik::joints_outside_limits(chain, &s.q)
+                        .into_iter()
+                        .map(|i| crate::api::error::clip(&robot.joints[chain.joints[i]].name, 80))
+                        .collect()
+                },
                 singular: s.singular,
                 residual: s.residual.map_or(
                     ResidualDto {

@@ -336,6 +336,16 @@ pub fn nearest_rotation(r: &Matrix3<f64>) -> Result<Rotation3<f64>, KinematicsEr
     Ok(Rotation3::from_matrix_unchecked(u * v_t))
 }
 
+/// The entries of `q` outside their joint's limits, even with 2π turns for rotational joints.
+pub fn joints_outside_limits(chain: &Chain, q: &[f64]) -> Vec<usize> {
+    (0..q.len().min(chain.limits.len()))
+        .filter(|&i| {
+            let limits = chain.limits[i];
+            !within(limits, q[i]) && !(chain.rotational[i] && limits.and_then(|l| equivalent_within(l, q[i])).is_some())
+        })
+        .collect()
+}
+
 fn within(limits: Option<(f64, f64)>, value: f64) -> bool {
     limits.is_none_or(|(lower, upper)| lower <= value && value <= upper)
 }
