@@ -341,7 +341,8 @@ pub fn joints_outside_limits(chain: &Chain, q: &[f64]) -> Vec<usize> {
     (0..q.len().min(chain.limits.len()))
         .filter(|&i| {
             let limits = chain.limits[i];
-            !within(limits, q[i]) && !(chain.rotational[i] && limits.and_then(|l| equivalent_within(l, q[i])).is_some())
+            let turned_within = chain.rotational[i] && limits.and_then(|l| equivalent_within(l, q[i])).is_some();
+            !(within(limits, q[i]) || turned_within)
         })
         .collect()
 }
