@@ -193,6 +193,14 @@ async fn target_forms_agree() {
     assert!(!results[2]["solutions"].as_array().unwrap().is_empty());
     assert!(results[2]["attempts"].as_u64().unwrap() >= 1 && results[2]["budget_exhausted"].is_boolean());
     assert!(results[0].get("attempts").is_none());
+    // An RPY in degrees sent as radians in a batch is warned about, naming the first target.
+    let degrees = ik(
+        &app,
+        json!({"targets": [{"position": [0.5, 0.2, 0.6], "rpy": [0, 0, 0]}, {"position": [0.5, 0.2, 0.6], "rpy": [90, 0, 45]}]}),
+    )
+    .await;
+    let warnings = degrees["warnings"].as_array().unwrap();
+    assert!(warnings[0].as_str().unwrap().contains("targets[1].rpy"), "{degrees}");
     app.stop().await;
 }
 

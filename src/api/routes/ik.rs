@@ -357,6 +357,24 @@ pub async fn solve_ik(
             check_batch_len(&state, "targets", targets.len())?;
             let estimate = targets.len().saturating_mul(ANSWER_JSON_BYTES);
             check_response_bytes(&state, "targets", estimate, "this batch")?;
+            if unit == AngleUnit::Rad {
+                let beyond_a_turn = |t: &Value| {
+                    t.get("rpy").and_then(Value::as_array).is_some_and(|a| {
+                        a.iter()
+                            .filter_map(Value::as_f64)
+                            .any(|v| v.abs() > std::f64::consts::TAU)
+                    })
+                };
+                let flagged: Vec<usize> = (0..targets.len()).filter(|&i| beyond_a_turn(&targets[i])).collect();
+                if let Some(&first) = flagged.first() {
+                    let field = if flagged.len() == 1 {
+                        format!("targets[{first}].rpy")
+                    } else {
+                        format!("targets[{first}].rpy (and {} more targets)", flagged.len() - 1)
+                    };
+                    response.warnings.push(DEGREES_HINT.replace("{field}", &field));
+                }
+            }
             let robot = stored.kinematics.robot().clone();
             // Past the request's timeout its client has had a 503: stop starting targets.
             let budget = NUMERIC_BATCH_BUDGET.min(state.limits.request_timeout);
