@@ -463,6 +463,11 @@ async fn implausible_targets_are_refused_naming_the_field() {
             "weights",
         ),
         (
+            json!({"target": {"position": [0.5, 0, 0.5]}, "weights": [1, 2]}),
+            "invalid_request",
+            "weights",
+        ),
+        (
             json!({"target": [[0, 0, 0, 1], [0, 1, 0, 0], [0, 0, 1, 0], [0.5, 0, 0, 1]]}),
             "invalid_target",
             "target",

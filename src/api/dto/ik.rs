@@ -95,13 +95,32 @@ pub struct NumericOptionsDto {
 
 /// Weights of the numeric least squares (both positive).
 #[derive(Debug, Clone, Copy, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, try_from = "serde_json::Map<String, serde_json::Value>")]
 #[schema(example = json!({"position": 10.0, "rotation": 1.0}))]
 pub struct WeightsDto {
     /// Per metre of position error.
     pub position: f64,
     /// Per radian of rotation error.
     pub rotation: f64,
+}
+
+/// The fields of [`WeightsDto`], read from an object only (serde would take an array too,
+/// where the order is a guess).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WeightsFields {
+    position: f64,
+    rotation: f64,
+}
+
+impl TryFrom<serde_json::Map<String, serde_json::Value>> for WeightsDto {
+    type Error = String;
+
+    fn try_from(object: serde_json::Map<String, serde_json::Value>) -> Result<Self, String> {
+        let WeightsFields { position, rotation } = serde_json::from_value(serde_json::Value::Object(object))
+            .map_err(|e| format!("give {{\"position\": per m, \"rotation\": per rad}}: {e}").replace('`', "\""))?;
+        Ok(WeightsDto { position, rotation })
+    }
 }
 
 /// The closest configuration to a target no configuration meets: not a solution.
