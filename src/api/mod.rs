@@ -58,6 +58,16 @@ pub enum IkMethodChoice {
     Numeric,
 }
 
+impl IkMethodChoice {
+    /// The wire names: the method, and the family of a closed form.
+    pub fn names(self) -> (&'static str, Option<&'static str>) {
+        match self {
+            IkMethodChoice::Analytic { family } => ("analytic", Some(family)),
+            IkMethodChoice::Numeric => (crate::kinematics::ik::numeric::METHOD, None),
+        }
+    }
+}
+
 /// What every handler shares. Cloning is cheap (reference counts).
 #[derive(Debug, Clone)]
 pub struct AppState {

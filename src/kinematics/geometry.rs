@@ -50,6 +50,12 @@ pub fn rodrigues_cos_sin(k: &Vector3<f64>, c: f64, s: f64) -> Matrix3<f64> {
 #[inline]
 pub fn rotate(k: &Vector3<f64>, theta: f64, p: &Vector3<f64>) -> Vector3<f64> {
     let (s, c) = theta.sin_cos();
+    rotate_cos_sin(k, c, s, p)
+}
+
+/// `rot(k, θ)·p` from `cos θ` and `sin θ`.
+#[inline]
+pub fn rotate_cos_sin(k: &Vector3<f64>, c: f64, s: f64, p: &Vector3<f64>) -> Vector3<f64> {
     let along = k * k.dot(p);
     along + (p - along) * c + k.cross(p) * s
 }

@@ -420,6 +420,8 @@ impl IkResponse {
         self.reason = result.reason;
         self.missing = Some(result.missing);
         self.least_squares = result.least_squares;
+        self.attempts = result.attempts;
+        self.budget_exhausted = result.budget_exhausted;
     }
 }
 

@@ -37,15 +37,11 @@ fn batch_targets(values: Vec<Value>) -> Vec<Value> {
     }
 }
 
-/// Reads `targets[index]`, naming the field path of any defect.
 /// The warning for an RPY beyond 2π read as radians.
 const DEGREES_HINT: &str = "{field} has an angle beyond 2π rad: is it in degrees? send \"angle_unit\": \"deg\"";
 
-fn read_target(
-    index: usize,
-    value: &Value,
-    unit: AngleUnit,
-) -> Result<(nalgebra::IsometryMatrix3<f64>, Orientation), ApiError> {
+/// Reads `targets[index]`, naming the field path of any defect.
+fn read_target(index: usize, value: &Value) -> Result<Target, ApiError> {
     let target: Target = serde_path_to_error::deserialize(value).map_err(|e| {
         let path = e.path().to_string();
         let field = match path.as_str() {
@@ -55,36 +51,41 @@ fn read_target(
         };
         json_error(e.inner(), &field, &[], |_| None)
     })?;
-    let field = format!("targets[{index}]");
-    let in_field = |e| ApiError::in_field(field.clone(), e);
-    Ok((
-        target.to_isometry(unit).map_err(in_field)?,
-        target.orientation().map_err(in_field)?,
-    ))
+    Ok(target)
 }
 
-/// How to solve a target: partial targets (a position alone, or with a tool axis) go to the
-/// numeric method with the rest of the orientation free (no closed form solves them), full
-/// poses as the request chose.
-fn for_target(how: Solve, orientation: Orientation, requested: IkMethod) -> Result<Solve, ApiError> {
+/// The pose of `target` (the request field `field`) and how to solve it: partial targets (a
+/// position alone, or with a tool axis) go to the numeric method with the rest of the
+/// orientation free (no closed form solves them), full poses as the request chose. Errors
+/// name `field`.
+fn for_target(
+    target: &Target,
+    field: &str,
+    how: Solve,
+    requested: IkMethod,
+) -> Result<(nalgebra::IsometryMatrix3<f64>, Solve), ApiError> {
+    let in_field = |e| ApiError::in_field(field, e);
+    let orientation = target.orientation().map_err(in_field)?;
+    let pose = target.to_isometry(how.unit).map_err(in_field)?;
     let kind = match orientation {
-        Orientation::Full => return Ok(how),
+        Orientation::Full => return Ok((pose, how)),
         Orientation::Free => "a position-only target",
         Orientation::Axis { .. } => "a position-and-direction target",
     };
     if requested == IkMethod::Analytic {
-        return Err(ApiError::Kinematics(crate::kinematics::KinematicsError::InvalidTarget(
-            format!("{kind} has no closed form: use \"method\": \"auto\" or \"numeric\""),
-        )));
+        return Err(in_field(crate::kinematics::KinematicsError::InvalidTarget(format!(
+            "{kind} has no closed form: use \"method\": \"auto\" or \"numeric\""
+        ))));
     }
-    Ok(Solve {
+    let how = Solve {
         method: IkMethodChoice::Numeric,
         numeric: NumericOptions {
             orientation,
             ..how.numeric
         },
         ..how
-    })
+    };
+    Ok((pose, how))
 }
 
 /// The numeric method's options of a request, each checked against its range.
@@ -92,9 +93,35 @@ fn numeric_options(
     state: &AppState,
     asked: crate::api::dto::ik::NumericOptionsDto,
     max_solutions: usize,
-    weights: Option<(f64, f64)>,
+    weights: Option<crate::api::dto::ik::WeightsDto>,
 ) -> Result<NumericOptions, ApiError> {
     let defaults = NumericOptions::default();
+    let weights = match weights {
+        None => None,
+        Some(w) => {
+            for (name, value) in [("weights.position", w.position), ("weights.rotation", w.rotation)] {
+                if !(value.is_finite() && value > 0.0) {
+                    return Err(ApiError::invalid(
+                        name,
+                        format!("must be a positive number, got {value}"),
+                    ));
+                }
+            }
+            // Only the ratio matters; beyond these the least squares ignore one error entirely.
+            let ratio = w.position / w.rotation;
+            if !(1e-6..=1e6).contains(&ratio) {
+                return Err(ApiError::invalid(
+                    "weights",
+                    format!(
+                        "position / rotation must be 1e-6 to 1e6 (per m over per rad), got {ratio:e}: beyond that one \
+                         error is ignored entirely; for a position alone send {{\"position\"}} as the target"
+                    ),
+                ));
+            }
+            Some((ratio, 1.0))
+        }
+    };
+
     let tolerance = match asked.tolerance {
         None => defaults.tolerance,
         Some(t) if (1e-12..=1e-3).contains(&t) => t,
@@ -152,24 +179,33 @@ struct Solve {
 /// `timeout` problem each, so that no request holds a core for minutes.
 const NUMERIC_BATCH_BUDGET: std::time::Duration = std::time::Duration::from_secs(10);
 
-/// One target's answer, and (numeric method) the attempts it took and whether the time
-/// budget ran out.
+/// One target's answer, naming its method (numeric: with the attempts it took and whether the
+/// time budget ran out).
 fn solve_one(
     robot: &Robot,
     chain: &PreparedChain,
     target: &nalgebra::IsometryMatrix3<f64>,
     seed: Option<&[f64]>,
     how: Solve,
-) -> Result<(IkResult, Option<(usize, bool)>), ApiError> {
-    let (answer, attempts) = match how.method {
-        IkMethodChoice::Analytic { .. } => (chain.solve_ik(target, seed, how.limits, &IkOptions::default())?, None),
+) -> Result<IkResult, ApiError> {
+    let result = match how.method {
+        IkMethodChoice::Analytic { .. } => {
+            let answer = chain.solve_ik(target, seed, how.limits, &IkOptions::default())?;
+            IkResult::new(answer, robot, chain, how.unit)
+        }
         IkMethodChoice::Numeric => {
             let n = numeric::solve(chain, target, seed, &how.numeric);
-            let result = IkResult::new(n.answer, robot, chain, how.unit).with_closest(n.closest, chain, how.unit);
-            return Ok((result, Some((n.attempts, n.budget_exhausted))));
+            IkResult {
+                attempts: Some(n.attempts),
+                budget_exhausted: Some(n.budget_exhausted),
+                ..IkResult::new(n.answer, robot, chain, how.unit).with_closest(n.closest, chain, how.unit)
+            }
         }
     };
-    Ok((IkResult::new(answer, robot, chain, how.unit), attempts))
+    Ok(IkResult {
+        method: Some(how.method.names().0),
+        ..result
+    })
 }
 
 /// Inverse kinematics: every closed-form solution for a tip pose, or numeric solutions.
@@ -257,11 +293,7 @@ pub async fn solve_ik(
         }
         None => None,
     };
-    let names = match method {
-        IkMethodChoice::Analytic { family } => ("analytic", Some(family)),
-        IkMethodChoice::Numeric => (numeric::METHOD, None),
-    };
-    let mut response = IkResponse::new(&stored.id, stored.kinematics.robot(), &chain, names, unit);
+    let mut response = IkResponse::new(&stored.id, stored.kinematics.robot(), &chain, method.names(), unit);
     if let Some(seed) = &seed {
         super::fk::limit_warnings(
             stored.kinematics.robot(),
@@ -280,32 +312,12 @@ pub async fn solve_ik(
     .iter()
     .filter_map(|(name, given)| given.then_some(*name))
     .collect::<Vec<_>>();
-    let weights = match request.weights {
-        None => None,
-        Some(w) => {
-            for (name, value) in [("weights.position", w.position), ("weights.rotation", w.rotation)] {
-                if !(value.is_finite() && value > 0.0) {
-                    return Err(ApiError::invalid(
-                        name,
-                        format!("must be a positive number, got {value}"),
-                    ));
-                }
-            }
-            // Only the ratio matters; beyond these the least squares ignore one error entirely.
-            let ratio = w.position / w.rotation;
-            if !(1e-6..=1e6).contains(&ratio) {
-                return Err(ApiError::invalid(
-                    "weights",
-                    format!(
-                        "position / rotation must be 1e-6 to 1e6 (per m over per rad), got {ratio:e}: beyond that one \
-                         error is ignored entirely; for a position alone send {{\"position\"}} as the target"
-                    ),
-                ));
-            }
-            Some((ratio, 1.0))
-        }
-    };
-    let numeric = numeric_options(&state, request.numeric.unwrap_or_default(), max_solutions, weights)?;
+    let numeric = numeric_options(
+        &state,
+        request.numeric.unwrap_or_default(),
+        max_solutions,
+        request.weights,
+    )?;
     let request_how = Solve {
         method,
         limits,
@@ -317,17 +329,9 @@ pub async fn solve_ik(
             if target.rpy_looks_like_degrees(unit) {
                 response.warnings.push(DEGREES_HINT.replace("{field}", "target.rpy"));
             }
-            let in_field = |e| ApiError::in_field("target", e);
-            let orientation = target.orientation().map_err(in_field)?;
-            let target = target.to_isometry(unit).map_err(in_field)?;
-            let how = for_target(request_how, orientation, requested).map_err(|e| match e {
-                ApiError::Kinematics(e) => ApiError::in_field("target", e),
-                other => other,
-            })?;
-            if how.method == IkMethodChoice::Numeric {
-                (response.method, response.family) = (numeric::METHOD, None);
-            }
-            let (result, attempts) = match how.method {
+            let (target, how) = for_target(&target, "target", request_how, requested)?;
+            (response.method, response.family) = how.method.names();
+            let result = match how.method {
                 // Microseconds: answered on the async runtime.
                 IkMethodChoice::Analytic { .. } => {
                     solve_one(stored.kinematics.robot(), &chain, &target, seed.as_deref(), how)?
@@ -349,8 +353,6 @@ pub async fn solve_ik(
                 ));
             }
             response.set_single(result);
-            response.attempts = attempts.map(|(n, _)| n);
-            response.budget_exhausted = attempts.map(|(_, exhausted)| exhausted);
         }
         OneOrBatch::Batch(values) => {
             let targets = batch_targets(values);
@@ -382,24 +384,12 @@ pub async fn solve_ik(
                 .run_blocking(move || {
                     let deadline = std::time::Instant::now() + budget;
                     per_item(&targets, |i, value| {
-                        let (target, orientation) = read_target(i, value, unit)?;
-                        let how = for_target(request_how, orientation, requested).map_err(|e| match e {
-                            ApiError::Kinematics(e) => ApiError::in_field(format!("targets[{i}]"), e),
-                            other => other,
-                        })?;
+                        let target = read_target(i, value)?;
+                        let (target, how) = for_target(&target, &format!("targets[{i}]"), request_how, requested)?;
                         if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }
-                        let method = match how.method {
-                            IkMethodChoice::Analytic { .. } => "analytic",
-                            IkMethodChoice::Numeric => numeric::METHOD,
-                        };
-                        solve_one(&robot, &chain, &target, seed.as_deref(), how).map(|(result, attempts)| IkResult {
-                            method: Some(method),
-                            attempts: attempts.map(|(n, _)| n),
-                            budget_exhausted: attempts.map(|(_, exhausted)| exhausted),
-                            ..result
-                        })
+                        solve_one(&robot, &chain, &target, seed.as_deref(), how)
                     })
                 })
                 .await?;

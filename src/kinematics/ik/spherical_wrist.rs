@@ -256,23 +256,18 @@ impl SphericalWrist {
         if line_angle(&h1, &h2) < 1e-6 {
             return Err("axes 1 and 2 are parallel".into());
         }
-        let parallel_2_3 = line_angle(&h2, &h3);
+        // Axes 2 ∥ 3 first (the OPW arms), then axes 1 and 2 meeting (solved from their
+        // common point, so p_12 = 0), else the general case.
         let (foot1, foot2) = closest_points(&p1, &h1, &p2, &h2);
-        let distance_1_2 = (foot1 - foot2).norm();
-        let (position, p1, p2) = if parallel_2_3 <= tol.parallel_rad {
-            (Position::TwoParallel { d: h2.dot(&(c - p1)) }, p1, p2)
-        } else if distance_1_2 <= tol.intersect_m {
+        let (two_parallel, two_intersecting) = (
+            line_angle(&h2, &h3) <= tol.parallel_rad,
+            (foot1 - foot2).norm() <= tol.intersect_m,
+        );
+        let (p1, p2) = if !two_parallel && two_intersecting {
             let meet = (foot1 + foot2) * 0.5;
-            (Position::TwoIntersecting, meet, meet)
+            (meet, meet)
         } else {
-            (
-                Position::General {
-                    g0: Vector2::zeros(),
-                    g_inverse: Matrix2::zeros(),
-                },
-                p1,
-                p2,
-            )
+            (p1, p2)
         };
         let (p12, p23, p3c) = (p2 - p1, p3 - p2, c - p3);
         // ‖x(q3)‖ = ‖p23 + R3·p3c‖ must depend on q3, or the elbow does not move the wrist centre.
@@ -280,40 +275,39 @@ impl SphericalWrist {
         if p3c_perp.norm() < 1e-9 {
             return Err("the wrist centre is on axis 3, so joint 3 does not move it".into());
         }
-        let position = match position {
-            Position::General { .. } => {
-                // g(q3) = (h2ᵀx, ‖x‖²) = g0 + G·(cos q3, sin q3).
-                let h3_x_p3c = h3.cross(&p3c);
-                let along = h3.dot(&p3c);
-                let g0 = Vector2::new(
-                    h2.dot(&p23) + h2.dot(&h3) * along,
-                    p23.norm_squared() + p3c.norm_squared() + 2.0 * p23.dot(&h3) * along,
+        if (two_parallel || two_intersecting) && p23_perp.norm() < 1e-9 {
+            return Err("axes 2 and 3 are too close for an elbow (no upper arm)".into());
+        }
+        let position = if two_parallel {
+            Position::TwoParallel { d: h2.dot(&(c - p1)) }
+        } else if two_intersecting {
+            Position::TwoIntersecting
+        } else {
+            // g(q3) = (h2ᵀx, ‖x‖²) = g0 + G·(cos q3, sin q3).
+            let h3_x_p3c = h3.cross(&p3c);
+            let along = h3.dot(&p3c);
+            let g0 = Vector2::new(
+                h2.dot(&p23) + h2.dot(&h3) * along,
+                p23.norm_squared() + p3c.norm_squared() + 2.0 * p23.dot(&h3) * along,
+            );
+            let g = Matrix2::new(
+                h2.dot(&p3c_perp),
+                h2.dot(&h3_x_p3c),
+                2.0 * p23.dot(&p3c_perp),
+                2.0 * p23.dot(&h3_x_p3c),
+            );
+            let scale = g.abs().max().max(1e-300);
+            let g_inverse = g
+                .try_inverse()
+                .filter(|_| g.determinant().abs() >= 1e-9 * scale * scale);
+            let Some(g_inverse) = g_inverse else {
+                return Err(
+                    "the elbow's geometry is degenerate (axis 2's direction and the upper arm look alike from axis 3), \
+                     and axes 2 and 3 are neither parallel nor is axis 2 met by axis 1"
+                        .into(),
                 );
-                let g = Matrix2::new(
-                    h2.dot(&p3c_perp),
-                    h2.dot(&h3_x_p3c),
-                    2.0 * p23.dot(&p3c_perp),
-                    2.0 * p23.dot(&h3_x_p3c),
-                );
-                let scale = g.abs().max().max(1e-300);
-                if g.determinant().abs() < 1e-9 * scale * scale {
-                    return Err(
-                        "the elbow's geometry is degenerate (axis 2's direction and the upper arm look alike from axis \
-                         3), and axes 2 and 3 are neither parallel nor is axis 2 met by axis 1"
-                            .into(),
-                    );
-                }
-                let Some(g_inverse) = g.try_inverse() else {
-                    return Err("the elbow's geometry is degenerate".into());
-                };
-                Position::General { g0, g_inverse }
-            }
-            other => {
-                if p23_perp.norm() < 1e-9 {
-                    return Err("axes 2 and 3 are too close for an elbow (no upper arm)".into());
-                }
-                other
-            }
+            };
+            Position::General { g0, g_inverse }
         };
 
         let q3_straight = sp1(&h3, &p3c, &p23, 1e-12).unwrap_or(0.0);

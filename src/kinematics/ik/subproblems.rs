@@ -26,12 +26,7 @@ pub use crate::kinematics::geometry::rotate;
 /// is shorter than `degenerate` (θ is then arbitrary).
 #[inline]
 pub fn sp1(k: &Vector3<f64>, p1: &Vector3<f64>, p2: &Vector3<f64>, degenerate: f64) -> Option<f64> {
-    let a = p1 - k * k.dot(p1);
-    let b = p2 - k * k.dot(p2);
-    if a.norm() < degenerate || b.norm() < degenerate {
-        return None;
-    }
-    Some(k.dot(&a.cross(&b)).atan2(a.dot(&b)))
+    sp1_angle(k, p1, p2, degenerate).map(|a| a.theta)
 }
 
 /// Tolerances of the subproblems with two roots.
@@ -75,9 +70,7 @@ pub fn sp4_unit(
 /// Subproblem 3: every θ with `‖rot(k, θ)·p1 − p2‖ = d`, given `d²`.
 #[inline]
 pub fn sp3(k: &Vector3<f64>, p1: &Vector3<f64>, p2: &Vector3<f64>, d_squared: f64, tol: &RootTolerances) -> Roots {
-    // ‖R p1 − p2‖² = ‖p1‖² + ‖p2‖² − 2 p2ᵀ R p1
-    let target = 0.5 * (p1.norm_squared() + p2.norm_squared() - d_squared);
-    sp4(p2, k, p1, target, tol)
+    sp3_angle(k, p1, p2, d_squared, tol).into()
 }
 
 /// An angle with its cosine and sine, so that rotations by it need no `sin_cos`.
@@ -123,8 +116,7 @@ impl Angle {
     /// `rot(k, θ)·p` without forming the matrix.
     #[inline]
     pub fn rotate(&self, k: &Vector3<f64>, p: &Vector3<f64>) -> Vector3<f64> {
-        let along = k * k.dot(p);
-        along + (p - along) * self.cos + k.cross(p) * self.sin
+        crate::kinematics::geometry::rotate_cos_sin(k, self.cos, self.sin, p)
     }
 }
 
@@ -221,6 +213,7 @@ pub fn sp3_angle(
     d_squared: f64,
     tol: &RootTolerances,
 ) -> AngleRoots {
+    // ‖R p1 − p2‖² = ‖p1‖² + ‖p2‖² − 2 p2ᵀ R p1
     let target = 0.5 * (p1.norm_squared() + p2.norm_squared() - d_squared);
     sp4_angle(p2, k, p1, target, tol)
 }
