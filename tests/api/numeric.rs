@@ -156,14 +156,8 @@ async fn numeric_answers_are_deterministic_and_agree_with_the_closed_form() {
     let closed = closed["solutions"].as_array().unwrap();
     let numeric = a["solutions"].as_array().unwrap();
     assert!(!numeric.is_empty());
-    let wrap = |x: f64| (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    for s in numeric {
-        assert!(a["details"][0]["branch"].is_null());
-        let found = closed
-            .iter()
-            .any(|c| (0..6).all(|i| wrap(c[i].as_f64().unwrap() - s[i].as_f64().unwrap()).abs() < 1e-6));
-        assert!(found, "numeric solution {s} is not in the closed-form set");
-    }
+    assert!(a["details"][0]["branch"].is_null());
+    assert_within_closed_form(numeric, closed, "the cobot");
     app.stop().await;
 }
 
@@ -280,6 +274,25 @@ async fn every_chain_of_every_fixture_is_solved() {
     app.stop().await;
 }
 
+/// Every numeric solution is one of the closed-form set, modulo 2π.
+fn assert_within_closed_form(numeric: &[Value], closed: &[Value], what: &str) {
+    let wrap = |x: f64| (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    for s in numeric {
+        let s = s.as_array().unwrap();
+        let found = closed.iter().any(|c| {
+            let c = c.as_array().unwrap();
+            c.len() == s.len()
+                && c.iter()
+                    .zip(s)
+                    .all(|(a, b)| wrap(a.as_f64().unwrap() - b.as_f64().unwrap()).abs() < 1e-6)
+        });
+        assert!(
+            found,
+            "{what}: numeric solution {s:?} is not in the closed-form set {closed:?}"
+        );
+    }
+}
+
 /// For one FK pose of `chain`: every numeric solution is in the closed-form set (modulo 2π).
 async fn numeric_within_closed_form(app: &TestApp, chain: &Value, rng: &mut Lcg) {
     let mut names = chain.clone();
@@ -297,17 +310,8 @@ async fn numeric_within_closed_form(app: &TestApp, chain: &Value, rng: &mut Lcg)
     let closed: Value = app.post_json("/ik", &ik).await.json().await.unwrap();
     ik["method"] = json!("numeric");
     let numeric: Value = app.post_json("/ik", &ik).await.json().await.unwrap();
-    let wrap = |x: f64| (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     let closed = closed["solutions"].as_array().unwrap();
-    for s in numeric["solutions"].as_array().unwrap() {
-        let found = closed
-            .iter()
-            .any(|c| (0..dof).all(|i| wrap(c[i].as_f64().unwrap() - s[i].as_f64().unwrap()).abs() < 1e-6));
-        assert!(
-            found,
-            "{chain}: numeric solution {s} is not in the closed-form set {closed:?}"
-        );
-    }
+    assert_within_closed_form(numeric["solutions"].as_array().unwrap(), closed, &chain.to_string());
 }
 
 /// Partial targets and the least-squares best: a 5-joint arm meets a position and a tool

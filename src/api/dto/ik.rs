@@ -160,6 +160,15 @@ pub struct ResidualDto {
     pub rotation_rad: f64,
 }
 
+impl From<crate::kinematics::ik::Residual> for ResidualDto {
+    fn from(r: crate::kinematics::ik::Residual) -> Self {
+        ResidualDto {
+            position_m: r.position_m,
+            rotation_rad: r.rotation_rad,
+        }
+    }
+}
+
 /// Quality of one solution.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct IkDetail {
@@ -222,20 +231,11 @@ pub struct IkResult {
 impl IkResult {
     /// Adds the closest configuration of a numeric answer without solutions.
     pub fn with_closest(mut self, closest: Option<IkSolution>, chain: &Chain, unit: AngleUnit) -> Self {
-        self.least_squares = closest.map(|c| {
+        self.least_squares = closest.and_then(|c| {
+            let residual = c.residual?.into();
             let mut q = c.q;
             unit.q_from_rad(chain, &mut q);
-            let r = c.residual.unwrap_or(crate::kinematics::ik::Residual {
-                position_m: f64::NAN,
-                rotation_rad: f64::NAN,
-            });
-            LeastSquaresDto {
-                q,
-                residual: ResidualDto {
-                    position_m: r.position_m,
-                    rotation_rad: r.rotation_rad,
-                },
-            }
+            Some(LeastSquaresDto { q, residual })
         });
         self
     }
@@ -262,10 +262,7 @@ impl IkResult {
                         position_m: 0.0,
                         rotation_rad: 0.0,
                     },
-                    |r| ResidualDto {
-                        position_m: r.position_m,
-                        rotation_rad: r.rotation_rad,
-                    },
+                    ResidualDto::from,
                 ),
             })
             .collect();

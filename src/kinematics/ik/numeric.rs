@@ -589,12 +589,71 @@ impl<'a> Descent<'a> {
     }
 }
 
+/// Why no configuration met the target, with the closest one's miss when there is one.
+fn no_solution_reason(
+    chain: &Chain,
+    options: &NumericOptions,
+    attempts: usize,
+    budget_exhausted: bool,
+    closest: Option<Residual>,
+) -> String {
+    let under_actuated = chain.dof() < options.orientation.conditions();
+    let budget = if budget_exhausted {
+        format!(
+            ", when the time budget of {} ms ran out",
+            options.time_budget.as_millis()
+        )
+    } else {
+        String::new()
+    };
+    // Plain decimals for what a person reads, exponents for what is tiny.
+    let amount = |v: f64, unit: &str| {
+        if v == 0.0 || v >= 1e-3 {
+            format!("{v:.4} {unit}")
+        } else {
+            format!("{v:.2e} {unit}")
+        }
+    };
+    let closest = closest.map_or(String::new(), |r| {
+        let miss = match options.orientation {
+            Orientation::Free => amount(r.position_m, "m"),
+            _ => format!("{} and {}", amount(r.position_m, "m"), amount(r.rotation_rad, "rad")),
+        };
+        format!("; the closest configuration found (`least_squares`) misses by {miss}")
+    });
+    if under_actuated {
+        format!(
+            "the chain has {}, fewer than the {} conditions of this target, so it cannot meet \
+             every such target and no configuration within the joint limits met this one in {attempts} \
+             attempts{budget}{closest}; a position alone (or a position and a tool axis, for 5 joints) can be met",
+            super::degrees_of_freedom(chain.dof()),
+            options.orientation.conditions()
+        )
+    } else {
+        format!(
+            "no configuration within the joint limits reached the target in {attempts} attempts{budget} \
+             (tolerance {:.0e} m and rad): it may be out of reach, or reachable only outside the limits{closest}",
+            options.tolerance
+        )
+    }
+}
+
 /// A seed for the restart generator from the target and the seed's bits.
 fn generator_seed(target: &IsometryMatrix3<f64>, seed: &[f64]) -> u64 {
     let h = target.to_homogeneous();
     h.iter().chain(seed).fold(0xCBF2_9CE4_8422_2325u64, |acc, v| {
         (acc ^ v.to_bits()).wrapping_mul(0x0000_0100_0000_01B3)
     })
+}
+
+/// `q` with its unlimited rotational joints in (−π, π].
+fn wrapped(chain: &Chain, mut q: Vec<f64>) -> Vec<f64> {
+    for (i, v) in q.iter_mut().enumerate() {
+        if chain.rotational[i] && chain.limits[i].is_none() {
+            *v = wrap(*v);
+        }
+    }
+    q
 }
 
 fn same(chain: &Chain, a: &[f64], b: &[f64]) -> bool {
@@ -652,12 +711,7 @@ pub fn solve(
             }
             continue;
         }
-        let mut q = descent.at.q.clone();
-        for (i, v) in q.iter_mut().enumerate() {
-            if chain.rotational[i] && chain.limits[i].is_none() {
-                *v = wrap(*v);
-            }
-        }
+        let q = wrapped(chain, descent.at.q.clone());
         if !found.iter().any(|f| same(chain, f, &q)) {
             found.push(q);
         }
@@ -686,7 +740,7 @@ pub fn solve(
             descent.give_up_on_stall = false;
             (descent.goal.weight, descent.goal.rotation_weight) = user_weights;
             let converged = descent.descend(&q);
-            let q = descent.at.q.clone();
+            let q = wrapped(chain, descent.at.q.clone());
             if converged {
                 solutions.push(as_solution(q));
                 None
@@ -696,46 +750,14 @@ pub fn solve(
         }
         _ => None,
     };
-    let under_actuated = chain.dof() < options.orientation.conditions();
     let reason = solutions.is_empty().then(|| {
-        let budget = if budget_exhausted {
-            format!(
-                ", when the time budget of {} ms ran out",
-                options.time_budget.as_millis()
-            )
-        } else {
-            String::new()
-        };
-        // Plain decimals for what a person reads, exponents for what is tiny.
-        let amount = |v: f64, unit: &str| {
-            if v == 0.0 || v >= 1e-3 {
-                format!("{v:.4} {unit}")
-            } else {
-                format!("{v:.2e} {unit}")
-            }
-        };
-        let closest = closest.as_ref().and_then(|c| c.residual).map_or(String::new(), |r| {
-            let miss = match options.orientation {
-                Orientation::Free => amount(r.position_m, "m"),
-                _ => format!("{} and {}", amount(r.position_m, "m"), amount(r.rotation_rad, "rad")),
-            };
-            format!("; the closest configuration found (`least_squares`) misses by {miss}")
-        });
-        if under_actuated {
-            format!(
-                "the chain has {}, fewer than the {} conditions of this target, so it cannot meet \
-                 every such target and no configuration within the joint limits met this one in {attempts} \
-                 attempts{budget}{closest}; a position alone (or a position and a tool axis, for 5 joints) can be met",
-                super::degrees_of_freedom(chain.dof()),
-                options.orientation.conditions()
-            )
-        } else {
-            format!(
-                "no configuration within the joint limits reached the target in {attempts} attempts{budget} \
-                 (tolerance {:.0e} m and rad): it may be out of reach, or reachable only outside the limits{closest}",
-                options.tolerance
-            )
-        }
+        no_solution_reason(
+            chain,
+            options,
+            attempts,
+            budget_exhausted,
+            closest.as_ref().and_then(|c| c.residual),
+        )
     });
     NumericAnswer {
         answer: IkAnswer {
