@@ -18,6 +18,7 @@
 
 pub mod api;
 pub mod app;
+pub mod dynamics;
 pub mod kinematics;
 pub mod model;
 pub mod store;

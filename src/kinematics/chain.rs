@@ -1,4 +1,5 @@
-//! Serial chains between two links of a [`Robot`], with constant transforms folded.
+//! Serial chains between two links of a [`Robot`], with constant transforms folded and the
+//! mass each joint moves.
 //!
 //! A chain runs from `base` to `tip`. `base` is normally an ancestor of `tip`; it may also
 //! hang off the path by fixed joints only (like UR's `base` frame, a child of `base_link`
@@ -13,8 +14,9 @@ use std::collections::HashMap;
 
 use nalgebra::{IsometryMatrix3, Rotation3, Translation3, Vector3};
 
+use super::bodies::Branch;
 use super::KinematicsError;
-use crate::model::{JointId, JointKind, LinkId, Robot};
+use crate::model::{JointId, JointKind, LinkId, RigidBodyInertia, Robot};
 
 /// How a moving step of the chain moves along its (local Z) axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,6 +63,9 @@ pub struct Step {
     pub source: Source,
     /// The URDF joint.
     pub joint: JointId,
+    /// The mass this step's moving frame carries and no later step's, in that frame (see
+    /// [`super::bodies`]).
+    pub inertia: RigidBodyInertia,
 }
 
 /// A serial chain from `base` to `tip`.
@@ -80,11 +85,14 @@ pub struct Chain {
     pub limits: Vec<Option<(f64, f64)>>,
     /// Whether each entry of `q` is rotational (rad) rather than prismatic (m).
     pub rotational: Vec<bool>,
+    /// Moving joints off the path that chain joints drive through `<mimic>`, with what they
+    /// carry; their motion does not reach the tip (see [`super::bodies`]).
+    pub branches: Vec<Branch>,
 }
 
 /// A rotation taking local Z onto the unit `axis`, exact (no rounding) when the axis is a
 /// coordinate axis, as most URDF axes are.
-fn align_z_to(axis: &Vector3<f64>) -> Rotation3<f64> {
+pub(super) fn align_z_to(axis: &Vector3<f64>) -> Rotation3<f64> {
     if *axis == Vector3::z() {
         return Rotation3::identity();
     }
@@ -98,7 +106,7 @@ fn align_z_to(axis: &Vector3<f64>) -> Rotation3<f64> {
 }
 
 /// The constant motion of a joint held at `value` (mimic joints whose leader is off the chain).
-fn joint_motion(kind: JointKind, axis: &Vector3<f64>, value: f64) -> IsometryMatrix3<f64> {
+pub(super) fn joint_motion(kind: JointKind, axis: &Vector3<f64>, value: f64) -> IsometryMatrix3<f64> {
     match kind {
         JointKind::Revolute | JointKind::Continuous => {
             IsometryMatrix3::from_parts(Translation3::identity(), Rotation3::new(axis * value))
@@ -213,6 +221,7 @@ impl Chain {
                 motion,
                 source,
                 joint: j,
+                inertia: RigidBodyInertia::zero(),
             });
             pending = IsometryMatrix3::from_parts(Translation3::identity(), align.inverse());
         }
@@ -221,7 +230,7 @@ impl Chain {
             .map(|&j| robot.joints[j].limits.and_then(|l| l.position))
             .collect();
         let rotational = joints.iter().map(|&j| robot.joints[j].kind.is_rotational()).collect();
-        Ok(Chain {
+        let mut chain = Chain {
             base,
             tip,
             steps,
@@ -229,7 +238,10 @@ impl Chain {
             joints,
             limits,
             rotational,
-        })
+            branches: Vec::new(),
+        };
+        super::bodies::attach(robot, &mut chain);
+        Ok(chain)
     }
 
     /// Approximate heap and inline size in bytes, for memory budgets and cache weights.
@@ -239,6 +251,7 @@ impl Chain {
             + self.joints.capacity() * std::mem::size_of::<JointId>()
             + self.limits.capacity() * std::mem::size_of::<Option<(f64, f64)>>()
             + self.rotational.capacity()
+            + self.branches.capacity() * std::mem::size_of::<Branch>()
     }
 
     /// Number of entries of `q`.

@@ -8,6 +8,7 @@
 //! (the IK solver); [`RobotKinematics`] keeps a robot's default chain, and every other chain
 //! lives in the one byte-bounded [`ChainCache`].
 
+pub mod bodies;
 pub mod cache;
 pub mod chain;
 #[cfg(test)]
@@ -18,7 +19,7 @@ pub mod ik;
 pub mod jacobian;
 pub mod prepared;
 #[cfg(test)]
-mod testing;
+pub(crate) mod testing;
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;

@@ -21,10 +21,12 @@
 //! and the child link frame coincides with the joint frame at zero joint value.
 
 mod error;
+pub mod inertia;
 pub mod prescan;
 pub mod urdf;
 
 pub use error::{clip, UrdfError};
+pub use inertia::RigidBodyInertia;
 pub use prescan::ScanLimits;
 
 use nalgebra::{IsometryMatrix3, Matrix3, Translation3, Unit, Vector3};

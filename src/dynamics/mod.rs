@@ -1,0 +1,289 @@
+//! Rigid-body dynamics of a chain: inverse dynamics, gravity, the joint-space inertia
+//! matrix, forward dynamics and energies.
+//!
+//! Names and structure follow Featherstone's *Rigid Body Dynamics Algorithms* (RBDA) and
+//! Pinocchio: [`rnea`] is the recursive Newton–Euler algorithm, [`crba`] the
+//! composite-rigid-body algorithm, [`forward_dynamics`] solves `M(q)·q̈ = τ − h(q, q̇)` by a
+//! Cholesky factorisation of `M`. As in Pinocchio, the model (a [`Chain`] with the
+//! inertias it carries, precomputed when it is built; see [`crate::kinematics::bodies`]) is
+//! immutable and shared, and everything an algorithm writes lives in a [`Data`] the caller
+//! owns and reuses, so a call allocates nothing.
+//!
+//! Conventions:
+//! - Each moving step's frame is its joint frame rotated so the joint axis is local Z, moving
+//!   with the joint; spatial vectors are `(angular; linear)` at that frame's origin, in its
+//!   axes.
+//! - Gravity is the acceleration of free fall in the chain's base frame (`[0, 0, −9.81]`
+//!   for a robot standing on a Z-up floor); the base does not move.
+//! - `τ` is N·m for rotational joints, N for prismatic ones; a mimic joint's torque adds to
+//!   its leader's entry times its multiplier (virtual work), its inertia likewise to `M`.
+//! - A [`Payload`] is a rigid body attached to the tip frame.
+
+mod crba;
+mod rnea;
+#[cfg(test)]
+mod tests;
+
+use nalgebra::{DMatrix, IsometryMatrix3, Matrix3, Vector3};
+use thiserror::Error;
+
+pub use crba::crba;
+pub use rnea::{rnea, JointState};
+
+use crate::kinematics::chain::{Motion, Source, Step};
+use crate::kinematics::Chain;
+use crate::model::RigidBodyInertia;
+
+/// Standard gravity in a Z-up base frame (m/s²).
+pub const STANDARD_GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
+
+/// Why a dynamics question has no answer.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum DynamicsError {
+    /// `M(q)` is singular: joint `index` of `q` (and no joint before it) moves no mass that
+    /// the joints before it do not already move, so no torque determines its acceleration.
+    #[error("the joint-space inertia matrix is singular at joint {index}: that joint moves no mass")]
+    SingularMassMatrix { index: usize },
+}
+
+/// A rigid body carried by the tip: a tool, or the object in a gripper.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Payload {
+    /// Mass (kg), >= 0.
+    pub mass: f64,
+    /// Centre of mass in the tip frame (m).
+    pub com: Vector3<f64>,
+    /// Rotational inertia about the centre of mass, in the tip frame's axes (kg·m²).
+    pub inertia: Matrix3<f64>,
+}
+
+/// A chain's dynamics in one environment: its gravity and what its tip carries. Cheap to
+/// build per request; the chain's own inertias were computed when it was built.
+#[derive(Debug, Clone, Copy)]
+pub struct Dynamics<'a> {
+    /// The chain, with its inertias.
+    pub chain: &'a Chain,
+    /// Free-fall acceleration in the base frame (m/s²).
+    pub gravity: Vector3<f64>,
+    /// The payload, expressed in the last path step's moving frame.
+    payload: Option<RigidBodyInertia>,
+}
+
+impl<'a> Dynamics<'a> {
+    /// The chain under `gravity` (base frame) with an optional `payload` on its tip.
+    pub fn new(chain: &'a Chain, gravity: Vector3<f64>, payload: Option<&Payload>) -> Self {
+        let payload = payload
+            .filter(|_| !chain.steps.is_empty())
+            .map(|p| RigidBodyInertia::from_com(p.mass, p.com, p.inertia).transformed(&chain.tail));
+        Dynamics {
+            chain,
+            gravity,
+            payload,
+        }
+    }
+
+    /// Number of moving bodies: path steps, then branches.
+    #[inline]
+    pub(crate) fn bodies(&self) -> usize {
+        self.chain.steps.len() + self.chain.branches.len()
+    }
+
+    /// Body `b`'s step and its parent body (`None`: the base).
+    #[inline]
+    pub(crate) fn body(&self, b: usize) -> (&'a Step, Option<usize>) {
+        let path = self.chain.steps.len();
+        if b < path {
+            (&self.chain.steps[b], b.checked_sub(1))
+        } else {
+            let branch = &self.chain.branches[b - path];
+            (&branch.step, Some(branch.parent))
+        }
+    }
+
+    /// The inertia body `b` carries, the payload included.
+    #[inline]
+    pub(crate) fn inertia(&self, b: usize, step: &Step) -> RigidBodyInertia {
+        match self.payload {
+            Some(p) if b + 1 == self.chain.steps.len() => step.inertia + p,
+            _ => step.inertia,
+        }
+    }
+
+    /// Whether any joint of the chain moves any mass (or rotational inertia).
+    pub fn moves_mass(&self) -> bool {
+        (0..self.bodies()).any(|b| {
+            let (step, _) = self.body(b);
+            !self.inertia(b, step).is_zero()
+        })
+    }
+}
+
+/// The entry of `q` a step follows and the factor on its rate: 1, or a mimic's multiplier.
+#[inline]
+pub(crate) fn rate_source(source: &Source) -> (usize, f64) {
+    match *source {
+        Source::Independent(i) => (i, 1.0),
+        Source::Mimic { index, multiplier, .. } => (index, multiplier),
+    }
+}
+
+/// The pose of a step's moving frame in its parent body's frame at `q`.
+#[inline]
+pub(crate) fn step_transform(step: &Step, q: &[f64]) -> IsometryMatrix3<f64> {
+    let mut t = step.pre;
+    let value = step.source.value(q);
+    match step.motion {
+        Motion::Rotation => crate::kinematics::fk::rotate_z(&mut t, value),
+        Motion::Translation => crate::kinematics::fk::translate_z(&mut t, value),
+    }
+    t
+}
+
+/// What the algorithms write, sized for one chain and reused across calls.
+#[derive(Debug, Clone)]
+pub struct Data {
+    pub(crate) bodies: Vec<rnea::BodyState>,
+    pub(crate) composite: Vec<RigidBodyInertia>,
+    /// `M(q)` after [`crba`] (n×n, symmetric).
+    pub mass_matrix: DMatrix<f64>,
+    /// The Cholesky factor of `M` after [`forward_dynamics`].
+    factor: DMatrix<f64>,
+    rhs: Vec<f64>,
+}
+
+impl Data {
+    /// Workspace for `chain`.
+    pub fn new(chain: &Chain) -> Self {
+        let bodies = chain.steps.len() + chain.branches.len();
+        let n = chain.dof();
+        Data {
+            bodies: vec![rnea::BodyState::default(); bodies],
+            composite: vec![RigidBodyInertia::zero(); bodies],
+            mass_matrix: DMatrix::zeros(n, n),
+            factor: DMatrix::zeros(n, n),
+            rhs: vec![0.0; n],
+        }
+    }
+}
+
+/// The gravity torques `g(q)`: what holds the chain still at `q`.
+pub fn gravity_torques(dynamics: &Dynamics, data: &mut Data, q: &[f64], tau: &mut [f64]) {
+    rnea(dynamics, data, JointState { q, qd: None, qdd: None }, tau);
+}
+
+/// The nonlinear effects `h(q, q̇) = C(q, q̇)·q̇ + g(q)`: Coriolis, centrifugal and gravity
+/// torques.
+pub fn nonlinear_effects(dynamics: &Dynamics, data: &mut Data, q: &[f64], qd: &[f64], out: &mut [f64]) {
+    rnea(
+        dynamics,
+        data,
+        JointState {
+            q,
+            qd: Some(qd),
+            qdd: None,
+        },
+        out,
+    );
+}
+
+/// Forward dynamics: the joint accelerations `q̈` that `τ` produces at `(q, q̇)`, solving
+/// `M(q)·q̈ = τ − h(q, q̇)` by Cholesky. `qdd` receives the answer.
+///
+/// Fails when `M(q)` is singular (a pivot at most 1e-13 of the largest diagonal entry):
+/// some joint moves no mass.
+pub fn forward_dynamics(
+    dynamics: &Dynamics,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    tau: &[f64],
+    qdd: &mut [f64],
+) -> Result<(), DynamicsError> {
+    let n = dynamics.chain.dof();
+    let mut rhs = std::mem::take(&mut data.rhs);
+    nonlinear_effects(dynamics, data, q, qd, &mut rhs);
+    for (r, t) in rhs.iter_mut().zip(tau) {
+        *r = t - *r;
+    }
+    crba(dynamics, data, q);
+    let result = cholesky_solve(&data.mass_matrix, &mut data.factor, &mut rhs);
+    qdd[..n].copy_from_slice(&rhs);
+    data.rhs = rhs;
+    result
+}
+
+/// Solves `M·x = b` in place (`b` becomes `x`) through `M = L·Lᵀ`, `l` receiving `L`.
+fn cholesky_solve(m: &DMatrix<f64>, l: &mut DMatrix<f64>, b: &mut [f64]) -> Result<(), DynamicsError> {
+    let n = m.nrows();
+    let largest = (0..n).map(|i| m[(i, i)]).fold(0.0f64, f64::max);
+    let tolerance = largest * 1e-13;
+    for j in 0..n {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        // `!(d > tolerance)` also catches NaN.
+        if !(d > tolerance) || largest == 0.0 {
+            return Err(DynamicsError::SingularMassMatrix { index: j });
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..n {
+            let mut s = m[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / d;
+        }
+    }
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[(i, k)] * b[k];
+        }
+        b[i] = s / l[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= l[(k, i)] * b[k];
+        }
+        b[i] = s / l[(i, i)];
+    }
+    Ok(())
+}
+
+/// Kinetic energy `½·q̇ᵀ·M(q)·q̇` (J), summed over the moving bodies.
+pub fn kinetic_energy(dynamics: &Dynamics, data: &mut Data, q: &[f64], qd: &[f64]) -> f64 {
+    rnea::forward_velocities(dynamics, data, q, qd);
+    (0..dynamics.bodies())
+        .map(|b| {
+            let (step, _) = dynamics.body(b);
+            let i = dynamics.inertia(b, step);
+            let s = &data.bodies[b];
+            let n = i.rotational * s.w + i.first_moment.cross(&s.v);
+            let f = s.v * i.mass - i.first_moment.cross(&s.w);
+            0.5 * (s.w.dot(&n) + s.v.dot(&f))
+        })
+        .sum()
+}
+
+/// Potential energy `−Σ m·gᵀ·c` (J) of the moving bodies, with `c` their centres of mass
+/// in the base frame (zero at the base origin).
+pub fn potential_energy(dynamics: &Dynamics, q: &[f64]) -> f64 {
+    let mut poses: Vec<IsometryMatrix3<f64>> = Vec::with_capacity(dynamics.bodies());
+    let mut energy = 0.0;
+    for b in 0..dynamics.bodies() {
+        let (step, parent) = dynamics.body(b);
+        let local = step_transform(step, q);
+        let pose = match parent {
+            Some(p) => poses[p] * local,
+            None => local,
+        };
+        let i = dynamics.inertia(b, step);
+        let moment = pose.rotation * i.first_moment + pose.translation.vector * i.mass;
+        energy -= dynamics.gravity.dot(&moment);
+        poses.push(pose);
+    }
+    energy
+}
