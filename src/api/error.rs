@@ -101,6 +101,22 @@ pub enum ApiError {
     MethodNotAllowed(String),
     #[error("the request took too long")]
     Timeout,
+    /// Forward dynamics at a singular mass matrix: joint `index` of `q` moves no mass.
+    #[error(
+        "the joint-space inertia matrix is singular at joint '{}' (q[{index}]): {}",
+        clip(joint, 80),
+        if *chain_moves_mass {
+            "it moves no mass that the joints before it do not already move, so no torque determines its acceleration; \
+             add <inertial> elements to the links it moves, or a \"payload\""
+        } else {
+            "no link this chain moves has an <inertial>; add them to the URDF, or a \"payload\""
+        }
+    )]
+    SingularMassMatrix {
+        joint: String,
+        index: usize,
+        chain_moves_mass: bool,
+    },
     /// A server-side failure; the cause is logged once, never sent.
     #[error("internal error")]
     Internal(String),
@@ -188,6 +204,9 @@ impl ApiError {
             ApiError::NoRoute(_) => (S::NOT_FOUND, "not_found", "Not found"),
             ApiError::MethodNotAllowed(_) => (S::METHOD_NOT_ALLOWED, "method_not_allowed", "Method not allowed"),
             ApiError::Timeout => (S::SERVICE_UNAVAILABLE, "timeout", "Request timed out"),
+            ApiError::SingularMassMatrix { .. } => {
+                (S::UNPROCESSABLE_ENTITY, "singular_mass_matrix", "A joint moves no mass")
+            }
             ApiError::Internal(_) => (S::INTERNAL_SERVER_ERROR, "internal", "Internal error"),
         }
     }

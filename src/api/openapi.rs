@@ -4,14 +4,14 @@ use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::routes::{fk, health, ik, jacobian, robots};
+use super::routes::{dynamics, fk, health, ik, jacobian, robots};
 use super::AppState;
 
 #[derive(OpenApi)]
 #[openapi(
     info(
         title = "urdfkin",
-        description = "Forward and inverse kinematics for any URDF robot over HTTP/JSON.\n\n\
+        description = "Forward and inverse kinematics, and rigid-body dynamics, for any URDF robot over HTTP/JSON.\n\n\
             Units: metres, radians, kilograms. Matrices are row-major arrays of rows; quaternions are \
             `{\"w\",\"x\",\"y\",\"z\"}`; RPY is `[roll, pitch, yaw]` with R = Rz(yaw)·Ry(pitch)·Rx(roll). \
             Errors are RFC 9457 `application/problem+json` documents with a stable `code`.",
@@ -20,6 +20,7 @@ use super::AppState;
     tags(
         (name = "robots", description = "Upload and inspect URDF robots"),
         (name = "kinematics", description = "Forward and inverse kinematics, Jacobians"),
+        (name = "dynamics", description = "Inverse and forward dynamics, gravity torques, the mass matrix, from the URDF's inertials"),
         (name = "service", description = "Health"),
     )
 )]
@@ -34,6 +35,11 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(fk::compute_fk))
         .routes(routes!(ik::solve_ik))
         .routes(routes!(jacobian::compute_jacobian))
+        .routes(routes!(dynamics::inverse_dynamics))
+        .routes(routes!(dynamics::gravity_torques))
+        .routes(routes!(dynamics::mass_matrix))
+        .routes(routes!(dynamics::nonlinear_effects))
+        .routes(routes!(dynamics::forward_dynamics))
         .routes(routes!(health::get_health))
 }
 

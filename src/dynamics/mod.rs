@@ -222,8 +222,7 @@ fn cholesky_solve(m: &DMatrix<f64>, l: &mut DMatrix<f64>, b: &mut [f64]) -> Resu
         for k in 0..j {
             d -= l[(j, k)] * l[(j, k)];
         }
-        // `!(d > tolerance)` also catches NaN.
-        if !(d > tolerance) || largest == 0.0 {
+        if d.is_nan() || d <= tolerance || largest == 0.0 {
             return Err(DynamicsError::SingularMassMatrix { index: j });
         }
         let d = d.sqrt();

@@ -641,3 +641,82 @@ proptest! {
         check_identities("panda fingers", &chain, &q, &qd, &qdd);
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// Pinocchio's answers for the same chains (tests/fixtures/dynamics/README.md).
+
+#[test]
+fn every_case_agrees_with_pinocchio() {
+    let path = format!("{}/tests/fixtures/dynamics/reference.json", env!("CARGO_MANIFEST_DIR"));
+    let reference: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let cases = reference["cases"].as_array().unwrap();
+    assert!(cases.len() >= 80, "{} cases", cases.len());
+    let numbers =
+        |v: &serde_json::Value| -> Vec<f64> { v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect() };
+    let vector = |v: &serde_json::Value| Vector3::from_column_slice(&numbers(v));
+    let matrix = |v: &serde_json::Value| -> Vec<f64> { v.as_array().unwrap().iter().flat_map(&numbers).collect() };
+    // The potential energy differs from Pinocchio's by a constant per chain (its zero is the
+    // root origin and it counts bodies that do not move).
+    let mut offsets: std::collections::HashMap<String, f64> = std::collections::HashMap::new();
+    let mut robots: std::collections::HashMap<String, RobotKinematics> = std::collections::HashMap::new();
+    for case in cases {
+        let name = case["name"].as_str().unwrap();
+        let file = case["urdf"].as_str().unwrap();
+        let kin = robots.entry(file.to_string()).or_insert_with(|| load(file));
+        let chain = kin
+            .chain(case["base"].as_str(), case["tip"].as_str())
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let joints: Vec<&str> = chain
+            .joints
+            .iter()
+            .map(|&j| kin.robot().joints[j].name.as_str())
+            .collect();
+        let want: Vec<&str> = case["joints"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|j| j.as_str().unwrap())
+            .collect();
+        assert_eq!(joints, want, "{name}");
+        let payload = case["payload"].as_object().map(|p| Payload {
+            mass: p["mass"].as_f64().unwrap(),
+            com: vector(&p["com"]),
+            inertia: Matrix3::from_row_slice(&matrix(&p["inertia"])),
+        });
+        let d = Dynamics::new(&chain, vector(&case["gravity"]), payload.as_ref());
+        let (q, qd, qdd) = (numbers(&case["q"]), numbers(&case["qd"]), numbers(&case["qdd"]));
+        let a = answers(&d, &q, &qd, &qdd);
+        assert_close(&a.tau, &numbers(&case["tau"]), 1e-9, &format!("{name} tau"));
+        assert_close(
+            &a.gravity,
+            &numbers(&case["gravity_torques"]),
+            1e-9,
+            &format!("{name} g"),
+        );
+        assert_close(&a.nle, &numbers(&case["nle"]), 1e-9, &format!("{name} nle"));
+        assert_close(
+            a.mass.as_slice(),
+            &matrix(&case["mass_matrix"]),
+            1e-9,
+            &format!("{name} M"),
+        );
+        let mut data = Data::new(&chain);
+        let mut qdd_fd = vec![0.0; chain.dof()];
+        forward_dynamics(&d, &mut data, &q, &qd, &numbers(&case["fd_tau"]), &mut qdd_fd).unwrap();
+        assert_close(&qdd_fd, &numbers(&case["fd_qdd"]), 1e-9, &format!("{name} fd"));
+        let kinetic = kinetic_energy(&d, &mut data, &q, &qd);
+        assert_close(
+            &[kinetic],
+            &[case["kinetic_energy"].as_f64().unwrap()],
+            1e-9,
+            &format!("{name} T"),
+        );
+        let offset = potential_energy(&d, &q) - case["potential_energy"].as_f64().unwrap();
+        let chain_name = name.rsplit_once(" #").map_or(name, |(n, _)| n).to_string();
+        let first = *offsets.entry(chain_name).or_insert(offset);
+        assert!(
+            (offset - first).abs() < 1e-9 * first.abs().max(1.0),
+            "{name} V offset {offset} vs {first}"
+        );
+    }
+}

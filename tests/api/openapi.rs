@@ -18,7 +18,19 @@ async fn committed_openapi_matches_the_generated_one() {
     let (app, _dir) = spawn_app().await;
     let served: Value = app.get("/openapi.json").await.json().await.unwrap();
     assert_eq!(served, generated);
-    for path in ["/robots", "/robots/{id}", "/robots/{id}/urdf", "/fk", "/ik", "/healthz"] {
+    for path in [
+        "/robots",
+        "/robots/{id}",
+        "/robots/{id}/urdf",
+        "/fk",
+        "/ik",
+        "/id",
+        "/gravity",
+        "/mass-matrix",
+        "/nle",
+        "/fd",
+        "/healthz",
+    ] {
         assert!(served["paths"][path].is_object(), "{path} is not documented");
     }
     assert_eq!(served["paths"]["/fk"]["post"]["operationId"], "compute_fk");
@@ -97,5 +109,40 @@ async fn the_ik_examples_in_the_spec_work() {
             );
         }
     }
+    app.stop().await;
+}
+
+/// The examples of the dynamics endpoints in the spec run as written.
+#[tokio::test]
+async fn the_dynamics_examples_in_the_spec_work() {
+    let (app, _dir) = spawn_app().await;
+    let spec: Value = app.get("/openapi.json").await.json().await.unwrap();
+    let mut ran = 0;
+    for (path, field) in [
+        ("/id", "tau"),
+        ("/gravity", "tau"),
+        ("/mass-matrix", "mass_matrix"),
+        ("/nle", "nle"),
+        ("/fd", "qdd"),
+    ] {
+        let content = &spec["paths"][path]["post"]["requestBody"]["content"]["application/json"];
+        let mut bodies: Vec<Value> = content["examples"]
+            .as_object()
+            .map(|e| e.values().map(|x| x["value"].clone()).collect())
+            .unwrap_or_default();
+        if !content["example"].is_null() {
+            bodies.push(content["example"].clone());
+        }
+        assert!(!bodies.is_empty(), "{path} has no example");
+        for body in bodies {
+            let response = app.post_json(path, &body).await;
+            assert_eq!(response.status(), 200, "{path} {body}");
+            let answer: Value = response.json().await.unwrap();
+            let has = answer[field].is_array() || answer["results"].as_array().is_some_and(|r| r[0][field].is_array());
+            assert!(has, "{path}: no {field} in {answer}");
+            ran += 1;
+        }
+    }
+    assert!(ran >= 6);
     app.stop().await;
 }

@@ -6,6 +6,7 @@
 //! with `"angle_unit": "deg"`), kg.
 
 pub mod batch;
+pub mod dynamics;
 pub mod fk;
 pub mod ik;
 pub mod input;

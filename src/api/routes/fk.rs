@@ -19,7 +19,7 @@ impl RequestHints for FkRequest {
 }
 
 /// Most limit warnings in one answer.
-const MAX_WARNINGS: usize = 20;
+pub(crate) const MAX_WARNINGS: usize = 20;
 /// Bytes of one pose in JSON (16 + 3 + 4 + 3 numbers at full precision), roughly.
 const POSE_JSON_BYTES: usize = 640;
 

@@ -1,5 +1,6 @@
 //! One module per resource; each handler carries its `#[utoipa::path]`.
 
+pub mod dynamics;
 pub mod fk;
 pub mod health;
 pub mod ik;

@@ -1,0 +1,188 @@
+//! `POST /id`, `/gravity`, `/mass-matrix`, `/nle` and `/fd`: one request shape, each
+//! endpoint reading the joint state it needs.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::batch::ItemError;
+use super::input::JointValues;
+use super::{chain_names, AngleUnit};
+use crate::kinematics::Chain;
+use crate::model::Robot;
+
+/// A dynamics request: one joint state (`q` and, per endpoint, `qd`, `qdd` or `tau`) or a
+/// batch of them in `samples`.
+///
+/// | endpoint | fields |
+/// |---|---|
+/// | `POST /id` | `q`, `qd`, `qdd` |
+/// | `POST /gravity` | `q` |
+/// | `POST /mass-matrix` | `q` |
+/// | `POST /nle` | `q`, `qd` |
+/// | `POST /fd` | `q`, `qd`, `tau` |
+///
+/// Rotational joints are in `angle_unit` (rad, rad/s, rad/s², or degrees), prismatic ones
+/// in m, m/s, m/s². Torques are N·m (N for prismatic joints) whatever the unit.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"robot": "cobot", "q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6],
+    "qd": [0.1, 0.0, 0.0, 0.0, 0.0, 0.0], "qdd": [0.0, 0.5, 0.0, 0.0, 0.0, 0.0]}))]
+pub struct DynamicsRequest {
+    /// Robot id (from `POST /robots` or `GET /robots`); default `cobot`.
+    pub robot: Option<String>,
+    /// Base link; default the root link. It does not move; joints above it are held at zero.
+    pub base: Option<String>,
+    /// Tip link; default the robot's default tip. Bodies beyond it are carried by the last
+    /// joint.
+    pub tip: Option<String>,
+    /// Joint values, base to tip (see `joints` in the answer).
+    #[schema(value_type = Option<Vec<f64>>, example = json!([0.5, 1.0, -0.8, 0.2, -0.4, 0.6]))]
+    pub q: Option<JointValues>,
+    /// Joint velocities (for `/id`, `/nle`, `/fd`).
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub qd: Option<JointValues>,
+    /// Joint accelerations (for `/id`).
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub qdd: Option<JointValues>,
+    /// Joint torques, N·m or N (for `/fd`).
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub tau: Option<JointValues>,
+    /// A batch of joint states instead of one (a trajectory), each answered on its own in
+    /// `results`.
+    // Kept as raw text: each sample is parsed on its own (a bad one fails alone) straight
+    // into its type, without building a JSON tree first.
+    #[schema(value_type = Option<Vec<DynamicsSample>>)]
+    pub samples: Option<Vec<Box<serde_json::value::RawValue>>>,
+    /// The acceleration of free fall in the base frame, m/s²; default `[0, 0, -9.81]` (a
+    /// robot standing on a Z-up floor).
+    pub gravity: Option<[f64; 3]>,
+    /// A rigid body carried by the tip (a tool, or the object in the gripper).
+    pub payload: Option<PayloadDto>,
+    /// `rad` (default) or `deg`, for rotational joints' `q`, `qd`, `qdd` (and `/fd`'s answer).
+    #[serde(default)]
+    pub angle_unit: AngleUnit,
+}
+
+/// One joint state of a batch; the fields each endpoint reads are those of a single request.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DynamicsSample {
+    /// Joint values.
+    #[schema(value_type = Vec<f64>)]
+    pub q: JointValues,
+    /// Joint velocities (for `/id`, `/nle`, `/fd`).
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub qd: Option<JointValues>,
+    /// Joint accelerations (for `/id`).
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub qdd: Option<JointValues>,
+    /// Joint torques (for `/fd`).
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub tau: Option<JointValues>,
+}
+
+/// A rigid body attached to the tip frame.
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(as = Payload, example = json!({"mass": 1.5, "com": [0.0, 0.0, 0.05]}))]
+pub struct PayloadDto {
+    /// Mass, kg (>= 0).
+    pub mass: f64,
+    /// Centre of mass in the tip frame, m.
+    pub com: [f64; 3],
+    /// Inertia tensor about the centre of mass in the tip frame's axes, kg·m², as 3 rows
+    /// (symmetric positive semi-definite); default zero (a point mass).
+    pub inertia: Option<[[f64; 3]; 3]>,
+}
+
+/// One joint state's answer: the field its endpoint computes.
+#[derive(Debug, Clone, Default, Serialize, ToSchema)]
+pub struct DynamicsAnswer {
+    /// `/id`: the joint torques that produce the motion; `/gravity`: those that hold the
+    /// pose at rest. N·m (N for prismatic joints), one per joint.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tau: Option<Vec<f64>>,
+    /// `/nle`: Coriolis, centrifugal and gravity torques, `C(q, q̇)·q̇ + g(q)`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nle: Option<Vec<f64>>,
+    /// `/mass-matrix`: the joint-space inertia matrix `M(q)`, n×n rows, symmetric positive
+    /// definite, in SI units whatever `angle_unit` (kg·m² between rotational joints, kg
+    /// between prismatic ones, kg·m across).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    pub mass_matrix: Option<Vec<Vec<f64>>>,
+    /// `/fd`: the joint accelerations `τ` produces, in `angle_unit` per second squared (m/s²
+    /// for prismatic joints).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub qdd: Option<Vec<f64>>,
+}
+
+impl DynamicsAnswer {
+    /// Whether every number is finite.
+    pub fn is_finite(&self) -> bool {
+        let finite = |v: &Option<Vec<f64>>| v.iter().flatten().all(|x| x.is_finite());
+        finite(&self.tau)
+            && finite(&self.nle)
+            && finite(&self.qdd)
+            && self.mass_matrix.iter().flatten().flatten().all(|x| x.is_finite())
+    }
+}
+
+/// One item of `results`: the answer, or the item's own problem.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[serde(untagged)]
+pub enum DynamicsItem {
+    Answer(DynamicsAnswer),
+    Error(ItemError),
+}
+
+impl crate::api::batch::BatchItem<DynamicsAnswer> for DynamicsItem {
+    fn ok(answer: DynamicsAnswer) -> Self {
+        DynamicsItem::Answer(answer)
+    }
+    fn failed(error: ItemError) -> Self {
+        DynamicsItem::Error(error)
+    }
+}
+
+/// The answer of every dynamics endpoint. For a single state its field (`tau`, `nle`,
+/// `mass_matrix` or `qdd`) is present; for `samples`, `results` is.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct DynamicsResponse {
+    pub robot: String,
+    pub base: String,
+    pub tip: String,
+    /// Names of the joints, base to tip: the order of every vector and of `M`'s rows.
+    pub joints: Vec<String>,
+    pub angle_unit: AngleUnit,
+    /// The gravity used, m/s² in the base frame.
+    pub gravity: [f64; 3],
+    #[serde(flatten)]
+    pub answer: DynamicsAnswer,
+    /// For `samples`: one answer per state, in order; a state that cannot be answered has
+    /// `{"index", "error"}` instead.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub results: Option<Vec<DynamicsItem>>,
+    /// Things worth knowing: values beyond the URDF's position, velocity or effort limits, a
+    /// chain that moves no mass, gravity pointing up.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
+}
+
+impl DynamicsResponse {
+    /// An answer naming the robot and chain, without results yet.
+    pub fn new(id: &str, robot: &Robot, chain: &Chain, angle_unit: AngleUnit, gravity: [f64; 3]) -> Self {
+        let (base, tip, joints) = chain_names(robot, chain);
+        DynamicsResponse {
+            robot: id.to_string(),
+            base,
+            tip,
+            joints,
+            angle_unit,
+            gravity,
+            answer: DynamicsAnswer::default(),
+            results: None,
+            warnings: Vec::new(),
+        }
+    }
+}

@@ -1,0 +1,669 @@
+//! `POST /id`, `/gravity`, `/mass-matrix`, `/nle`, `/fd`: one handler shape, five quantities.
+
+use std::sync::Arc;
+
+use axum::extract::State;
+use axum::Json;
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+
+use crate::api::batch::{check_batch_len, check_response_bytes, per_item};
+use crate::api::dto::dynamics::{DynamicsAnswer, DynamicsRequest, DynamicsResponse, DynamicsSample, PayloadDto};
+use crate::api::dto::input::JointValues;
+use crate::api::dto::AngleUnit;
+use crate::api::error::{clip, ApiError, Problem};
+use crate::api::extract::{json_error, ApiJson, RequestHints};
+use crate::api::routes::fk::{limit_warnings, MAX_WARNINGS};
+use crate::api::AppState;
+use crate::dynamics::{self, Data, Dynamics, DynamicsError, JointState, Payload};
+use crate::kinematics::{Chain, PreparedChain};
+use crate::model::Robot;
+
+impl RequestHints for DynamicsRequest {
+    fn unknown_field_hint(field: &str) -> Option<&'static str> {
+        match field {
+            "target" | "targets" | "seed" => Some("did you mean POST /ik?"),
+            "qs" => Some("a batch of states is \"samples\": [{\"q\": […], …}, …]"),
+            "v" | "a" | "dq" | "ddq" | "velocity" | "acceleration" | "qdot" | "qddot" => {
+                Some("velocities are \"qd\", accelerations \"qdd\"")
+            }
+            "torque" | "torques" | "effort" => Some("torques are \"tau\""),
+            "g" => Some("gravity is \"gravity\": [gx, gy, gz]"),
+            _ => None,
+        }
+    }
+}
+
+/// What an endpoint computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Quantity {
+    InverseDynamics,
+    Gravity,
+    MassMatrix,
+    NonlinearEffects,
+    ForwardDynamics,
+}
+
+impl Quantity {
+    fn endpoint(self) -> &'static str {
+        match self {
+            Quantity::InverseDynamics => "POST /id",
+            Quantity::Gravity => "POST /gravity",
+            Quantity::MassMatrix => "POST /mass-matrix",
+            Quantity::NonlinearEffects => "POST /nle",
+            Quantity::ForwardDynamics => "POST /fd",
+        }
+    }
+
+    /// Whether it reads `qd`, `qdd`, `tau`.
+    fn reads(self) -> [bool; 3] {
+        match self {
+            Quantity::InverseDynamics => [true, true, false],
+            Quantity::Gravity | Quantity::MassMatrix => [false, false, false],
+            Quantity::NonlinearEffects => [true, false, false],
+            Quantity::ForwardDynamics => [true, false, true],
+        }
+    }
+
+    /// The fields it takes, for messages.
+    fn fields(self) -> &'static str {
+        match self {
+            Quantity::InverseDynamics => "q, qd and qdd",
+            Quantity::Gravity | Quantity::MassMatrix => "q alone",
+            Quantity::NonlinearEffects => "q and qd",
+            Quantity::ForwardDynamics => "q, qd and tau",
+        }
+    }
+
+    /// Bytes of one answer in JSON, roughly.
+    fn answer_bytes(self, n: usize) -> usize {
+        match self {
+            Quantity::MassMatrix => 24 * n * n + 8 * n + 32,
+            _ => 24 * n + 32,
+        }
+    }
+
+    /// Whether its answer is torques the motors must produce (to compare with effort limits).
+    fn answers_torques(self) -> bool {
+        matches!(
+            self,
+            Quantity::InverseDynamics | Quantity::Gravity | Quantity::NonlinearEffects
+        )
+    }
+}
+
+/// One joint state as sent, before units and lengths are checked.
+struct Sent {
+    q: Option<JointValues>,
+    qd: Option<JointValues>,
+    qdd: Option<JointValues>,
+    tau: Option<JointValues>,
+}
+
+/// A joint state with the fields the endpoint reads, in SI units (rad, m).
+struct StateValues {
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+    tau: Vec<f64>,
+}
+
+/// What every state of a request is evaluated in.
+struct Context<'a> {
+    robot: &'a Robot,
+    chain: &'a Chain,
+    dynamics: Dynamics<'a>,
+    quantity: Quantity,
+    unit: AngleUnit,
+}
+
+/// The fields the endpoint reads, present, and none it does not; `prefix` is `""` or
+/// `samples[i].`.
+fn take_fields(quantity: Quantity, prefix: &str, sent: Sent) -> Result<Sent, ApiError> {
+    if sent.q.is_none() {
+        let message = if prefix.is_empty() {
+            format!(
+                "missing: {} takes {} (or \"samples\", a list of them)",
+                quantity.endpoint(),
+                quantity.fields()
+            )
+        } else {
+            "missing: every sample needs its joint values".to_string()
+        };
+        return Err(ApiError::invalid(format!("{prefix}q"), message));
+    }
+    let reads = quantity.reads();
+    for ((name, given), wanted) in [
+        ("qd", sent.qd.is_some()),
+        ("qdd", sent.qdd.is_some()),
+        ("tau", sent.tau.is_some()),
+    ]
+    .into_iter()
+    .zip(reads)
+    {
+        let message = match (wanted, given) {
+            (true, false) => {
+                let what = match name {
+                    "qd" => "joint velocities (zeros for a chain at rest)",
+                    "qdd" => "joint accelerations",
+                    _ => "joint torques",
+                };
+                format!(
+                    "missing: {} takes {}; give the {what}",
+                    quantity.endpoint(),
+                    quantity.fields()
+                )
+            }
+            (false, true) => {
+                let instead = match name {
+                    "tau" => "POST /fd takes q, qd, tau (forward dynamics)",
+                    _ => "POST /id takes q, qd, qdd; POST /nle takes q, qd",
+                };
+                format!(
+                    "{} takes {}, not {name}; {instead}",
+                    quantity.endpoint(),
+                    quantity.fields()
+                )
+            }
+            _ => continue,
+        };
+        return Err(ApiError::invalid(format!("{prefix}{name}"), message));
+    }
+    Ok(sent)
+}
+
+/// Joint values in SI units, checked against the chain's length and for finite values.
+fn values(ctx: &Context, field: (&str, &str), sent: Option<JointValues>, convert: bool) -> Result<Vec<f64>, ApiError> {
+    let Some(JointValues(mut v)) = sent else {
+        return Ok(vec![0.0; ctx.chain.dof()]);
+    };
+    if convert {
+        ctx.unit.q_to_rad(ctx.chain, &mut v);
+    }
+    ctx.chain
+        .check_q(&v)
+        .map_err(|e| ApiError::joint_values(format!("{}{}", field.0, field.1), ctx.robot, ctx.chain, e))?;
+    Ok(v)
+}
+
+fn read_state(ctx: &Context, prefix: &str, sent: Sent) -> Result<StateValues, ApiError> {
+    let sent = take_fields(ctx.quantity, prefix, sent)?;
+    Ok(StateValues {
+        q: values(ctx, (prefix, "q"), sent.q, true)?,
+        qd: values(ctx, (prefix, "qd"), sent.qd, true)?,
+        qdd: values(ctx, (prefix, "qdd"), sent.qdd, true)?,
+        tau: values(ctx, (prefix, "tau"), sent.tau, false)?,
+    })
+}
+
+/// Adds `warning` unless the answer already has [`MAX_WARNINGS`] (then says so once).
+fn push_warning(out: &mut Vec<String>, warning: impl FnOnce() -> String) {
+    if out.len() < MAX_WARNINGS {
+        out.push(warning());
+    } else if out.len() == MAX_WARNINGS {
+        out.push(format!(
+            "… and more (only the first {MAX_WARNINGS} warnings are listed)"
+        ));
+    }
+}
+
+/// A number for a warning: 6 decimals, or scientific beyond a million.
+fn shown(v: f64) -> String {
+    if v.abs() < 1e6 {
+        format!("{v:.6}")
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
+/// Velocities beyond the URDF's velocity limits, and torques beyond its effort limits.
+fn rate_and_effort_warnings(
+    ctx: &Context,
+    prefix: &str,
+    state: &StateValues,
+    tau: Option<&[f64]>,
+    out: &mut Vec<String>,
+) {
+    let limits = |i: usize| ctx.robot.joints[ctx.chain.joints[i]].limits;
+    let name = |i: usize| clip(&ctx.robot.joints[ctx.chain.joints[i]].name, 80);
+    if ctx.quantity.reads()[0] {
+        for (i, &v) in state.qd.iter().enumerate() {
+            if let Some(max) = limits(i)
+                .and_then(|l| l.velocity)
+                .filter(|&max| v.abs() > max && max > 0.0)
+            {
+                let (value, max, unit) = if ctx.chain.rotational[i] {
+                    (
+                        ctx.unit.from_rad(v),
+                        ctx.unit.from_rad(max),
+                        format!("{}/s", ctx.unit.as_str()),
+                    )
+                } else {
+                    (v, max, "m/s".to_string())
+                };
+                push_warning(out, || {
+                    format!(
+                        "{prefix}qd[{i}] = {} {unit} is beyond joint '{}' velocity limit {} {unit}",
+                        shown(value),
+                        name(i),
+                        shown(max)
+                    )
+                });
+            }
+        }
+    }
+    let Some(tau) = tau else { return };
+    let field = if ctx.quantity.answers_torques() {
+        "the answer's tau"
+    } else {
+        "tau"
+    };
+    for (i, &t) in tau.iter().enumerate() {
+        if let Some(max) = limits(i)
+            .and_then(|l| l.effort)
+            .filter(|&max| t.abs() > max && max > 0.0)
+        {
+            let unit = if ctx.chain.rotational[i] { "N·m" } else { "N" };
+            push_warning(out, || {
+                format!(
+                    "{prefix}{field}[{i}] = {} {unit} is beyond joint '{}' effort limit {} {unit}",
+                    shown(t),
+                    name(i),
+                    shown(max)
+                )
+            });
+        }
+    }
+}
+
+/// The endpoint's quantity at one state; `prefix` names the state's fields in messages.
+fn evaluate(
+    ctx: &Context,
+    prefix: &str,
+    sent: Sent,
+    data: &mut Data,
+    warnings: &mut Vec<String>,
+) -> Result<DynamicsAnswer, ApiError> {
+    let state = read_state(ctx, prefix, sent)?;
+    let n = ctx.chain.dof();
+    let d = &ctx.dynamics;
+    let mut answer = DynamicsAnswer::default();
+    let mut out = vec![0.0; n];
+    match ctx.quantity {
+        Quantity::InverseDynamics => {
+            let motion = JointState {
+                q: &state.q,
+                qd: Some(&state.qd),
+                qdd: Some(&state.qdd),
+            };
+            dynamics::rnea(d, data, motion, &mut out);
+            answer.tau = Some(out);
+        }
+        Quantity::Gravity => {
+            dynamics::gravity_torques(d, data, &state.q, &mut out);
+            answer.tau = Some(out);
+        }
+        Quantity::NonlinearEffects => {
+            dynamics::nonlinear_effects(d, data, &state.q, &state.qd, &mut out);
+            answer.nle = Some(out);
+        }
+        Quantity::MassMatrix => {
+            dynamics::crba(d, data, &state.q);
+            answer.mass_matrix = Some(
+                data.mass_matrix
+                    .row_iter()
+                    .map(|r| r.iter().copied().collect())
+                    .collect(),
+            );
+        }
+        Quantity::ForwardDynamics => {
+            dynamics::forward_dynamics(d, data, &state.q, &state.qd, &state.tau, &mut out)
+                .map_err(|e| singular(ctx, e))?;
+            ctx.unit.q_from_rad(ctx.chain, &mut out);
+            answer.qdd = Some(out);
+        }
+    }
+    if !answer.is_finite() {
+        let field = if prefix.is_empty() {
+            "q"
+        } else {
+            prefix.trim_end_matches('.')
+        };
+        return Err(ApiError::invalid(
+            field,
+            "the values are so large that the answer overflows",
+        ));
+    }
+    limit_warnings(
+        ctx.robot,
+        ctx.chain,
+        &state.q,
+        ctx.unit,
+        &format!("{prefix}q"),
+        warnings,
+    );
+    let torques = if ctx.quantity.answers_torques() {
+        answer.tau.as_deref().or(answer.nle.as_deref())
+    } else if ctx.quantity == Quantity::ForwardDynamics {
+        Some(&state.tau[..])
+    } else {
+        None
+    };
+    rate_and_effort_warnings(ctx, prefix, &state, torques, warnings);
+    Ok(answer)
+}
+
+/// A singular `M` as the problem naming its joint.
+fn singular(ctx: &Context, e: DynamicsError) -> ApiError {
+    let DynamicsError::SingularMassMatrix { index } = e;
+    ApiError::SingularMassMatrix {
+        joint: ctx.robot.joints[ctx.chain.joints[index]].name.clone(),
+        index,
+        chain_moves_mass: ctx.dynamics.moves_mass(),
+    }
+}
+
+/// The payload in core units, checked: mass >= 0, inertia symmetric positive semi-definite.
+fn payload(dto: &PayloadDto) -> Result<Payload, ApiError> {
+    if dto.mass < 0.0 {
+        return Err(ApiError::invalid(
+            "payload.mass",
+            format!("a mass must not be negative, got {} kg", dto.mass),
+        ));
+    }
+    let inertia = dto
+        .inertia
+        .map_or(Matrix3::zeros(), |rows| Matrix3::from_fn(|r, c| rows[r][c]));
+    let scale = inertia.abs().max();
+    if (inertia - inertia.transpose()).abs().max() > 1e-9 * scale.max(1e-12) {
+        return Err(ApiError::invalid(
+            "payload.inertia",
+            "the inertia tensor must be symmetric (ixy in row 0 equal to ixy in row 1, and so on)",
+        ));
+    }
+    let smallest = SymmetricEigen::new(inertia).eigenvalues.min();
+    if smallest < -1e-9 * scale.max(1e-12) {
+        return Err(ApiError::invalid(
+            "payload.inertia",
+            format!(
+                "the inertia tensor must be positive semi-definite (its smallest principal moment is {smallest:.3e} kg·m²)"
+            ),
+        ));
+    }
+    Ok(Payload {
+        mass: dto.mass,
+        com: Vector3::from(dto.com),
+        inertia,
+    })
+}
+
+/// Warnings about the request as a whole: a chain without mass, a gravity that points up or
+/// looks like it is in the wrong unit.
+fn request_warnings(ctx: &Context, gravity: &Vector3<f64>, out: &mut Vec<String>) {
+    if ctx.chain.dof() > 0 && !ctx.dynamics.moves_mass() {
+        out.push(
+            "no link this chain moves has an <inertial> (and there is no payload): every torque is zero; \
+             add <inertial> elements to the URDF, or a \"payload\""
+                .into(),
+        );
+    }
+    let magnitude = gravity.norm();
+    if gravity.z > 0.0 && gravity.z >= 0.9 * magnitude {
+        out.push(format!(
+            "gravity [{}, {}, {}] points up the base's Z axis: it is the acceleration of free fall, [0, 0, -9.81] for a \
+             robot standing on a Z-up floor (ignore this for a robot hanging from a ceiling)",
+            gravity.x, gravity.y, gravity.z
+        ));
+    }
+    if magnitude > 100.0 {
+        out.push(format!(
+            "gravity of {magnitude:.4} m/s² is {:.0} times the Earth's: is it in mm/s²? gravity is in m/s²",
+            magnitude / 9.81
+        ));
+    }
+}
+
+/// One sample of a batch as sent.
+fn read_sample(i: usize, raw: &serde_json::value::RawValue) -> Result<Sent, ApiError> {
+    // The common case fast; a bad sample is read again to name the path at fault.
+    let sample = match serde_json::from_str::<DynamicsSample>(raw.get()) {
+        Ok(sample) => sample,
+        Err(_) => read_sample_with_path(i, raw)?,
+    };
+    Ok(Sent {
+        q: Some(sample.q),
+        qd: sample.qd,
+        qdd: sample.qdd,
+        tau: sample.tau,
+    })
+}
+
+fn read_sample_with_path(i: usize, raw: &serde_json::value::RawValue) -> Result<DynamicsSample, ApiError> {
+    let mut deserializer = serde_json::Deserializer::from_str(raw.get());
+    let sample: DynamicsSample = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
+        let path = e.path().to_string();
+        let path = if path == "." { String::new() } else { format!(".{path}") };
+        json_error(e.inner(), &format!("samples[{i}]{path}"), raw.get().as_bytes(), |_| {
+            None
+        })
+    })?;
+    Ok(sample)
+}
+
+/// The shared handler: reads the request, evaluates one state or every sample.
+async fn answer(
+    state: AppState,
+    request: DynamicsRequest,
+    quantity: Quantity,
+) -> Result<Json<DynamicsResponse>, ApiError> {
+    let (stored, chain) = state.robot_chain(
+        request.robot.as_deref(),
+        request.base.as_deref(),
+        request.tip.as_deref(),
+    )?;
+    let robot = stored.kinematics.robot().clone();
+    let gravity = request.gravity.unwrap_or(dynamics::STANDARD_GRAVITY);
+    let payload = request.payload.as_ref().map(payload).transpose()?;
+    let unit = request.angle_unit;
+    let mut response = DynamicsResponse::new(&stored.id, &robot, &chain, unit, gravity);
+    let sent = Sent {
+        q: request.q,
+        qd: request.qd,
+        qdd: request.qdd,
+        tau: request.tau,
+    };
+    let n = chain.dof();
+    match request.samples {
+        None => {
+            check_response_bytes(&state, "q", quantity.answer_bytes(n), "this answer")?;
+            let ctx = context(&robot, &chain, gravity, payload.as_ref(), quantity, unit);
+            request_warnings(&ctx, &Vector3::from(gravity), &mut response.warnings);
+            let mut data = Data::new(&chain);
+            response.answer = evaluate(&ctx, "", sent, &mut data, &mut response.warnings)?;
+        }
+        Some(samples) => {
+            for (name, given) in [("q", &sent.q), ("qd", &sent.qd), ("qdd", &sent.qdd), ("tau", &sent.tau)] {
+                if given.is_some() {
+                    return Err(ApiError::invalid(
+                        name,
+                        format!("give either one state ({}) or \"samples\", not both", quantity.fields()),
+                    ));
+                }
+            }
+            check_batch_len(&state, "samples", samples.len())?;
+            check_response_bytes(
+                &state,
+                "samples",
+                samples.len().saturating_mul(quantity.answer_bytes(n)),
+                "this batch",
+            )?;
+            let budget = state.limits.request_timeout;
+            let warnings = std::mem::take(&mut response.warnings);
+            let (results, warnings) = state
+                .run_blocking(move || {
+                    let ctx = context(&robot, &chain, gravity, payload.as_ref(), quantity, unit);
+                    let mut warnings = warnings;
+                    request_warnings(&ctx, &Vector3::from(gravity), &mut warnings);
+                    let deadline = std::time::Instant::now() + budget;
+                    let mut data = Data::new(&chain);
+                    let results = per_item(&samples, |i, value| {
+                        // Past the request's timeout its client has had a 503: stop.
+                        if std::time::Instant::now() > deadline {
+                            return Err(ApiError::Timeout);
+                        }
+                        let sent = read_sample(i, value)?;
+                        evaluate(&ctx, &format!("samples[{i}]."), sent, &mut data, &mut warnings)
+                    });
+                    (results, warnings)
+                })
+                .await?;
+            (response.results, response.warnings) = (Some(results), warnings);
+        }
+    }
+    Ok(Json(response))
+}
+
+fn context<'a>(
+    robot: &'a Arc<Robot>,
+    chain: &'a Arc<PreparedChain>,
+    gravity: [f64; 3],
+    payload: Option<&Payload>,
+    quantity: Quantity,
+    unit: AngleUnit,
+) -> Context<'a> {
+    Context {
+        robot,
+        chain,
+        dynamics: Dynamics::new(chain, Vector3::from(gravity), payload),
+        quantity,
+        unit,
+    }
+}
+
+/// Inverse dynamics: the joint torques that produce the motion `(q, qd, qdd)`.
+///
+/// Recursive Newton–Euler on the chain's links' `<inertial>` elements: `τ = M(q)·q̈ +
+/// C(q, q̇)·q̇ + g(q)`, in N·m (N for prismatic joints). Bodies hanging off the chain (a
+/// gripper's fingers, tools, links beyond the tip) are carried rigidly by the joint they hang
+/// from, with the joints between at zero and mimic joints following their leaders; the base
+/// does not move. Give `samples` for a trajectory (each state answered on its own in
+/// `results`). Torques beyond the URDF's effort limits, and velocities beyond its velocity
+/// limits, are answered with `warnings`.
+#[utoipa::path(post, path = "/id", operation_id = "inverse_dynamics", tag = "dynamics",
+    request_body(content = DynamicsRequest, content_type = "application/json",
+        examples(
+            ("one_state" = (summary = "The course cobot, accelerating its shoulder",
+                value = json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6], "qd": [0.1, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    "qdd": [0.0, 0.5, 0.0, 0.0, 0.0, 0.0]}))),
+            ("trajectory_with_payload" = (summary = "Two samples of a trajectory, carrying 2 kg",
+                value = json!({"payload": {"mass": 2.0, "com": [0.0, 0.0, 0.05]}, "samples": [
+                    {"q": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], "qd": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], "qdd": [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]},
+                    {"q": [0.01, 0.0, 0.0, 0.0, 0.0, 0.0], "qd": [0.1, 0.0, 0.0, 0.0, 0.0, 0.0], "qdd": [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]}]}))),
+        )),
+    responses(
+        (status = 200, description = "The torques (`tau`), or one result per sample (`results`)", body = DynamicsResponse),
+        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "A missing or unused field, wrong number of values, non-finite numbers, a negative payload mass, an invalid inertia, or an invalid chain (named by field path)",
+            body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn inverse_dynamics(
+    State(state): State<AppState>,
+    ApiJson(request): ApiJson<DynamicsRequest>,
+) -> Result<Json<DynamicsResponse>, ApiError> {
+    answer(state, request, Quantity::InverseDynamics).await
+}
+
+/// Gravity torques: the joint torques that hold the chain still at `q`, `g(q)`.
+///
+/// What gravity compensation sends to the motors, and `/id` at rest. Gravity is in the base
+/// frame, default `[0, 0, -9.81]`.
+#[utoipa::path(post, path = "/gravity", operation_id = "gravity_torques", tag = "dynamics",
+    request_body(content = DynamicsRequest, content_type = "application/json",
+        example = json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6]})),
+    responses(
+        (status = 200, description = "The gravity torques (`tau`), or one result per sample", body = DynamicsResponse),
+        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "A missing or unused field, wrong number of values, a negative payload mass, an invalid chain",
+            body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn gravity_torques(
+    State(state): State<AppState>,
+    ApiJson(request): ApiJson<DynamicsRequest>,
+) -> Result<Json<DynamicsResponse>, ApiError> {
+    answer(state, request, Quantity::Gravity).await
+}
+
+/// The joint-space inertia matrix `M(q)` (composite-rigid-body algorithm).
+///
+/// n×n, symmetric positive definite when every joint moves some mass, rows and columns in
+/// the order of `joints`, in SI units whatever `angle_unit`.
+#[utoipa::path(post, path = "/mass-matrix", operation_id = "mass_matrix", tag = "dynamics",
+    request_body(content = DynamicsRequest, content_type = "application/json",
+        example = json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6]})),
+    responses(
+        (status = 200, description = "`mass_matrix`, or one result per sample", body = DynamicsResponse),
+        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "A missing or unused field, wrong number of values, an invalid chain, or an answer over the size limit",
+            body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn mass_matrix(
+    State(state): State<AppState>,
+    ApiJson(request): ApiJson<DynamicsRequest>,
+) -> Result<Json<DynamicsResponse>, ApiError> {
+    answer(state, request, Quantity::MassMatrix).await
+}
+
+/// Nonlinear effects: Coriolis, centrifugal and gravity torques `C(q, q̇)·q̇ + g(q)`.
+///
+/// `/id` with `qdd = 0`; with `/mass-matrix`, the two terms of the equation of motion.
+#[utoipa::path(post, path = "/nle", operation_id = "nonlinear_effects", tag = "dynamics",
+    request_body(content = DynamicsRequest, content_type = "application/json",
+        example = json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6], "qd": [0.5, -0.3, 0.2, 0.0, 0.1, 0.0]})),
+    responses(
+        (status = 200, description = "`nle`, or one result per sample", body = DynamicsResponse),
+        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "A missing or unused field, wrong number of values, an invalid chain",
+            body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn nonlinear_effects(
+    State(state): State<AppState>,
+    ApiJson(request): ApiJson<DynamicsRequest>,
+) -> Result<Json<DynamicsResponse>, ApiError> {
+    answer(state, request, Quantity::NonlinearEffects).await
+}
+
+/// Forward dynamics: the joint accelerations that torques `tau` produce at `(q, qd)`.
+///
+/// Solves `M(q)·q̈ = τ − C(q, q̇)·q̇ − g(q)` (Cholesky of `M`), for simulating a trajectory.
+/// A joint that moves no mass makes `M` singular: the answer is a 422 naming it.
+#[utoipa::path(post, path = "/fd", operation_id = "forward_dynamics", tag = "dynamics",
+    request_body(content = DynamicsRequest, content_type = "application/json",
+        example = json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6], "qd": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            "tau": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]})),
+    responses(
+        (status = 200, description = "`qdd`, or one result per sample", body = DynamicsResponse),
+        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "A missing or unused field, wrong number of values, an invalid chain, or a joint that moves no mass (singular mass matrix)",
+            body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn forward_dynamics(
+    State(state): State<AppState>,
+    ApiJson(request): ApiJson<DynamicsRequest>,
+) -> Result<Json<DynamicsResponse>, ApiError> {
+    answer(state, request, Quantity::ForwardDynamics).await
+}

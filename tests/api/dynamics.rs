@@ -1,0 +1,384 @@
+//! `POST /id`, `/gravity`, `/mass-matrix`, `/nle`, `/fd` as a user calls them: against
+//! Pinocchio's answers, against each other, in degrees and in batches, and with bad input.
+
+use serde_json::{json, Value};
+
+use crate::helpers::{expect_problem, fixture, spawn_app, TestApp};
+
+fn numbers(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap_or_else(|| panic!("not an array: {v}"))
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+fn rows(v: &Value) -> Vec<f64> {
+    v.as_array().unwrap().iter().flat_map(numbers).collect()
+}
+
+fn assert_close(got: &[f64], want: &[f64], tolerance: f64, what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}");
+    let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!((g - w).abs() <= tolerance * scale, "{what}[{i}]: {g} vs {w}");
+    }
+}
+
+async fn post(app: &TestApp, path: &str, body: Value) -> Value {
+    let response = app.post_json(path, &body).await;
+    let status = response.status();
+    let answer: Value = response.json().await.unwrap();
+    assert_eq!(status, 200, "{path}: {answer}");
+    answer
+}
+
+/// Every reference case of the course cobot and Panda, through every endpoint.
+#[tokio::test]
+async fn every_endpoint_agrees_with_pinocchio_for_uploaded_robots_too() {
+    let (app, _dir) = spawn_app().await;
+    let panda: Value = app.post_urdf(fixture("panda.urdf")).await.json().await.unwrap();
+    let panda_id = panda["id"].as_str().unwrap().to_string();
+    let reference: Value = serde_json::from_str(&fixture("dynamics/reference.json")).unwrap();
+    let mut checked = 0;
+    for case in reference["cases"].as_array().unwrap() {
+        let robot = match case["urdf"].as_str().unwrap() {
+            "src/store/Cobot.urdf" => "cobot".to_string(),
+            "tests/fixtures/panda.urdf" => panda_id.clone(),
+            _ => continue,
+        };
+        let name = case["name"].as_str().unwrap();
+        let mut common = json!({"robot": robot, "base": case["base"], "tip": case["tip"], "q": case["q"],
+            "gravity": case["gravity"]});
+        if !case["payload"].is_null() {
+            common["payload"] = case["payload"].clone();
+        }
+        let with = |extra: Value| {
+            let mut body = common.clone();
+            body.as_object_mut().unwrap().extend(extra.as_object().unwrap().clone());
+            body
+        };
+        let id = post(&app, "/id", with(json!({"qd": case["qd"], "qdd": case["qdd"]}))).await;
+        assert_eq!(id["joints"], case["joints"], "{name}");
+        assert_close(
+            &numbers(&id["tau"]),
+            &numbers(&case["tau"]),
+            1e-9,
+            &format!("{name} /id"),
+        );
+        let g = post(&app, "/gravity", with(json!({}))).await;
+        assert_close(
+            &numbers(&g["tau"]),
+            &numbers(&case["gravity_torques"]),
+            1e-9,
+            &format!("{name} /gravity"),
+        );
+        let m = post(&app, "/mass-matrix", with(json!({}))).await;
+        assert_close(
+            &rows(&m["mass_matrix"]),
+            &rows(&case["mass_matrix"]),
+            1e-9,
+            &format!("{name} /mass-matrix"),
+        );
+        let nle = post(&app, "/nle", with(json!({"qd": case["qd"]}))).await;
+        assert_close(
+            &numbers(&nle["nle"]),
+            &numbers(&case["nle"]),
+            1e-9,
+            &format!("{name} /nle"),
+        );
+        let fd = post(&app, "/fd", with(json!({"qd": case["qd"], "tau": case["fd_tau"]}))).await;
+        assert_close(
+            &numbers(&fd["qdd"]),
+            &numbers(&case["fd_qdd"]),
+            1e-9,
+            &format!("{name} /fd"),
+        );
+        // And the endpoints agree with each other: fd(q, qd, id(q, qd, qdd)) = qdd.
+        let back = post(&app, "/fd", with(json!({"qd": case["qd"], "tau": id["tau"]}))).await;
+        assert_close(
+            &numbers(&back["qdd"]),
+            &numbers(&case["qdd"]),
+            1e-8,
+            &format!("{name} fd(id)"),
+        );
+        checked += 1;
+    }
+    assert!(checked >= 30, "{checked} cases");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn degrees_convert_positions_rates_and_the_answer_of_fd() {
+    let (app, _dir) = spawn_app().await;
+    let q = [0.5, 1.0, -0.8, 0.2, -0.4, 0.6];
+    let qd = [0.3, -0.2, 0.5, 1.0, -0.7, 0.4];
+    let qdd = [1.0, 0.5, -0.5, 2.0, 0.0, -1.0];
+    let deg = |v: &[f64]| v.iter().map(|x| x.to_degrees()).collect::<Vec<_>>();
+    let rad = post(&app, "/id", json!({"q": q, "qd": qd, "qdd": qdd})).await;
+    let degrees = post(
+        &app,
+        "/id",
+        json!({"q": deg(&q), "qd": deg(&qd), "qdd": deg(&qdd), "angle_unit": "deg"}),
+    )
+    .await;
+    assert_eq!(degrees["angle_unit"], "deg");
+    assert_close(&numbers(&degrees["tau"]), &numbers(&rad["tau"]), 1e-12, "tau");
+    assert!(degrees.get("warnings").is_none(), "{degrees}");
+    let fd = post(
+        &app,
+        "/fd",
+        json!({"q": deg(&q), "qd": deg(&qd), "tau": rad["tau"], "angle_unit": "deg"}),
+    )
+    .await;
+    assert_close(&numbers(&fd["qdd"]), &deg(&qdd), 1e-9, "qdd in deg/s²");
+    // Degrees sent as radians: the q warnings say so.
+    let wrong = post(&app, "/gravity", json!({"q": deg(&q)})).await;
+    let warnings = wrong["warnings"].to_string();
+    assert!(warnings.contains("angle_unit"), "{warnings}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_trajectory_batch_answers_per_sample_with_paths_for_bad_ones() {
+    let (app, _dir) = spawn_app().await;
+    // A 10,000-sample trajectory, each state with its own answer.
+    let samples: Vec<Value> = (0..10_000)
+        .map(|k| {
+            let t = k as f64 * 1e-3;
+            let q: Vec<f64> = (0..6).map(|i| (t * (1.0 + i as f64)).sin()).collect();
+            let qd: Vec<f64> = (0..6)
+                .map(|i| (1.0 + i as f64) * (t * (1.0 + i as f64)).cos())
+                .collect();
+            let qdd: Vec<f64> = (0..6)
+                .map(|i| -(1.0 + i as f64).powi(2) * (t * (1.0 + i as f64)).sin())
+                .collect();
+            json!({"q": q, "qd": qd, "qdd": qdd})
+        })
+        .collect();
+    let answer = post(&app, "/id", json!({"samples": samples})).await;
+    let results = answer["results"].as_array().unwrap();
+    assert_eq!(results.len(), 10_000);
+    // Each result is the single request's answer.
+    for k in [0, 4321, 9999] {
+        let single = post(&app, "/id", samples[k].clone()).await;
+        assert_eq!(results[k]["tau"], single["tau"], "sample {k}");
+    }
+    // Bad samples fail alone, named by path.
+    let answer = post(
+        &app,
+        "/gravity",
+        json!({"samples": [{"q": [0, 0, 0, 0, 0, 0]}, {"q": [0, 0]}, {"q": [0, 0, 0, 0, 0, "x"]},
+            {"q": [0, 0, 0, 0, 0, 0], "qd": [0, 0, 0, 0, 0, 0]}, {"qq": 1}, 7]}),
+    )
+    .await;
+    let results = answer["results"].as_array().unwrap();
+    assert_eq!(numbers(&results[0]["tau"]).len(), 6);
+    let field = |i: usize| {
+        results[i]["error"]["errors"][0]["name"]
+            .as_str()
+            .unwrap_or("")
+            .to_string()
+    };
+    assert_eq!(results[1]["error"]["code"], "dimension_mismatch");
+    assert_eq!(field(1), "samples[1].q");
+    assert_eq!(field(2), "samples[2].q[5]");
+    assert_eq!(field(3), "samples[3].qd");
+    assert!(results[3]["error"]["detail"]
+        .as_str()
+        .unwrap()
+        .contains("POST /gravity takes q alone"));
+    assert_eq!(results[4]["index"], 4);
+    assert_eq!(results[5]["error"]["status"], 422);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn bad_input_is_a_422_naming_the_field() {
+    let (app, _dir) = spawn_app().await;
+    let q = json!([0.5, 1.0, -0.8, 0.2, -0.4, 0.6]);
+    let zeros = json!([0, 0, 0, 0, 0, 0]);
+    let cases = [
+        (
+            "/id",
+            json!({"q": q, "qd": [0, 0, 0, 0, 0], "qdd": zeros}),
+            "dimension_mismatch",
+            "qd",
+        ),
+        ("/id", json!({"q": q, "qdd": zeros}), "invalid_request", "qd"),
+        ("/id", json!({"q": q, "qd": zeros}), "invalid_request", "qdd"),
+        ("/gravity", json!({"qd": zeros}), "invalid_request", "q"),
+        ("/mass-matrix", json!({"q": q, "tau": zeros}), "invalid_request", "tau"),
+        ("/fd", json!({"q": q, "qd": zeros}), "invalid_request", "tau"),
+        (
+            "/nle",
+            json!({"q": q, "qd": zeros, "qdd": zeros}),
+            "invalid_request",
+            "qdd",
+        ),
+        (
+            "/gravity",
+            json!({"q": q, "payload": {"mass": -2.0, "com": [0, 0, 0]}}),
+            "invalid_request",
+            "payload.mass",
+        ),
+        (
+            "/gravity",
+            json!({"q": q, "payload": {"mass": 1.0, "com": [0, 0, 0], "inertia": [[1, 0.5, 0], [0, 1, 0], [0, 0, 1]]}}),
+            "invalid_request",
+            "payload.inertia",
+        ),
+        (
+            "/gravity",
+            json!({"q": q, "payload": {"mass": 1.0, "com": [0, 0, 0], "inertia": [[1, 0, 0], [0, -1, 0], [0, 0, 1]]}}),
+            "invalid_request",
+            "payload.inertia",
+        ),
+        (
+            "/gravity",
+            json!({"q": q, "payload": {"mass": 1.0}}),
+            "invalid_request",
+            "payload",
+        ),
+        (
+            "/gravity",
+            json!({"q": q, "gravity": [0, -9.81]}),
+            "invalid_request",
+            "gravity",
+        ),
+        (
+            "/gravity",
+            json!({"q": q, "samples": [{"q": q}]}),
+            "invalid_request",
+            "q",
+        ),
+        (
+            "/id",
+            json!({"q": q, "qdot": zeros, "qdd": zeros}),
+            "invalid_request",
+            "qdot",
+        ),
+        (
+            "/id",
+            json!({"q": q, "qd": zeros, "qdd": zeros, "tip": "nope"}),
+            "link_not_found",
+            "",
+        ),
+    ];
+    for (path, body, code, field) in cases {
+        let problem = expect_problem(
+            app.post_json(path, &body).await,
+            if code == "link_not_found" { 404 } else { 422 },
+            code,
+        )
+        .await;
+        if !field.is_empty() {
+            let name = problem["errors"][0]["name"].as_str().unwrap_or("");
+            assert!(name.starts_with(field), "{path} {body}: {name} in {problem}");
+        }
+    }
+    // The unknown field says what it is called here.
+    let problem = expect_problem(
+        app.post_json("/id", &json!({"q": q, "qdot": zeros, "qdd": zeros}))
+            .await,
+        422,
+        "invalid_request",
+    )
+    .await;
+    assert!(problem["detail"].as_str().unwrap().contains("\"qd\""), "{problem}");
+    // A number beyond f64 is refused as such.
+    let response = app
+        .client
+        .post(app.url("/gravity"))
+        .header("content-type", "application/json")
+        .body(r#"{"q": [1e999, 0, 0, 0, 0, 0]}"#)
+        .send()
+        .await
+        .unwrap();
+    expect_problem(response, 422, "non_finite").await;
+    // Huge finite values overflow: a 422, never a 500 or a non-finite number.
+    let problem = expect_problem(
+        app.post_json("/id", &json!({"q": q, "qd": [1e200, 0, 0, 0, 0, 0], "qdd": zeros}))
+            .await,
+        422,
+        "invalid_request",
+    )
+    .await;
+    assert!(problem["detail"].as_str().unwrap().contains("overflows"), "{problem}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_massless_chain_is_a_warning_and_its_forward_dynamics_a_422_naming_the_joint() {
+    let (app, _dir) = spawn_app().await;
+    let ghost = r#"<robot name="ghost"><link name="a"/><link name="b"/><link name="c"/>
+      <joint name="j1" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>
+      <joint name="j2" type="continuous"><parent link="b"/><child link="c"/><origin xyz="1 0 0"/><axis xyz="0 1 0"/></joint>
+    </robot>"#;
+    let created: Value = app.post_urdf(ghost).await.json().await.unwrap();
+    let id = created["id"].as_str().unwrap();
+    let answer = post(&app, "/gravity", json!({"robot": id, "q": [0.1, 0.2]})).await;
+    assert_eq!(numbers(&answer["tau"]), vec![0.0, 0.0]);
+    assert!(
+        answer["warnings"][0].as_str().unwrap().contains("<inertial>"),
+        "{answer}"
+    );
+    let problem = expect_problem(
+        app.post_json(
+            "/fd",
+            &json!({"robot": id, "q": [0.1, 0.2], "qd": [0, 0], "tau": [1, 1]}),
+        )
+        .await,
+        422,
+        "singular_mass_matrix",
+    )
+    .await;
+    assert!(problem["detail"].as_str().unwrap().contains("'j1'"), "{problem}");
+    // With mass on the first link only, the second joint is the one named.
+    let half = ghost.replace(
+        r#"<link name="b"/>"#,
+        r#"<link name="b"><inertial><origin xyz="0.5 0 0"/><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>"#,
+    );
+    let created: Value = app.post_urdf(half).await.json().await.unwrap();
+    let id = created["id"].as_str().unwrap();
+    let problem = expect_problem(
+        app.post_json(
+            "/fd",
+            &json!({"robot": id, "q": [0.1, 0.2], "qd": [0, 0], "tau": [1, 1]}),
+        )
+        .await,
+        422,
+        "singular_mass_matrix",
+    )
+    .await;
+    assert!(problem["detail"].as_str().unwrap().contains("'j2' (q[1])"), "{problem}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn limits_and_gravity_mistakes_are_warned() {
+    let (app, _dir) = spawn_app().await;
+    let q = [0.5, 1.0, -0.8, 0.2, -0.4, 0.6];
+    // 100 kg at the tool: beyond the shoulder's effort limit.
+    let heavy = post(
+        &app,
+        "/gravity",
+        json!({"q": q, "payload": {"mass": 100.0, "com": [0, 0, 0.1]}}),
+    )
+    .await;
+    let warnings = heavy["warnings"].to_string();
+    assert!(warnings.contains("effort limit"), "{warnings}");
+    // Velocities beyond the URDF's velocity limit.
+    let fast = post(&app, "/nle", json!({"q": q, "qd": [100, 0, 0, 0, 0, 0]})).await;
+    assert!(fast["warnings"].to_string().contains("velocity limit"), "{fast}");
+    // Gravity pointing up, and gravity in mm/s².
+    let up = post(&app, "/gravity", json!({"q": q, "gravity": [0, 0, 9.81]})).await;
+    assert!(up["warnings"].to_string().contains("points up"), "{up}");
+    let mm = post(&app, "/gravity", json!({"q": q, "gravity": [0, 0, -9810]})).await;
+    assert!(mm["warnings"].to_string().contains("mm/s²"), "{mm}");
+    // Gravity reverses the gravity torques exactly.
+    let down = post(&app, "/gravity", json!({"q": q})).await;
+    let (a, b) = (numbers(&up["tau"]), numbers(&down["tau"]));
+    assert_close(&a, &b.iter().map(|v| -v).collect::<Vec<_>>(), 1e-12, "reversed gravity");
+    app.stop().await;
+}
