@@ -28,11 +28,12 @@ use crate::store::{Store, StoreError, StoreLimits};
 #[command(
     name = "urdfkin",
     version,
-    about = "Forward and inverse kinematics for any URDF robot over HTTP/JSON, with an OpenAPI contract and a dashboard",
-    long_about = "Forward and inverse kinematics for any URDF robot over HTTP/JSON.\n\n\
+    about = "Forward and inverse kinematics and dynamics for any URDF robot over HTTP/JSON, with an OpenAPI contract and a dashboard",
+    long_about = "Forward and inverse kinematics and dynamics for any URDF robot over HTTP/JSON.\n\n\
         Serves the built-in course robot (id `cobot`) and every robot uploaded with POST /robots; \
         POST /fk answers poses, POST /jacobian Jacobians, POST /ik every closed-form solution \
-        (or numeric ones for chains without a closed form). The dashboard is at /, \
+        (or numeric ones for chains without a closed form), POST /id, /gravity, /mass-matrix, /nle \
+        and /fd the chain's dynamics from the URDF's inertials. The dashboard is at /, \
         Swagger UI at /docs, the OpenAPI document at /openapi.json."
 )]
 pub struct Config {

@@ -1,20 +1,22 @@
 //! # urdfkin
 //!
 //! An HTTP/JSON service (and a library) that loads URDF robots and answers forward
-//! kinematics, Jacobians and inverse kinematics (closed-form and numeric), with an OpenAPI
-//! contract.
+//! kinematics, Jacobians, inverse kinematics (closed-form and numeric) and rigid-body dynamics,
+//! with an OpenAPI contract.
 //!
 //! ## Layout
 //! - [`model`]: the validated, immutable robot tree, and the URDF adapter that builds it
 //!   (streaming pre-scan, urdf-rs, semantic checks). Pure data and math.
 //! - [`kinematics`]: chains between links with constant transforms folded, forward
 //!   kinematics, inverse kinematics by geometric subproblems. Pure math on nalgebra types.
+//! - [`dynamics`]: inverse and forward dynamics, gravity torques and the mass matrix of a
+//!   chain (RNEA, CRBA), from the inertias its joints carry. Pure math on nalgebra types.
 //! - [`store`]: robots on disk (atomic writes, reload at start) and in memory.
 //! - [`api`]: HTTP handlers, wire types, RFC 9457 errors and the OpenAPI document.
 //! - [`web`]: the dashboard's static files, embedded in the binary.
 //! - [`app`]: configuration, the router with its layers, and `serve`.
 //!
-//! Dependencies point inward: `app → api, web → store → kinematics → model`.
+//! Dependencies point inward: `app → api, web → store → dynamics → kinematics → model`.
 
 pub mod api;
 pub mod app;
