@@ -4,9 +4,9 @@
 //! ones) ordered from base to tip along a [`Chain`]; `T_a_b` is the pose of frame `b` in
 //! frame `a` as an [`nalgebra::IsometryMatrix3`].
 //!
-//! A [`Chain`] is geometry only. A [`PreparedChain`] adds what is detected from it once
-//! (the IK solver); [`RobotKinematics`] keeps a robot's default chain, and every other chain
-//! lives in the one byte-bounded [`ChainCache`].
+//! A [`Chain`] is geometry and the mass each joint carries ([`bodies`]). A [`PreparedChain`]
+//! adds what is detected from it once (the IK solver); [`RobotKinematics`] keeps a robot's
+//! default chain, and every other chain lives in the one byte-bounded [`ChainCache`].
 
 pub mod bodies;
 pub mod cache;

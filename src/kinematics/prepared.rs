@@ -1,7 +1,8 @@
 //! A chain with what requests on it need beside its geometry, each computed once, on first
-//! use: today its IK solver; later its dynamics data.
+//! use: its IK solver. (What dynamics needs, the inertia each joint carries, is part of the
+//! chain itself, computed when it is built: see [`super::bodies`].)
 //!
-//! [`Chain`] is pure geometry and knows no solver; [`ik::Solver::detect`] chooses one from
+//! [`Chain`] is geometry and mass and knows no solver; [`ik::Solver::detect`] chooses one from
 //! that geometry. Keeping the choice here, beside the chain, means FK never pays for IK
 //! detection and a new solver family never edits the chain.
 
