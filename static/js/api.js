@@ -29,3 +29,4 @@ export const getRobot = (id) => request('GET', `/robots/${encodeURIComponent(id)
 export const uploadUrdf = (text) => request('POST', '/robots', text, 'application/xml');
 export const forward = (body) => request('POST', '/fk', body);
 export const inverse = (body) => request('POST', '/ik', body);
+export const gravity = (body) => request('POST', '/gravity', body);

@@ -1,4 +1,5 @@
-// The dashboard: pick or upload a robot, move its joints, solve IK and plot every solution.
+// The dashboard: pick or upload a robot, move its joints, solve IK and plot every solution,
+// and see the gravity torques each joint must exert against its effort limit.
 // It talks to the service through the public API only (see api.js).
 //
 // Names and messages from the service (a URDF's robot, link and joint names, warnings,
@@ -40,6 +41,7 @@ const state = {
   joints: [], // chain joints (summary entries), base to tip
   q: [], // radians (metres for prismatic joints), as the API takes them
   pose: null, // last FK answer
+  gravity: null, // last /gravity answer shown
   ik: null, // last IK answer
   selected: -1,
   shownFrames: new Set(),
@@ -54,15 +56,20 @@ function setStatus(text) {
   $('status').textContent = text;
 }
 
-function showError(error) {
-  const box = $('error');
+/** An error as one line of text: the service's problem title, status and detail. */
+function problemText(error) {
+  const problem = error.problem;
+  return problem ? `${problem.title || 'Error'} (${problem.status}): ${problem.detail}` : String(error.message || error);
+}
+
+/** Shows an error in `box` (the page's alert by default), or hides it for `null`. */
+function showError(error, box = $('error')) {
   if (!error) {
     box.hidden = true;
     box.textContent = '';
     return;
   }
-  const problem = error.problem;
-  box.textContent = problem ? `${problem.title || 'Error'} (${problem.status}): ${problem.detail}` : String(error.message || error);
+  box.textContent = problemText(error);
   box.hidden = false;
 }
 
@@ -195,12 +202,14 @@ function setJoint(i, value, source) {
   syncJointControls(`${source}-${i}`);
   markSelected(-1);
   requestFk();
+  requestGravity();
 }
 
 function setQ(q) {
   state.q = q.slice();
   syncJointControls();
   requestFk();
+  requestGravity();
 }
 
 function setDegrees(on) {
@@ -261,6 +270,120 @@ function showPose(answer) {
   $('quaternion').textContent = [q.w, q.x, q.y, q.z].map((v) => fmt(v)).join('  ');
   $('fk-warnings').hidden = fillList($('fk-warnings'), answer.warnings) === 0;
   showFrameReadout();
+}
+
+// ---------- gravity torques (one request in flight, the latest pose wins) ----------
+
+/** How far a bar's scale reaches past its effort limit, so that a torque beyond it shows. */
+const EFFORT_HEADROOM = 1.25;
+
+const torqueUnit = (joint) => (joint.type === 'prismatic' ? 'N' : 'N·m');
+
+/**
+ * The joint's effort limit, or null when the URDF leaves it unbounded. An effort of 0 (what
+ * many exporters write when they do not know it) counts as none, as the service reads it.
+ */
+function effortLimit(joint) {
+  const effort = joint.limits && joint.limits.effort;
+  return Number.isFinite(effort) && effort > 0 ? effort : null;
+}
+
+/** The robot and chain a request is for: an answer for another one is not shown. */
+const chainKey = () => (state.summary ? JSON.stringify([state.summary.id, state.base, state.tip]) : '');
+
+let gravityBusy = false;
+let gravityAgain = false;
+
+async function requestGravity() {
+  if (gravityBusy) {
+    gravityAgain = true;
+    return;
+  }
+  gravityBusy = true;
+  try {
+    do {
+      gravityAgain = false;
+      if (!state.joints.length) {
+        showTorques(null);
+        continue;
+      }
+      const key = chainKey();
+      try {
+        const answer = await api.gravity({ robot: state.summary.id, base: state.base, tip: state.tip, q: state.q });
+        // The robot or chain changed meanwhile: its own request follows.
+        if (key === chainKey()) showTorques(answer);
+      } catch (e) {
+        if (key === chainKey()) showGravityError(e);
+      }
+    } while (gravityAgain);
+  } finally {
+    gravityBusy = false;
+  }
+}
+
+function showGravityError(error) {
+  state.gravity = null;
+  $('torques').replaceChildren();
+  $('dynamics-warnings').hidden = fillList($('dynamics-warnings'), []) === 0;
+  $('dynamics-empty').hidden = true;
+  showError(error, $('dynamics-error'));
+}
+
+/** One bar per chain joint from a /gravity answer; `null` for a chain without joints. */
+function showTorques(answer) {
+  state.gravity = answer;
+  showError(null, $('dynamics-error'));
+  const empty = $('dynamics-empty');
+  const tau = (answer && answer.tau) || [];
+  $('dynamics-warnings').hidden = fillList($('dynamics-warnings'), answer ? answer.warnings : []) === 0;
+  empty.textContent = `${state.base} → ${state.tip} has no moving joints: there is no torque to show.`;
+  empty.hidden = tau.length > 0;
+  const largest = Math.max(0, ...tau.map(Math.abs));
+  $('torques').replaceChildren(...tau.map((t, i) => torqueRow(answerJoint(answer, i), t, largest, i)));
+}
+
+/**
+ * A joint's row: name, value, and a bar from the centre (zero) whose length is |τ| against
+ * the joint's effort limit (ticks at ±limit), or against the chain's largest |τ| when the
+ * joint has no limit. Beyond the limit the row is flagged `over-limit`.
+ */
+function torqueRow(joint, tau, largest, i) {
+  const unit = torqueUnit(joint);
+  const effort = effortLimit(joint);
+  const magnitude = Math.abs(tau);
+  const over = effort !== null && magnitude > effort;
+  const scale = effort !== null ? Math.max(effort * EFFORT_HEADROOM, magnitude) : largest;
+  // Percent of the track's width from its centre (half the track is the whole scale).
+  const reach = (v) => (scale > 0 ? Math.min(50, (50 * v) / scale) : 0);
+  const value = `${fmt(tau, 3)} ${unit}`;
+  const bar = el('span', { className: `torque-bar ${tau < 0 ? 'negative' : 'positive'}` });
+  bar.style.width = `${reach(magnitude)}%`;
+  const track = el('span', { className: 'torque-track', attrs: { 'aria-hidden': 'true' } }, [
+    el('span', { className: 'torque-zero' }),
+    bar,
+  ]);
+  let limitText = joint.limits && joint.limits.effort === 0 ? 'no effort limit (0 in the URDF)' : 'no effort limit';
+  let title = `${joint.name}: ${value} to hold this pose; no effort limit, the bar is scaled to the largest torque of the chain`;
+  if (effort !== null) {
+    for (const side of [-1, 1]) {
+      const mark = el('span', { className: `effort-mark ${side < 0 ? 'lower' : 'upper'}` });
+      mark.style.left = `${50 + side * reach(effort)}%`;
+      track.append(mark);
+    }
+    const share = Math.round((100 * magnitude) / effort);
+    limitText = `limit ±${Number(effort.toPrecision(4))} ${unit} · ${share} %`;
+    title = over
+      ? `${joint.name}: ${value} is beyond its effort limit of ±${effort} ${unit} (${share} %): the joint cannot hold this pose`
+      : `${joint.name}: ${value} to hold this pose, ${share} % of its effort limit of ±${effort} ${unit}`;
+  }
+  return el('li', { className: `torque${over ? ' over-limit' : ''}`, title, dataset: { joint: joint.name, tau: String(tau) } }, [
+    el('div', { className: 'torque-head' }, [
+      el('span', { className: 'torque-name' }, [`q${i + 1} `, el('span', { className: 'name', textContent: joint.name })]),
+      el('span', { className: 'torque-value', textContent: value }),
+    ]),
+    track,
+    el('span', { className: 'torque-limit', textContent: over ? `over the ${limitText}` : limitText }),
+  ]);
 }
 
 /** The IK target inputs, reset from the current pose (after a robot or chain change). */
@@ -419,8 +542,8 @@ function describe(value) {
   return String(value);
 }
 
-/** The chain joint (summary entry) for an IK column, by name, else by position. */
-function ikJoint(answer, i) {
+/** The chain joint (summary entry) for an answer's column, by name, else by position. */
+function answerJoint(answer, i) {
   const name = answer.joints && answer.joints[i];
   return state.joints.find((j) => j.name === name) || state.joints[i] || { name: name || `q${i + 1}`, type: 'revolute' };
 }
@@ -446,7 +569,7 @@ function renderSolutions() {
   }
   const details = answer.details || [];
   const dof = solutions.length ? solutions[0].length : (answer.joints || []).length;
-  const joints = Array.from({ length: dof }, (_, i) => ikJoint(answer, i));
+  const joints = Array.from({ length: dof }, (_, i) => answerJoint(answer, i));
   const firstBranch = details.map((d) => d && d.branch).find((b) => b && typeof b === 'object');
   const branchKeys = firstBranch ? Object.keys(firstBranch) : [];
   const th = (textContent, title = '', text = false) =>
@@ -670,6 +793,7 @@ async function selectChain() {
   renderSolutions();
   buildJointControls();
   buildTree();
+  requestGravity();
   try {
     const answer = await api.forward({ robot: state.summary.id, base: state.base, tip: state.tip, q: state.q, frames: true });
     state.pose = answer;
