@@ -1345,3 +1345,300 @@ async fn panda_is_solved_numerically_and_the_irb120_in_closed_form_in_the_dashbo
     assert_no_csp_violations(&client).await;
     app.stop().await;
 }
+
+/// A three-joint arm with masses: a shoulder whose effort limit (0.5 N·m) its own weight
+/// exceeds, an elbow without a limit (continuous, no `<limit>`) and a prismatic slide.
+/// `inertial` false leaves out every `<inertial>` (a chain that moves no mass).
+fn weak_arm(name: &str, inertial: bool) -> String {
+    let mass = |kg: f64, x: f64| {
+        if inertial {
+            format!(
+                "<inertial><origin xyz=\"{x} 0 0\"/><mass value=\"{kg}\"/>\
+                 <inertia ixx=\"0.01\" iyy=\"0.01\" izz=\"0.01\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial>"
+            )
+        } else {
+            String::new()
+        }
+    };
+    format!(
+        r#"<?xml version="1.0"?>
+<robot name="{name}">
+  <link name="base"/>
+  <link name="upper">{}</link>
+  <link name="lower">{}</link>
+  <link name="carriage">{}</link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="0.5" velocity="1"/></joint>
+  <joint name="elbow" type="continuous"><parent link="upper"/><child link="lower"/>
+    <origin xyz="0.5 0 0"/><axis xyz="0 1 0"/></joint>
+  <joint name="slide" type="prismatic"><parent link="lower"/><child link="carriage"/>
+    <origin xyz="0.4 0 0"/><axis xyz="0 0 1"/><limit lower="-0.1" upper="0.1" effort="100" velocity="1"/></joint>
+</robot>
+"#,
+        mass(2.0, 0.25),
+        mass(1.0, 0.2),
+        mass(0.5, 0.0)
+    )
+}
+
+/// `v` as the dashboard shows a torque: three decimals, no "-0.000".
+fn torque_text(v: f64, unit: &str) -> String {
+    let s = format!("{v:.3}");
+    let s = if s == "-0.000" { "0.000".to_string() } else { s };
+    format!("{s} {unit}")
+}
+
+/// What the dynamics panel shows, row by row (the bars' widths and the ticks' offsets in
+/// percent of the track, as the browser keeps them: to about six digits).
+async fn torque_rows(client: &Client) -> Vec<Value> {
+    let value = js(
+        client,
+        "return [...document.querySelectorAll('#torques li.torque')].map((li) => ({ \
+           joint: li.dataset.joint, tau: Number(li.dataset.tau), title: li.title, \
+           name: li.querySelector('.name').textContent, \
+           value: li.querySelector('.torque-value').textContent, \
+           limit: li.querySelector('.torque-limit').textContent, \
+           over: li.classList.contains('over-limit'), \
+           bar: parseFloat(li.querySelector('.torque-bar').style.width), \
+           negative: li.querySelector('.torque-bar').classList.contains('negative'), \
+           marks: [...li.querySelectorAll('.effort-mark')].map((m) => parseFloat(m.style.left)) }))",
+        vec![],
+    )
+    .await;
+    value.as_array().unwrap().clone()
+}
+
+fn floats(value: &Value) -> Vec<f64> {
+    serde_json::from_value(value.clone()).unwrap()
+}
+
+async fn gravity(app: &helpers::TestApp, robot: &str, q: &[f64]) -> Value {
+    let response = app.post_json("/gravity", &json!({"robot": robot, "q": q})).await;
+    assert_eq!(response.status().as_u16(), 200);
+    response.json().await.unwrap()
+}
+
+/// Waits until the panel shows `answer`'s torques, rounded as the dashboard rounds them.
+async fn wait_for_torques(client: &Client, answer: &Value, units: &[&str], what: &str) {
+    let tau: Vec<f64> = serde_json::from_value(answer["tau"].clone()).unwrap();
+    let want: Vec<String> = tau.iter().zip(units).map(|(&t, u)| torque_text(t, u)).collect();
+    wait_for(what, || async { texts(client, "#torques .torque-value").await == want }).await;
+    let rows = torque_rows(client).await;
+    for (i, row) in rows.iter().enumerate() {
+        assert_eq!(row["joint"], answer["joints"][i], "{what}: row {i}");
+        assert_eq!(row["name"], answer["joints"][i], "{what}: row {i}");
+        // The full value rides along with the rounded one.
+        assert_eq!(row["tau"].as_f64().unwrap(), tau[i], "{what}: row {i}");
+    }
+}
+
+#[tokio::test]
+#[ignore = "needs Chromium and chromedriver: run by .ci/run with --include-ignored"]
+async fn dashboard_shows_gravity_torques_against_the_effort_limits() {
+    let _one_browser = BROWSER.lock().await;
+    let (app, _dir) = helpers::spawn_app().await;
+    let summary = upload(&app, weak_arm("weak arm", true)).await;
+    let weak = summary["id"].as_str().unwrap().to_string();
+    assert_eq!(summary["default_chain"]["tip"], json!("carriage"), "{summary}");
+    let summary = upload(&app, weak_arm("massless arm", false)).await;
+    let massless = summary["id"].as_str().unwrap().to_string();
+
+    let (_driver, client) = start_browser().await;
+    set_viewport(&client, 1400, 900).await;
+    client.goto(&app.url("/")).await.unwrap();
+    wait_ready(&client).await;
+    watch_csp(&client).await;
+
+    // The course cobot: one bar per joint, the values /gravity answers for the same q.
+    wait_for("six torque bars", || async { torque_rows(&client).await.len() == 6 }).await;
+    let cobot_units = ["N·m"; 6];
+    let answer = gravity(&app, "cobot", &COURSE_Q).await;
+    wait_for_torques(&client, &answer, &cobot_units, "the torques at the course pose").await;
+    assert_eq!(
+        js(
+            &client,
+            "return document.getElementById('dynamics-warnings').hidden",
+            vec![]
+        )
+        .await,
+        json!(true),
+        "no warning at the course pose: {answer}"
+    );
+    // Every cobot joint has an effort limit (150 N·m for the first three, 28 for the wrist):
+    // ticks at ±limit, the bar |τ| against 1.25 × the limit.
+    let tau: Vec<f64> = serde_json::from_value(answer["tau"].clone()).unwrap();
+    for (i, row) in torque_rows(&client).await.iter().enumerate() {
+        let effort = if i < 3 { 150.0 } else { 28.0 };
+        let share = (100.0 * tau[i].abs() / effort).round();
+        assert_eq!(row["limit"], json!(format!("limit ±{effort} N·m · {share} %")), "{row}");
+        assert_eq!(floats(&row["marks"]), [10.0, 90.0], "{row}");
+        assert_eq!(row["over"], json!(false), "{row}");
+        let bar = row["bar"].as_f64().unwrap();
+        assert!((bar - 40.0 * tau[i].abs() / effort).abs() < 1e-3, "{row}");
+        assert_eq!(row["negative"], json!(tau[i] < 0.0), "{row}");
+        assert!(row["title"].as_str().unwrap().contains("of its effort limit"), "{row}");
+    }
+    assert!(
+        tau.iter().any(|t| t.abs() > 1.0),
+        "the course pose loads the joints: {answer}"
+    );
+
+    // A slider moves: the torques follow. (It snaps to its steps from its minimum, so q is
+    // what it holds, not quite 0.3.)
+    let mut q = COURSE_Q;
+    let held = js(
+        &client,
+        "const s = document.getElementById('q-1'); s.value = '0.3'; \
+         s.dispatchEvent(new Event('input', { bubbles: true })); return s.value",
+        vec![],
+    )
+    .await;
+    q[1] = held.as_str().unwrap().parse().unwrap();
+    assert!((q[1] - 0.3).abs() < 1e-4, "{held}");
+    let moved = gravity(&app, "cobot", &q).await;
+    assert_ne!(moved["tau"], answer["tau"]);
+    wait_for_torques(&client, &moved, &cobot_units, "the torques after the slider").await;
+
+    // A number box: the same.
+    q[2] = -0.5;
+    let elbow = client.find(Locator::Css("#qn-2")).await.unwrap();
+    elbow.clear().await.unwrap();
+    elbow.send_keys(&format!("-0.5{}", char::from(Key::Tab))).await.unwrap();
+    let typed = gravity(&app, "cobot", &q).await;
+    wait_for_torques(&client, &typed, &cobot_units, "the torques after the number box").await;
+
+    // Choosing an IK solution poses the robot there: its torques.
+    let fk = app
+        .post_json("/fk", &json!({"robot": "cobot", "q": q}))
+        .await
+        .json::<Value>()
+        .await
+        .unwrap();
+    let ik = app
+        .post_json("/ik", &json!({"robot": "cobot", "target": fk["pose"]}))
+        .await
+        .json::<Value>()
+        .await
+        .unwrap();
+    let solutions = rows(&ik["solutions"]);
+    assert!(solutions.len() >= 2, "{ik}");
+    click(&client, Locator::Id("solve-ik")).await;
+    wait_for("the IK solutions", || async {
+        solution_rows(&client).await == solutions.len()
+    })
+    .await;
+    click(&client, Locator::Css("#solutions tbody tr:nth-child(2) button")).await;
+    let chosen = gravity(&app, "cobot", &solutions[1]).await;
+    wait_for_torques(&client, &chosen, &cobot_units, "the torques of solution 2").await;
+    screenshot(&client, "dashboard-dynamics.png").await;
+
+    // A joint beyond its effort limit is flagged; one without a limit says so and scales to
+    // the largest torque; a prismatic joint's force is in N.
+    choose_robot(&client, &weak, "base → carriage").await;
+    wait_for("three torque bars", || async { torque_rows(&client).await.len() == 3 }).await;
+    // The dashboard's start pose for a new robot (the slide's inside its ±0.1 m).
+    let start = [0.4, 0.5, -0.1 + 0.2 * 0.62];
+    let answer = gravity(&app, &weak, &start).await;
+    let weak_units = ["N·m", "N·m", "N"];
+    wait_for_torques(&client, &answer, &weak_units, "the weak arm's torques").await;
+    let tau: Vec<f64> = serde_json::from_value(answer["tau"].clone()).unwrap();
+    assert!(tau[0].abs() > 0.5 && tau[2].abs() < 100.0 && tau[2] != 0.0, "{answer}");
+    let rows = torque_rows(&client).await;
+    let (shoulder, elbow, slide) = (&rows[0], &rows[1], &rows[2]);
+    assert_eq!(shoulder["over"], json!(true), "{shoulder}");
+    assert!(has_class(&client, "#torques li.torque[data-joint=shoulder]", "over-limit").await);
+    let title = shoulder["title"].as_str().unwrap();
+    assert!(title.contains("beyond its effort limit of ±0.5 N·m"), "{title}");
+    assert!(
+        shoulder["limit"]
+            .as_str()
+            .unwrap()
+            .starts_with("over the limit ±0.5 N·m"),
+        "{shoulder}"
+    );
+    // Its bar fills its half of the track, the ticks inside it.
+    assert_eq!(shoulder["bar"].as_f64(), Some(50.0), "{shoulder}");
+    let inner = 50.0 * 0.5 / tau[0].abs();
+    for (mark, want) in floats(&shoulder["marks"]).iter().zip([50.0 - inner, 50.0 + inner]) {
+        assert!((mark - want).abs() < 1e-3, "{shoulder}");
+    }
+    assert_eq!(elbow["over"], json!(false));
+    assert_eq!(elbow["limit"], json!("no effort limit"));
+    assert_eq!(elbow["marks"], json!([]));
+    let largest = tau.iter().fold(0.0f64, |m, t| m.max(t.abs()));
+    assert!(
+        (elbow["bar"].as_f64().unwrap() - 50.0 * tau[1].abs() / largest).abs() < 1e-3,
+        "{elbow}"
+    );
+    assert_eq!(slide["over"], json!(false));
+    assert!(
+        slide["limit"].as_str().unwrap().starts_with("limit ±100 N · "),
+        "{slide}"
+    );
+    // The service's warning about it, in the panel.
+    let warnings: Vec<String> = serde_json::from_value(answer["warnings"].clone()).unwrap();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains("beyond joint 'shoulder' effort limit")),
+        "{warnings:?}"
+    );
+    assert_eq!(texts(&client, "#dynamics-warnings li").await, warnings);
+    screenshot(&client, "dashboard-dynamics-over-limit.png").await;
+
+    // A chain that moves no mass: zero torques, and the service's warning.
+    choose_robot(&client, &massless, "base → carriage").await;
+    let answer = gravity(&app, &massless, &start).await;
+    wait_for_torques(&client, &answer, &weak_units, "the massless arm's torques").await;
+    let warnings: Vec<String> = serde_json::from_value(answer["warnings"].clone()).unwrap();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains("no link this chain moves has an <inertial>")),
+        "{warnings:?}"
+    );
+    wait_for("the massless warning", || async {
+        texts(&client, "#dynamics-warnings li").await == warnings
+    })
+    .await;
+    assert!(torque_rows(&client)
+        .await
+        .iter()
+        .all(|r| r["bar"].as_f64() == Some(0.0) && r["over"] == json!(false)));
+
+    // A chain without joints: no bar, a line saying why.
+    select_value(&client, "tip-select", "base").await;
+    wait_for("the empty chain", || async {
+        text(&client, "#chain-label").await == "base → base: no moving joints"
+    })
+    .await;
+    wait_for("the empty state", || async {
+        torque_rows(&client).await.is_empty()
+            && client
+                .find(Locator::Id("dynamics-empty"))
+                .await
+                .unwrap()
+                .is_displayed()
+                .await
+                .unwrap()
+    })
+    .await;
+    assert_eq!(
+        text(&client, "#dynamics-empty").await,
+        "base → base has no moving joints: there is no torque to show."
+    );
+    assert_eq!(texts(&client, "#dynamics-warnings li").await, Vec::<String>::new());
+    assert_eq!(
+        js(
+            &client,
+            "return document.getElementById('dynamics-error').hidden",
+            vec![]
+        )
+        .await,
+        json!(true)
+    );
+    assert_no_csp_violations(&client).await;
+
+    client.close().await.unwrap();
+    app.stop().await;
+}
