@@ -100,7 +100,7 @@ fn every_case_agrees_with_pinocchio() {
             1e-9,
             &format!("{name} T"),
         );
-        let offset = potential_energy(&d, &q) - case["potential_energy"].as_f64().unwrap();
+        let offset = potential_energy(&d, &mut data, &q) - case["potential_energy"].as_f64().unwrap();
         let chain_name = name.rsplit_once(" #").map_or(name, |(n, _)| n).to_string();
         let first = *offsets.entry(chain_name).or_insert(offset);
         assert!(

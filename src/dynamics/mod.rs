@@ -144,6 +144,8 @@ pub(crate) fn step_transform(step: &Step, q: &[f64]) -> IsometryMatrix3<f64> {
 pub struct Data {
     pub(crate) bodies: Vec<rnea::BodyState>,
     pub(crate) composite: Vec<RigidBodyInertia>,
+    /// Each body's pose in the base frame (for the potential energy).
+    poses: Vec<IsometryMatrix3<f64>>,
     /// `M(q)` after [`crba`] (n×n, symmetric).
     pub mass_matrix: DMatrix<f64>,
     /// The Cholesky factor of `M` after [`forward_dynamics`].
@@ -159,6 +161,7 @@ impl Data {
         Data {
             bodies: vec![rnea::BodyState::default(); bodies],
             composite: vec![RigidBodyInertia::zero(); bodies],
+            poses: vec![IsometryMatrix3::identity(); bodies],
             mass_matrix: DMatrix::zeros(n, n),
             factor: DMatrix::zeros(n, n),
             rhs: vec![0.0; n],
@@ -269,8 +272,8 @@ pub fn kinetic_energy(dynamics: &Dynamics, data: &mut Data, q: &[f64], qd: &[f64
 
 /// Potential energy `−Σ m·gᵀ·c` (J) of the moving bodies, with `c` their centres of mass
 /// in the base frame (zero at the base origin).
-pub fn potential_energy(dynamics: &Dynamics, q: &[f64]) -> f64 {
-    let mut poses: Vec<IsometryMatrix3<f64>> = Vec::with_capacity(dynamics.bodies());
+pub fn potential_energy(dynamics: &Dynamics, data: &mut Data, q: &[f64]) -> f64 {
+    let poses = &mut data.poses;
     let mut energy = 0.0;
     for b in 0..dynamics.bodies() {
         let (step, parent) = dynamics.body(b);
@@ -282,7 +285,7 @@ pub fn potential_energy(dynamics: &Dynamics, q: &[f64]) -> f64 {
         let i = dynamics.inertia(b, step);
         let moment = pose.rotation * i.first_moment + pose.translation.vector * i.mass;
         energy -= dynamics.gravity.dot(&moment);
-        poses.push(pose);
+        poses[b] = pose;
     }
     energy
 }

@@ -581,7 +581,7 @@ fn power_balances_the_rate_of_energy_along_a_trajectory() {
         };
         let mut energy = |t: f64| {
             let (q, qd) = (at(t, 0), at(t, 1));
-            kinetic_energy(&d, &mut data, &q, &qd) + potential_energy(&d, &q)
+            kinetic_energy(&d, &mut data, &q, &qd) + potential_energy(&d, &mut data, &q)
         };
         // Central differences, Richardson-extrapolated: O(h⁴).
         let mut rate_at = |t: f64| {
