@@ -33,6 +33,10 @@ impl RequestHints for DynamicsRequest {
     }
 }
 
+/// Longest chain whose mass matrix a single request computes on the async runtime (a few
+/// microseconds); longer ones go to the blocking pool.
+const INLINE_MASS_MATRIX_DOF: usize = 32;
+
 /// What an endpoint computes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Quantity {
@@ -80,6 +84,11 @@ impl Quantity {
             Quantity::MassMatrix => 24 * n * n + 8 * n + 32,
             _ => 24 * n + 32,
         }
+    }
+
+    /// Whether it builds `M(q)`.
+    fn uses_mass_matrix(self) -> bool {
+        matches!(self, Quantity::MassMatrix | Quantity::ForwardDynamics)
     }
 
     /// Whether its answer is torques the motors must produce (to compare with effort limits).
@@ -475,10 +484,21 @@ async fn answer(
     match request.samples {
         None => {
             check_response_bytes(&state, "q", quantity.answer_bytes(n), "this answer")?;
-            let ctx = context(&robot, &chain, gravity, payload.as_ref(), quantity, unit);
-            request_warnings(&ctx, &Vector3::from(gravity), &mut response.warnings);
-            let mut data = Data::new(&chain);
-            response.answer = evaluate(&ctx, "", sent, &mut data, &mut response.warnings)?;
+            let mut warnings = std::mem::take(&mut response.warnings);
+            let single = move || {
+                let ctx = context(&robot, &chain, gravity, payload.as_ref(), quantity, unit);
+                request_warnings(&ctx, &Vector3::from(gravity), &mut warnings);
+                let mut data = Data::new(&chain);
+                evaluate(&ctx, "", sent, &mut data, &mut warnings).map(|answer| (answer, warnings))
+            };
+            // M costs O(n²) and its factorisation O(n³): on a long chain that is CPU work for
+            // the blocking pool, not for the async runtime.
+            let (answer, warnings) = if quantity.uses_mass_matrix() && n > INLINE_MASS_MATRIX_DOF {
+                state.run_blocking(single).await??
+            } else {
+                single()?
+            };
+            (response.answer, response.warnings) = (answer, warnings);
         }
         Some(samples) => {
             for (name, given) in [("q", &sent.q), ("qd", &sent.qd), ("qdd", &sent.qdd), ("tau", &sent.tau)] {
