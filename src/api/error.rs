@@ -101,22 +101,21 @@ pub enum ApiError {
     MethodNotAllowed(String),
     #[error("the request took too long")]
     Timeout,
-    /// Forward dynamics at a singular mass matrix: joint `index` of `q` moves no mass.
+    /// Forward dynamics at a singular mass matrix, first singular at joint `index` of `q`.
     #[error(
-        "the joint-space inertia matrix is singular at joint '{}' (q[{index}]): {}",
+        "the joint-space inertia matrix is singular at joint '{}' (q[{index}]), so no torque determines its \
+         acceleration: {}",
         clip(joint, 80),
-        if *chain_moves_mass {
-            "it moves no mass that the joints before it do not already move, so no torque determines its acceleration; \
-             add <inertial> elements to the links it moves, or a \"payload\""
-        } else {
-            "no link this chain moves has an <inertial>; add them to the URDF, or a \"payload\""
-        }
+        singular_cause(*cause)
     )]
     SingularMassMatrix {
         joint: String,
         index: usize,
-        chain_moves_mass: bool,
+        cause: SingularCause,
     },
+    /// The request would need more computation than one request may ask for.
+    #[error("{field}: {detail}")]
+    TooMuchWork { field: &'static str, detail: String },
     /// A server-side failure; the cause is logged once, never sent.
     #[error("internal error")]
     Internal(String),
@@ -205,8 +204,13 @@ impl ApiError {
             ApiError::MethodNotAllowed(_) => (S::METHOD_NOT_ALLOWED, "method_not_allowed", "Method not allowed"),
             ApiError::Timeout => (S::SERVICE_UNAVAILABLE, "timeout", "Request timed out"),
             ApiError::SingularMassMatrix { .. } => {
-                (S::UNPROCESSABLE_ENTITY, "singular_mass_matrix", "A joint moves no mass")
+                (S::UNPROCESSABLE_ENTITY, "singular_mass_matrix", "Singular mass matrix")
             }
+            ApiError::TooMuchWork { .. } => (
+                S::UNPROCESSABLE_ENTITY,
+                "too_much_work",
+                "The request would take too long",
+            ),
             ApiError::Internal(_) => (S::INTERNAL_SERVER_ERROR, "internal", "Internal error"),
         }
     }
@@ -241,10 +245,12 @@ impl ApiError {
                     600,
                 ),
             }],
-            ApiError::ResponseTooLarge { field, detail } => vec![InvalidParam {
-                name: field.to_string(),
-                reason: detail.clone(),
-            }],
+            ApiError::ResponseTooLarge { field, detail } | ApiError::TooMuchWork { field, detail } => {
+                vec![InvalidParam {
+                    name: field.to_string(),
+                    reason: detail.clone(),
+                }]
+            }
             _ => Vec::new(),
         };
         Problem {
@@ -301,6 +307,34 @@ impl From<StoreError> for ApiError {
                 "{e} (the server's --max-robot-bytes); real robots need far less: is the tree generated?"
             )),
             StoreError::Io(e) => ApiError::Internal(format!("store: {e}")),
+        }
+    }
+}
+
+/// Why a mass matrix is singular, as far as the service can tell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SingularCause {
+    /// No link the chain moves has mass (nor the payload).
+    ChainMovesNoMass,
+    /// The joint itself moves no mass.
+    JointMovesNoMass,
+    /// The joint moves mass, but only as the joints before it can at this configuration.
+    Configuration,
+}
+
+fn singular_cause(cause: SingularCause) -> &'static str {
+    match cause {
+        SingularCause::ChainMovesNoMass => {
+            "no link this chain moves has an <inertial>; add them to the URDF, or a \"payload\""
+        }
+        SingularCause::JointMovesNoMass => {
+            "it moves no mass (nor rotational inertia) at all; add <inertial> elements to the links it moves, or a \
+             \"payload\""
+        }
+        SingularCause::Configuration => {
+            "what it moves, it moves only as the joints before it can at this configuration (axes aligned around \
+             links without mass, as a massless wrist at a singularity), or the inertias differ by more than 13 orders \
+             of magnitude; move away from this configuration, or give the links their <inertial>"
         }
     }
 }

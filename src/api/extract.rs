@@ -186,6 +186,8 @@ fn plain_words(message: &str, hint_for: impl Fn(&str) -> Option<&'static str>) -
 
 /// Parses a JSON body into `T`, mapping every failure to the problem a client should see.
 pub fn parse_json<T: DeserializeOwned + RequestHints>(body: &[u8]) -> Result<T, ApiError> {
+    // A UTF-8 byte-order mark (PowerShell writes one) is not JSON, but means no harm.
+    let body = body.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(body);
     if body.iter().all(u8::is_ascii_whitespace) {
         return Err(ApiError::EmptyBody(
             "the request body is empty; send a JSON object (with curl: -d '{…}' or --data-binary @file, \
@@ -280,6 +282,16 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
         let limit = limit_of(&req);
+        // A declared length over the limit is refused before a byte is read (a client that
+        // announces more than it sends would otherwise hold the request until the timeout).
+        let declared = req
+            .headers()
+            .get(header::CONTENT_LENGTH)
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.parse::<u64>().ok());
+        if limit > 0 && declared.is_some_and(|n| n > limit as u64) {
+            return Err(ApiError::BodyTooLarge { limit });
+        }
         Bytes::from_request(req, state)
             .await
             .map(RawBody)

@@ -40,10 +40,14 @@ pub const STANDARD_GRAVITY: [f64; 3] = [0.0, 0.0, -9.81];
 /// Why a dynamics question has no answer.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum DynamicsError {
-    /// `M(q)` is singular: joint `index` of `q` (and no joint before it) moves no mass that
-    /// the joints before it do not already move, so no torque determines its acceleration.
-    #[error("the joint-space inertia matrix is singular at joint {index}: that joint moves no mass")]
-    SingularMassMatrix { index: usize },
+    /// `M(q)` is singular (to double precision): joint `index` of `q` is the first whose
+    /// motion needs no torque that the joints before it do not already supply, so no torque
+    /// determines its acceleration. `moves_nothing`: its own diagonal entry is zero (it moves
+    /// no mass at all); otherwise it moves only as a combination of earlier joints does at
+    /// this configuration (aligned axes around a massless link), or the inertias span more
+    /// than 13 orders of magnitude.
+    #[error("the joint-space inertia matrix is singular at joint {index}")]
+    SingularMassMatrix { index: usize, moves_nothing: bool },
 }
 
 /// A rigid body carried by the tip: a tool, or the object in a gripper.
@@ -109,6 +113,16 @@ impl<'a> Dynamics<'a> {
         }
     }
 
+    /// The mass the chain's joints move, the payload excluded (kg).
+    pub fn moving_mass(&self) -> f64 {
+        (0..self.bodies()).map(|b| self.body(b).0.inertia.mass).sum()
+    }
+
+    /// Number of moving bodies (path steps and branches), for cost estimates.
+    pub fn body_count(&self) -> usize {
+        self.bodies()
+    }
+
     /// Whether any joint of the chain moves any mass (or rotational inertia).
     pub fn moves_mass(&self) -> bool {
         (0..self.bodies()).any(|b| {
@@ -148,7 +162,7 @@ pub struct Data {
     poses: Vec<IsometryMatrix3<f64>>,
     /// `M(q)` after [`crba`] (n×n, symmetric).
     pub mass_matrix: DMatrix<f64>,
-    /// The Cholesky factor of `M` after [`forward_dynamics`].
+    /// The upper Cholesky factor of `M` after [`forward_dynamics`].
     factor: DMatrix<f64>,
     rhs: Vec<f64>,
 }
@@ -215,42 +229,47 @@ pub fn forward_dynamics(
     result
 }
 
-/// Solves `M·x = b` in place (`b` becomes `x`) through `M = L·Lᵀ`, `l` receiving `L`.
-fn cholesky_solve(m: &DMatrix<f64>, l: &mut DMatrix<f64>, b: &mut [f64]) -> Result<(), DynamicsError> {
+/// Solves `M·x = b` in place (`b` becomes `x`) through `M = Uᵀ·U`, `u` receiving the upper
+/// factor `U = Lᵀ`: nalgebra stores columns contiguously, so column `j` of `U` (row `j` of
+/// `L`) is one slice and every inner product below runs over contiguous memory.
+fn cholesky_solve(m: &DMatrix<f64>, u: &mut DMatrix<f64>, b: &mut [f64]) -> Result<(), DynamicsError> {
     let n = m.nrows();
     let largest = (0..n).map(|i| m[(i, i)]).fold(0.0f64, f64::max);
     let tolerance = largest * 1e-13;
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let us = u.as_mut_slice();
     for j in 0..n {
-        let mut d = m[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
-        }
+        let d = m[(j, j)] - {
+            let column = &us[j * n..j * n + j];
+            dot(column, column)
+        };
         if d.is_nan() || d <= tolerance || largest == 0.0 {
-            return Err(DynamicsError::SingularMassMatrix { index: j });
+            let own = m[(j, j)];
+            return Err(DynamicsError::SingularMassMatrix {
+                index: j,
+                moves_nothing: own.is_nan() || own <= tolerance || largest == 0.0,
+            });
         }
         let d = d.sqrt();
-        l[(j, j)] = d;
+        us[j * n + j] = d;
         for i in j + 1..n {
-            let mut s = m[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
-            }
-            l[(i, j)] = s / d;
+            // U[j][i] = (M[j][i] − Σₖ U[k][j]·U[k][i]) / U[j][j], k < j.
+            let (left, right) = us.split_at_mut(i * n);
+            let s = m[(j, i)] - dot(&left[j * n..j * n + j], &right[..j]);
+            right[j] = s / d;
         }
     }
+    // Uᵀ·y = b, then U·x = y.
     for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[(i, k)] * b[k];
-        }
-        b[i] = s / l[(i, i)];
+        let s = b[i] - dot(&us[i * n..i * n + i], &b[..i]);
+        b[i] = s / us[i * n + i];
     }
     for i in (0..n).rev() {
         let mut s = b[i];
         for k in i + 1..n {
-            s -= l[(k, i)] * b[k];
+            s -= us[k * n + i] * b[k];
         }
-        b[i] = s / l[(i, i)];
+        b[i] = s / us[i * n + i];
     }
     Ok(())
 }

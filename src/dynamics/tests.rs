@@ -224,7 +224,10 @@ fn a_chain_without_mass_is_told_apart_and_forward_dynamics_names_the_singular_jo
     let mut qdd = [0.0; 2];
     assert_eq!(
         forward_dynamics(&d, &mut data, &[0.0; 2], &[0.0; 2], &[1.0; 2], &mut qdd),
-        Err(DynamicsError::SingularMassMatrix { index: 0 })
+        Err(DynamicsError::SingularMassMatrix {
+            index: 0,
+            moves_nothing: true
+        })
     );
     // Mass on the first link only: the second joint moves nothing.
     let text = text.replace(
@@ -238,7 +241,28 @@ fn a_chain_without_mass_is_told_apart_and_forward_dynamics_names_the_singular_jo
     let mut data = Data::new(&chain);
     assert_eq!(
         forward_dynamics(&d, &mut data, &[0.0; 2], &[0.0; 2], &[1.0; 2], &mut qdd),
-        Err(DynamicsError::SingularMassMatrix { index: 1 })
+        Err(DynamicsError::SingularMassMatrix {
+            index: 1,
+            moves_nothing: true
+        })
+    );
+    // Two coaxial joints with nothing between them: the second moves mass, but only as the
+    // first does, so M is singular without any joint being massless.
+    let coaxial = r#"<robot name="coaxial"><link name="a"/><link name="b"/>
+      <link name="c"><inertial><origin xyz="0.5 0 0"/><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+      <joint name="j1" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>
+      <joint name="j2" type="continuous"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/></joint>
+    </robot>"#;
+    let coaxial = parse(coaxial);
+    let chain2 = coaxial.chain(None, Some("c")).unwrap();
+    let d2 = Dynamics::new(&chain2, gravity_z(), None);
+    let mut data2 = Data::new(&chain2);
+    assert_eq!(
+        forward_dynamics(&d2, &mut data2, &[0.3, -0.2], &[0.0; 2], &[1.0; 2], &mut qdd),
+        Err(DynamicsError::SingularMassMatrix {
+            index: 1,
+            moves_nothing: false
+        })
     );
     // A payload on the tip makes it determined again.
     let payload = Payload {

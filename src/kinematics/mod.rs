@@ -55,13 +55,13 @@ pub enum KinematicsError {
     #[error("the links are not connected")]
     Disconnected,
     /// `q` has the wrong length.
-    #[error("expected {expected} joint values, got {got}")]
+    #[error("expected {}, got {got}", joint_values(*expected))]
     DimensionMismatch { expected: usize, got: usize },
     /// `q` (or a seed) has a non-finite entry.
     #[error("joint value {index} is not a finite number")]
     NonFinite { index: usize },
     /// The seed has the wrong length.
-    #[error("the seed must have {expected} joint values, got {got}")]
+    #[error("the seed must have {}, got {got}", joint_values(*expected))]
     SeedMismatch { expected: usize, got: usize },
     /// The target pose is not a rigid transform.
     #[error("invalid target: {0}")]
@@ -73,6 +73,11 @@ pub enum KinematicsError {
         alternatives_hint(alternatives)
     )]
     NoAnalyticSolver { reason: String, alternatives: Vec<String> },
+}
+
+/// "1 joint value", "6 joint values".
+fn joint_values(n: usize) -> String {
+    format!("{n} joint value{}", if n == 1 { "" } else { "s" })
 }
 
 /// Links a client probably meant, and the standard places to look for the rest.

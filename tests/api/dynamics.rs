@@ -382,3 +382,197 @@ async fn limits_and_gravity_mistakes_are_warned() {
     assert_close(&a, &b.iter().map(|v| -v).collect::<Vec<_>>(), 1e-12, "reversed gravity");
     app.stop().await;
 }
+
+/// A snake of `n` revolute joints, each link 0.1 m and 1 kg.
+fn snake(n: usize) -> String {
+    let mut urdf = String::from(r#"<robot name="snake"><link name="l0"/>"#);
+    for i in 1..=n {
+        urdf.push_str(&format!(
+            r#"<link name="l{i}"><inertial><origin xyz="0.05 0 0"/><mass value="1"/><inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>
+            <joint name="j{i}" type="revolute"><parent link="l{}"/><child link="l{i}"/><origin xyz="0.1 0 0"/><axis xyz="0 {} 1"/><limit lower="-3" upper="3" effort="1000" velocity="10"/></joint>"#,
+            i - 1,
+            i % 2
+        ));
+    }
+    urdf.push_str("</robot>");
+    urdf
+}
+
+#[tokio::test]
+async fn requests_beyond_the_work_limit_are_refused_before_any_work_with_the_batch_that_fits() {
+    let (app, _dir) = spawn_app().await;
+    let created: Value = app.post_urdf(snake(999)).await.json().await.unwrap();
+    let id = created["id"].as_str().unwrap();
+    let zeros = vec![0.0; 999];
+    let sample = json!({"q": zeros, "qd": zeros, "tau": zeros});
+    let samples: Vec<Value> = (0..10).map(|_| sample.clone()).collect();
+    let started = std::time::Instant::now();
+    let problem = expect_problem(
+        app.post_json("/fd", &json!({"robot": id, "samples": samples})).await,
+        422,
+        "too_much_work",
+    )
+    .await;
+    assert!(started.elapsed() < std::time::Duration::from_secs(5));
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(detail.contains("batches of at most 5 samples"), "{detail}");
+    assert_eq!(problem["errors"][0]["name"], "samples");
+    // The same trajectory's gravity torques are cheap: answered.
+    let light: Vec<Value> = (0..10).map(|_| json!({"q": zeros})).collect();
+    let answer = post(&app, "/gravity", json!({"robot": id, "samples": light})).await;
+    assert_eq!(answer["results"].as_array().unwrap().len(), 10);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn messages_name_the_field_at_fault_and_unit_mistakes_are_hinted() {
+    let (app, _dir) = spawn_app().await;
+    let q = json!([0.5, 1.0, -0.8, 0.2, -0.4, 0.6]);
+    let zeros = json!([0, 0, 0, 0, 0, 0]);
+    // Overflow blames the field that caused it.
+    for (body, field) in [
+        (json!({"q": q, "qd": [1e200, 0, 0, 0, 0, 0], "qdd": zeros}), "qd"),
+        (
+            json!({"q": q, "qd": zeros, "qdd": [1e308, 1e308, 1e308, 1e308, 1e308, 1e308]}),
+            "qdd",
+        ),
+    ] {
+        let problem = expect_problem(app.post_json("/id", &body).await, 422, "invalid_request").await;
+        assert_eq!(problem["errors"][0]["name"], field, "{problem}");
+    }
+    // Bounds on what no robot meets.
+    for (body, field) in [
+        (json!({"q": q, "gravity": [0, 0, -1e300]}), "gravity"),
+        (
+            json!({"q": q, "payload": {"mass": 1e300, "com": [0, 0, 0]}}),
+            "payload.mass",
+        ),
+        (
+            json!({"q": q, "payload": {"mass": 1, "com": [1e160, 0, 0]}}),
+            "payload.com",
+        ),
+        (
+            json!({"q": q, "payload": {"mass": 1, "com": [0, 0, 0], "inertia": [0.1, 0.1, 0.1, 0, 0, 0]}}),
+            "payload.inertia",
+        ),
+    ] {
+        let problem = expect_problem(app.post_json("/gravity", &body).await, 422, "invalid_request").await;
+        assert!(
+            problem["errors"][0]["name"].as_str().unwrap().starts_with(field),
+            "{problem}"
+        );
+        assert!(!problem.to_string().contains("inf"), "{problem}");
+    }
+    let flat = expect_problem(
+        app.post_json(
+            "/gravity",
+            &json!({"q": q, "payload": {"mass": 1, "com": [0, 0, 0], "inertia": [0.1, 0.1, 0.1, 0, 0, 0]}}),
+        )
+        .await,
+        422,
+        "invalid_request",
+    )
+    .await;
+    assert!(flat["detail"].as_str().unwrap().contains("3 rows"), "{flat}");
+    // URDF's six components are the same tensor as its rows.
+    let rows = post(&app, "/id", json!({"q": q, "qd": zeros, "qdd": [1, 1, 1, 1, 1, 1],
+        "payload": {"mass": 1.2, "com": [0.01, 0, 0.05], "inertia": [[0.02, 0.001, 0], [0.001, 0.03, 0.002], [0, 0.002, 0.025]]}})).await;
+    let urdf = post(&app, "/id", json!({"q": q, "qd": zeros, "qdd": [1, 1, 1, 1, 1, 1],
+        "payload": {"mass": 1.2, "com": [0.01, 0, 0.05], "inertia": {"ixx": 0.02, "ixy": 0.001, "iyy": 0.03, "iyz": 0.002, "izz": 0.025}}})).await;
+    assert_eq!(rows["tau"], urdf["tau"]);
+    // Warnings in batches name the sample, and /nle's its own field.
+    let batch = post(
+        &app,
+        "/id",
+        json!({"samples": [{"q": q, "qd": zeros, "qdd": [0, 500, 0, 0, 0, 0]}]}),
+    )
+    .await;
+    let warnings = batch["warnings"].to_string();
+    assert!(warnings.contains("samples[0]: the answer's tau[1]"), "{warnings}");
+    let nle = post(&app, "/nle", json!({"q": q, "qd": [0, 50, 0, 0, 0, 0]})).await;
+    assert!(nle["warnings"].to_string().contains("the answer's nle["), "{nle}");
+    // Grams, millimetres, a base below moving joints, a chain without joints.
+    let grams = post(
+        &app,
+        "/gravity",
+        json!({"q": q, "payload": {"mass": 2000, "com": [0, 0, 50]}}),
+    )
+    .await;
+    let warnings = grams["warnings"].to_string();
+    assert!(warnings.contains("grams") && warnings.contains("in mm"), "{warnings}");
+    let below = post(&app, "/gravity", json!({"base": "link_2", "q": [0.2, -0.4, 0.6, 0.1]})).await;
+    assert!(below["warnings"].to_string().contains("held at zero"), "{below}");
+    let none = post(&app, "/gravity", json!({"base": "link_6", "tip": "link_6", "q": []})).await;
+    assert!(none["warnings"].to_string().contains("no moving joints"), "{none}");
+    // Angle units in any case, null as the default.
+    let upper = post(
+        &app,
+        "/gravity",
+        json!({"q": [28.6, 57.3, -45.8, 11.5, -22.9, 34.4], "angle_unit": "DEG"}),
+    )
+    .await;
+    assert_eq!(upper["angle_unit"], "deg");
+    let null = post(&app, "/gravity", json!({"q": q, "angle_unit": null})).await;
+    assert_eq!(null["angle_unit"], "rad");
+    // A sample that is not an object says what one is.
+    let answer = post(&app, "/gravity", json!({"samples": [[0, 0, 0, 0, 0, 0]]})).await;
+    let detail = answer["results"][0]["error"]["detail"].as_str().unwrap();
+    assert!(detail.contains("a sample is an object"), "{detail}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_singular_configuration_is_told_apart_from_a_joint_without_mass() {
+    let (app, _dir) = spawn_app().await;
+    // Two coaxial joints with nothing between them.
+    let coaxial = r#"<robot name="coaxial"><link name="a"/><link name="b"/>
+      <link name="c"><inertial><origin xyz="0.5 0 0"/><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+      <joint name="j1" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>
+      <joint name="j2" type="continuous"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/></joint>
+    </robot>"#;
+    let created: Value = app.post_urdf(coaxial).await.json().await.unwrap();
+    let problem = expect_problem(
+        app.post_json(
+            "/fd",
+            &json!({"robot": created["id"], "q": [0.1, 0.2], "qd": [0, 0], "tau": [1, 1]}),
+        )
+        .await,
+        422,
+        "singular_mass_matrix",
+    )
+    .await;
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("'j2'") && detail.contains("at this configuration"),
+        "{detail}"
+    );
+    assert!(!detail.contains("moves no mass"), "{detail}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_declared_body_over_the_limit_is_refused_before_it_is_sent() {
+    use std::io::{Read, Write};
+    let (app, _dir) = spawn_app().await;
+    let address = app
+        .url("")
+        .trim_start_matches("http://")
+        .trim_end_matches('/')
+        .to_string();
+    let (answer, read) = tokio::task::spawn_blocking(move || {
+        let mut stream = std::net::TcpStream::connect(address).unwrap();
+        stream.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
+        stream
+            .write_all(b"POST /gravity HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 999999999\r\n\r\n{\"q\": [")
+            .unwrap();
+        let mut answer = vec![0u8; 4096];
+        // Answered at once, not after the request timeout (the read would time out).
+        let read = stream.read(&mut answer).expect("an answer within 5 s");
+        (answer, read)
+    })
+    .await
+    .unwrap();
+    let head = String::from_utf8_lossy(&answer[..read]);
+    assert!(head.starts_with("HTTP/1.1 413"), "{head}");
+    app.stop().await;
+}

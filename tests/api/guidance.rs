@@ -190,8 +190,17 @@ async fn usual_mistakes_get_hints() {
     let problem = expect_problem(response, 422, "invalid_request").await;
     assert!(problem["detail"].as_str().unwrap().contains("looks like a file path"));
     // Valid JSON of the wrong type is the field's fault (a 422), never "malformed JSON".
-    let (name, _) = invalid_field(&app, "/fk", json!({"q": COURSE_Q, "angle_unit": null})).await;
+    let (name, reason) = invalid_field(&app, "/fk", json!({"q": COURSE_Q, "angle_unit": 5})).await;
     assert_eq!(name, "angle_unit");
+    assert!(reason.contains("\"rad\" or \"deg\""), "{reason}");
+    // As for every optional field, null is the default.
+    let answer: Value = app
+        .post_json("/fk", &json!({"q": COURSE_Q, "angle_unit": null}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(answer["angle_unit"], "rad");
 
     // q sent to /ik, target sent to /fk.
     let (name, reason) = invalid_field(&app, "/ik", json!({"q": COURSE_Q})).await;

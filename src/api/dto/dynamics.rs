@@ -1,6 +1,10 @@
 //! `POST /id`, `/gravity`, `/mass-matrix`, `/nle` and `/fd`: one request shape, each
 //! endpoint reading the joint state it needs.
 
+use std::fmt;
+
+use nalgebra::Matrix3;
+use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -90,9 +94,65 @@ pub struct PayloadDto {
     pub mass: f64,
     /// Centre of mass in the tip frame, m.
     pub com: [f64; 3],
-    /// Inertia tensor about the centre of mass in the tip frame's axes, kg·m², as 3 rows
-    /// (symmetric positive semi-definite); default zero (a point mass).
-    pub inertia: Option<[[f64; 3]; 3]>,
+    /// Inertia tensor about the centre of mass in the tip frame's axes, kg·m²: 3 rows
+    /// `[[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]` or, as URDF writes it,
+    /// `{"ixx", "ixy", "ixz", "iyy", "iyz", "izz"}`; symmetric positive semi-definite; default
+    /// zero (a point mass).
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    pub inertia: Option<InertiaDto>,
+}
+
+/// An inertia tensor as 3 rows of 3 numbers, or URDF's six components.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InertiaDto(pub Matrix3<f64>);
+
+impl<'de> Deserialize<'de> for InertiaDto {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        const SHAPE: &str = "a 3×3 matrix as 3 rows, [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], or \
+                             {\"ixx\", \"ixy\", \"ixz\", \"iyy\", \"iyz\", \"izz\"}";
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Urdf {
+            ixx: f64,
+            #[serde(default)]
+            ixy: f64,
+            #[serde(default)]
+            ixz: f64,
+            iyy: f64,
+            #[serde(default)]
+            iyz: f64,
+            izz: f64,
+        }
+        struct Tensor;
+        impl<'de> Visitor<'de> for Tensor {
+            type Value = InertiaDto;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(SHAPE)
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<InertiaDto, A::Error> {
+                let mut rows = Vec::with_capacity(3);
+                while let Some(row) = seq.next_element::<serde_json::Value>()? {
+                    let row: [f64; 3] =
+                        serde_json::from_value(row).map_err(|_| de::Error::custom(format!("expected {SHAPE}")))?;
+                    rows.push(row);
+                    if rows.len() > 3 {
+                        break;
+                    }
+                }
+                if rows.len() != 3 {
+                    return Err(de::Error::custom(format!("expected {SHAPE}")));
+                }
+                Ok(InertiaDto(Matrix3::from_fn(|r, c| rows[r][c])))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<InertiaDto, A::Error> {
+                let u = Urdf::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                Ok(InertiaDto(Matrix3::new(
+                    u.ixx, u.ixy, u.ixz, u.ixy, u.iyy, u.iyz, u.ixz, u.iyz, u.izz,
+                )))
+            }
+        }
+        deserializer.deserialize_any(Tensor)
+    }
 }
 
 /// One joint state's answer: the field its endpoint computes.

@@ -65,16 +65,43 @@ impl<'de> Deserialize<'de> for Quaternion {
 }
 
 /// The unit of angles in a request and its answer: joint values of rotational joints, seeds,
-/// RPY. Prismatic joints stay in metres; residuals stay in radians.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, ToSchema, Default, PartialEq, Eq)]
+/// RPY. Prismatic joints stay in metres; residuals stay in radians. Also read: `radian`,
+/// `radians`, `degree`, `degrees`, in any case; `null` is the default.
+#[derive(Debug, Clone, Copy, Serialize, ToSchema, Default, PartialEq, Eq)]
 pub enum AngleUnit {
     /// Radians (the default).
     #[default]
-    #[serde(rename = "rad", alias = "radian", alias = "radians")]
+    #[serde(rename = "rad")]
     Rad,
     /// Degrees.
-    #[serde(rename = "deg", alias = "degree", alias = "degrees")]
+    #[serde(rename = "deg")]
     Deg,
+}
+
+impl<'de> Deserialize<'de> for AngleUnit {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct UnitName;
+        impl serde::de::Visitor<'_> for UnitName {
+            type Value = AngleUnit;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"rad\" or \"deg\"")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<AngleUnit, E> {
+                match v.to_ascii_lowercase().as_str() {
+                    "rad" | "radian" | "radians" => Ok(AngleUnit::Rad),
+                    "deg" | "degree" | "degrees" => Ok(AngleUnit::Deg),
+                    _ => Err(E::custom(format!(
+                        "unknown angle unit \"{}\"; expected \"rad\" or \"deg\"",
+                        crate::model::clip(v, 40)
+                    ))),
+                }
+            }
+            fn visit_unit<E: serde::de::Error>(self) -> Result<AngleUnit, E> {
+                Ok(AngleUnit::Rad)
+            }
+        }
+        deserializer.deserialize_any(UnitName)
+    }
 }
 
 impl AngleUnit {

@@ -10,7 +10,7 @@ use crate::api::batch::{check_batch_len, check_response_bytes, per_item};
 use crate::api::dto::dynamics::{DynamicsAnswer, DynamicsRequest, DynamicsResponse, DynamicsSample, PayloadDto};
 use crate::api::dto::input::JointValues;
 use crate::api::dto::AngleUnit;
-use crate::api::error::{clip, ApiError, Problem};
+use crate::api::error::{clip, ApiError, Problem, SingularCause};
 use crate::api::extract::{json_error, ApiJson, RequestHints};
 use crate::api::routes::fk::{limit_warnings, MAX_WARNINGS};
 use crate::api::AppState;
@@ -23,7 +23,8 @@ impl RequestHints for DynamicsRequest {
         match field {
             "target" | "targets" | "seed" => Some("did you mean POST /ik?"),
             "qs" => Some("a batch of states is \"samples\": [{\"q\": […], …}, …]"),
-            "v" | "a" | "dq" | "ddq" | "velocity" | "acceleration" | "qdot" | "qddot" => {
+            "v" | "a" | "dq" | "ddq" | "velocity" | "velocities" | "acceleration" | "accelerations" | "qdot"
+            | "qddot" | "q_dot" | "q_ddot" | "acc" | "accel" | "vel" => {
                 Some("velocities are \"qd\", accelerations \"qdd\"")
             }
             "torque" | "torques" | "effort" => Some("torques are \"tau\""),
@@ -31,6 +32,41 @@ impl RequestHints for DynamicsRequest {
             _ => None,
         }
     }
+}
+
+/// Most work one request may ask for, in floating-point operations (about two seconds of one
+/// core): beyond it the request is refused before any work, as an answer over the size limit
+/// is.
+const MAX_WORK: f64 = 2e9;
+
+/// Refuses a request whose computation would exceed [`MAX_WORK`], saying how to split it.
+fn check_work(chain: &Chain, quantity: Quantity, samples: usize) -> Result<(), ApiError> {
+    let bodies = (chain.steps.len() + chain.branches.len()) as f64;
+    let n = chain.dof() as f64;
+    let per_sample = match quantity {
+        Quantity::InverseDynamics | Quantity::Gravity | Quantity::NonlinearEffects => 300.0 * bodies,
+        Quantity::MassMatrix => 300.0 * bodies + 20.0 * bodies * bodies,
+        Quantity::ForwardDynamics => 600.0 * bodies + 20.0 * bodies * bodies + n * n * n / 3.0,
+    };
+    let total = per_sample * samples as f64;
+    if total <= MAX_WORK {
+        return Ok(());
+    }
+    let fits = (MAX_WORK / per_sample).floor() as usize;
+    let (field, advice) = if samples > 1 && fits >= 1 {
+        ("samples", format!("split it into batches of at most {fits} samples"))
+    } else {
+        ("q", "this chain is too long for one request of this kind".to_string())
+    };
+    Err(ApiError::TooMuchWork {
+        field,
+        detail: format!(
+            "this request would need about {total:.1e} operations ({} joints, {samples} sample{}), over the limit of \
+             {MAX_WORK:.0e} per request; {advice}",
+            chain.dof(),
+            if samples == 1 { "" } else { "s" }
+        ),
+    })
 }
 
 /// Longest chain whose mass matrix a single request computes on the async runtime (a few
@@ -261,10 +297,20 @@ fn rate_and_effort_warnings(
         }
     }
     let Some(tau) = tau else { return };
-    let field = if ctx.quantity.answers_torques() {
-        "the answer's tau"
+    // Torques the request sent are named by their field; torques answered by the answer's
+    // field (tau or nle), after the sample they belong to.
+    let label = if ctx.quantity.answers_torques() {
+        let field = if ctx.quantity == Quantity::NonlinearEffects {
+            "nle"
+        } else {
+            "tau"
+        };
+        match prefix.strip_suffix('.') {
+            Some(sample) => format!("{sample}: the answer's {field}"),
+            None => format!("the answer's {field}"),
+        }
     } else {
-        "tau"
+        format!("{prefix}tau")
     };
     for (i, &t) in tau.iter().enumerate() {
         if let Some(max) = limits(i)
@@ -274,7 +320,7 @@ fn rate_and_effort_warnings(
             let unit = if ctx.chain.rotational[i] { "N·m" } else { "N" };
             push_warning(out, || {
                 format!(
-                    "{prefix}{field}[{i}] = {} {unit} is beyond joint '{}' effort limit {} {unit}",
+                    "{label}[{i}] = {} {unit} is beyond joint '{}' effort limit {} {unit}",
                     shown(t),
                     name(i),
                     shown(max)
@@ -332,13 +378,8 @@ fn evaluate(
         }
     }
     if !answer.is_finite() {
-        let field = if prefix.is_empty() {
-            "q"
-        } else {
-            prefix.trim_end_matches('.')
-        };
         return Err(ApiError::invalid(
-            field,
+            format!("{prefix}{}", overflow_culprit(ctx, &state)),
             "the values are so large that the answer overflows",
         ));
     }
@@ -361,29 +402,98 @@ fn evaluate(
     Ok(answer)
 }
 
-/// A singular `M` as the problem naming its joint.
+/// The field whose size most likely overflowed an answer: the rates and torques scale it
+/// (squared, for `qd`), prismatic positions move lever arms; gravity and the payload were
+/// bounded when read.
+fn overflow_culprit(ctx: &Context, state: &StateValues) -> &'static str {
+    let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let prismatic = state
+        .q
+        .iter()
+        .zip(&ctx.chain.rotational)
+        .filter(|(_, &r)| !r)
+        .fold(0.0f64, |m, (x, _)| m.max(x.abs()));
+    let reads = ctx.quantity.reads();
+    let candidates = [
+        ("qd", if reads[0] { largest(&state.qd).powi(2) } else { 0.0 }),
+        ("qdd", if reads[1] { largest(&state.qdd) } else { 0.0 }),
+        ("tau", if reads[2] { largest(&state.tau) } else { 0.0 }),
+        ("q", prismatic),
+    ];
+    candidates
+        .iter()
+        .fold(
+            ("q", 0.0),
+            |best, &(name, size)| if size > best.1 { (name, size) } else { best },
+        )
+        .0
+}
+
+/// A singular `M` as the problem naming its joint and the likely cause.
 fn singular(ctx: &Context, e: DynamicsError) -> ApiError {
-    let DynamicsError::SingularMassMatrix { index } = e;
+    let DynamicsError::SingularMassMatrix { index, moves_nothing } = e;
+    let cause = if !ctx.dynamics.moves_mass() {
+        SingularCause::ChainMovesNoMass
+    } else if moves_nothing {
+        SingularCause::JointMovesNoMass
+    } else {
+        SingularCause::Configuration
+    };
     ApiError::SingularMassMatrix {
         joint: ctx.robot.joints[ctx.chain.joints[index]].name.clone(),
         index,
-        chain_moves_mass: ctx.dynamics.moves_mass(),
+        cause,
     }
 }
 
-/// The payload in core units, checked: mass >= 0, inertia symmetric positive semi-definite.
+/// Largest payload mass accepted (kg), centre-of-mass distance (m) and inertia entry
+/// (kg·m²): far beyond any robot's payload, and small enough that no answer overflows.
+const MAX_PAYLOAD_MASS: f64 = 1e6;
+const MAX_PAYLOAD_DISTANCE: f64 = 1e3;
+const MAX_PAYLOAD_INERTIA: f64 = 1e9;
+/// Largest gravity accepted (m/s²).
+const MAX_GRAVITY: f64 = 1e6;
+
+/// The payload in core units, checked: mass >= 0, inertia symmetric positive semi-definite,
+/// all of it within bounds no real payload reaches.
 fn payload(dto: &PayloadDto) -> Result<Payload, ApiError> {
     if dto.mass < 0.0 {
         return Err(ApiError::invalid(
             "payload.mass",
-            format!("a mass must not be negative, got {} kg", dto.mass),
+            format!("a mass must not be negative, got {} kg", shown(dto.mass)),
         ));
     }
-    let inertia = dto
-        .inertia
-        .map_or(Matrix3::zeros(), |rows| Matrix3::from_fn(|r, c| rows[r][c]));
+    if dto.mass > MAX_PAYLOAD_MASS {
+        return Err(ApiError::invalid(
+            "payload.mass",
+            format!(
+                "{} kg is beyond any payload (at most {MAX_PAYLOAD_MASS:.0e} kg are accepted); the mass is in kg",
+                shown(dto.mass)
+            ),
+        ));
+    }
+    let distance = Vector3::from(dto.com).amax();
+    if distance > MAX_PAYLOAD_DISTANCE {
+        return Err(ApiError::invalid(
+            "payload.com",
+            format!(
+                "the centre of mass is {} m from the tip along an axis (at most {MAX_PAYLOAD_DISTANCE:.0e} m are accepted); it is in m, in the tip frame",
+                shown(distance)
+            ),
+        ));
+    }
+    let inertia = dto.inertia.map_or(Matrix3::zeros(), |i| i.0);
     let scale = inertia.abs().max();
-    if (inertia - inertia.transpose()).abs().max() > 1e-9 * scale.max(1e-12) {
+    if scale > MAX_PAYLOAD_INERTIA {
+        return Err(ApiError::invalid(
+            "payload.inertia",
+            format!(
+                "an entry of {} kg·m² is beyond any payload (at most {MAX_PAYLOAD_INERTIA:.0e})",
+                shown(scale)
+            ),
+        ));
+    }
+    if (inertia - inertia.transpose()).abs().max() > 1e-6 * scale.max(1e-12) {
         return Err(ApiError::invalid(
             "payload.inertia",
             "the inertia tensor must be symmetric (ixy in row 0 equal to ixy in row 1, and so on)",
@@ -407,7 +517,7 @@ fn payload(dto: &PayloadDto) -> Result<Payload, ApiError> {
 
 /// Warnings about the request as a whole: a chain without mass, a gravity that points up or
 /// looks like it is in the wrong unit.
-fn request_warnings(ctx: &Context, gravity: &Vector3<f64>, out: &mut Vec<String>) {
+fn request_warnings(ctx: &Context, gravity: &Vector3<f64>, payload: Option<&Payload>, out: &mut Vec<String>) {
     if ctx.chain.dof() > 0 && !ctx.dynamics.moves_mass() {
         out.push(
             "no link this chain moves has an <inertial> (and there is no payload): every torque is zero; \
@@ -423,12 +533,80 @@ fn request_warnings(ctx: &Context, gravity: &Vector3<f64>, out: &mut Vec<String>
             gravity.x, gravity.y, gravity.z
         ));
     }
-    if magnitude > 100.0 {
+    // About a thousand times the Earth's: millimetres.
+    if (5e3..2e4).contains(&magnitude) {
         out.push(format!(
-            "gravity of {magnitude:.4} m/s² is {:.0} times the Earth's: is it in mm/s²? gravity is in m/s²",
+            "gravity of {} m/s² is {:.0} times the Earth's: is it in mm/s²? gravity is in m/s²",
+            shown(magnitude),
             magnitude / 9.81
         ));
     }
+    let n = ctx.chain.dof();
+    if n == 0 {
+        out.push(format!(
+            "the chain from '{}' to '{}' has no moving joints: there is nothing to answer",
+            clip(&ctx.robot.links[ctx.chain.base].name, 80),
+            clip(&ctx.robot.links[ctx.chain.tip].name, 80)
+        ));
+    }
+    let above: Vec<&str> = ctx
+        .robot
+        .path_from_root(ctx.chain.base)
+        .into_iter()
+        .filter(|&j| ctx.robot.joints[j].kind.is_single_dof())
+        .map(|j| ctx.robot.joints[j].name.as_str())
+        .collect();
+    if !above.is_empty() {
+        out.push(format!(
+            "the base '{}' is below moving joints ({}): they are held at zero, and gravity is taken in the base's own \
+             frame; for the whole arm, leave \"base\" out",
+            clip(&ctx.robot.links[ctx.chain.base].name, 80),
+            clip(&above.join(", "), 200)
+        ));
+    }
+    if let Some(p) = payload {
+        let moved = ctx.dynamics.moving_mass();
+        if p.mass > 20.0 && p.mass > 10.0 * moved {
+            out.push(format!(
+                "a payload of {} kg is more than ten times the mass this chain moves ({} kg): is it in grams? the \
+                 mass is in kg",
+                shown(p.mass),
+                shown(moved)
+            ));
+        }
+        if p.com.norm() > 5.0 {
+            out.push(format!(
+                "the payload's centre of mass is {} m from the tip: is it in mm? it is in m, in the tip frame",
+                shown(p.com.norm())
+            ));
+        }
+        let moments = SymmetricEigen::new(p.inertia).eigenvalues;
+        let trace = moments.sum();
+        if moments.iter().any(|&m| m > 0.5 * trace * (1.0 + 1e-9)) {
+            out.push(
+                "the payload's inertia breaks the triangle inequality (a principal moment larger than the other two \
+                 together), which no rigid body has; is it about the centre of mass, in kg·m²?"
+                    .into(),
+            );
+        }
+    }
+}
+
+/// The gravity vector, bounded.
+fn gravity_of(request: Option<[f64; 3]>) -> Result<[f64; 3], ApiError> {
+    let gravity = request.unwrap_or(dynamics::STANDARD_GRAVITY);
+    // The largest component, not the norm: the norm of huge components overflows.
+    let magnitude = Vector3::from(gravity).amax();
+    if magnitude > MAX_GRAVITY {
+        return Err(ApiError::invalid(
+            "gravity",
+            format!(
+                "{} m/s² is beyond any gravity (at most {MAX_GRAVITY:.0e} m/s² are accepted); it is in m/s²",
+                shown(magnitude)
+            ),
+        ));
+    }
+    Ok(gravity)
 }
 
 /// One sample of a batch as sent.
@@ -447,13 +625,23 @@ fn read_sample(i: usize, raw: &serde_json::value::RawValue) -> Result<Sent, ApiE
 }
 
 fn read_sample_with_path(i: usize, raw: &serde_json::value::RawValue) -> Result<DynamicsSample, ApiError> {
+    // serde would read a struct from an array too, field by field, with baffling messages.
+    if !raw.get().trim_start().starts_with('{') {
+        return Err(ApiError::invalid(
+            format!("samples[{i}]"),
+            "a sample is an object, {\"q\": […], \"qd\": […], …}",
+        ));
+    }
     let mut deserializer = serde_json::Deserializer::from_str(raw.get());
     let sample: DynamicsSample = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
         let path = e.path().to_string();
         let path = if path == "." { String::new() } else { format!(".{path}") };
-        json_error(e.inner(), &format!("samples[{i}]{path}"), raw.get().as_bytes(), |_| {
-            None
-        })
+        json_error(
+            e.inner(),
+            &format!("samples[{i}]{path}"),
+            raw.get().as_bytes(),
+            DynamicsRequest::unknown_field_hint,
+        )
     })?;
     Ok(sample)
 }
@@ -464,13 +652,16 @@ async fn answer(
     request: DynamicsRequest,
     quantity: Quantity,
 ) -> Result<Json<DynamicsResponse>, ApiError> {
+    // Past the request's timeout its client has had a 503: work stops starting then, counted
+    // from the request's arrival, not from when a CPU permit freed up.
+    let deadline = std::time::Instant::now() + state.limits.request_timeout;
     let (stored, chain) = state.robot_chain(
         request.robot.as_deref(),
         request.base.as_deref(),
         request.tip.as_deref(),
     )?;
     let robot = stored.kinematics.robot().clone();
-    let gravity = request.gravity.unwrap_or(dynamics::STANDARD_GRAVITY);
+    let gravity = gravity_of(request.gravity)?;
     let payload = request.payload.as_ref().map(payload).transpose()?;
     let unit = request.angle_unit;
     let mut response = DynamicsResponse::new(&stored.id, &robot, &chain, unit, gravity);
@@ -485,9 +676,13 @@ async fn answer(
         None => {
             check_response_bytes(&state, "q", quantity.answer_bytes(n), "this answer")?;
             let mut warnings = std::mem::take(&mut response.warnings);
+            check_work(&chain, quantity, 1)?;
             let single = move || {
+                if std::time::Instant::now() > deadline {
+                    return Err(ApiError::Timeout);
+                }
                 let ctx = context(&robot, &chain, gravity, payload.as_ref(), quantity, unit);
-                request_warnings(&ctx, &Vector3::from(gravity), &mut warnings);
+                request_warnings(&ctx, &Vector3::from(gravity), payload.as_ref(), &mut warnings);
                 let mut data = Data::new(&chain);
                 evaluate(&ctx, "", sent, &mut data, &mut warnings).map(|answer| (answer, warnings))
             };
@@ -516,17 +711,15 @@ async fn answer(
                 samples.len().saturating_mul(quantity.answer_bytes(n)),
                 "this batch",
             )?;
-            let budget = state.limits.request_timeout;
+            check_work(&chain, quantity, samples.len())?;
             let warnings = std::mem::take(&mut response.warnings);
             let (results, warnings) = state
                 .run_blocking(move || {
                     let ctx = context(&robot, &chain, gravity, payload.as_ref(), quantity, unit);
                     let mut warnings = warnings;
-                    request_warnings(&ctx, &Vector3::from(gravity), &mut warnings);
-                    let deadline = std::time::Instant::now() + budget;
+                    request_warnings(&ctx, &Vector3::from(gravity), payload.as_ref(), &mut warnings);
                     let mut data = Data::new(&chain);
                     let results = per_item(&samples, |i, value| {
-                        // Past the request's timeout its client has had a 503: stop.
                         if std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }
@@ -585,7 +778,7 @@ fn context<'a>(
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A missing or unused field, wrong number of values, non-finite numbers, a negative payload mass, an invalid inertia, or an invalid chain (named by field path)",
+        (status = 422, description = "A batch that would take too long (`too_much_work`), a missing or unused field, wrong number of values, non-finite numbers, a negative payload mass, an invalid inertia, or an invalid chain (named by field path)",
             body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
     ))]
@@ -607,8 +800,9 @@ pub async fn inverse_dynamics(
         (status = 200, description = "The gravity torques (`tau`), or one result per sample", body = DynamicsResponse),
         (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A missing or unused field, wrong number of values, a negative payload mass, an invalid chain",
+        (status = 422, description = "A batch that would take too long (`too_much_work`), a missing or unused field, wrong number of values, a negative payload mass, an invalid chain",
             body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
     ))]
@@ -630,8 +824,9 @@ pub async fn gravity_torques(
         (status = 200, description = "`mass_matrix`, or one result per sample", body = DynamicsResponse),
         (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A missing or unused field, wrong number of values, an invalid chain, or an answer over the size limit",
+        (status = 422, description = "A batch that would take too long (`too_much_work`), a missing or unused field, wrong number of values, an invalid chain, or an answer over the size limit",
             body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
     ))]
@@ -652,8 +847,9 @@ pub async fn mass_matrix(
         (status = 200, description = "`nle`, or one result per sample", body = DynamicsResponse),
         (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A missing or unused field, wrong number of values, an invalid chain",
+        (status = 422, description = "A batch that would take too long (`too_much_work`), a missing or unused field, wrong number of values, an invalid chain",
             body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
     ))]
@@ -676,8 +872,9 @@ pub async fn nonlinear_effects(
         (status = 200, description = "`qdd`, or one result per sample", body = DynamicsResponse),
         (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A missing or unused field, wrong number of values, an invalid chain, or a joint that moves no mass (singular mass matrix)",
+        (status = 422, description = "A batch that would take too long (`too_much_work`), a missing or unused field, wrong number of values, an invalid chain, or a joint that moves no mass (singular mass matrix)",
             body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
     ))]
