@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DVector, IsometryMatrix3, Matrix3, Rotation3, Translatio
 use proptest::prelude::*;
 
 use super::*;
-use crate::kinematics::testing::load;
+use crate::kinematics::testing::{load, XorShift};
 use crate::kinematics::RobotKinematics;
 use crate::model::{urdf, JointKind, Robot, ScanLimits};
 
@@ -418,19 +418,8 @@ impl Lagrangian<'_> {
     }
 }
 
-/// A reproducible state, joint values within the limits.
-struct XorShift(u64);
-
 impl XorShift {
-    fn unit(&mut self) -> f64 {
-        let mut x = self.0;
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        self.0 = x;
-        (x >> 11) as f64 / (1u64 << 53) as f64
-    }
-
+    /// A reproducible state, joint values within the limits.
     fn state(&mut self, chain: &Chain) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let q = chain
             .limits

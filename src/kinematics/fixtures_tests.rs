@@ -19,20 +19,9 @@ mod dh_fixtures {
     /// Largest entry-wise difference accepted between two 4×4 poses.
     const TOLERANCE: f64 = 1e-12;
 
-    /// Deterministic xorshift64 generator of joint configurations.
-    struct XorShift(u64);
+    use crate::kinematics::testing::XorShift;
 
     impl XorShift {
-        /// Uniform in [0, 1).
-        fn unit(&mut self) -> f64 {
-            let mut x = self.0;
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            self.0 = x;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        }
-
         /// Six joint values uniform in [-π, π).
         fn q(&mut self) -> [f64; 6] {
             std::array::from_fn(|_| PI * (2.0 * self.unit() - 1.0))

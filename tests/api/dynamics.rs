@@ -60,40 +60,42 @@ async fn every_endpoint_agrees_with_pinocchio_for_uploaded_robots_too() {
         };
         let id = post(&app, "/id", with(json!({"qd": case["qd"], "qdd": case["qdd"]}))).await;
         assert_eq!(id["joints"], case["joints"], "{name}");
-        assert_close(
-            &numbers(&id["tau"]),
-            &numbers(&case["tau"]),
-            1e-9,
-            &format!("{name} /id"),
-        );
-        let g = post(&app, "/gravity", with(json!({}))).await;
-        assert_close(
-            &numbers(&g["tau"]),
-            &numbers(&case["gravity_torques"]),
-            1e-9,
-            &format!("{name} /gravity"),
-        );
-        let m = post(&app, "/mass-matrix", with(json!({}))).await;
-        assert_close(
-            &rows(&m["mass_matrix"]),
-            &rows(&case["mass_matrix"]),
-            1e-9,
-            &format!("{name} /mass-matrix"),
-        );
-        let nle = post(&app, "/nle", with(json!({"qd": case["qd"]}))).await;
-        assert_close(
-            &numbers(&nle["nle"]),
-            &numbers(&case["nle"]),
-            1e-9,
-            &format!("{name} /nle"),
-        );
-        let fd = post(&app, "/fd", with(json!({"qd": case["qd"], "tau": case["fd_tau"]}))).await;
-        assert_close(
-            &numbers(&fd["qdd"]),
-            &numbers(&case["fd_qdd"]),
-            1e-9,
-            &format!("{name} /fd"),
-        );
+        let endpoints = [
+            ("/id", id.clone(), "tau", "tau"),
+            (
+                "/gravity",
+                post(&app, "/gravity", with(json!({}))).await,
+                "tau",
+                "gravity_torques",
+            ),
+            (
+                "/mass-matrix",
+                post(&app, "/mass-matrix", with(json!({}))).await,
+                "mass_matrix",
+                "mass_matrix",
+            ),
+            (
+                "/nle",
+                post(&app, "/nle", with(json!({"qd": case["qd"]}))).await,
+                "nle",
+                "nle",
+            ),
+            (
+                "/fd",
+                post(&app, "/fd", with(json!({"qd": case["qd"], "tau": case["fd_tau"]}))).await,
+                "qdd",
+                "fd_qdd",
+            ),
+        ];
+        for (path, answer, field, reference) in endpoints {
+            let flat = |v: &Value| if field == "mass_matrix" { rows(v) } else { numbers(v) };
+            assert_close(
+                &flat(&answer[field]),
+                &flat(&case[reference]),
+                1e-9,
+                &format!("{name} {path}"),
+            );
+        }
         // And the endpoints agree with each other: fd(q, qd, id(q, qd, qdd)) = qdd.
         let back = post(&app, "/fd", with(json!({"qd": case["qd"], "tau": id["tau"]}))).await;
         assert_close(

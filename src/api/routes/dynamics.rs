@@ -752,6 +752,47 @@ fn context<'a>(
     }
 }
 
+/// The problems every dynamics endpoint may answer (for the OpenAPI document; never built).
+#[derive(utoipa::IntoResponses)]
+#[allow(dead_code)]
+enum DynamicsProblems {
+    #[response(
+        status = 400,
+        description = "Malformed JSON or an empty body",
+        content_type = "application/problem+json"
+    )]
+    Malformed(Problem),
+    #[response(
+        status = 404,
+        description = "Unknown robot or link",
+        content_type = "application/problem+json"
+    )]
+    NotFound(Problem),
+    #[response(
+        status = 413,
+        description = "Body larger than the configured limit",
+        content_type = "application/problem+json"
+    )]
+    TooLarge(Problem),
+    #[response(status = 415, description = "Not JSON", content_type = "application/problem+json")]
+    NotJson(Problem),
+    #[response(
+        status = 422,
+        description = "A field named by its path: missing or unused for this endpoint, of the wrong shape or length, \
+                       non-finite, a negative or impossible payload, gravity beyond bounds; an invalid chain; \
+                       `singular_mass_matrix` (`/fd`); `too_much_work` (the batch size that fits is named); an answer \
+                       over the size limit",
+        content_type = "application/problem+json"
+    )]
+    Invalid(Problem),
+    #[response(
+        status = 503,
+        description = "The request took longer than the configured timeout",
+        content_type = "application/problem+json"
+    )]
+    Timeout(Problem),
+}
+
 /// Inverse dynamics: the joint torques that produce the motion `(q, qd, qdd)`.
 ///
 /// Recursive Newton–Euler on the chain's links' `<inertial>` elements: `τ = M(q)·q̈ +
@@ -774,13 +815,7 @@ fn context<'a>(
         )),
     responses(
         (status = 200, description = "The torques (`tau`), or one result per sample (`results`)", body = DynamicsResponse),
-        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
-        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
-        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A batch that would take too long (`too_much_work`), a missing or unused field, wrong number of values, non-finite numbers, a negative payload mass, an invalid inertia, or an invalid chain (named by field path)",
-            body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+        DynamicsProblems,
     ))]
 pub async fn inverse_dynamics(
     State(state): State<AppState>,
@@ -798,13 +833,7 @@ pub async fn inverse_dynamics(
         example = json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6]})),
     responses(
         (status = 200, description = "The gravity torques (`tau`), or one result per sample", body = DynamicsResponse),
-        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
-        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
-        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A batch that would take too long (`too_much_work`), a missing or unused field, wrong number of values, a negative payload mass, an invalid chain",
-            body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+        DynamicsProblems,
     ))]
 pub async fn gravity_torques(
     State(state): State<AppState>,
@@ -822,13 +851,7 @@ pub async fn gravity_torques(
         example = json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6]})),
     responses(
         (status = 200, description = "`mass_matrix`, or one result per sample", body = DynamicsResponse),
-        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
-        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
-        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A batch that would take too long (`too_much_work`), a missing or unused field, wrong number of values, an invalid chain, or an answer over the size limit",
-            body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+        DynamicsProblems,
     ))]
 pub async fn mass_matrix(
     State(state): State<AppState>,
@@ -845,13 +868,7 @@ pub async fn mass_matrix(
         example = json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6], "qd": [0.5, -0.3, 0.2, 0.0, 0.1, 0.0]})),
     responses(
         (status = 200, description = "`nle`, or one result per sample", body = DynamicsResponse),
-        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
-        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
-        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A batch that would take too long (`too_much_work`), a missing or unused field, wrong number of values, an invalid chain",
-            body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+        DynamicsProblems,
     ))]
 pub async fn nonlinear_effects(
     State(state): State<AppState>,
@@ -870,13 +887,7 @@ pub async fn nonlinear_effects(
             "tau": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]})),
     responses(
         (status = 200, description = "`qdd`, or one result per sample", body = DynamicsResponse),
-        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
-        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
-        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
-        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A batch that would take too long (`too_much_work`), a missing or unused field, wrong number of values, an invalid chain, or a joint that moves no mass (singular mass matrix)",
-            body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+        DynamicsProblems,
     ))]
 pub async fn forward_dynamics(
     State(state): State<AppState>,
