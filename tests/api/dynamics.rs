@@ -25,6 +25,11 @@ fn assert_close(got: &[f64], want: &[f64], tolerance: f64, what: &str) {
     }
 }
 
+/// The 422 problem `path` answers to `body`, with its code checked.
+async fn refused(app: &TestApp, path: &str, body: Value, code: &str) -> Value {
+    expect_problem(app.post_json(path, &body).await, 422, code).await
+}
+
 async fn post(app: &TestApp, path: &str, body: Value) -> Value {
     let response = app.post_json(path, &body).await;
     let status = response.status();
@@ -280,10 +285,10 @@ async fn bad_input_is_a_422_naming_the_field() {
         }
     }
     // The unknown field says what it is called here.
-    let problem = expect_problem(
-        app.post_json("/id", &json!({"q": q, "qdot": zeros, "qdd": zeros}))
-            .await,
-        422,
+    let problem = refused(
+        &app,
+        "/id",
+        json!({"q": q, "qdot": zeros, "qdd": zeros}),
         "invalid_request",
     )
     .await;
@@ -299,10 +304,10 @@ async fn bad_input_is_a_422_naming_the_field() {
         .unwrap();
     expect_problem(response, 422, "non_finite").await;
     // Huge finite values overflow: a 422, never a 500 or a non-finite number.
-    let problem = expect_problem(
-        app.post_json("/id", &json!({"q": q, "qd": [1e200, 0, 0, 0, 0, 0], "qdd": zeros}))
-            .await,
-        422,
+    let problem = refused(
+        &app,
+        "/id",
+        json!({"q": q, "qd": [1e200, 0, 0, 0, 0, 0], "qdd": zeros}),
         "invalid_request",
     )
     .await;
@@ -325,13 +330,10 @@ async fn a_massless_chain_is_a_warning_and_its_forward_dynamics_a_422_naming_the
         answer["warnings"][0].as_str().unwrap().contains("<inertial>"),
         "{answer}"
     );
-    let problem = expect_problem(
-        app.post_json(
-            "/fd",
-            &json!({"robot": id, "q": [0.1, 0.2], "qd": [0, 0], "tau": [1, 1]}),
-        )
-        .await,
-        422,
+    let problem = refused(
+        &app,
+        "/fd",
+        json!({"robot": id, "q": [0.1, 0.2], "qd": [0, 0], "tau": [1, 1]}),
         "singular_mass_matrix",
     )
     .await;
@@ -343,13 +345,10 @@ async fn a_massless_chain_is_a_warning_and_its_forward_dynamics_a_422_naming_the
     );
     let created: Value = app.post_urdf(half).await.json().await.unwrap();
     let id = created["id"].as_str().unwrap();
-    let problem = expect_problem(
-        app.post_json(
-            "/fd",
-            &json!({"robot": id, "q": [0.1, 0.2], "qd": [0, 0], "tau": [1, 1]}),
-        )
-        .await,
-        422,
+    let problem = refused(
+        &app,
+        "/fd",
+        json!({"robot": id, "q": [0.1, 0.2], "qd": [0, 0], "tau": [1, 1]}),
         "singular_mass_matrix",
     )
     .await;
@@ -409,12 +408,7 @@ async fn requests_beyond_the_work_limit_are_refused_before_any_work_with_the_bat
     let sample = json!({"q": zeros, "qd": zeros, "tau": zeros});
     let samples: Vec<Value> = (0..10).map(|_| sample.clone()).collect();
     let started = std::time::Instant::now();
-    let problem = expect_problem(
-        app.post_json("/fd", &json!({"robot": id, "samples": samples})).await,
-        422,
-        "too_much_work",
-    )
-    .await;
+    let problem = refused(&app, "/fd", json!({"robot": id, "samples": samples}), "too_much_work").await;
     assert!(started.elapsed() < std::time::Duration::from_secs(5));
     let detail = problem["detail"].as_str().unwrap();
     assert!(detail.contains("batches of at most 5 samples"), "{detail}");
@@ -465,13 +459,10 @@ async fn messages_name_the_field_at_fault_and_unit_mistakes_are_hinted() {
         );
         assert!(!problem.to_string().contains("inf"), "{problem}");
     }
-    let flat = expect_problem(
-        app.post_json(
-            "/gravity",
-            &json!({"q": q, "payload": {"mass": 1, "com": [0, 0, 0], "inertia": [0.1, 0.1, 0.1, 0, 0, 0]}}),
-        )
-        .await,
-        422,
+    let flat = refused(
+        &app,
+        "/gravity",
+        json!({"q": q, "payload": {"mass": 1, "com": [0, 0, 0], "inertia": [0.1, 0.1, 0.1, 0, 0, 0]}}),
         "invalid_request",
     )
     .await;
@@ -533,13 +524,10 @@ async fn a_singular_configuration_is_told_apart_from_a_joint_without_mass() {
       <joint name="j2" type="continuous"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/></joint>
     </robot>"#;
     let created: Value = app.post_urdf(coaxial).await.json().await.unwrap();
-    let problem = expect_problem(
-        app.post_json(
-            "/fd",
-            &json!({"robot": created["id"], "q": [0.1, 0.2], "qd": [0, 0], "tau": [1, 1]}),
-        )
-        .await,
-        422,
+    let problem = refused(
+        &app,
+        "/fd",
+        json!({"robot": created["id"], "q": [0.1, 0.2], "qd": [0, 0], "tau": [1, 1]}),
         "singular_mass_matrix",
     )
     .await;
