@@ -4,7 +4,7 @@ use utoipa::OpenApi;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::routes::{dynamics, fk, health, ik, jacobian, robots};
+use super::routes::{dynamics, fk, grade, health, ik, jacobian, robots};
 use super::AppState;
 
 #[derive(OpenApi)]
@@ -20,6 +20,7 @@ use super::AppState;
     tags(
         (name = "robots", description = "Upload and inspect URDF robots"),
         (name = "kinematics", description = "Forward and inverse kinematics, Jacobians"),
+        (name = "grading", description = "Verdicts on students' FK, IK and dynamics answers"),
         (name = "dynamics", description = "Inverse and forward dynamics, gravity torques, the mass matrix, from the URDF's inertials"),
         (name = "service", description = "Health"),
     )
@@ -40,6 +41,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(dynamics::mass_matrix))
         .routes(routes!(dynamics::nonlinear_effects))
         .routes(routes!(dynamics::forward_dynamics))
+        .routes(routes!(grade::grade))
         .routes(routes!(health::get_health))
 }
 

@@ -96,6 +96,11 @@ fn closed_form(chain: &PreparedChain, target: &IsometryMatrix3<f64>, seed: Optio
         .unwrap_or_default()
 }
 
+/// A valid row this close to a reference solution (rad or m, every joint) covers it without
+/// further question; farther ones (at and near singular poses) are settled by a seeded
+/// re-solve.
+const SAME_BRANCH: f64 = 0.05;
+
 /// The reference solution a valid `row` covers.
 fn cover(chain: &PreparedChain, target: &IsometryMatrix3<f64>, reference: &[Reference], row: &[f64]) -> Option<usize> {
     let nearest = |set: &[Reference]| {
@@ -103,13 +108,17 @@ fn cover(chain: &PreparedChain, target: &IsometryMatrix3<f64>, reference: &[Refe
             .enumerate()
             .map(|(i, r)| (i, joint_distance(chain, &r.q, row)))
             .min_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(i, _)| i)
     };
+    if let Some((i, distance)) = nearest(reference) {
+        if distance <= SAME_BRANCH {
+            return Some(i);
+        }
+    }
     let seeded = closed_form(chain, target, Some(row));
-    let closest = &seeded[nearest(&seeded)?];
+    let closest = &seeded[nearest(&seeded)?.0];
     match closest.branch {
         Some(branch) => reference.iter().position(|r| r.branch == Some(branch)),
-        None => nearest(reference),
+        None => nearest(reference).map(|(i, _)| i),
     }
 }
 

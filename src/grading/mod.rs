@@ -48,7 +48,10 @@ pub struct VectorVerdict {
 /// Compares `submitted` with `expected` entry by entry (same lengths, checked by the caller).
 pub fn grade_vector(expected: &[f64], submitted: &[f64], tolerance: f64) -> VectorVerdict {
     let errors: Vec<f64> = expected.iter().zip(submitted).map(|(e, s)| (s - e).abs()).collect();
-    let wrong: Vec<usize> = (0..errors.len()).filter(|&i| !(errors[i] <= tolerance)).collect();
+    // NaN is never within the tolerance.
+    let wrong: Vec<usize> = (0..errors.len())
+        .filter(|&i| errors[i].is_nan() || errors[i] > tolerance)
+        .collect();
     VectorVerdict {
         pass: wrong.is_empty(),
         max_error: errors.iter().copied().fold(0.0, f64::max),

@@ -4,6 +4,7 @@
 mod dynamics;
 mod errors;
 mod fk;
+mod grade;
 mod guidance;
 mod helpers;
 mod hostile;

@@ -8,6 +8,7 @@
 pub mod batch;
 pub mod dynamics;
 pub mod fk;
+pub mod grade;
 pub mod ik;
 pub mod input;
 pub mod jacobian;

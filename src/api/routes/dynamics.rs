@@ -456,7 +456,7 @@ const MAX_GRAVITY: f64 = 1e6;
 
 /// The payload in core units, checked: mass >= 0, inertia symmetric positive semi-definite,
 /// all of it within bounds no real payload reaches.
-fn payload(dto: &PayloadDto) -> Result<Payload, ApiError> {
+pub(crate) fn payload(dto: &PayloadDto) -> Result<Payload, ApiError> {
     if dto.mass < 0.0 {
         return Err(ApiError::invalid(
             "payload.mass",
@@ -593,7 +593,7 @@ fn request_warnings(ctx: &Context, gravity: &Vector3<f64>, payload: Option<&Payl
 }
 
 /// The gravity vector, bounded.
-fn gravity_of(request: Option<[f64; 3]>) -> Result<[f64; 3], ApiError> {
+pub(crate) fn gravity_of(request: Option<[f64; 3]>) -> Result<[f64; 3], ApiError> {
     let gravity = request.unwrap_or(dynamics::STANDARD_GRAVITY);
     // The largest component, not the norm: the norm of huge components overflows.
     let magnitude = Vector3::from(gravity).amax();

@@ -2,6 +2,7 @@
 
 pub mod dynamics;
 pub mod fk;
+pub mod grade;
 pub mod health;
 pub mod ik;
 pub mod jacobian;

@@ -1,0 +1,230 @@
+//! `POST /grade`: a student's answer (or a batch of them) against the service's own.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::batch::ItemError;
+use super::dynamics::PayloadDto;
+use super::ik::BranchDto;
+use super::input::{JointValues, Target};
+use super::AngleUnit;
+
+/// What is graded.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, ToSchema, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum GradeKind {
+    /// `submitted` is the 4×4 tip pose at `q`.
+    Fk,
+    /// `submitted` is every IK solution for `target`, one row each.
+    Ik,
+    /// `submitted` is the joint torques for `q`, `qd`, `qdd` (inverse dynamics).
+    Id,
+    /// `submitted` is the gravity torques at `q`.
+    Gravity,
+    /// `submitted` is the n×n mass matrix at `q`, as rows.
+    MassMatrix,
+}
+
+/// Tolerances; each defaults to 1e-3 (hand-computed work at 4 decimals).
+#[derive(Debug, Clone, Copy, Default, Deserialize, Serialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ToleranceDto {
+    /// Position error (m), for `fk` and `ik`.
+    pub position_m: Option<f64>,
+    /// Rotation error (rad), for `fk` and `ik`.
+    pub rotation_rad: Option<f64>,
+    /// Error per entry (N·m, N, or kg·m² for the mass matrix), for `id`, `gravity`,
+    /// `mass_matrix`.
+    pub torque: Option<f64>,
+}
+
+/// One submission: the question (`q`, `qd`, `qdd` or `target`) and the answer (`submitted`).
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Submission {
+    /// The grader's name for it (a student id), echoed in the verdict.
+    pub id: Option<String>,
+    /// Joint values (for `fk`, `id`, `gravity`, `mass_matrix`), in `angle_unit`.
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub q: Option<JointValues>,
+    /// Joint velocities (for `id`).
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub qd: Option<JointValues>,
+    /// Joint accelerations (for `id`).
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub qdd: Option<JointValues>,
+    /// The IK target (for `ik`), in any of `POST /ik`'s forms with a full orientation.
+    pub target: Option<Target>,
+    /// The answer: a 4×4 matrix as rows (`fk`), rows of joint values in `angle_unit` (`ik`),
+    /// a vector (`id`, `gravity`) or an n×n matrix as rows (`mass_matrix`).
+    #[schema(value_type = Object)]
+    pub submitted: serde_json::Value,
+}
+
+/// `POST /grade`: one submission (its fields at the top level) or `submissions`.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"kind": "fk", "q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6],
+    "submitted": [[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0, 0, 0, 1]]}))]
+pub struct GradeRequest {
+    pub kind: GradeKind,
+    /// Robot id; default `cobot`.
+    pub robot: Option<String>,
+    /// Base link; default the root link.
+    pub base: Option<String>,
+    /// Tip link; default the robot's default tip.
+    pub tip: Option<String>,
+    /// `rad` (default) or `deg`, for `q`, `qd`, `qdd`, a target's `rpy` and IK rows.
+    #[serde(default)]
+    pub angle_unit: AngleUnit,
+    pub tolerance: Option<ToleranceDto>,
+    /// For `ik`: whether every reference solution must be submitted to pass (default true;
+    /// with false, missing ones only lower the score).
+    pub require_all: Option<bool>,
+    /// For `id` and `gravity`: gravity in the base frame, default `[0, 0, -9.81]`.
+    pub gravity: Option<[f64; 3]>,
+    /// For `id`, `gravity`, `mass_matrix`: a payload on the tip.
+    pub payload: Option<PayloadDto>,
+    /// The grader's name for a single submission.
+    pub id: Option<String>,
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub q: Option<JointValues>,
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub qd: Option<JointValues>,
+    #[schema(value_type = Option<Vec<f64>>)]
+    pub qdd: Option<JointValues>,
+    pub target: Option<Target>,
+    #[schema(value_type = Option<Object>)]
+    pub submitted: Option<serde_json::Value>,
+    /// A batch: one verdict per submission, in order, each with its own errors.
+    #[schema(value_type = Option<Vec<Submission>>)]
+    pub submissions: Option<Vec<Box<serde_json::value::RawValue>>>,
+}
+
+/// One submitted IK row's verdict.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct RowVerdictDto {
+    /// Its forward kinematics reproduces the target within the tolerance.
+    pub valid: bool,
+    pub position_error_m: f64,
+    pub rotation_error_rad: f64,
+    /// Joints outside the URDF's limits even with 2π turns, by name.
+    pub outside_limits: Vec<String>,
+    /// The reference solution this row covers (an index into `reference`), or null.
+    pub matched: Option<usize>,
+    /// An earlier row covering the same reference solution.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub duplicate_of: Option<usize>,
+}
+
+/// A reference IK solution.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct ReferenceDto {
+    /// In `angle_unit`.
+    pub q: Vec<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub branch: Option<BranchDto>,
+}
+
+/// A verdict; the fields present depend on the kind.
+#[derive(Debug, Clone, Default, Serialize, ToSchema)]
+pub struct Verdict {
+    /// The submission's id, when it has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub id: Option<String>,
+    pub pass: bool,
+    /// `fk`: distance between the positions (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub position_error_m: Option<f64>,
+    /// `fk`: angle between the orientations (rad).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rotation_error_rad: Option<f64>,
+    /// `fk`: largest entry error.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_element_error: Option<f64>,
+    /// `fk`: whether the submitted matrix is a rigid transform.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rigid: Option<bool>,
+    /// `fk`, `id`, `gravity`, `mass_matrix`: the expected answer.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub expected: Option<serde_json::Value>,
+    /// `id`, `gravity`, `mass_matrix`: `|submitted − expected|` per entry (rows for the
+    /// mass matrix, flattened).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub errors: Option<Vec<f64>>,
+    /// `id`, `gravity`, `mass_matrix`: the largest of `errors`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_error: Option<f64>,
+    /// `id`, `gravity`: joints beyond the tolerance, by name; `mass_matrix`: entries as
+    /// `"row,column"`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wrong: Option<Vec<String>>,
+    /// `ik`: per submitted row.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rows: Option<Vec<RowVerdictDto>>,
+    /// `ik`: the reference solutions (every branch of the closed form, limits ignored).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<Vec<ReferenceDto>>,
+    /// `ik`: reference solutions no valid row covers (indices into `reference`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub missing: Option<Vec<usize>>,
+    /// `ik`: rows repeating a solution an earlier row covers.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub duplicates: Option<Vec<usize>>,
+    /// `ik`: reference solutions covered / reference count; valid rows / rows without a
+    /// complete reference.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub score: Option<f64>,
+    /// `ik`: whether a closed form gives the complete solution set (else validity alone
+    /// decides).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub complete_reference: Option<bool>,
+    /// What is wrong, in plain words (`fk`: rigidity defects and the slip that explains the
+    /// answer; `ik`: how the verdict was reached).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub findings: Vec<String>,
+}
+
+/// One item of `results`: a verdict, or the submission's own problem.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[serde(untagged)]
+pub enum GradeItem {
+    Verdict(Verdict),
+    Error {
+        #[serde(skip_serializing_if = "Option::is_none")]
+        id: Option<String>,
+        #[serde(flatten)]
+        error: ItemError,
+    },
+}
+
+/// The tolerances used, in full.
+#[derive(Debug, Clone, Copy, Serialize, ToSchema)]
+pub struct ToleranceUsed {
+    pub position_m: f64,
+    pub rotation_rad: f64,
+    pub torque: f64,
+}
+
+/// `POST /grade` answer: what was graded against (to reproduce it), and the verdict (for
+/// one submission) or `results` (for `submissions`).
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct GradeResponse {
+    pub kind: GradeKind,
+    pub robot: String,
+    pub base: String,
+    pub tip: String,
+    pub joints: Vec<String>,
+    pub angle_unit: AngleUnit,
+    pub tolerance: ToleranceUsed,
+    /// The closed-form family the IK reference comes from, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub family: Option<&'static str>,
+    /// The service's version: the same version grades the same way.
+    pub service_version: &'static str,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub verdict: Option<Verdict>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub results: Option<Vec<GradeItem>>,
+}

@@ -1,0 +1,509 @@
+//! `POST /grade`: verdicts on students' FK, IK and dynamics answers.
+
+use axum::extract::State;
+use axum::Json;
+use nalgebra::{Matrix4, Vector3};
+use serde_json::Value;
+
+use crate::api::batch::{check_batch_len, check_response_bytes};
+use crate::api::dto::batch::ItemError;
+use crate::api::dto::chain_names;
+use crate::api::dto::grade::{
+    GradeItem, GradeKind, GradeRequest, GradeResponse, ReferenceDto, RowVerdictDto, Submission, ToleranceUsed, Verdict,
+};
+use crate::api::dto::ik::BranchDto;
+use crate::api::dto::input::JointValues;
+use crate::api::dto::AngleUnit;
+use crate::api::error::{ApiError, Problem};
+use crate::api::extract::{json_error, ApiJson, RequestHints};
+use crate::api::AppState;
+use crate::dynamics::{self, Data, Dynamics, JointState, Payload};
+use crate::grading::{self, Tolerance};
+use crate::kinematics::ik::numeric::Orientation;
+use crate::kinematics::PreparedChain;
+use crate::model::Robot;
+
+impl RequestHints for GradeRequest {
+    fn unknown_field_hint(field: &str) -> Option<&'static str> {
+        match field {
+            "answer" | "answers" | "solution" | "solutions" | "pose" => Some("the answer graded is \"submitted\""),
+            "targets" | "qs" | "batch" => Some("a batch is \"submissions\": [{\"id\", …, \"submitted\"}, …]"),
+            _ => None,
+        }
+    }
+}
+
+/// Bytes of one verdict in JSON, roughly (an IK verdict with 8 rows and 8 references).
+const VERDICT_JSON_BYTES: usize = 4096;
+
+/// What a request asks, before it is bound to its chain.
+#[derive(Debug, Clone, Copy)]
+struct Settings {
+    kind: GradeKind,
+    unit: AngleUnit,
+    tolerance: Tolerance,
+    require_all: bool,
+    gravity: [f64; 3],
+}
+
+impl Settings {
+    fn context<'a>(self, robot: &'a Robot, chain: &'a PreparedChain, payload: Option<&Payload>) -> Context<'a> {
+        Context {
+            robot,
+            chain,
+            kind: self.kind,
+            unit: self.unit,
+            tolerance: self.tolerance,
+            require_all: self.require_all,
+            dynamics: Dynamics::new(chain, Vector3::from(self.gravity), payload),
+        }
+    }
+}
+
+/// What every submission of a request is graded in.
+struct Context<'a> {
+    robot: &'a Robot,
+    chain: &'a PreparedChain,
+    kind: GradeKind,
+    unit: AngleUnit,
+    tolerance: Tolerance,
+    require_all: bool,
+    dynamics: Dynamics<'a>,
+}
+
+impl Context<'_> {
+    fn joint_name(&self, i: usize) -> String {
+        self.robot.joints[self.chain.joints[i]].name.clone()
+    }
+
+    /// Joint values of a question, in radians, checked.
+    fn joint_values(&self, field: String, values: Option<JointValues>) -> Result<Vec<f64>, ApiError> {
+        let JointValues(mut q) = values.ok_or_else(|| {
+            ApiError::invalid(
+                &field,
+                format!("missing: grading \"{}\" needs it", kind_name(self.kind)),
+            )
+        })?;
+        if !field.ends_with("tau") {
+            self.unit.q_to_rad(self.chain, &mut q);
+        }
+        self.chain
+            .check_q(&q)
+            .map_err(|e| ApiError::joint_values(field, self.robot, self.chain, e))?;
+        Ok(q)
+    }
+}
+
+fn kind_name(kind: GradeKind) -> &'static str {
+    match kind {
+        GradeKind::Fk => "fk",
+        GradeKind::Ik => "ik",
+        GradeKind::Id => "id",
+        GradeKind::Gravity => "gravity",
+        GradeKind::MassMatrix => "mass_matrix",
+    }
+}
+
+/// `submitted` as `T`, or a 422 saying what shape it must have.
+fn shaped<T: serde::de::DeserializeOwned>(field: &str, value: &Value, shape: &str) -> Result<T, ApiError> {
+    serde_json::from_value(value.clone())
+        .map_err(|_| ApiError::invalid(field, format!("expected {shape}, got {}", describe(value))))
+}
+
+fn describe(value: &Value) -> String {
+    match value {
+        Value::Array(items) => format!("an array of {}", items.len()),
+        Value::Object(_) => "an object".into(),
+        Value::Null => "null".into(),
+        Value::Bool(_) => "a boolean".into(),
+        Value::Number(_) => "a number".into(),
+        Value::String(_) => "a string".into(),
+    }
+}
+
+/// Refuses fields the kind does not read.
+fn unused(prefix: &str, kind: GradeKind, fields: &[(&str, bool)]) -> Result<(), ApiError> {
+    match fields.iter().find(|(_, given)| *given) {
+        Some((name, _)) => Err(ApiError::invalid(
+            format!("{prefix}{name}"),
+            format!("grading \"{}\" does not read {name}", kind_name(kind)),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// A vector answer's verdict: errors per entry, the wrong ones named.
+fn vector_verdict(expected: &[f64], submitted: &[f64], tolerance: f64, name: impl Fn(usize) -> String) -> Verdict {
+    let v = grading::grade_vector(expected, submitted, tolerance);
+    Verdict {
+        pass: v.pass,
+        max_error: Some(v.max_error),
+        wrong: Some(v.wrong.iter().map(|&i| name(i)).collect()),
+        errors: Some(v.errors),
+        ..Verdict::default()
+    }
+}
+
+/// Grades one submission; `prefix` is `""` or `submissions[i].`.
+fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Result<Verdict, ApiError> {
+    let field = |name: &str| format!("{prefix}{name}");
+    let n = ctx.chain.dof();
+    let mut verdict = match ctx.kind {
+        GradeKind::Fk => {
+            unused(
+                prefix,
+                ctx.kind,
+                &[
+                    ("qd", s.qd.is_some()),
+                    ("qdd", s.qdd.is_some()),
+                    ("target", s.target.is_some()),
+                ],
+            )?;
+            let q = ctx.joint_values(field("q"), s.q)?;
+            let rows: [[f64; 4]; 4] = shaped(&field("submitted"), &s.submitted, "a 4×4 matrix as 4 rows of 4 numbers")?;
+            let m = Matrix4::from_fn(|r, c| rows[r][c]);
+            let v = grading::fk::grade(ctx.chain, &q, &m, &ctx.tolerance);
+            Verdict {
+                pass: v.pass,
+                position_error_m: Some(v.position_error_m),
+                rotation_error_rad: Some(v.rotation_error_rad),
+                max_element_error: Some(v.max_element_error),
+                rigid: Some(v.rigid),
+                expected: Some(Value::from(
+                    (0..4)
+                        .map(|r| (0..4).map(|c| v.expected[(r, c)]).collect::<Vec<f64>>())
+                        .collect::<Vec<_>>(),
+                )),
+                findings: v.findings,
+                ..Verdict::default()
+            }
+        }
+        GradeKind::Ik => {
+            unused(
+                prefix,
+                ctx.kind,
+                &[("q", s.q.is_some()), ("qd", s.qd.is_some()), ("qdd", s.qdd.is_some())],
+            )?;
+            let target = s
+                .target
+                .ok_or_else(|| ApiError::invalid(field("target"), "missing: grading \"ik\" needs the target"))?;
+            if !matches!(target.orientation(), Ok(Orientation::Full)) {
+                return Err(ApiError::invalid(
+                    field("target"),
+                    "grading needs a full target (a 4×4, or a position with a quaternion or rpy)",
+                ));
+            }
+            let pose = target
+                .to_isometry(ctx.unit)
+                .map_err(|e| ApiError::in_field(field("target"), e))?;
+            let mut rows: Vec<Vec<f64>> = match &s.submitted {
+                // One row of numbers is one solution.
+                Value::Array(items) if items.iter().all(Value::is_number) && !items.is_empty() => {
+                    vec![shaped(&field("submitted"), &s.submitted, "rows of joint values")?]
+                }
+                other => shaped(
+                    &field("submitted"),
+                    other,
+                    "an array of rows of joint values, [[q1, q2, …], …]",
+                )?,
+            };
+            for (i, row) in rows.iter_mut().enumerate() {
+                ctx.unit.q_to_rad(ctx.chain, row);
+                ctx.chain
+                    .check_q(row)
+                    .map_err(|e| ApiError::joint_values(format!("{prefix}submitted[{i}]"), ctx.robot, ctx.chain, e))?;
+            }
+            let v = grading::ik::grade(ctx.chain, &pose, &rows, &ctx.tolerance, ctx.require_all);
+            let to_unit = |q: &[f64]| {
+                let mut q = q.to_vec();
+                ctx.unit.q_from_rad(ctx.chain, &mut q);
+                q
+            };
+            Verdict {
+                pass: v.pass,
+                rows: Some(
+                    v.rows
+                        .iter()
+                        .map(|r| RowVerdictDto {
+                            valid: r.valid,
+                            position_error_m: r.position_error_m,
+                            rotation_error_rad: r.rotation_error_rad,
+                            outside_limits: r.outside_limits.iter().map(|&i| ctx.joint_name(i)).collect(),
+                            matched: r.matched,
+                            duplicate_of: r.duplicate_of,
+                        })
+                        .collect(),
+                ),
+                reference: Some(
+                    v.reference
+                        .iter()
+                        .map(|r| ReferenceDto {
+                            q: to_unit(&r.q),
+                            branch: r.branch.map(BranchDto),
+                        })
+                        .collect(),
+                ),
+                missing: Some(v.missing),
+                duplicates: Some(v.duplicates),
+                score: Some(v.score),
+                complete_reference: Some(v.complete_reference),
+                findings: v.notes,
+                ..Verdict::default()
+            }
+        }
+        GradeKind::Id | GradeKind::Gravity => {
+            let id = ctx.kind == GradeKind::Id;
+            unused(prefix, ctx.kind, &[("target", s.target.is_some())])?;
+            if !id {
+                unused(prefix, ctx.kind, &[("qd", s.qd.is_some()), ("qdd", s.qdd.is_some())])?;
+            }
+            let q = ctx.joint_values(field("q"), s.q)?;
+            let mut expected = vec![0.0; n];
+            if id {
+                let qd = ctx.joint_values(field("qd"), s.qd)?;
+                let qdd = ctx.joint_values(field("qdd"), s.qdd)?;
+                let state = JointState {
+                    q: &q,
+                    qd: Some(&qd),
+                    qdd: Some(&qdd),
+                };
+                dynamics::rnea(&ctx.dynamics, data, state, &mut expected);
+            } else {
+                dynamics::gravity_torques(&ctx.dynamics, data, &q, &mut expected);
+            }
+            let submitted: Vec<f64> = shaped(&field("submitted"), &s.submitted, "an array of joint torques")?;
+            ctx.chain
+                .check_q(&submitted)
+                .map_err(|e| ApiError::joint_values(field("submitted"), ctx.robot, ctx.chain, e))?;
+            let mut v = vector_verdict(&expected, &submitted, ctx.tolerance.torque, |i| ctx.joint_name(i));
+            v.expected = Some(Value::from(expected));
+            v
+        }
+        GradeKind::MassMatrix => {
+            unused(
+                prefix,
+                ctx.kind,
+                &[
+                    ("qd", s.qd.is_some()),
+                    ("qdd", s.qdd.is_some()),
+                    ("target", s.target.is_some()),
+                ],
+            )?;
+            let q = ctx.joint_values(field("q"), s.q)?;
+            dynamics::crba(&ctx.dynamics, data, &q);
+            let rows: Vec<Vec<f64>> = shaped(&field("submitted"), &s.submitted, "an n×n matrix as rows")?;
+            if rows.len() != n || rows.iter().any(|r| r.len() != n) {
+                return Err(ApiError::invalid(
+                    field("submitted"),
+                    format!("expected a {n}×{n} matrix as {n} rows of {n} numbers"),
+                ));
+            }
+            let expected: Vec<f64> = (0..n * n).map(|k| data.mass_matrix[(k / n, k % n)]).collect();
+            let flat: Vec<f64> = rows.into_iter().flatten().collect();
+            let mut v = vector_verdict(&expected, &flat, ctx.tolerance.torque, |k| {
+                format!("{},{}", k / n, k % n)
+            });
+            v.expected = Some(Value::from(
+                (0..n)
+                    .map(|r| expected[r * n..(r + 1) * n].to_vec())
+                    .collect::<Vec<_>>(),
+            ));
+            v
+        }
+    };
+    verdict.id = s.id;
+    Ok(verdict)
+}
+
+/// The id of a submission that could not be read, when it has one.
+fn submission_id(raw: &serde_json::value::RawValue) -> Option<String> {
+    let value: Value = serde_json::from_str(raw.get()).ok()?;
+    value.get("id").and_then(Value::as_str).map(str::to_string)
+}
+
+/// One submission of a batch as sent.
+fn read_submission(i: usize, raw: &serde_json::value::RawValue) -> Result<Submission, ApiError> {
+    if !raw.get().trim_start().starts_with('{') {
+        return Err(ApiError::invalid(
+            format!("submissions[{i}]"),
+            "a submission is an object, {\"id\", …, \"submitted\"}",
+        ));
+    }
+    let mut deserializer = serde_json::Deserializer::from_str(raw.get());
+    serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
+        let path = e.path().to_string();
+        let path = if path == "." { String::new() } else { format!(".{path}") };
+        json_error(
+            e.inner(),
+            &format!("submissions[{i}]{path}"),
+            raw.get().as_bytes(),
+            GradeRequest::unknown_field_hint,
+        )
+    })
+}
+
+/// Grades a submission, or every one of `submissions`, against the service's own answer.
+///
+/// - `fk`: `q` and a 4×4 `submitted`. Position and rotation errors, the largest entry error;
+///   a matrix that is not a rigid transform says how far off it is, and a wrong answer
+///   explained by a transposed matrix or rotation, the inverse transform, or angles in the
+///   wrong unit has that slip named in `findings`.
+/// - `ik`: `target` and `submitted` rows. Each row is judged by its own forward kinematics
+///   (so any free angle at a singular pose passes), then matched to a reference solution by
+///   branch, modulo 2π, in any order: `rows`, `missing`, `duplicates`, `score`, `pass`. Without
+///   a closed form (a redundant arm), validity alone decides.
+/// - `id`, `gravity`, `mass_matrix`: the joint state and `submitted`; errors per entry.
+///
+/// Tolerances default to 1e-3 (m, rad, N·m). Every answer states the robot, chain,
+/// tolerance and service version, so a grade can be reproduced.
+#[utoipa::path(post, path = "/grade", operation_id = "grade", tag = "grading",
+    request_body(content = GradeRequest, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The verdict (one submission) or `results` (a batch)", body = GradeResponse),
+        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "A field named by its path: missing, unused by the kind, of the wrong shape or length, non-finite",
+            body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn grade(
+    State(state): State<AppState>,
+    ApiJson(request): ApiJson<GradeRequest>,
+) -> Result<Json<GradeResponse>, ApiError> {
+    let deadline = std::time::Instant::now() + state.limits.request_timeout;
+    let (stored, chain) = state.robot_chain(
+        request.robot.as_deref(),
+        request.base.as_deref(),
+        request.tip.as_deref(),
+    )?;
+    let robot = stored.kinematics.robot().clone();
+    let t = request.tolerance.unwrap_or_default();
+    let defaults = Tolerance::default();
+    let tolerance = Tolerance {
+        position_m: t.position_m.unwrap_or(defaults.position_m),
+        rotation_rad: t.rotation_rad.unwrap_or(defaults.rotation_rad),
+        torque: t.torque.unwrap_or(defaults.torque),
+    };
+    for (name, value) in [
+        ("tolerance.position_m", tolerance.position_m),
+        ("tolerance.rotation_rad", tolerance.rotation_rad),
+        ("tolerance.torque", tolerance.torque),
+    ] {
+        if value.is_nan() || value <= 0.0 {
+            return Err(ApiError::invalid(
+                name,
+                format!("a tolerance must be positive, got {value}"),
+            ));
+        }
+    }
+    let payload = match &request.payload {
+        Some(p) => Some(crate::api::routes::dynamics::payload(p)?),
+        None => None,
+    };
+    let gravity = crate::api::routes::dynamics::gravity_of(request.gravity)?;
+    let (base, tip, joints) = chain_names(&robot, &chain);
+    let mut response = GradeResponse {
+        kind: request.kind,
+        robot: stored.id.clone(),
+        base,
+        tip,
+        joints,
+        angle_unit: request.angle_unit,
+        tolerance: ToleranceUsed {
+            position_m: tolerance.position_m,
+            rotation_rad: tolerance.rotation_rad,
+            torque: tolerance.torque,
+        },
+        family: (request.kind == GradeKind::Ik).then(|| chain.ik().family()).flatten(),
+        service_version: env!("CARGO_PKG_VERSION"),
+        verdict: None,
+        results: None,
+    };
+    let settings = Settings {
+        kind: request.kind,
+        unit: request.angle_unit,
+        tolerance,
+        require_all: request.require_all.unwrap_or(true),
+        gravity,
+    };
+    match request.submissions {
+        None => {
+            let submitted = request.submitted.ok_or_else(|| {
+                ApiError::invalid(
+                    "submitted",
+                    "missing: the answer to grade (or \"submissions\", a list of them)",
+                )
+            })?;
+            let submission = Submission {
+                id: request.id,
+                q: request.q,
+                qd: request.qd,
+                qdd: request.qdd,
+                target: request.target,
+                submitted,
+            };
+            let ctx = settings.context(&robot, &chain, payload.as_ref());
+            let mut data = Data::new(&chain);
+            response.verdict = Some(grade_one(&ctx, "", submission, &mut data)?);
+        }
+        Some(submissions) => {
+            let given = [
+                ("id", request.id.is_some()),
+                ("q", request.q.is_some()),
+                ("qd", request.qd.is_some()),
+                ("qdd", request.qdd.is_some()),
+                ("target", request.target.is_some()),
+                ("submitted", request.submitted.is_some()),
+            ];
+            if let Some((name, _)) = given.iter().find(|(_, g)| *g) {
+                return Err(ApiError::invalid(
+                    *name,
+                    "give either one submission (its fields at the top level) or \"submissions\", not both",
+                ));
+            }
+            check_batch_len(&state, "submissions", submissions.len())?;
+            check_response_bytes(
+                &state,
+                "submissions",
+                submissions.len().saturating_mul(VERDICT_JSON_BYTES),
+                "this batch",
+            )?;
+            let results = state
+                .run_blocking(move || {
+                    let ctx = settings.context(&robot, &chain, payload.as_ref());
+                    let mut data = Data::new(&chain);
+                    submissions
+                        .iter()
+                        .enumerate()
+                        .map(|(index, raw)| {
+                            let failed = |id: Option<String>, e: ApiError| GradeItem::Error {
+                                id,
+                                error: ItemError {
+                                    index,
+                                    error: e.problem(),
+                                },
+                            };
+                            if std::time::Instant::now() > deadline {
+                                return failed(None, ApiError::Timeout);
+                            }
+                            match read_submission(index, raw) {
+                                Ok(s) => {
+                                    let id = s.id.clone();
+                                    match grade_one(&ctx, &format!("submissions[{index}]."), s, &mut data) {
+                                        Ok(v) => GradeItem::Verdict(v),
+                                        Err(e) => failed(id, e),
+                                    }
+                                }
+                                Err(e) => failed(submission_id(raw), e),
+                            }
+                        })
+                        .collect::<Vec<_>>()
+                })
+                .await?;
+            response.results = Some(results);
+        }
+    }
+    Ok(Json(response))
+}

@@ -1,0 +1,286 @@
+//! `POST /grade` as a grader calls it: each verdict case, batches with ids, bad input.
+
+use std::f64::consts::TAU;
+
+use serde_json::{json, Value};
+
+use crate::helpers::{expect_problem, fixture, spawn_app, TestApp};
+
+const COURSE_Q: [f64; 6] = [0.5, 1.0, -0.8, 0.2, -0.4, 0.6];
+
+async fn post(app: &TestApp, path: &str, body: Value) -> Value {
+    let response = app.post_json(path, &body).await;
+    let status = response.status();
+    let answer: Value = response.json().await.unwrap();
+    assert_eq!(status, 200, "{path}: {answer}");
+    answer
+}
+
+fn rounded(v: &Value, decimals: i32) -> Value {
+    let scale = 10f64.powi(decimals);
+    match v {
+        Value::Array(items) => Value::Array(items.iter().map(|x| rounded(x, decimals)).collect()),
+        Value::Number(n) => json!((n.as_f64().unwrap() * scale).round() / scale),
+        other => other.clone(),
+    }
+}
+
+#[tokio::test]
+async fn fk_answers_pass_at_four_decimals_and_slips_are_named() {
+    let (app, _dir) = spawn_app().await;
+    let fk = post(&app, "/fk", json!({"q": COURSE_Q})).await;
+    let pose = rounded(&fk["pose"], 4);
+    let verdict = post(&app, "/grade", json!({"kind": "fk", "q": COURSE_Q, "submitted": pose})).await;
+    assert_eq!(verdict["pass"], true, "{verdict}");
+    assert_eq!(verdict["robot"], "cobot");
+    assert_eq!(verdict["tolerance"]["position_m"], 1e-3);
+    assert!(verdict["service_version"].is_string());
+    // Transposed.
+    let rows: Vec<Vec<f64>> = serde_json::from_value(pose.clone()).unwrap();
+    let transposed: Vec<Vec<f64>> = (0..4).map(|c| (0..4).map(|r| rows[r][c]).collect()).collect();
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "fk", "q": COURSE_Q, "submitted": transposed}),
+    )
+    .await;
+    assert_eq!(verdict["pass"], false);
+    assert!(verdict["findings"].to_string().contains("transposed"), "{verdict}");
+    // Degrees: the pose of q read as degrees.
+    let degrees: Vec<f64> = COURSE_Q.iter().map(|v| v.to_radians()).collect();
+    let slip = post(&app, "/fk", json!({"q": degrees})).await;
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "fk", "q": COURSE_Q, "submitted": rounded(&slip["pose"], 4)}),
+    )
+    .await;
+    assert!(verdict["findings"].to_string().contains("read as degrees"), "{verdict}");
+    // Not a rigid transform.
+    let mut sheared = rows.clone();
+    sheared[0][1] += 0.02;
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "fk", "q": COURSE_Q, "submitted": sheared}),
+    )
+    .await;
+    assert_eq!(verdict["rigid"], false);
+    assert!(
+        verdict["findings"].to_string().contains("RᵀR differs from I"),
+        "{verdict}"
+    );
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn ik_answers_are_judged_by_their_own_forward_kinematics_and_matched_by_branch() {
+    let (app, _dir) = spawn_app().await;
+    let fk = post(&app, "/fk", json!({"q": COURSE_Q})).await;
+    let target = fk["pose"].clone();
+    let ik = post(&app, "/ik", json!({"target": target})).await;
+    let solutions: Vec<Vec<f64>> = serde_json::from_value(ik["solutions"].clone()).unwrap();
+    assert_eq!(solutions.len(), 8);
+    // Another order, in [0, 2π), 4 decimals: passes.
+    let shifted: Vec<Vec<f64>> = solutions
+        .iter()
+        .rev()
+        .map(|q| q.iter().map(|v| (v.rem_euclid(TAU) * 1e4).round() / 1e4).collect())
+        .collect();
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "ik", "target": target, "submitted": shifted}),
+    )
+    .await;
+    assert_eq!(verdict["pass"], true, "{verdict}");
+    assert_eq!(verdict["score"], 1.0);
+    assert_eq!(verdict["family"], "three_parallel_two_intersecting");
+    // A wrong row fails and is the one named.
+    let mut wrong = shifted.clone();
+    wrong[5][2] += 0.1;
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "ik", "target": target, "submitted": wrong}),
+    )
+    .await;
+    assert_eq!(verdict["pass"], false);
+    let invalid: Vec<usize> = (0..8).filter(|&i| verdict["rows"][i]["valid"] == false).collect();
+    assert_eq!(invalid, vec![5]);
+    // Two missing: score 0.75, a fail unless not all are required.
+    let six = &solutions[..6];
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "ik", "target": target, "submitted": six}),
+    )
+    .await;
+    assert_eq!(
+        (verdict["pass"].clone(), verdict["score"].clone()),
+        (json!(false), json!(0.75))
+    );
+    assert_eq!(verdict["missing"].as_array().unwrap().len(), 2);
+    let lenient = post(
+        &app,
+        "/grade",
+        json!({"kind": "ik", "target": target, "submitted": six, "require_all": false}),
+    )
+    .await;
+    assert_eq!(lenient["pass"], true);
+    // A wrist singularity: another free q6 passes.
+    let singular_q = [0.5, 1.0, -0.8, 0.2, 0.0, 0.6];
+    let singular = post(&app, "/fk", json!({"q": singular_q})).await;
+    let mut seed = singular_q;
+    seed[5] += 0.9;
+    let other = post(&app, "/ik", json!({"target": singular["pose"], "seed": seed})).await;
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "ik", "target": singular["pose"], "submitted": other["solutions"]}),
+    )
+    .await;
+    assert_eq!(verdict["pass"], true, "{verdict}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_redundant_arm_and_the_dynamics_kinds_are_graded() {
+    let (app, _dir) = spawn_app().await;
+    let panda: Value = app.post_urdf(fixture("panda.urdf")).await.json().await.unwrap();
+    let id = panda["id"].as_str().unwrap();
+    let q = [0.1, -0.3, 0.2, -1.8, 0.1, 1.6, 0.4];
+    let chain = json!({"robot": id, "base": "panda_link0", "tip": "panda_link8"});
+    let mut fk_body = chain.clone();
+    fk_body["q"] = json!(q);
+    let fk = post(&app, "/fk", fk_body).await;
+    let mut body = chain.clone();
+    body["kind"] = json!("ik");
+    body["target"] = fk["pose"].clone();
+    body["submitted"] = json!([q]);
+    let verdict = post(&app, "/grade", body).await;
+    assert_eq!(verdict["pass"], true, "{verdict}");
+    assert_eq!(verdict["complete_reference"], false);
+    assert!(verdict["findings"].to_string().contains("validity alone"));
+    // Inverse dynamics, gravity and the mass matrix of the cobot against the service's own.
+    let (qd, qdd) = ([0.1, 0.0, 0.2, 0.0, 0.0, 0.3], [0.5, -0.2, 0.0, 0.1, 0.0, 0.0]);
+    let tau = post(&app, "/id", json!({"q": COURSE_Q, "qd": qd, "qdd": qdd})).await;
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "id", "q": COURSE_Q, "qd": qd, "qdd": qdd, "submitted": rounded(&tau["tau"], 4)}),
+    )
+    .await;
+    assert_eq!(verdict["pass"], true, "{verdict}");
+    let mut off: Vec<f64> = serde_json::from_value(tau["tau"].clone()).unwrap();
+    off[1] += 0.5;
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "id", "q": COURSE_Q, "qd": qd, "qdd": qdd, "submitted": off}),
+    )
+    .await;
+    assert_eq!(verdict["pass"], false);
+    assert_eq!(verdict["wrong"], json!(["joint_1"]));
+    let g = post(&app, "/gravity", json!({"q": COURSE_Q})).await;
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "gravity", "q": COURSE_Q, "submitted": g["tau"]}),
+    )
+    .await;
+    assert_eq!(verdict["pass"], true);
+    let m = post(&app, "/mass-matrix", json!({"q": COURSE_Q})).await;
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "mass_matrix", "q": COURSE_Q, "submitted": rounded(&m["mass_matrix"], 4)}),
+    )
+    .await;
+    assert_eq!(verdict["pass"], true, "{verdict}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_batch_echoes_ids_and_fails_bad_submissions_alone() {
+    let (app, _dir) = spawn_app().await;
+    let fk = post(&app, "/fk", json!({"q": COURSE_Q})).await;
+    let good = rounded(&fk["pose"], 4);
+    let answer = post(
+        &app,
+        "/grade",
+        json!({"kind": "fk", "submissions": [
+            {"id": "student-1", "q": COURSE_Q, "submitted": good},
+            {"id": "student-2", "q": [0.5, 1.0], "submitted": good},
+            {"id": "student-3", "q": COURSE_Q, "submitted": [[1, 0], [0, 1]]},
+            {"id": "student-4", "q": COURSE_Q, "submitted": good, "qd": [0]},
+            7
+        ]}),
+    )
+    .await;
+    let results = answer["results"].as_array().unwrap();
+    assert_eq!(results.len(), 5);
+    assert_eq!(results[0]["id"], "student-1");
+    assert_eq!(results[0]["pass"], true);
+    assert_eq!(results[1]["id"], "student-2");
+    assert_eq!(results[1]["error"]["errors"][0]["name"], "submissions[1].q");
+    assert_eq!(results[2]["error"]["errors"][0]["name"], "submissions[2].submitted");
+    assert!(results[2]["error"]["detail"].as_str().unwrap().contains("4×4"));
+    assert_eq!(results[3]["error"]["errors"][0]["name"], "submissions[3].qd");
+    assert_eq!(results[4]["index"], 4);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn bad_grade_requests_are_422_naming_the_field() {
+    let (app, _dir) = spawn_app().await;
+    let cases = [
+        (json!({"kind": "fk", "q": COURSE_Q}), "submitted", "invalid_request"),
+        (
+            json!({"kind": "fk", "submitted": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}),
+            "q",
+            "invalid_request",
+        ),
+        (
+            json!({"kind": "ik", "submitted": [COURSE_Q]}),
+            "target",
+            "invalid_request",
+        ),
+        (
+            json!({"kind": "ik", "target": {"position": [0.5, 0, 0.5]}, "submitted": [COURSE_Q]}),
+            "target",
+            "invalid_request",
+        ),
+        (
+            json!({"kind": "ik", "target": {"position": [0.5, 0, 0.5], "rpy": [0, 0, 0]}, "submitted": [[0, 0]]}),
+            "submitted[0]",
+            "dimension_mismatch",
+        ),
+        (
+            json!({"kind": "gravity", "q": COURSE_Q, "submitted": [1, 2]}),
+            "submitted",
+            "dimension_mismatch",
+        ),
+        (
+            json!({"kind": "fk", "q": COURSE_Q, "submitted": [], "tolerance": {"position_m": -1}}),
+            "tolerance.position_m",
+            "invalid_request",
+        ),
+        (
+            json!({"kind": "dance", "q": COURSE_Q, "submitted": []}),
+            "kind",
+            "invalid_request",
+        ),
+        (
+            json!({"kind": "fk", "q": COURSE_Q, "answer": []}),
+            "answer",
+            "invalid_request",
+        ),
+    ];
+    for (body, field, code) in cases {
+        let problem = expect_problem(app.post_json("/grade", &body).await, 422, code).await;
+        let name = problem["errors"][0]["name"].as_str().unwrap_or("");
+        assert!(name.starts_with(field), "{body}: {name} in {problem}");
+    }
+    app.stop().await;
+}
