@@ -171,8 +171,15 @@ pub fn grade(
     let (score, pass) = if complete_reference {
         let covered = reference.len() - missing.len();
         if reference.is_empty() {
-            notes.push("the target is out of reach: the right answer is no solution at all".to_string());
-            (if submitted.is_empty() { 1.0 } else { 0.0 }, submitted.is_empty())
+            // Rows that reach the target within the tolerance are right even where the exact
+            // target is just out of reach (a rounded target at the edge of the workspace).
+            let pass = submitted.is_empty() || all_valid;
+            notes.push(if submitted.is_empty() || !all_valid {
+                "the target is out of reach: the right answer is no solution at all".to_string()
+            } else {
+                "the target is just out of reach, but every row reaches it within the tolerance".to_string()
+            });
+            (if pass { 1.0 } else { 0.0 }, pass)
         } else {
             let score = covered as f64 / reference.len() as f64;
             let pass = all_valid && !submitted.is_empty() && (!require_all || missing.is_empty());

@@ -81,6 +81,10 @@ pub struct GradeRequest {
     /// For `ik`: whether every reference solution must be submitted to pass (default true;
     /// with false, missing ones only lower the score).
     pub require_all: Option<bool>,
+    /// For `ik`: also answer the reference solutions themselves (`reference`); default false
+    /// (verdicts name the branches).
+    #[serde(default)]
+    pub with_reference: bool,
     /// For `id` and `gravity`: gravity in the base frame, default `[0, 0, -9.81]`.
     pub gravity: Option<[f64; 3]>,
     /// For `id`, `gravity`, `mass_matrix`: a payload on the tip.
@@ -110,11 +114,24 @@ pub struct RowVerdictDto {
     pub rotation_error_rad: f64,
     /// Joints outside the URDF's limits even with 2π turns, by name.
     pub outside_limits: Vec<String>,
-    /// The reference solution this row covers (an index into `reference`), or null.
+    /// The reference solution this row covers (an index into the reference set, which
+    /// `"with_reference": true` answers), or null.
     pub matched: Option<usize>,
+    /// The branch of the reference solution it covers.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub branch: Option<BranchDto>,
     /// An earlier row covering the same reference solution.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub duplicate_of: Option<usize>,
+}
+
+/// A reference solution no valid row covers.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct MissingDto {
+    /// Its index in the reference set.
+    pub index: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub branch: Option<BranchDto>,
 }
 
 /// A reference IK solution.
@@ -166,9 +183,9 @@ pub struct Verdict {
     /// `ik`: the reference solutions (every branch of the closed form, limits ignored).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference: Option<Vec<ReferenceDto>>,
-    /// `ik`: reference solutions no valid row covers (indices into `reference`).
+    /// `ik`: reference solutions no valid row covers, by index and branch.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub missing: Option<Vec<usize>>,
+    pub missing: Option<Vec<MissingDto>>,
     /// `ik`: rows repeating a solution an earlier row covers.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub duplicates: Option<Vec<usize>>,

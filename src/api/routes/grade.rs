@@ -9,7 +9,8 @@ use crate::api::batch::{check_batch_len, check_response_bytes};
 use crate::api::dto::batch::ItemError;
 use crate::api::dto::chain_names;
 use crate::api::dto::grade::{
-    GradeItem, GradeKind, GradeRequest, GradeResponse, ReferenceDto, RowVerdictDto, Submission, ToleranceUsed, Verdict,
+    GradeItem, GradeKind, GradeRequest, GradeResponse, MissingDto, ReferenceDto, RowVerdictDto, Submission,
+    ToleranceUsed, Verdict,
 };
 use crate::api::dto::ik::BranchDto;
 use crate::api::dto::input::JointValues;
@@ -43,6 +44,7 @@ struct Settings {
     unit: AngleUnit,
     tolerance: Tolerance,
     require_all: bool,
+    with_reference: bool,
     gravity: [f64; 3],
 }
 
@@ -55,6 +57,7 @@ impl Settings {
             unit: self.unit,
             tolerance: self.tolerance,
             require_all: self.require_all,
+            with_reference: self.with_reference,
             dynamics: Dynamics::new(chain, Vector3::from(self.gravity), payload),
         }
     }
@@ -68,6 +71,7 @@ struct Context<'a> {
     unit: AngleUnit,
     tolerance: Tolerance,
     require_all: bool,
+    with_reference: bool,
     dynamics: Dynamics<'a>,
 }
 
@@ -230,20 +234,29 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Res
                             rotation_error_rad: r.rotation_error_rad,
                             outside_limits: r.outside_limits.iter().map(|&i| ctx.joint_name(i)).collect(),
                             matched: r.matched,
+                            branch: r.matched.and_then(|m| v.reference[m].branch).map(BranchDto),
                             duplicate_of: r.duplicate_of,
                         })
                         .collect(),
                 ),
-                reference: Some(
+                reference: ctx.with_reference.then(|| {
                     v.reference
                         .iter()
                         .map(|r| ReferenceDto {
                             q: to_unit(&r.q),
                             branch: r.branch.map(BranchDto),
                         })
+                        .collect()
+                }),
+                missing: Some(
+                    v.missing
+                        .iter()
+                        .map(|&index| MissingDto {
+                            index,
+                            branch: v.reference[index].branch.map(BranchDto),
+                        })
                         .collect(),
                 ),
-                missing: Some(v.missing),
                 duplicates: Some(v.duplicates),
                 score: Some(v.score),
                 complete_reference: Some(v.complete_reference),
@@ -426,6 +439,7 @@ pub async fn grade(
         unit: request.angle_unit,
         tolerance,
         require_all: request.require_all.unwrap_or(true),
+        with_reference: request.with_reference,
         gravity,
     };
     match request.submissions {
