@@ -8,6 +8,7 @@ pub mod batch;
 pub mod dto;
 pub mod error;
 pub mod extract;
+pub mod grade_formats;
 pub mod openapi;
 pub mod routes;
 

@@ -284,3 +284,86 @@ async fn bad_grade_requests_are_422_naming_the_field() {
     }
     app.stop().await;
 }
+
+#[tokio::test]
+async fn verdicts_come_as_gradescope_junit_and_csv_with_hostile_ids_escaped() {
+    let (app, _dir) = spawn_app().await;
+    let fk = post(&app, "/fk", json!({"q": COURSE_Q})).await;
+    let good = rounded(&fk["pose"], 4);
+    let hostile = "=HYPERLINK(\"x\")<script>&'";
+    let body = |format: &str| {
+        json!({"kind": "fk", "format": format, "submissions": [
+            {"id": "student-1", "q": COURSE_Q, "submitted": good},
+            {"id": hostile, "q": COURSE_Q, "submitted": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]},
+            {"id": "student-3", "q": [1], "submitted": good}
+        ]})
+    };
+    // Gradescope: tests[] with its documented fields.
+    let response = app.post_json("/grade", &body("gradescope")).await;
+    assert_eq!(response.status(), 200);
+    let results: Value = response.json().await.unwrap();
+    let tests = results["tests"].as_array().unwrap();
+    assert_eq!(tests.len(), 3);
+    for t in tests {
+        for field in ["name", "score", "max_score", "output", "visibility"] {
+            assert!(!t[field].is_null(), "{field} in {t}");
+        }
+    }
+    assert_eq!(tests[0]["score"], 1.0);
+    assert_eq!(tests[1]["score"], 0.0);
+    assert_eq!(results["score"], 1.0);
+    // JUnit: well-formed XML, one test case per submission, a failure and an error.
+    let response = app.post_json("/grade", &body("junit")).await;
+    assert!(response.headers()["content-type"]
+        .to_str()
+        .unwrap()
+        .starts_with("application/xml"));
+    let xml = response.text().await.unwrap();
+    let mut reader = quick_xml::Reader::from_str(&xml);
+    let (mut cases, mut failures, mut errors, mut names) = (0, 0, 0, Vec::new());
+    loop {
+        match reader.read_event().expect("well-formed XML") {
+            quick_xml::events::Event::Start(e) | quick_xml::events::Event::Empty(e) => match e.name().into_inner() {
+                "testcase" => {
+                    cases += 1;
+                    let name = e.try_get_attribute("name").unwrap().unwrap();
+                    names.push(
+                        name.normalized_value(quick_xml::XmlVersion::Explicit1_0)
+                            .unwrap()
+                            .to_string(),
+                    );
+                }
+                "failure" => failures += 1,
+                "error" => errors += 1,
+                _ => {}
+            },
+            quick_xml::events::Event::Eof => break,
+            _ => {}
+        }
+    }
+    assert_eq!((cases, failures, errors), (3, 1, 1), "{xml}");
+    assert_eq!(names[1], hostile, "the id survives escaping intact");
+    // CSV: a header and a line per submission; the formula-like id is text.
+    let response = app
+        .client
+        .post(app.url("/grade"))
+        .header("content-type", "application/json")
+        .header("accept", "text/csv")
+        .body(body("x").to_string().replace("\"format\":\"x\",", ""))
+        .send()
+        .await
+        .unwrap();
+    assert!(response.headers()["content-type"]
+        .to_str()
+        .unwrap()
+        .starts_with("text/csv"));
+    let csv = response.text().await.unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "id,kind,pass,score,detail");
+    assert_eq!(lines.len(), 4, "{csv}");
+    assert!(lines[2].starts_with("\"'=HYPERLINK(\"\"x\"\")"), "{}", lines[2]);
+    // An unknown format names the field.
+    let problem = expect_problem(app.post_json("/grade", &body("pdf")).await, 422, "invalid_request").await;
+    assert_eq!(problem["errors"][0]["name"], "format");
+    app.stop().await;
+}

@@ -100,6 +100,9 @@ pub struct GradeRequest {
     pub target: Option<Target>,
     #[schema(value_type = Option<Object>)]
     pub submitted: Option<serde_json::Value>,
+    /// `json` (default), `gradescope` (Gradescope's `results.json`), `junit` (JUnit XML) or
+    /// `csv`; without it, an `Accept` of `text/csv` or `application/xml` chooses.
+    pub format: Option<String>,
     /// A batch: one verdict per submission, in order, each with its own errors.
     #[schema(value_type = Option<Vec<Submission>>)]
     pub submissions: Option<Vec<Box<serde_json::value::RawValue>>>,

@@ -1,6 +1,8 @@
 //! `POST /grade`: verdicts on students' FK, IK and dynamics answers.
 
 use axum::extract::State;
+use axum::http::{header, HeaderMap};
+use axum::response::{IntoResponse, Response};
 use axum::Json;
 use nalgebra::{Matrix4, Vector3};
 use serde_json::Value;
@@ -17,6 +19,7 @@ use crate::api::dto::input::JointValues;
 use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{json_error, ApiJson, RequestHints};
+use crate::api::grade_formats::{render, GradeFormat};
 use crate::api::AppState;
 use crate::dynamics::{self, Data, Dynamics, JointState, Payload};
 use crate::grading::{self, Tolerance};
@@ -372,7 +375,12 @@ fn read_submission(i: usize, raw: &serde_json::value::RawValue) -> Result<Submis
 #[utoipa::path(post, path = "/grade", operation_id = "grade", tag = "grading",
     request_body(content = GradeRequest, content_type = "application/json"),
     responses(
-        (status = 200, description = "The verdict (one submission) or `results` (a batch)", body = GradeResponse),
+        (status = 200, description = "The verdict (one submission) or `results` (a batch); with `format`, Gradescope's `results.json`, JUnit XML or CSV",
+            content(
+                (GradeResponse = "application/json"),
+                (String = "application/xml"),
+                (String = "text/csv"),
+            )),
         (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
@@ -383,9 +391,12 @@ fn read_submission(i: usize, raw: &serde_json::value::RawValue) -> Result<Submis
     ))]
 pub async fn grade(
     State(state): State<AppState>,
+    headers: HeaderMap,
     ApiJson(request): ApiJson<GradeRequest>,
-) -> Result<Json<GradeResponse>, ApiError> {
+) -> Result<Response, ApiError> {
     let deadline = std::time::Instant::now() + state.limits.request_timeout;
+    let accept = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok());
+    let format = GradeFormat::choose(request.format.as_deref(), accept).map_err(|e| ApiError::invalid("format", e))?;
     let (stored, chain) = state.robot_chain(
         request.robot.as_deref(),
         request.base.as_deref(),
@@ -519,5 +530,8 @@ pub async fn grade(
             response.results = Some(results);
         }
     }
-    Ok(Json(response))
+    Ok(match format {
+        GradeFormat::Json => Json(response).into_response(),
+        other => ([(header::CONTENT_TYPE, other.content_type())], render(&response, other)).into_response(),
+    })
 }
