@@ -11,12 +11,13 @@
 //!   kinematics, inverse kinematics by geometric subproblems. Pure math on nalgebra types.
 //! - [`dynamics`]: inverse and forward dynamics, gravity torques and the mass matrix of a
 //!   chain (RNEA, CRBA), from the inertias its joints carry. Pure math on nalgebra types.
+//! - [`grading`]: verdicts on students' FK, IK and dynamics answers against the cores'.
 //! - [`store`]: robots on disk (atomic writes, reload at start) and in memory.
 //! - [`api`]: HTTP handlers, wire types, RFC 9457 errors and the OpenAPI document.
 //! - [`web`]: the dashboard's static files, embedded in the binary.
 //! - [`app`]: configuration, the router with its layers, and `serve`.
 //!
-//! Dependencies point inward: `app → api, web → store → dynamics → kinematics → model`.
+//! Dependencies point inward: `app → api, web → store, grading → dynamics → kinematics → model`.
 
 pub mod api;
 pub mod app;

@@ -253,6 +253,31 @@ fn csv(response: &GradeResponse) -> String {
     out
 }
 
+/// A plain-text table, one line per submission (for the command line).
+pub fn table(response: &GradeResponse) -> String {
+    let lines = lines(response);
+    let width = lines.iter().map(|l| l.name.chars().count()).max().unwrap_or(2).max(2);
+    let mut out = format!(
+        "{} {} on {} ({} → {}), tolerance {} m, {} rad, {}; urdfkin {}\n",
+        lines.len(),
+        kind_name(response.kind),
+        response.robot,
+        response.base,
+        response.tip,
+        response.tolerance.position_m,
+        response.tolerance.rotation_rad,
+        response.tolerance.torque,
+        response.service_version
+    );
+    for l in &lines {
+        let name: String = l.name.chars().filter(|c| !c.is_control()).collect();
+        out.push_str(&format!("{name:<width$}  {:5.3}  {}\n", l.score, l.output));
+    }
+    let passed = lines.iter().filter(|l| l.pass).count();
+    out.push_str(&format!("{passed} of {} pass\n", lines.len()));
+    out
+}
+
 /// The answer rendered in `format` (not [`GradeFormat::Json`], which is the response itself).
 pub fn render(response: &GradeResponse, format: GradeFormat) -> String {
     match format {

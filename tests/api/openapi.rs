@@ -2,7 +2,7 @@ use serde_json::Value;
 
 use crate::helpers::spawn_app;
 
-const REGENERATE: &str = "cargo run --quiet -- --print-openapi > openapi/openapi.json";
+const REGENERATE: &str = "cargo run --quiet -- openapi > openapi/openapi.json";
 
 #[tokio::test]
 async fn committed_openapi_matches_the_generated_one() {

@@ -403,6 +403,38 @@ pub async fn grade(
         request.tip.as_deref(),
     )?;
     let robot = stored.kinematics.robot().clone();
+    let id = stored.id.clone();
+    let response = match &request.submissions {
+        None => grade_request(&robot, &chain, &id, request, None)?,
+        Some(submissions) => {
+            check_batch_len(&state, "submissions", submissions.len())?;
+            check_response_bytes(
+                &state,
+                "submissions",
+                submissions.len().saturating_mul(VERDICT_JSON_BYTES),
+                "this batch",
+            )?;
+            state
+                .run_blocking(move || grade_request(&robot, &chain, &id, request, Some(deadline)))
+                .await??
+        }
+    };
+    Ok(match format {
+        GradeFormat::Json => Json(response).into_response(),
+        other => ([(header::CONTENT_TYPE, other.content_type())], render(&response, other)).into_response(),
+    })
+}
+
+/// Grades a request's submission or submissions on `chain` of `robot` (stored as `id`): the
+/// endpoint's work, and the command line's. Past `deadline`, a batch starts no further
+/// submissions.
+pub fn grade_request(
+    robot: &Robot,
+    chain: &PreparedChain,
+    id: &str,
+    request: GradeRequest,
+    deadline: Option<std::time::Instant>,
+) -> Result<GradeResponse, ApiError> {
     let t = request.tolerance.unwrap_or_default();
     let defaults = Tolerance::default();
     let tolerance = Tolerance {
@@ -427,10 +459,10 @@ pub async fn grade(
         None => None,
     };
     let gravity = crate::api::routes::dynamics::gravity_of(request.gravity)?;
-    let (base, tip, joints) = chain_names(&robot, &chain);
+    let (base, tip, joints) = chain_names(robot, chain);
     let mut response = GradeResponse {
         kind: request.kind,
-        robot: stored.id.clone(),
+        robot: id.to_string(),
         base,
         tip,
         joints,
@@ -453,6 +485,8 @@ pub async fn grade(
         with_reference: request.with_reference,
         gravity,
     };
+    let ctx = settings.context(robot, chain, payload.as_ref());
+    let mut data = Data::new(chain);
     match request.submissions {
         None => {
             let submitted = request.submitted.ok_or_else(|| {
@@ -469,8 +503,6 @@ pub async fn grade(
                 target: request.target,
                 submitted,
             };
-            let ctx = settings.context(&robot, &chain, payload.as_ref());
-            let mut data = Data::new(&chain);
             response.verdict = Some(grade_one(&ctx, "", submission, &mut data)?);
         }
         Some(submissions) => {
@@ -488,50 +520,34 @@ pub async fn grade(
                     "give either one submission (its fields at the top level) or \"submissions\", not both",
                 ));
             }
-            check_batch_len(&state, "submissions", submissions.len())?;
-            check_response_bytes(
-                &state,
-                "submissions",
-                submissions.len().saturating_mul(VERDICT_JSON_BYTES),
-                "this batch",
-            )?;
-            let results = state
-                .run_blocking(move || {
-                    let ctx = settings.context(&robot, &chain, payload.as_ref());
-                    let mut data = Data::new(&chain);
-                    submissions
-                        .iter()
-                        .enumerate()
-                        .map(|(index, raw)| {
-                            let failed = |id: Option<String>, e: ApiError| GradeItem::Error {
-                                id,
-                                error: ItemError {
-                                    index,
-                                    error: e.problem(),
-                                },
-                            };
-                            if std::time::Instant::now() > deadline {
-                                return failed(None, ApiError::Timeout);
+            let results = submissions
+                .iter()
+                .enumerate()
+                .map(|(index, raw)| {
+                    let failed = |id: Option<String>, e: ApiError| GradeItem::Error {
+                        id,
+                        error: ItemError {
+                            index,
+                            error: e.problem(),
+                        },
+                    };
+                    if deadline.is_some_and(|d| std::time::Instant::now() > d) {
+                        return failed(None, ApiError::Timeout);
+                    }
+                    match read_submission(index, raw) {
+                        Ok(s) => {
+                            let id = s.id.clone();
+                            match grade_one(&ctx, &format!("submissions[{index}]."), s, &mut data) {
+                                Ok(v) => GradeItem::Verdict(v),
+                                Err(e) => failed(id, e),
                             }
-                            match read_submission(index, raw) {
-                                Ok(s) => {
-                                    let id = s.id.clone();
-                                    match grade_one(&ctx, &format!("submissions[{index}]."), s, &mut data) {
-                                        Ok(v) => GradeItem::Verdict(v),
-                                        Err(e) => failed(id, e),
-                                    }
-                                }
-                                Err(e) => failed(submission_id(raw), e),
-                            }
-                        })
-                        .collect::<Vec<_>>()
+                        }
+                        Err(e) => failed(submission_id(raw), e),
+                    }
                 })
-                .await?;
+                .collect();
             response.results = Some(results);
         }
     }
-    Ok(match format {
-        GradeFormat::Json => Json(response).into_response(),
-        other => ([(header::CONTENT_TYPE, other.content_type())], render(&response, other)).into_response(),
-    })
+    Ok(response)
 }
