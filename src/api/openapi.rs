@@ -42,6 +42,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(dynamics::nonlinear_effects))
         .routes(routes!(dynamics::forward_dynamics))
         .routes(routes!(grade::grade))
+        .routes(routes!(grade::exercises))
         .routes(routes!(health::get_health))
 }
 

@@ -5,6 +5,7 @@
 //! Pure logic on the kinematics and dynamics cores; the API layer reads submissions and
 //! shapes verdicts.
 
+pub mod exercises;
 pub mod fk;
 pub mod ik;
 #[cfg(test)]

@@ -208,3 +208,56 @@ fn vectors_are_compared_entry_by_entry() {
     assert!(grade_vector(&[PI], &[PI + 5e-4], 1e-3).pass);
     assert!(!grade_vector(&[0.0], &[f64::NAN], 1e-3).pass);
 }
+
+#[test]
+fn exercise_sets_are_reproducible_and_pinned() {
+    use super::exercises::{generate, Category};
+    let kin = cobot();
+    let chain = kin.default_chain().unwrap();
+    let all = [
+        Category::Generic,
+        Category::NearSingular,
+        Category::Singular,
+        Category::Unreachable,
+        Category::Boundary,
+    ];
+    let a = generate(chain, "ik", 42, 10, &all);
+    assert_eq!(a, generate(chain, "ik", 42, 10, &all));
+    assert_ne!(a[0].q, generate(chain, "ik", 43, 1, &all)[0].q);
+    assert_ne!(
+        a[0].q,
+        generate(chain, "fk", 42, 1, &all)[0].q,
+        "kinds have their own streams"
+    );
+    assert_eq!(a[0].id, "ik-42-0000");
+    assert_eq!(a[2].q[4], 0.0);
+    assert_eq!(a[1].q[4].abs(), 1e-3);
+    let limits: Vec<(f64, f64)> = chain.limits.iter().map(|l| l.unwrap()).collect();
+    assert!(a[4].q.iter().zip(&limits).any(|(v, (lo, hi))| v == lo || v == hi));
+    // The unreachable target has no solution; the others have the question's q among theirs.
+    let none = chain
+        .solve_ik(
+            a[3].target.as_ref().unwrap(),
+            None,
+            crate::kinematics::ik::LimitsMode::Flag,
+            &Default::default(),
+        )
+        .unwrap();
+    assert!(none.solutions.is_empty());
+    // Golden: the first generic FK question of seed 42, bit for bit (a change here changes
+    // every published exercise set).
+    let fk = generate(chain, "fk", 42, 1, &[Category::Generic]);
+    let bits: Vec<u64> = fk[0].q.iter().map(|v| v.to_bits()).collect();
+    assert_eq!(bits, GOLDEN_FK_42, "{:?}", fk[0].q);
+}
+/// `generate(cobot, "fk", 42, 1, generic)[0].q` as bits: [-0.9479713763621511,
+/// 4.715935784723387, 0.35218441633253583, -2.316672669507707, -1.5034755565694873,
+/// 0.6839169823613256].
+const GOLDEN_FK_42: [u64; 6] = [
+    13830085823474737184,
+    4616995690088083762,
+    4600016010342549536,
+    13835771138740360377,
+    13832821907983749712,
+    4604335396079106056,
+];

@@ -367,3 +367,78 @@ async fn verdicts_come_as_gradescope_junit_and_csv_with_hostile_ids_escaped() {
     assert_eq!(problem["errors"][0]["name"], "format");
     app.stop().await;
 }
+
+#[tokio::test]
+async fn exercise_sets_are_reproducible_and_their_answers_check_out() {
+    let (app, _dir) = spawn_app().await;
+    let body = json!({"kind": "ik", "count": 10, "seed": 7, "with_answers": true,
+        "include": ["generic", "near_singular", "singular", "unreachable", "boundary"]});
+    let first = post(&app, "/exercises", body.clone()).await;
+    let again = post(&app, "/exercises", body.clone()).await;
+    assert_eq!(first["exercises"], again["exercises"]);
+    let exercises = first["exercises"].as_array().unwrap();
+    assert_eq!(exercises.len(), 10);
+    assert_eq!(exercises[3]["category"], "unreachable");
+    for e in exercises {
+        // Every answer passes the grader, the unreachable one as "no solution".
+        let verdict = post(
+            &app,
+            "/grade",
+            json!({"kind": "ik", "target": e["target"], "submitted": e["answer"]}),
+        )
+        .await;
+        assert_eq!(verdict["pass"], true, "{e}: {verdict}");
+    }
+    // Without answers, none is sent.
+    let mut bare = body.clone();
+    bare["with_answers"] = json!(false);
+    let bare = post(&app, "/exercises", bare).await;
+    assert!(bare["exercises"][0].get("answer").is_none());
+    assert_eq!(bare["exercises"][0]["id"], "ik-7-0000");
+    // FK and dynamics answers agree with the endpoints.
+    let fk = post(
+        &app,
+        "/exercises",
+        json!({"kind": "fk", "count": 2, "seed": 7, "with_answers": true}),
+    )
+    .await;
+    let e = &fk["exercises"][1];
+    // (JSON's decimal text rounds the q sent back by an ulp or so: equal to 1e-12.)
+    fn flat(v: &Value) -> Vec<f64> {
+        match v {
+            Value::Array(items) => items.iter().flat_map(flat).collect(),
+            other => vec![other.as_f64().unwrap()],
+        }
+    }
+    let close = |a: &Value, b: &Value| flat(a).iter().zip(flat(b)).all(|(x, y)| (x - y).abs() < 1e-12);
+    let pose = post(&app, "/fk", json!({"q": e["q"]})).await;
+    assert!(close(&pose["pose"], &e["answer"]), "{pose} vs {e}");
+    let id = post(
+        &app,
+        "/exercises",
+        json!({"kind": "id", "count": 1, "seed": 7, "with_answers": true}),
+    )
+    .await;
+    let e = &id["exercises"][0];
+    let tau = post(&app, "/id", json!({"q": e["q"], "qd": e["qd"], "qdd": e["qdd"]})).await;
+    assert!(close(&tau["tau"], &e["answer"]), "{tau} vs {e}");
+    // Bad requests name the field.
+    for (body, field) in [
+        (json!({"kind": "xk", "count": 1, "seed": 1}), "kind"),
+        (json!({"kind": "fk", "count": 0, "seed": 1}), "count"),
+        (json!({"kind": "fk", "count": 1001, "seed": 1}), "count"),
+        (
+            json!({"kind": "fk", "count": 1, "seed": 1, "include": ["unreachable"]}),
+            "include[0]",
+        ),
+        (
+            json!({"kind": "fk", "count": 1, "seed": 1, "include": ["weird"]}),
+            "include[0]",
+        ),
+        (json!({"kind": "fk", "count": 1, "seed": -1}), "seed"),
+    ] {
+        let problem = expect_problem(app.post_json("/exercises", &body).await, 422, "invalid_request").await;
+        assert_eq!(problem["errors"][0]["name"], field, "{body}");
+    }
+    app.stop().await;
+}

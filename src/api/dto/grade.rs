@@ -248,3 +248,70 @@ pub struct GradeResponse {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub results: Option<Vec<GradeItem>>,
 }
+
+/// `POST /exercises`: a reproducible set of questions.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"kind": "ik", "count": 4, "seed": 42, "include": ["generic", "singular"], "with_answers": true}))]
+pub struct ExercisesRequest {
+    /// Robot id; default `cobot`.
+    pub robot: Option<String>,
+    pub base: Option<String>,
+    pub tip: Option<String>,
+    /// `fk`, `ik` or `id`.
+    pub kind: String,
+    /// How many, 1 to 1000.
+    pub count: usize,
+    /// The seed: the same seed, robot, chain, kind and categories give the same set.
+    pub seed: u64,
+    /// Categories, cycled through in order: `generic` (default), `near_singular`,
+    /// `singular`, `unreachable` (IK), `boundary`.
+    pub include: Option<Vec<String>>,
+    /// Also answer each exercise (for the grader).
+    #[serde(default)]
+    pub with_answers: bool,
+    /// `rad` (default) or `deg`, for the questions' joint values and the answers.
+    #[serde(default)]
+    pub angle_unit: AngleUnit,
+}
+
+/// One exercise.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct Exercise {
+    /// Stable: `{kind}-{seed}-{index}`.
+    pub id: String,
+    pub category: &'static str,
+    /// `fk`, `id`: the joint values.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q: Option<Vec<f64>>,
+    /// `id`: velocities and accelerations.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub qd: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub qdd: Option<Vec<f64>>,
+    /// `ik`: the target, a 4×4 as rows.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    pub target: Option<[[f64; 4]; 4]>,
+    /// With `with_answers`: the 4×4 (`fk`), every solution (`ik`), the torques (`id`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub answer: Option<serde_json::Value>,
+}
+
+/// `POST /exercises` answer.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct ExercisesResponse {
+    pub robot: String,
+    pub base: String,
+    pub tip: String,
+    pub joints: Vec<String>,
+    pub kind: String,
+    pub seed: u64,
+    pub angle_unit: AngleUnit,
+    pub service_version: &'static str,
+    pub exercises: Vec<Exercise>,
+    /// How the answers were made, where it matters (a chain without a closed form).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
+}

@@ -11,8 +11,8 @@ use crate::api::batch::{check_batch_len, check_response_bytes};
 use crate::api::dto::batch::ItemError;
 use crate::api::dto::chain_names;
 use crate::api::dto::grade::{
-    GradeItem, GradeKind, GradeRequest, GradeResponse, MissingDto, ReferenceDto, RowVerdictDto, Submission,
-    ToleranceUsed, Verdict,
+    Exercise, ExercisesRequest, ExercisesResponse, GradeItem, GradeKind, GradeRequest, GradeResponse, MissingDto,
+    ReferenceDto, RowVerdictDto, Submission, ToleranceUsed, Verdict,
 };
 use crate::api::dto::ik::BranchDto;
 use crate::api::dto::input::JointValues;
@@ -550,4 +550,172 @@ pub fn grade_request(
         }
     }
     Ok(response)
+}
+
+impl RequestHints for ExercisesRequest {}
+
+/// Most exercises in one set.
+const MAX_EXERCISES: usize = 1000;
+
+/// A reproducible exercise set: `count` questions of `kind` (`fk`, `ik`, `id`) from `seed`,
+/// cycling through the `include`d categories. The same robot, chain, kind, seed and
+/// categories give the same set on every server of the same major version (a golden test pins
+/// it). Answers only with `"with_answers": true`.
+#[utoipa::path(post, path = "/exercises", operation_id = "exercises", tag = "grading",
+    request_body(content = ExercisesRequest, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The exercises", body = ExercisesResponse),
+        (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "An unknown kind or category, a count out of range", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn exercises(
+    State(state): State<AppState>,
+    ApiJson(request): ApiJson<ExercisesRequest>,
+) -> Result<Json<ExercisesResponse>, ApiError> {
+    use crate::grading::exercises::{generate, Category};
+    if !matches!(request.kind.as_str(), "fk" | "ik" | "id") {
+        return Err(ApiError::invalid(
+            "kind",
+            format!(
+                "unknown kind \"{}\"; expected \"fk\", \"ik\" or \"id\"",
+                crate::model::clip(&request.kind, 40)
+            ),
+        ));
+    }
+    if request.count == 0 || request.count > MAX_EXERCISES {
+        return Err(ApiError::invalid(
+            "count",
+            format!("from 1 to {MAX_EXERCISES} exercises, got {}", request.count),
+        ));
+    }
+    let names = request.include.clone().unwrap_or_else(|| vec!["generic".into()]);
+    let mut categories = Vec::new();
+    for (i, name) in names.iter().enumerate() {
+        match Category::parse(name) {
+            Some(Category::Unreachable) if request.kind != "ik" => {
+                return Err(ApiError::invalid(
+                    format!("include[{i}]"),
+                    "\"unreachable\" is for IK exercises",
+                ))
+            }
+            Some(c) => categories.push(c),
+            None => {
+                return Err(ApiError::invalid(
+                    format!("include[{i}]"),
+                    format!(
+                        "unknown category \"{}\"; expected generic, near_singular, singular, unreachable or boundary",
+                        crate::model::clip(name, 40)
+                    ),
+                ))
+            }
+        }
+    }
+    if categories.is_empty() {
+        return Err(ApiError::invalid("include", "give at least one category"));
+    }
+    let (stored, chain) = state.robot_chain(
+        request.robot.as_deref(),
+        request.base.as_deref(),
+        request.tip.as_deref(),
+    )?;
+    let robot = stored.kinematics.robot().clone();
+    let (base, tip, joints) = chain_names(&robot, &chain);
+    let unit = request.angle_unit;
+    let in_unit = |q: &[f64]| {
+        let mut q = q.to_vec();
+        unit.q_from_rad(&chain, &mut q);
+        q
+    };
+    let rows = |t: &nalgebra::IsometryMatrix3<f64>| {
+        let h = t.to_homogeneous();
+        let mut m = [[0.0; 4]; 4];
+        for (r, row) in m.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = h[(r, c)];
+            }
+        }
+        m
+    };
+    let mut notes = Vec::new();
+    let closed_form = chain.ik().family().is_some();
+    if request.kind == "ik" && request.with_answers && !closed_form {
+        notes.push(
+            "no closed form applies to this chain: each IK answer is the one configuration the target was made from, \
+             among infinitely many (or the several a numeric search finds)"
+                .to_string(),
+        );
+    }
+    let gravity = nalgebra::Vector3::from(dynamics::STANDARD_GRAVITY);
+    let d = Dynamics::new(&chain, gravity, None);
+    let mut data = Data::new(&chain);
+    let questions = generate(&chain, &request.kind, request.seed, request.count, &categories);
+    let exercises = questions
+        .into_iter()
+        .map(|question| {
+            let answer = request.with_answers.then(|| match request.kind.as_str() {
+                "fk" => Value::from(
+                    rows(&chain.tip_pose(&question.q))
+                        .iter()
+                        .map(|r| r.to_vec())
+                        .collect::<Vec<_>>(),
+                ),
+                "ik" => {
+                    let solutions: Vec<Vec<f64>> = if let (true, Some(target)) = (closed_form, &question.target) {
+                        chain
+                            .solve_ik(
+                                target,
+                                None,
+                                crate::kinematics::ik::LimitsMode::Flag,
+                                &Default::default(),
+                            )
+                            .map(|a| a.solutions.into_iter().map(|s| in_unit(&s.q)).collect())
+                            .unwrap_or_default()
+                    } else if question.category == Category::Unreachable {
+                        Vec::new()
+                    } else {
+                        vec![in_unit(&question.q)]
+                    };
+                    Value::from(solutions)
+                }
+                _ => {
+                    let mut tau = vec![0.0; chain.dof()];
+                    let state = JointState {
+                        q: &question.q,
+                        qd: Some(&question.qd),
+                        qdd: Some(&question.qdd),
+                    };
+                    dynamics::rnea(&d, &mut data, state, &mut tau);
+                    Value::from(tau)
+                }
+            });
+            let (q, target) = match request.kind.as_str() {
+                "ik" => (None, question.target.as_ref().map(rows)),
+                _ => (Some(in_unit(&question.q)), None),
+            };
+            let id = request.kind == "id";
+            Exercise {
+                id: question.id,
+                category: question.category.as_str(),
+                q,
+                qd: id.then(|| in_unit(&question.qd)),
+                qdd: id.then(|| in_unit(&question.qdd)),
+                target,
+                answer,
+            }
+        })
+        .collect();
+    Ok(Json(ExercisesResponse {
+        robot: stored.id.clone(),
+        base,
+        tip,
+        joints,
+        kind: request.kind,
+        seed: request.seed,
+        angle_unit: unit,
+        service_version: env!("CARGO_PKG_VERSION"),
+        exercises,
+        notes,
+    }))
 }
