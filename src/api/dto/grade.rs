@@ -57,8 +57,9 @@ pub struct Submission {
     pub target: Option<Target>,
     /// The answer: a 4×4 matrix as rows (`fk`), rows of joint values in `angle_unit` (`ik`),
     /// a vector (`id`, `gravity`) or an n×n matrix as rows (`mass_matrix`).
+    // Raw text, parsed once straight into the kind's shape.
     #[schema(value_type = Object)]
-    pub submitted: serde_json::Value,
+    pub submitted: Box<serde_json::value::RawValue>,
 }
 
 /// `POST /grade`: one submission (its fields at the top level) or `submissions`.
@@ -99,7 +100,7 @@ pub struct GradeRequest {
     pub qdd: Option<JointValues>,
     pub target: Option<Target>,
     #[schema(value_type = Option<Object>)]
-    pub submitted: Option<serde_json::Value>,
+    pub submitted: Option<Box<serde_json::value::RawValue>>,
     /// `json` (default), `gradescope` (Gradescope's `results.json`), `junit` (JUnit XML) or
     /// `csv`; without it, an `Accept` of `text/csv` or `application/xml` chooses.
     pub format: Option<String>,

@@ -5,6 +5,7 @@ use axum::http::{header, HeaderMap};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use nalgebra::{Matrix4, Vector3};
+use serde_json::value::RawValue;
 use serde_json::Value;
 
 use crate::api::batch::{check_batch_len, check_response_bytes};
@@ -112,9 +113,11 @@ fn kind_name(kind: GradeKind) -> &'static str {
 }
 
 /// `submitted` as `T`, or a 422 saying what shape it must have.
-fn shaped<T: serde::de::DeserializeOwned>(field: &str, value: &Value, shape: &str) -> Result<T, ApiError> {
-    serde_json::from_value(value.clone())
-        .map_err(|_| ApiError::invalid(field, format!("expected {shape}, got {}", describe(value))))
+fn shaped<T: serde::de::DeserializeOwned>(field: &str, raw: &RawValue, shape: &str) -> Result<T, ApiError> {
+    serde_json::from_str(raw.get()).map_err(|_| {
+        let got = serde_json::from_str::<Value>(raw.get()).map_or_else(|_| "something else".into(), |v| describe(&v));
+        ApiError::invalid(field, format!("expected {shape}, got {got}"))
+    })
 }
 
 fn describe(value: &Value) -> String {
@@ -203,16 +206,14 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Res
             let pose = target
                 .to_isometry(ctx.unit)
                 .map_err(|e| ApiError::in_field(field("target"), e))?;
-            let mut rows: Vec<Vec<f64>> = match &s.submitted {
+            let shape = "an array of rows of joint values, [[q1, q2, …], …]";
+            let mut rows: Vec<Vec<f64>> = match serde_json::from_str::<Vec<Vec<f64>>>(s.submitted.get()) {
+                Ok(rows) => rows,
                 // One row of numbers is one solution.
-                Value::Array(items) if items.iter().all(Value::is_number) && !items.is_empty() => {
-                    vec![shaped(&field("submitted"), &s.submitted, "rows of joint values")?]
-                }
-                other => shaped(
-                    &field("submitted"),
-                    other,
-                    "an array of rows of joint values, [[q1, q2, …], …]",
-                )?,
+                Err(_) => match serde_json::from_str::<Vec<f64>>(s.submitted.get()) {
+                    Ok(row) if !row.is_empty() => vec![row],
+                    _ => shaped(&field("submitted"), &s.submitted, shape)?,
+                },
             };
             for (i, row) in rows.iter_mut().enumerate() {
                 ctx.unit.q_to_rad(ctx.chain, row);
