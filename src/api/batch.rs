@@ -91,3 +91,25 @@ pub fn check_response_bytes(
     }
     Ok(())
 }
+
+/// Item `i` of the batch `list` (`samples`, `submissions`), kept as raw text, read into `T`:
+/// a problem names the path at fault (`samples[3].qd[2]`), `shape` says what an item looks
+/// like when it is not an object, and `hint` adds words for an unknown field.
+pub fn read_item<T: serde::de::DeserializeOwned>(
+    list: &str,
+    i: usize,
+    raw: &serde_json::value::RawValue,
+    shape: &str,
+    hint: impl Fn(&str) -> Option<&'static str>,
+) -> Result<T, ApiError> {
+    // serde would read a struct from an array too, field by field, with baffling messages.
+    if !raw.get().trim_start().starts_with('{') {
+        return Err(ApiError::invalid(format!("{list}[{i}]"), shape));
+    }
+    let mut deserializer = serde_json::Deserializer::from_str(raw.get());
+    serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
+        let path = e.path().to_string();
+        let path = if path == "." { String::new() } else { format!(".{path}") };
+        super::extract::json_error(e.inner(), &format!("{list}[{i}]{path}"), raw.get().as_bytes(), hint)
+    })
+}

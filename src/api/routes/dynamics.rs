@@ -6,12 +6,12 @@ use axum::extract::State;
 use axum::Json;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
-use crate::api::batch::{check_batch_len, check_response_bytes, per_item};
+use crate::api::batch::{check_batch_len, check_response_bytes, per_item, read_item};
 use crate::api::dto::dynamics::{DynamicsAnswer, DynamicsRequest, DynamicsResponse, DynamicsSample, PayloadDto};
 use crate::api::dto::input::JointValues;
 use crate::api::dto::AngleUnit;
 use crate::api::error::{clip, ApiError, Problem, SingularCause};
-use crate::api::extract::{json_error, ApiJson, RequestHints};
+use crate::api::extract::{ApiJson, RequestHints};
 use crate::api::routes::fk::{limit_warnings, MAX_WARNINGS};
 use crate::api::AppState;
 use crate::dynamics::{self, Data, Dynamics, DynamicsError, JointState, Payload};
@@ -625,25 +625,13 @@ fn read_sample(i: usize, raw: &serde_json::value::RawValue) -> Result<Sent, ApiE
 }
 
 fn read_sample_with_path(i: usize, raw: &serde_json::value::RawValue) -> Result<DynamicsSample, ApiError> {
-    // serde would read a struct from an array too, field by field, with baffling messages.
-    if !raw.get().trim_start().starts_with('{') {
-        return Err(ApiError::invalid(
-            format!("samples[{i}]"),
-            "a sample is an object, {\"q\": […], \"qd\": […], …}",
-        ));
-    }
-    let mut deserializer = serde_json::Deserializer::from_str(raw.get());
-    let sample: DynamicsSample = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
-        let path = e.path().to_string();
-        let path = if path == "." { String::new() } else { format!(".{path}") };
-        json_error(
-            e.inner(),
-            &format!("samples[{i}]{path}"),
-            raw.get().as_bytes(),
-            DynamicsRequest::unknown_field_hint,
-        )
-    })?;
-    Ok(sample)
+    read_item(
+        "samples",
+        i,
+        raw,
+        "a sample is an object, {\"q\": […], \"qd\": […], …}",
+        DynamicsRequest::unknown_field_hint,
+    )
 }
 
 /// The shared handler: reads the request, evaluates one state or every sample.

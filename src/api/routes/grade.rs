@@ -8,7 +8,7 @@ use nalgebra::{Matrix4, Vector3};
 use serde_json::value::RawValue;
 use serde_json::Value;
 
-use crate::api::batch::{check_batch_len, check_response_bytes};
+use crate::api::batch::{check_batch_len, check_response_bytes, read_item};
 use crate::api::dto::batch::ItemError;
 use crate::api::dto::chain_names;
 use crate::api::dto::grade::{
@@ -19,7 +19,7 @@ use crate::api::dto::ik::BranchDto;
 use crate::api::dto::input::JointValues;
 use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{json_error, ApiJson, RequestHints};
+use crate::api::extract::{ApiJson, RequestHints};
 use crate::api::grade_formats::{render, GradeFormat};
 use crate::api::AppState;
 use crate::dynamics::{self, Data, Dynamics, JointState, Payload};
@@ -340,23 +340,13 @@ fn submission_id(raw: &serde_json::value::RawValue) -> Option<String> {
 
 /// One submission of a batch as sent.
 fn read_submission(i: usize, raw: &serde_json::value::RawValue) -> Result<Submission, ApiError> {
-    if !raw.get().trim_start().starts_with('{') {
-        return Err(ApiError::invalid(
-            format!("submissions[{i}]"),
-            "a submission is an object, {\"id\", …, \"submitted\"}",
-        ));
-    }
-    let mut deserializer = serde_json::Deserializer::from_str(raw.get());
-    serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
-        let path = e.path().to_string();
-        let path = if path == "." { String::new() } else { format!(".{path}") };
-        json_error(
-            e.inner(),
-            &format!("submissions[{i}]{path}"),
-            raw.get().as_bytes(),
-            GradeRequest::unknown_field_hint,
-        )
-    })
+    read_item(
+        "submissions",
+        i,
+        raw,
+        "a submission is an object, {\"id\", …, \"submitted\"}",
+        GradeRequest::unknown_field_hint,
+    )
 }
 
 /// Grades a submission, or every one of `submissions`, against the service's own answer.
