@@ -32,14 +32,27 @@ impl GradeFormat {
                 )),
             };
         }
+        // The known media type with the highest q (the first on ties); JSON by default.
         let accept = accept.unwrap_or("").to_ascii_lowercase();
-        Ok(if accept.contains("text/csv") {
-            GradeFormat::Csv
-        } else if accept.contains("application/xml") || accept.contains("text/xml") {
-            GradeFormat::Junit
-        } else {
-            GradeFormat::Json
-        })
+        let mut best = (GradeFormat::Json, -1.0f64);
+        for part in accept.split(',') {
+            let mut pieces = part.split(';');
+            let media = pieces.next().unwrap_or("").trim();
+            let q = pieces
+                .filter_map(|p| p.trim().strip_prefix("q=").and_then(|v| v.parse::<f64>().ok()))
+                .next()
+                .unwrap_or(1.0);
+            let format = match media {
+                "application/json" => GradeFormat::Json,
+                "text/csv" => GradeFormat::Csv,
+                "application/xml" | "text/xml" => GradeFormat::Junit,
+                _ => continue,
+            };
+            if q > best.1 {
+                best = (format, q);
+            }
+        }
+        Ok(best.0)
     }
 
     /// The media type of the rendered answer.
@@ -189,6 +202,10 @@ fn xml_escape(text: &str) -> String {
             '>' => out.push_str("&gt;"),
             '"' => out.push_str("&quot;"),
             '\'' => out.push_str("&apos;"),
+            // As character references, so that parsers keep them in attributes.
+            '\n' => out.push_str("&#10;"),
+            '\r' => out.push_str("&#13;"),
+            '\t' => out.push_str("&#9;"),
             // XML 1.0 allows no other control characters.
             c if (c as u32) < 0x20 && !matches!(c, '\t' | '\n' | '\r') => out.push('\u{FFFD}'),
             c => out.push(c),
@@ -307,6 +324,15 @@ mod tests {
         assert_eq!(GradeFormat::choose(Some("JUnit"), None), Ok(GradeFormat::Junit));
         assert_eq!(GradeFormat::choose(None, Some("text/csv")), Ok(GradeFormat::Csv));
         assert_eq!(GradeFormat::choose(None, Some("*/*")), Ok(GradeFormat::Json));
+        assert_eq!(
+            GradeFormat::choose(None, Some("application/json, text/csv;q=0.1")),
+            Ok(GradeFormat::Json)
+        );
+        assert_eq!(
+            GradeFormat::choose(None, Some("text/csv;q=0.9, application/xml;q=0.95")),
+            Ok(GradeFormat::Junit)
+        );
+        assert_eq!(xml_escape("a\nb\tc\r"), "a&#10;b&#9;c&#13;");
         assert!(GradeFormat::choose(Some("pdf"), None).is_err());
     }
 }

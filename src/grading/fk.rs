@@ -55,9 +55,11 @@ fn compare(m: &Matrix4<f64>, expected: &Matrix4<f64>) -> (f64, f64, Vec<String>)
     let det = r.determinant();
     let orthonormal = (r.transpose() * r - Matrix3::identity()).abs().max();
     let rotation_error = if det <= 0.0 {
-        defects.push(format!(
-            "det R = {det:.3}: a reflection, not a rotation (a sign lost, or two columns swapped?)"
-        ));
+        defects.push(if det.abs() < 1e-6 {
+            "det R = 0: the rotation part is singular, not a rotation (a column of zeros?)".to_string()
+        } else {
+            format!("det R = {det:.3}: a reflection, not a rotation (a sign lost, or two columns swapped?)")
+        });
         std::f64::consts::PI
     } else {
         if orthonormal > RIGID_TOLERANCE {

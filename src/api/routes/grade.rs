@@ -115,7 +115,11 @@ fn kind_name(kind: GradeKind) -> &'static str {
 /// `submitted` as `T`, or a 422 saying what shape it must have.
 fn shaped<T: serde::de::DeserializeOwned>(field: &str, raw: &RawValue, shape: &str) -> Result<T, ApiError> {
     serde_json::from_str(raw.get()).map_err(|_| {
-        let got = serde_json::from_str::<Value>(raw.get()).map_or_else(|_| "something else".into(), |v| describe(&v));
+        // Once the body parsed as JSON, serde_json refuses only numbers beyond f64.
+        let got = serde_json::from_str::<Value>(raw.get()).map_or_else(
+            |_| "a number beyond ±1.8e308 (numbers must be finite)".into(),
+            |v| describe(&v),
+        );
         ApiError::invalid(field, format!("expected {shape}, got {got}"))
     })
 }
