@@ -77,16 +77,6 @@ struct Line {
     error: bool,
 }
 
-fn kind_name(kind: GradeKind) -> &'static str {
-    match kind {
-        GradeKind::Fk => "fk",
-        GradeKind::Ik => "ik",
-        GradeKind::Id => "id",
-        GradeKind::Gravity => "gravity",
-        GradeKind::MassMatrix => "mass_matrix",
-    }
-}
-
 /// A verdict in plain words.
 fn summary(kind: GradeKind, v: &Verdict) -> String {
     let mut words = vec![if v.pass { "pass".to_string() } else { "fail".to_string() }];
@@ -178,7 +168,7 @@ fn gradescope(response: &GradeResponse) -> String {
     let tests: Vec<GradescopeTest> = lines(response)
         .into_iter()
         .map(|l| GradescopeTest {
-            name: format!("{} ({})", l.name, kind_name(response.kind)),
+            name: format!("{} ({})", l.name, response.kind.as_str()),
             score: l.score,
             max_score: 1.0,
             output: l.output,
@@ -220,7 +210,7 @@ fn junit(response: &GradeResponse) -> String {
     let lines = lines(response);
     let failures = lines.iter().filter(|l| !l.pass && !l.error).count();
     let errors = lines.iter().filter(|l| l.error).count();
-    let kind = kind_name(response.kind);
+    let kind = response.kind.as_str();
     let mut xml = format!(
         "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n  <testsuite name=\"urdfkin grade {kind} {}\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\">\n",
         xml_escape(&response.robot),
@@ -261,7 +251,7 @@ fn csv(response: &GradeResponse) -> String {
         out.push_str(&format!(
             "{},{},{},{},{}\n",
             csv_cell(&l.name),
-            kind_name(response.kind),
+            response.kind.as_str(),
             l.pass,
             l.score,
             csv_cell(&l.output)
@@ -277,7 +267,7 @@ pub fn table(response: &GradeResponse) -> String {
     let mut out = format!(
         "{} {} on {} ({} → {}), tolerance {} m, {} rad, {}; urdfkin {}\n",
         lines.len(),
-        kind_name(response.kind),
+        response.kind.as_str(),
         response.robot,
         response.base,
         response.tip,

@@ -25,6 +25,28 @@ pub enum GradeKind {
     MassMatrix,
 }
 
+impl GradeKind {
+    /// The wire name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            GradeKind::Fk => "fk",
+            GradeKind::Ik => "ik",
+            GradeKind::Id => "id",
+            GradeKind::Gravity => "gravity",
+            GradeKind::MassMatrix => "mass_matrix",
+        }
+    }
+
+    /// Whether it reads `q`, `qd`, `qdd`, `target`.
+    pub fn reads(self) -> [bool; 4] {
+        match self {
+            GradeKind::Fk | GradeKind::Gravity | GradeKind::MassMatrix => [true, false, false, false],
+            GradeKind::Ik => [false, false, false, true],
+            GradeKind::Id => [true, true, true, false],
+        }
+    }
+}
+
 /// Tolerances; each defaults to 1e-3 (hand-computed work at 4 decimals).
 #[derive(Debug, Clone, Copy, Default, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]

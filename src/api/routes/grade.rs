@@ -87,10 +87,7 @@ impl Context<'_> {
     /// Joint values of a question, in radians, checked.
     fn joint_values(&self, field: String, values: Option<JointValues>) -> Result<Vec<f64>, ApiError> {
         let JointValues(mut q) = values.ok_or_else(|| {
-            ApiError::invalid(
-                &field,
-                format!("missing: grading \"{}\" needs it", kind_name(self.kind)),
-            )
+            ApiError::invalid(&field, format!("missing: grading \"{}\" needs it", self.kind.as_str()))
         })?;
         if !field.ends_with("tau") {
             self.unit.q_to_rad(self.chain, &mut q);
@@ -99,16 +96,6 @@ impl Context<'_> {
             .check_q(&q)
             .map_err(|e| ApiError::joint_values(field, self.robot, self.chain, e))?;
         Ok(q)
-    }
-}
-
-fn kind_name(kind: GradeKind) -> &'static str {
-    match kind {
-        GradeKind::Fk => "fk",
-        GradeKind::Ik => "ik",
-        GradeKind::Id => "id",
-        GradeKind::Gravity => "gravity",
-        GradeKind::MassMatrix => "mass_matrix",
     }
 }
 
@@ -135,12 +122,14 @@ fn describe(value: &Value) -> String {
     }
 }
 
-/// Refuses fields the kind does not read.
-fn unused(prefix: &str, kind: GradeKind, fields: &[(&str, bool)]) -> Result<(), ApiError> {
-    match fields.iter().find(|(_, given)| *given) {
-        Some((name, _)) => Err(ApiError::invalid(
-            format!("{prefix}{name}"),
-            format!("grading \"{}\" does not read {name}", kind_name(kind)),
+/// Refuses the question fields the kind does not read.
+fn unused(prefix: &str, kind: GradeKind, s: &Submission) -> Result<(), ApiError> {
+    let given = [s.q.is_some(), s.qd.is_some(), s.qdd.is_some(), s.target.is_some()];
+    let names = ["q", "qd", "qdd", "target"];
+    match (0..4).find(|&i| given[i] && !kind.reads()[i]) {
+        Some(i) => Err(ApiError::invalid(
+            format!("{prefix}{}", names[i]),
+            format!("grading \"{}\" does not read {}", kind.as_str(), names[i]),
         )),
         None => Ok(()),
     }
@@ -162,17 +151,9 @@ fn vector_verdict(expected: &[f64], submitted: &[f64], tolerance: f64, name: imp
 fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Result<Verdict, ApiError> {
     let field = |name: &str| format!("{prefix}{name}");
     let n = ctx.chain.dof();
+    unused(prefix, ctx.kind, &s)?;
     let mut verdict = match ctx.kind {
         GradeKind::Fk => {
-            unused(
-                prefix,
-                ctx.kind,
-                &[
-                    ("qd", s.qd.is_some()),
-                    ("qdd", s.qdd.is_some()),
-                    ("target", s.target.is_some()),
-                ],
-            )?;
             let q = ctx.joint_values(field("q"), s.q)?;
             let rows: [[f64; 4]; 4] = shaped(&field("submitted"), &s.submitted, "a 4×4 matrix as 4 rows of 4 numbers")?;
             let m = Matrix4::from_fn(|r, c| rows[r][c]);
@@ -193,11 +174,6 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Res
             }
         }
         GradeKind::Ik => {
-            unused(
-                prefix,
-                ctx.kind,
-                &[("q", s.q.is_some()), ("qd", s.qd.is_some()), ("qdd", s.qdd.is_some())],
-            )?;
             let target = s
                 .target
                 .ok_or_else(|| ApiError::invalid(field("target"), "missing: grading \"ik\" needs the target"))?;
@@ -274,10 +250,6 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Res
         }
         GradeKind::Id | GradeKind::Gravity => {
             let id = ctx.kind == GradeKind::Id;
-            unused(prefix, ctx.kind, &[("target", s.target.is_some())])?;
-            if !id {
-                unused(prefix, ctx.kind, &[("qd", s.qd.is_some()), ("qdd", s.qdd.is_some())])?;
-            }
             let q = ctx.joint_values(field("q"), s.q)?;
             let mut expected = vec![0.0; n];
             if id {
@@ -301,15 +273,6 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Res
             v
         }
         GradeKind::MassMatrix => {
-            unused(
-                prefix,
-                ctx.kind,
-                &[
-                    ("qd", s.qd.is_some()),
-                    ("qdd", s.qdd.is_some()),
-                    ("target", s.target.is_some()),
-                ],
-            )?;
             let q = ctx.joint_values(field("q"), s.q)?;
             dynamics::crba(&ctx.dynamics, data, &q);
             let rows: Vec<Vec<f64>> = shaped(&field("submitted"), &s.submitted, "an n×n matrix as rows")?;
