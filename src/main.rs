@@ -43,12 +43,88 @@ struct GradeArgs {
     #[arg(long)]
     robot: Option<PathBuf>,
     /// The submissions: a JSON document shaped as POST /grade's body (`kind`, `base`, `tip`,
-    /// `tolerance`, `submissions`, …); `-` reads standard input.
+    /// `tolerance`, `submissions`, …), or a CSV file with one submission per row (columns
+    /// `id`, `q`, `target`, `submitted`, …); `-` reads standard input.
     #[arg(long)]
     submissions: PathBuf,
+    /// How to read the submissions: `json` or `csv`; default from the file's extension
+    /// (JSON for standard input).
+    #[arg(long)]
+    input: Option<String>,
+    /// The kind of answer (`fk`, `ik`, `id`, `gravity`, `mass_matrix`), for a file that does
+    /// not say.
+    #[arg(long)]
+    kind: Option<String>,
+    /// The chain's base link, for a file that does not say.
+    #[arg(long)]
+    base: Option<String>,
+    /// The chain's tip link, for a file that does not say.
+    #[arg(long)]
+    tip: Option<String>,
+    /// `rad` or `deg`, for a file that does not say.
+    #[arg(long)]
+    angle_unit: Option<String>,
     /// `table` (default), `json`, `gradescope`, `junit` or `csv`.
     #[arg(long, default_value = "table")]
     format: String,
+}
+
+/// The flags that fill in a request's top-level fields.
+fn settings(args: &GradeArgs) -> serde_json::Map<String, serde_json::Value> {
+    [
+        ("kind", &args.kind),
+        ("base", &args.base),
+        ("tip", &args.tip),
+        ("angle_unit", &args.angle_unit),
+    ]
+    .into_iter()
+    .filter_map(|(name, value)| Some((name.to_string(), serde_json::Value::from(value.clone()?))))
+    .collect()
+}
+
+/// The submissions file as a `POST /grade` body: JSON as it is (flags fill in what it does
+/// not say, and must agree with what it does), CSV through its columns.
+fn request_body(args: &GradeArgs, bytes: &[u8]) -> Result<Vec<u8>, String> {
+    let csv = match args.input.as_deref() {
+        Some("csv") => true,
+        Some("json") => false,
+        Some(other) => return Err(format!("--input is json or csv, not \"{other}\"")),
+        None => args
+            .submissions
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("csv")),
+    };
+    if csv {
+        let body = urdfkin::api::grade_csv::request_body(bytes, settings(args))
+            .map_err(|e| format!("{}: {e}", args.submissions.display()))?;
+        return Ok(body.to_string().into_bytes());
+    }
+    let flags = settings(args);
+    if flags.is_empty() {
+        return Ok(bytes.to_vec());
+    }
+    // Only to merge the flags: the request itself is parsed from the merged text below.
+    let mut value: serde_json::Value =
+        serde_json::from_slice(bytes.strip_prefix("\u{feff}".as_bytes()).unwrap_or(bytes))
+            .map_err(|e| format!("{}: not JSON: {e}", args.submissions.display()))?;
+    let object = value
+        .as_object_mut()
+        .ok_or_else(|| format!("{}: expected a JSON object", args.submissions.display()))?;
+    for (name, flag) in flags {
+        match object.get(&name) {
+            Some(given) if *given != flag => {
+                return Err(format!(
+                    "--{} {} disagrees with the file's \"{name}\": {given}",
+                    name.replace('_', "-"),
+                    flag
+                ))
+            }
+            _ => {
+                object.insert(name, flag);
+            }
+        }
+    }
+    Ok(value.to_string().into_bytes())
 }
 
 /// Reads a file, or standard input for `-`.
@@ -62,7 +138,8 @@ fn read(path: &PathBuf) -> std::io::Result<Vec<u8>> {
     }
 }
 
-/// `urdfkin grade`: prints the verdicts; exit status 0 when graded, 2 when it cannot be.
+/// `urdfkin grade`: prints the verdicts. Exit status 0 when every submission passes, 1 when
+/// one fails or cannot be graded, 2 when the file cannot be graded at all.
 fn grade(args: GradeArgs) -> ExitCode {
     let fail = |message: String| {
         eprintln!("urdfkin grade: {message}");
@@ -83,7 +160,10 @@ fn grade(args: GradeArgs) -> ExitCode {
         Err(e) => return fail(format!("{name}: {e}")),
     };
     let body = match read(&args.submissions) {
-        Ok(body) => body,
+        Ok(bytes) => match request_body(&args, &bytes) {
+            Ok(body) => body,
+            Err(e) => return fail(e),
+        },
         Err(e) => return fail(format!("cannot read {}: {e}", args.submissions.display())),
     };
     let format = match args.format.as_str() {
@@ -110,13 +190,20 @@ fn grade(args: GradeArgs) -> ExitCode {
         Ok(chain) => chain,
         Err(e) => return fail(e.to_string()),
     };
-    let response = match urdfkin::api::routes::grade::grade_request(robot.robot(), &chain, &name, request, None) {
-        Ok(response) => response,
-        Err(e) => return fail(problem(e)),
-    };
-    match format {
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let response =
+        match urdfkin::api::routes::grade::grade_request(robot.robot(), &chain, &name, request, None, workers) {
+            Ok(response) => response,
+            Err(e) => return fail(problem(e)),
+        };
+    let written = match format {
         None => emit(&grade_formats::table(&response)),
         Some(format) => emit(&(grade_formats::render(&response, format) + "\n")),
+    };
+    if written != ExitCode::SUCCESS || response.all_pass() {
+        written
+    } else {
+        ExitCode::from(1)
     }
 }
 

@@ -106,6 +106,10 @@ pub fn read_item<T: serde::de::DeserializeOwned>(
     if !raw.get().trim_start().starts_with('{') {
         return Err(ApiError::invalid(format!("{list}[{i}]"), shape));
     }
+    // As in `parse_json`: paths are tracked only to explain a failure.
+    if let Ok(item) = serde_json::from_str::<T>(raw.get()) {
+        return Ok(item);
+    }
     let mut deserializer = serde_json::Deserializer::from_str(raw.get());
     serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
         let path = e.path().to_string();

@@ -84,9 +84,10 @@ pub enum ApiError {
     RobotTooLarge(String),
     #[error("{0}")]
     MalformedJson(String),
-    /// The JSON body has `NaN`, `Infinity` or a number beyond the range of f64.
-    #[error("numbers must be finite: {0}")]
-    NonFiniteNumber(String),
+    /// The JSON body has `NaN`, `Infinity` or a number beyond the range of f64; `field` is
+    /// where, when it is known (a number beyond f64 is read in its place).
+    #[error("numbers must be finite: {detail}")]
+    NonFiniteNumber { field: Option<String>, detail: String },
     #[error("{field}: {message}")]
     InvalidRequest { field: String, message: String },
     #[error("the request body exceeds the limit of {limit} bytes")]
@@ -192,7 +193,7 @@ impl ApiError {
             ),
             ApiError::MalformedJson(_) => (S::BAD_REQUEST, "malformed_json", "Malformed JSON"),
             ApiError::InvalidRequest { .. } => (S::UNPROCESSABLE_ENTITY, "invalid_request", "Invalid request"),
-            ApiError::NonFiniteNumber(_) => (S::UNPROCESSABLE_ENTITY, "non_finite", "Non-finite number"),
+            ApiError::NonFiniteNumber { .. } => (S::UNPROCESSABLE_ENTITY, "non_finite", "Non-finite number"),
             ApiError::BodyTooLarge { .. } => (S::PAYLOAD_TOO_LARGE, "body_too_large", "Request body too large"),
             ApiError::UnsupportedMediaType(_) => (
                 S::UNSUPPORTED_MEDIA_TYPE,
@@ -228,6 +229,13 @@ impl ApiError {
                     .map(|name| vec![InvalidParam { name, reason }])
                     .unwrap_or_default()
             }
+            ApiError::NonFiniteNumber {
+                field: Some(field),
+                detail,
+            } => vec![InvalidParam {
+                name: clip(field, 200),
+                reason: clip(detail, 600),
+            }],
             ApiError::InvalidRequest { field, message } => {
                 vec![InvalidParam {
                     name: clip(field, 200),

@@ -208,6 +208,11 @@ pub fn parse_json<T: DeserializeOwned + RequestHints>(body: &[u8]) -> Result<T, 
             format!("expected a JSON object {{\"…\": …}}, got {kind}; the body must be a JSON object"),
         ));
     }
+    // Parsed without tracking paths (they cost about as much as the parse); a body that
+    // fails is parsed again, tracking them, for the message.
+    if let Ok(value) = serde_json::from_slice::<T>(body) {
+        return Ok(value);
+    }
     let mut deserializer = serde_json::Deserializer::from_slice(body);
     let value = serde_path_to_error::deserialize::<_, T>(&mut deserializer).map_err(|e| {
         let path = e.path().to_string();
@@ -247,10 +252,16 @@ pub fn json_error(
         }
         ApiError::invalid(clip(field, 120), clip(&reason, 400))
     } else if non_finite {
-        ApiError::NonFiniteNumber(format!(
-            "NaN, Infinity and numbers beyond ±1.8e308 are not JSON numbers; send finite numbers ({})",
-            clip(without_position_prefix(&message), 100)
-        ))
+        // A number beyond f64 is refused where it stands, so its path is exact; a NaN token
+        // stops the parse wherever it is.
+        let known = message.contains("number out of range") && !path.is_empty() && path != ".";
+        ApiError::NonFiniteNumber {
+            field: known.then(|| clip(path, 120)),
+            detail: format!(
+                "NaN, Infinity and numbers beyond ±1.8e308 are not JSON numbers; send finite numbers ({})",
+                clip(without_position_prefix(&message), 100)
+            ),
+        }
     } else {
         ApiError::MalformedJson(clip(&message, 300))
     }
@@ -264,12 +275,26 @@ where
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+        let JsonBody(body) = JsonBody::from_request(req, state).await?;
+        parse_json(&body).map(ApiJson)
+    }
+}
+
+/// A JSON body not yet parsed (for a handler that parses a large one off the async runtime
+/// with [`parse_json`]): the media type and size checked, as [`ApiJson`] does.
+#[derive(Debug, Clone)]
+pub struct JsonBody(pub Bytes);
+
+impl<S: Send + Sync> FromRequest<S> for JsonBody {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
         let received = media_type(req.headers());
         if !received.as_deref().is_some_and(is_json) {
             return Err(not_json(received.as_deref()));
         }
         let RawBody(body) = RawBody::from_request(req, state).await?;
-        parse_json(&body).map(ApiJson)
+        Ok(JsonBody(body))
     }
 }
 

@@ -265,7 +265,7 @@ pub fn table(response: &GradeResponse) -> String {
     let lines = lines(response);
     let width = lines.iter().map(|l| l.name.chars().count()).max().unwrap_or(2).max(2);
     let mut out = format!(
-        "{} {} on {} ({} → {}), tolerance {} m, {} rad, {}; urdfkin {}\n",
+        "{} {} on {} ({} → {}), tolerance {} m, {} rad, {} + {} relative; urdfkin {}\n",
         lines.len(),
         response.kind.as_str(),
         response.robot,
@@ -274,6 +274,7 @@ pub fn table(response: &GradeResponse) -> String {
         response.tolerance.position_m,
         response.tolerance.rotation_rad,
         response.tolerance.torque,
+        response.tolerance.relative,
         response.service_version
     );
     for l in &lines {
@@ -282,6 +283,61 @@ pub fn table(response: &GradeResponse) -> String {
     }
     let passed = lines.iter().filter(|l| l.pass).count();
     out.push_str(&format!("{passed} of {} pass\n", lines.len()));
+    out
+}
+
+/// Verdicts below which a batch's JSON is written on one thread.
+const VERDICTS_PER_THREAD: usize = 256;
+
+/// The answer as JSON, a batch's verdicts written on up to `threads` threads (10,000 IK
+/// verdicts are about 15 MB); the same bytes as [`render`] gives.
+pub fn json(mut response: GradeResponse, threads: usize) -> Vec<u8> {
+    let Some(results) = response.results.take() else {
+        return render(&response, GradeFormat::Json).into_bytes();
+    };
+    let threads = threads.clamp(1, results.len().div_ceil(VERDICTS_PER_THREAD).max(1));
+    // Serialising plain data (strings, numbers, vectors) cannot fail.
+    let write = |items: &[GradeItem]| -> Vec<u8> {
+        let mut out = Vec::with_capacity(items.len() * 1600);
+        for (i, item) in items.iter().enumerate() {
+            if i > 0 {
+                out.push(b',');
+            }
+            let _ = serde_json::to_writer(&mut out, item);
+        }
+        out
+    };
+    let parts: Vec<Vec<u8>> = if threads == 1 {
+        vec![write(&results)]
+    } else {
+        let size = results.len().div_ceil(threads);
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = results.chunks(size).map(|c| scope.spawn(move || write(c))).collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+                .collect()
+        })
+    };
+    // The answer without `results` is an object; `results` goes in as its last member.
+    let mut out = serde_json::to_vec(&response).unwrap_or_default();
+    if out.pop() != Some(b'}') {
+        response.results = Some(results);
+        return render(&response, GradeFormat::Json).into_bytes();
+    }
+    out.reserve(parts.iter().map(Vec::len).sum::<usize>() + parts.len() + 16);
+    out.extend_from_slice(if out.len() > 1 {
+        b",\"results\":["
+    } else {
+        b"\"results\":["
+    });
+    for (i, part) in parts.iter().filter(|p| !p.is_empty()).enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        out.extend_from_slice(part);
+    }
+    out.extend_from_slice(b"]}");
     out
 }
 
@@ -307,6 +363,63 @@ mod tests {
         );
         assert_eq!(csv_cell("=HYPERLINK(\"x\")"), "\"'=HYPERLINK(\"\"x\"\")\"");
         assert_eq!(csv_cell("plain, with comma"), "\"plain, with comma\"");
+    }
+
+    #[test]
+    fn json_written_on_threads_is_the_same_bytes() {
+        use crate::api::dto::batch::ItemError;
+        use crate::api::dto::grade::ToleranceUsed;
+        use crate::api::error::ApiError;
+        let response = |n: usize| GradeResponse {
+            kind: GradeKind::Ik,
+            robot: "cobot".into(),
+            base: "base_link".into(),
+            tip: "tool0".into(),
+            joints: vec!["j\"1".into()],
+            angle_unit: Default::default(),
+            tolerance: ToleranceUsed {
+                position_m: 1e-3,
+                rotation_rad: 1e-3,
+                torque: 1e-3,
+                relative: 1e-3,
+            },
+            family: None,
+            service_version: "0",
+            verdict: None,
+            results: Some(
+                (0..n)
+                    .map(|i| match i % 3 {
+                        0 => GradeItem::Error {
+                            id: Some(format!("<{i}>")),
+                            error: ItemError {
+                                index: i,
+                                error: ApiError::invalid("submitted", "bad").problem(),
+                            },
+                        },
+                        _ => GradeItem::Verdict(Verdict {
+                            id: Some(format!("s{i}")),
+                            pass: i % 2 == 0,
+                            score: Some(i as f64 / 7.0),
+                            ..Verdict::default()
+                        }),
+                    })
+                    .collect(),
+            ),
+        };
+        for n in [0, 1, 255, 256, 257, 1000] {
+            let expected = render(&response(n), GradeFormat::Json);
+            for threads in [1, 2, 3, 8] {
+                assert_eq!(
+                    String::from_utf8(json(response(n), threads)).unwrap(),
+                    expected,
+                    "{n} on {threads}"
+                );
+            }
+        }
+        let mut single = response(0);
+        single.results = None;
+        single.verdict = Some(Verdict::default());
+        assert_eq!(json(single.clone(), 2), render(&single, GradeFormat::Json).into_bytes());
     }
 
     #[test]

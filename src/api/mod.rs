@@ -8,6 +8,7 @@ pub mod batch;
 pub mod dto;
 pub mod error;
 pub mod extract;
+pub mod grade_csv;
 pub mod grade_formats;
 pub mod openapi;
 pub mod routes;
@@ -124,6 +125,36 @@ impl AppState {
                 other => other.into(),
             }),
         }
+    }
+
+    /// Runs `work(width)` on the blocking pool once a CPU permit is free, with up to
+    /// `max_width - 1` more permits taken if they are free now (never waited for): `width`
+    /// threads `work` may use, so an idle server spreads a batch over its cores and a busy
+    /// one does not oversubscribe them.
+    pub async fn run_blocking_wide<T, F>(&self, max_width: usize, work: F) -> Result<T, ApiError>
+    where
+        F: FnOnce(usize) -> T + Send + 'static,
+        T: Send + 'static,
+    {
+        let first = self
+            .cpu
+            .clone()
+            .acquire_owned()
+            .await
+            .map_err(|e| ApiError::Internal(e.to_string()))?;
+        let mut permits = vec![first];
+        while permits.len() < max_width {
+            match self.cpu.clone().try_acquire_owned() {
+                Ok(permit) => permits.push(permit),
+                Err(_) => break,
+            }
+        }
+        let width = permits.len();
+        let result = tokio::task::spawn_blocking(move || work(width))
+            .await
+            .map_err(|e| ApiError::Internal(format!("blocking task failed: {e}")));
+        drop(permits);
+        result
     }
 
     /// Runs `work` on the blocking pool once a CPU permit is free.

@@ -143,6 +143,16 @@ fn slip(
             .map(|(&v, &rotational)| if rotational { v * factor } else { v })
             .collect()
     };
+    // The rotation right and the translation 1000× too large: millimetres.
+    let mut metres = *submitted;
+    for r in 0..3 {
+        metres[(r, 3)] /= 1000.0;
+    }
+    if matches(&metres, expected, tolerance) {
+        return Some(
+            "the translation is in millimetres (1000× the expected one; the rotation is right): give metres".into(),
+        );
+    }
     let degrees = std::f64::consts::PI / 180.0;
     for (factor, words) in [
         (

@@ -10,6 +10,9 @@
 //! Without a closed form (a redundant arm, or a 6-joint chain outside every family) there is
 //! no complete reference set: validity alone decides, and the verdict says so.
 
+use std::collections::HashMap;
+use std::sync::Arc;
+
 use nalgebra::IsometryMatrix3;
 
 use super::Tolerance;
@@ -53,8 +56,8 @@ pub struct IkVerdict {
     /// Per submitted row, in order.
     pub rows: Vec<RowVerdict>,
     /// The reference solutions (the closed form's, every branch, limits ignored); empty
-    /// without a closed form.
-    pub reference: Vec<Reference>,
+    /// without a closed form. Shared with the other answers to the same target.
+    pub reference: Arc<[Reference]>,
     /// Whether `reference` is the complete solution set (a closed form applies).
     pub complete_reference: bool,
     /// The closed form's family, if one applies.
@@ -70,13 +73,32 @@ pub struct IkVerdict {
     pub notes: Vec<String>,
 }
 
-/// Largest joint-wise difference, modulo 2π on rotational joints.
-fn joint_distance(chain: &Chain, a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .zip(&chain.rotational)
-        .map(|((x, y), &rotational)| if rotational { wrap(x - y).abs() } else { (x - y).abs() })
-        .fold(0.0, f64::max)
+/// Largest joint-wise difference, modulo 2π on rotational joints, or `None` once it exceeds
+/// `bound` (the nearest so far, when searching).
+fn joint_distance(chain: &Chain, a: &[f64], b: &[f64], bound: f64) -> Option<f64> {
+    let mut largest = 0.0_f64;
+    for ((x, y), &rotational) in a.iter().zip(b).zip(&chain.rotational) {
+        let d = if rotational { wrap(x - y).abs() } else { (x - y).abs() };
+        largest = largest.max(d);
+        if largest > bound {
+            return None;
+        }
+    }
+    Some(largest)
+}
+
+/// The solution of `set` nearest `row` (joint-wise, modulo 2π) and its distance.
+fn nearest(chain: &Chain, set: &[Reference], row: &[f64]) -> Option<(usize, f64)> {
+    let mut best: Option<(usize, f64)> = None;
+    for (i, r) in set.iter().enumerate() {
+        let bound = best.map_or(f64::INFINITY, |(_, d)| d);
+        if let Some(d) = joint_distance(chain, &r.q, row, bound) {
+            if best.is_none_or(|(_, b)| d < b) {
+                best = Some((i, d));
+            }
+        }
+    }
+    best
 }
 
 /// The closed form's solutions for `target`, seeded by `seed`, limits ignored.
@@ -103,23 +125,78 @@ const SAME_BRANCH: f64 = 0.05;
 
 /// The reference solution a valid `row` covers.
 fn cover(chain: &PreparedChain, target: &IsometryMatrix3<f64>, reference: &[Reference], row: &[f64]) -> Option<usize> {
-    let nearest = |set: &[Reference]| {
-        set.iter()
-            .enumerate()
-            .map(|(i, r)| (i, joint_distance(chain, &r.q, row)))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-    };
-    if let Some((i, distance)) = nearest(reference) {
+    let direct = nearest(chain, reference, row);
+    if let Some((i, distance)) = direct {
         if distance <= SAME_BRANCH {
             return Some(i);
         }
     }
     let seeded = closed_form(chain, target, Some(row));
-    let closest = &seeded[nearest(&seeded)?.0];
+    let closest = &seeded[nearest(chain, &seeded, row)?.0];
     match closest.branch {
         Some(branch) => reference.iter().position(|r| r.branch == Some(branch)),
-        None => nearest(reference).map(|(i, _)| i),
+        None => direct.map(|(i, _)| i),
     }
+}
+
+/// The reference solutions for `target`: the closed form's, every branch, limits ignored;
+/// empty without a closed form.
+pub fn reference(chain: &PreparedChain, target: &IsometryMatrix3<f64>) -> Arc<[Reference]> {
+    if chain.ik().family().is_some() {
+        closed_form(chain, target, None).into()
+    } else {
+        Arc::from([])
+    }
+}
+
+/// Reference solutions already solved, by target, for a batch whose answers share targets
+/// (every student answering the same exercises). Holds at most `capacity` targets; beyond
+/// that, targets are solved each time.
+#[derive(Debug)]
+pub struct ReferenceCache {
+    solved: HashMap<[u64; 12], Arc<[Reference]>>,
+    capacity: usize,
+}
+
+impl ReferenceCache {
+    /// An empty cache for up to `capacity` targets.
+    pub fn new(capacity: usize) -> Self {
+        ReferenceCache {
+            solved: HashMap::new(),
+            capacity,
+        }
+    }
+
+    /// The reference solutions for `target` on `chain` (the same chain on every call).
+    pub fn get(&mut self, chain: &PreparedChain, target: &IsometryMatrix3<f64>) -> Arc<[Reference]> {
+        // The exact bits: targets given the same way parse to the same pose.
+        let r = target.rotation.matrix();
+        let t = target.translation.vector;
+        let key: [u64; 12] = std::array::from_fn(|k| if k < 9 { r[k] } else { t[k - 9] }.to_bits());
+        if let Some(found) = self.solved.get(&key) {
+            return found.clone();
+        }
+        let solved = reference(chain, target);
+        if self.solved.len() < self.capacity {
+            self.solved.insert(key, solved.clone());
+        }
+        solved
+    }
+}
+
+/// Whether `q` reaches `target` within the tolerance.
+fn reaches(chain: &Chain, target: &IsometryMatrix3<f64>, q: &[f64], tolerance: &Tolerance) -> bool {
+    let pose = chain.tip_pose(q);
+    (pose.translation.vector - target.translation.vector).norm() <= tolerance.position_m
+        && rotation_distance(&pose.rotation, &target.rotation) <= tolerance.rotation_rad
+}
+
+/// `q` with its rotational joints' values read as degrees.
+fn as_degrees(chain: &Chain, q: &[f64]) -> Vec<f64> {
+    q.iter()
+        .zip(&chain.rotational)
+        .map(|(&v, &rotational)| if rotational { v.to_radians() } else { v })
+        .collect()
 }
 
 /// Grades `submitted` (rows of joint values, radians, lengths checked by the caller) as every
@@ -132,13 +209,28 @@ pub fn grade(
     tolerance: &Tolerance,
     require_all: bool,
 ) -> IkVerdict {
+    grade_against(
+        chain,
+        target,
+        reference(chain, target),
+        submitted,
+        tolerance,
+        require_all,
+    )
+}
+
+/// [`grade`] with the reference solutions already solved (by [`reference`] for this
+/// `target`, or a [`ReferenceCache`]).
+pub fn grade_against(
+    chain: &PreparedChain,
+    target: &IsometryMatrix3<f64>,
+    reference: Arc<[Reference]>,
+    submitted: &[Vec<f64>],
+    tolerance: &Tolerance,
+    require_all: bool,
+) -> IkVerdict {
     let family = chain.ik().family();
     let complete_reference = family.is_some();
-    let reference = if complete_reference {
-        closed_form(chain, target, None)
-    } else {
-        Vec::new()
-    };
     let mut rows: Vec<RowVerdict> = Vec::with_capacity(submitted.len());
     let mut covered_by: Vec<Option<usize>> = vec![None; reference.len()];
     let mut duplicates = Vec::new();
@@ -168,6 +260,20 @@ pub fn grade(
     let missing: Vec<usize> = (0..reference.len()).filter(|&i| covered_by[i].is_none()).collect();
     let all_valid = rows.iter().all(|r| r.valid);
     let mut notes = Vec::new();
+    // The commonest slip: angles in degrees. An invalid row that reaches the target once its
+    // angles are read as degrees is named.
+    let in_degrees: Vec<usize> = (0..rows.len())
+        .filter(|&r| !rows[r].valid && reaches(chain, target, &as_degrees(chain, &submitted[r]), tolerance))
+        .collect();
+    if !in_degrees.is_empty() {
+        notes.push(format!(
+            "{} {} {} the target once {} angles are read as degrees (× π/180): were they in degrees?",
+            if in_degrees.len() == 1 { "row" } else { "rows" },
+            in_degrees.iter().map(usize::to_string).collect::<Vec<_>>().join(", "),
+            if in_degrees.len() == 1 { "reaches" } else { "reach" },
+            if in_degrees.len() == 1 { "its" } else { "their" }
+        ));
+    }
     let (score, pass) = if complete_reference {
         let covered = reference.len() - missing.len();
         if reference.is_empty() {

@@ -21,6 +21,10 @@ pub struct Tolerance {
     pub rotation_rad: f64,
     /// Torque error, per joint (N·m, N for prismatic joints; kg·m² for mass-matrix entries).
     pub torque: f64,
+    /// Relative torque error, added to `torque` in proportion to each expected entry: an
+    /// entry passes when `|submitted − expected| ≤ torque + relative·|expected|` (as numpy's
+    /// `isclose`), so a large torque written to 4 significant figures passes.
+    pub relative: f64,
 }
 
 impl Default for Tolerance {
@@ -29,6 +33,7 @@ impl Default for Tolerance {
             position_m: 1e-3,
             rotation_rad: 1e-3,
             torque: 1e-3,
+            relative: 1e-3,
         }
     }
 }
@@ -46,12 +51,13 @@ pub struct VectorVerdict {
     pub wrong: Vec<usize>,
 }
 
-/// Compares `submitted` with `expected` entry by entry (same lengths, checked by the caller).
-pub fn grade_vector(expected: &[f64], submitted: &[f64], tolerance: f64) -> VectorVerdict {
+/// Compares `submitted` with `expected` entry by entry (same lengths, checked by the caller):
+/// an entry passes within `absolute + relative·|expected|`.
+pub fn grade_vector(expected: &[f64], submitted: &[f64], absolute: f64, relative: f64) -> VectorVerdict {
     let errors: Vec<f64> = expected.iter().zip(submitted).map(|(e, s)| (s - e).abs()).collect();
     // NaN is never within the tolerance.
     let wrong: Vec<usize> = (0..errors.len())
-        .filter(|&i| errors[i].is_nan() || errors[i] > tolerance)
+        .filter(|&i| errors[i].is_nan() || errors[i] > absolute + relative * expected[i].abs())
         .collect();
     VectorVerdict {
         pass: wrong.is_empty(),

@@ -72,6 +72,39 @@ fn the_usual_fk_slips_are_named() {
         reflected[(r, 0)] = -reflected[(r, 0)];
     }
     named(&reflected, "a reflection");
+    let mut millimetres = rounded(&expected, 4);
+    for r in 0..3 {
+        millimetres[(r, 3)] *= 1000.0;
+    }
+    named(&millimetres, "millimetres");
+}
+
+#[test]
+fn an_ik_row_in_degrees_is_named() {
+    let kin = cobot();
+    let (target, reference) = course_reference(&kin);
+    let chain = kin.default_chain().unwrap();
+    let mut rows = reference.clone();
+    rows[2] = rows[2].iter().map(|v| v.to_degrees()).collect();
+    let verdict = ik::grade(chain, &target, &rows, &Tolerance::default(), true);
+    assert!(!verdict.pass && !verdict.rows[2].valid);
+    assert!(
+        verdict
+            .notes
+            .iter()
+            .any(|n| n.starts_with("row 2 reaches the target once its angles are read as degrees")),
+        "{:?}",
+        verdict.notes
+    );
+    // A plain wrong row is not called degrees.
+    let mut wrong = reference;
+    wrong[0][1] += 0.3;
+    let verdict = ik::grade(chain, &target, &wrong, &Tolerance::default(), true);
+    assert!(
+        !verdict.notes.iter().any(|n| n.contains("degrees")),
+        "{:?}",
+        verdict.notes
+    );
 }
 
 /// The course cobot's reference solutions for the course pose.
@@ -80,7 +113,7 @@ fn course_reference(kin: &RobotKinematics) -> (nalgebra::IsometryMatrix3<f64>, V
     let target = chain.tip_pose(&COURSE_Q);
     let verdict = ik::grade(chain, &target, &[], &Tolerance::default(), true);
     assert_eq!(verdict.reference.len(), 8);
-    (target, verdict.reference.into_iter().map(|r| r.q).collect())
+    (target, verdict.reference.iter().map(|r| r.q.clone()).collect())
 }
 
 #[test]
@@ -201,12 +234,17 @@ fn a_redundant_arm_is_graded_by_validity_alone() {
 
 #[test]
 fn vectors_are_compared_entry_by_entry() {
-    let verdict = grade_vector(&[1.0, 2.0, 3.0], &[1.0005, 2.01, 3.0], 1e-3);
+    let verdict = grade_vector(&[1.0, 2.0, 3.0], &[1.0005, 2.01, 3.0], 1e-3, 0.0);
     assert!(!verdict.pass);
     assert_eq!(verdict.wrong, vec![1]);
     assert!((verdict.max_error - 0.01).abs() < 1e-12);
-    assert!(grade_vector(&[PI], &[PI + 5e-4], 1e-3).pass);
-    assert!(!grade_vector(&[0.0], &[f64::NAN], 1e-3).pass);
+    assert!(grade_vector(&[PI], &[PI + 5e-4], 1e-3, 0.0).pass);
+    assert!(!grade_vector(&[0.0], &[f64::NAN], 1e-3, 1e-3).pass);
+    // 75.8812 N·m written as 75.88: beyond 1e-3 absolute, within 1e-3 relative; a small
+    // torque gains almost nothing from the relative part.
+    assert!(!grade_vector(&[75.8812], &[75.88], 1e-3, 0.0).pass);
+    assert!(grade_vector(&[75.8812], &[75.88], 1e-3, 1e-3).pass);
+    assert!(!grade_vector(&[0.01], &[0.0125], 1e-3, 1e-3).pass);
 }
 
 #[test]

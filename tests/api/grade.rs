@@ -190,6 +190,33 @@ async fn a_redundant_arm_and_the_dynamics_kinds_are_graded() {
     )
     .await;
     assert_eq!(verdict["pass"], true);
+    assert_eq!(verdict["tolerance"]["relative"], 1e-3);
+    // Gravity torques by hand, to 4 significant figures (the shoulder's 75.881… as 75.88):
+    // within the default relative tolerance, not within 1e-3 N·m alone.
+    let tau: Vec<f64> = serde_json::from_value(g["tau"].clone()).unwrap();
+    let by_hand: Vec<f64> = tau
+        .iter()
+        .map(|&t| {
+            let scale = 10f64.powi(3 - t.abs().max(1e-300).log10().floor() as i32);
+            (t * scale).round() / scale
+        })
+        .collect();
+    assert!((by_hand[1] - 75.88).abs() < 1e-9, "{by_hand:?}");
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "gravity", "q": COURSE_Q, "submitted": by_hand}),
+    )
+    .await;
+    assert_eq!(verdict["pass"], true, "{verdict}");
+    let verdict = post(
+        &app,
+        "/grade",
+        json!({"kind": "gravity", "q": COURSE_Q, "submitted": by_hand, "tolerance": {"relative": 0}}),
+    )
+    .await;
+    assert_eq!(verdict["pass"], false, "{verdict}");
+    assert!(verdict["wrong"].as_array().is_some_and(|w| !w.is_empty()));
     let m = post(&app, "/mass-matrix", json!({"q": COURSE_Q})).await;
     let verdict = post(
         &app,
@@ -264,6 +291,11 @@ async fn bad_grade_requests_are_422_naming_the_field() {
         (
             json!({"kind": "fk", "q": COURSE_Q, "submitted": [], "tolerance": {"position_m": -1}}),
             "tolerance.position_m",
+            "invalid_request",
+        ),
+        (
+            json!({"kind": "gravity", "q": COURSE_Q, "submitted": [0, 0, 0, 0, 0, 0], "tolerance": {"relative": 5}}),
+            "tolerance.relative",
             "invalid_request",
         ),
         (
@@ -440,5 +472,113 @@ async fn exercise_sets_are_reproducible_and_their_answers_check_out() {
         let problem = expect_problem(app.post_json("/exercises", &body).await, 422, "invalid_request").await;
         assert_eq!(problem["errors"][0]["name"], field, "{body}");
     }
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_large_batch_is_graded_in_order_each_as_if_alone() {
+    // Enough submissions to be spread over threads, with targets shared between students
+    // (as a class answering one exercise set) and bad submissions interleaved.
+    let (app, _dir) = spawn_app().await;
+    let set = post(
+        &app,
+        "/exercises",
+        json!({"kind": "ik", "count": 12, "seed": 7, "include": ["generic", "singular", "unreachable"], "with_answers": true}),
+    )
+    .await;
+    let exercises = set["exercises"].as_array().unwrap();
+    let mut submissions = Vec::new();
+    for i in 0..300 {
+        let exercise = &exercises[i % exercises.len()];
+        let mut rows: Vec<Vec<f64>> = serde_json::from_value(rounded(&exercise["answer"], 5)).unwrap();
+        // Some students drop a solution, some get one wrong.
+        if i % 5 == 1 && !rows.is_empty() {
+            rows.pop();
+        }
+        if i % 7 == 2 && !rows.is_empty() {
+            rows[0][1] += 0.3;
+        }
+        submissions.push(json!({"id": format!("s{i:03}"), "target": exercise["target"], "submitted": rows}));
+    }
+    let mut texts: Vec<String> = submissions.iter().map(Value::to_string).collect();
+    // Unreadable submissions keep their id and fail alone with their path: a number beyond
+    // f64, a string where a number belongs, rows mixed with numbers.
+    texts[13] = r#"{"id": "s013", "target": [[1,0,0,0.5],[0,1,0,0],[0,0,1,0.5],[0,0,0,1]], "submitted": [[1e999, 0, 0, 0, 0, 0]]}"#.into();
+    texts[140] = r#"{"id": "s140", "target": [[1,0,0,0.5],[0,1,0,0],[0,0,1,0.5],[0,0,0,1]], "submitted": [[0, 0, "x", 0, 0, 0]]}"#.into();
+    texts[299] = r#"{"id": "s299", "target": [[1,0,0,0.5],[0,1,0,0],[0,0,1,0.5],[0,0,0,1]], "submitted": [[0, 0, 0, 0, 0, 0], 1]}"#.into();
+    let body = format!(r#"{{"kind": "ik", "submissions": [{}]}}"#, texts.join(","));
+    let response = app
+        .client
+        .post(app.url("/grade"))
+        .header("content-type", "application/json")
+        .body(body)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(response.status(), 200);
+    let answer: Value = response.json().await.unwrap();
+    let results = answer["results"].as_array().unwrap();
+    assert_eq!(results.len(), 300);
+    for (i, expected_name) in [(13, "submitted[0][0]"), (140, "submitted[0][2]"), (299, "submitted[1]")] {
+        assert_eq!(results[i]["id"], format!("s{i:03}"), "{}", results[i]);
+        assert_eq!(results[i]["index"], i);
+        let name = results[i]["error"]["errors"][0]["name"].as_str().unwrap_or_default();
+        assert_eq!(name, format!("submissions[{i}].{expected_name}"), "{}", results[i]);
+    }
+    // Every other verdict is the one its submission gets on its own.
+    let mut passed = 0;
+    for (i, submission) in submissions.iter().enumerate() {
+        if [13, 140, 299].contains(&i) {
+            continue;
+        }
+        let mut single = submission.clone();
+        single["kind"] = json!("ik");
+        let alone = post(&app, "/grade", single).await;
+        let mut batched = results[i].clone();
+        assert_eq!(batched["id"], format!("s{i:03}"));
+        batched.as_object_mut().unwrap().remove("id");
+        let mut alone_verdict = alone.clone();
+        for key in [
+            "kind",
+            "robot",
+            "base",
+            "tip",
+            "joints",
+            "angle_unit",
+            "tolerance",
+            "family",
+            "service_version",
+            "id",
+        ] {
+            alone_verdict.as_object_mut().unwrap().remove(key);
+        }
+        assert_eq!(batched, alone_verdict, "submission {i}");
+        passed += usize::from(batched["pass"] == true);
+    }
+    // The mix above: not all pass, not all fail.
+    assert!(passed > 100 && passed < 290, "{passed} passed");
+    // A large body is read off the async runtime, with the same problems as a small one.
+    let cut = format!(r#"{{"kind": "ik", "submissions": [{}"#, texts.join(","));
+    assert!(cut.len() > 100_000);
+    let response = app
+        .client
+        .post(app.url("/grade"))
+        .header("content-type", "application/json")
+        .body(cut)
+        .send()
+        .await
+        .unwrap();
+    expect_problem(response, 400, "malformed_json").await;
+    let big_kind = format!(r#"{{"kind": "ikk", "submissions": [{}]}}"#, texts.join(","));
+    let response = app
+        .client
+        .post(app.url("/grade"))
+        .header("content-type", "application/json")
+        .body(big_kind)
+        .send()
+        .await
+        .unwrap();
+    let problem = expect_problem(response, 422, "invalid_request").await;
+    assert_eq!(problem["errors"][0]["name"], "kind", "{problem}");
     app.stop().await;
 }

@@ -56,8 +56,12 @@ pub struct ToleranceDto {
     /// Rotation error (rad), for `fk` and `ik`.
     pub rotation_rad: Option<f64>,
     /// Error per entry (N·m, N, or kg·m² for the mass matrix), for `id`, `gravity`,
-    /// `mass_matrix`.
+    /// `mass_matrix`; default 1e-3.
     pub torque: Option<f64>,
+    /// Relative error per entry, for `id`, `gravity`, `mass_matrix`: an entry passes when
+    /// `|submitted − expected| ≤ torque + relative·|expected|` (numpy's `isclose`); default
+    /// 1e-3, so 75.8812 N·m written as 75.88 passes. 0 makes `torque` alone decide.
+    pub relative: Option<f64>,
 }
 
 /// One submission: the question (`q`, `qd`, `qdd` or `target`) and the answer (`submitted`).
@@ -79,9 +83,120 @@ pub struct Submission {
     pub target: Option<Target>,
     /// The answer: a 4×4 matrix as rows (`fk`), rows of joint values in `angle_unit` (`ik`),
     /// a vector (`id`, `gravity`) or an n×n matrix as rows (`mass_matrix`).
-    // Raw text, parsed once straight into the kind's shape.
-    #[schema(value_type = Object)]
-    pub submitted: Box<serde_json::value::RawValue>,
+    pub submitted: Submitted,
+}
+
+/// A submitted answer as sent: numbers, or rows of numbers. Which one a kind needs, and its
+/// size, is checked against the chain.
+#[derive(Debug, Clone, PartialEq, ToSchema)]
+#[serde(untagged)]
+pub enum Submitted {
+    /// `[a, b, …]`: a vector (`id`, `gravity`), or one IK solution.
+    Vector(Vec<f64>),
+    /// `[[a, b, …], …]`: a matrix (`fk`, `mass_matrix`) or IK solutions, as rows.
+    Rows(Vec<Vec<f64>>),
+}
+
+impl Submitted {
+    /// Its shape in words, for a message saying it is not the one expected.
+    pub fn describe(&self) -> String {
+        match self {
+            Submitted::Vector(v) => format!("an array of {} numbers", v.len()),
+            Submitted::Rows(rows) => match rows.first() {
+                Some(first) if rows.iter().all(|r| r.len() == first.len()) => {
+                    format!("{} rows of {} numbers", rows.len(), first.len())
+                }
+                Some(_) => format!("{} rows of different lengths", rows.len()),
+                None => "an empty array".into(),
+            },
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Submitted {
+    // Read in one pass, straight into numbers: a batch of 10,000 submissions is most of its
+    // request's text.
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::{DeserializeSeed, Error, SeqAccess, Visitor};
+        use std::fmt;
+
+        /// One element of the outer array.
+        enum Entry {
+            Number(f64),
+            Row(Vec<f64>),
+        }
+        /// Reads an entry; `Some(rows)` once the first entry has said whether entries are rows,
+        /// so a mismatch is refused in its own place (its path names it).
+        struct EntrySeed(Option<bool>);
+        impl<'de> DeserializeSeed<'de> for EntrySeed {
+            type Value = Entry;
+            fn deserialize<D: serde::Deserializer<'de>>(self, deserializer: D) -> Result<Entry, D::Error> {
+                deserializer.deserialize_any(self)
+            }
+        }
+        impl EntrySeed {
+            fn number<E: Error>(self, v: f64) -> Result<Entry, E> {
+                match self.0 {
+                    Some(true) => Err(E::custom("a number where the entries before it are rows")),
+                    _ => Ok(Entry::Number(v)),
+                }
+            }
+        }
+        impl<'de> Visitor<'de> for EntrySeed {
+            type Value = Entry;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(match self.0 {
+                    None => "a number or a row of numbers",
+                    Some(true) => "a row of numbers",
+                    Some(false) => "a number",
+                })
+            }
+            fn visit_f64<E: Error>(self, v: f64) -> Result<Entry, E> {
+                self.number(v)
+            }
+            fn visit_i64<E: Error>(self, v: i64) -> Result<Entry, E> {
+                self.number(v as f64)
+            }
+            fn visit_u64<E: Error>(self, v: u64) -> Result<Entry, E> {
+                self.number(v as f64)
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Entry, A::Error> {
+                if self.0 == Some(false) {
+                    return Err(A::Error::custom("a row where the entries before it are numbers"));
+                }
+                let mut row = Vec::with_capacity(seq.size_hint().unwrap_or(8));
+                while let Some(v) = seq.next_element::<f64>()? {
+                    row.push(v);
+                }
+                Ok(Entry::Row(row))
+            }
+        }
+        struct SubmittedVisitor;
+        impl<'de> Visitor<'de> for SubmittedVisitor {
+            type Value = Submitted;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("an array of numbers, or of rows of numbers")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Submitted, A::Error> {
+                let mut answer = match seq.next_element_seed(EntrySeed(None))? {
+                    None => return Ok(Submitted::Rows(Vec::new())),
+                    Some(Entry::Number(v)) => Submitted::Vector(vec![v]),
+                    Some(Entry::Row(row)) => Submitted::Rows(vec![row]),
+                };
+                let rows = matches!(answer, Submitted::Rows(_));
+                while let Some(entry) = seq.next_element_seed(EntrySeed(Some(rows)))? {
+                    match (&mut answer, entry) {
+                        (Submitted::Vector(v), Entry::Number(x)) => v.push(x),
+                        (Submitted::Rows(r), Entry::Row(row)) => r.push(row),
+                        // The seed has refused the other shape already.
+                        _ => return Err(A::Error::custom("an array mixing numbers and rows")),
+                    }
+                }
+                Ok(answer)
+            }
+        }
+        deserializer.deserialize_seq(SubmittedVisitor)
+    }
 }
 
 /// `POST /grade`: one submission (its fields at the top level) or `submissions`.
@@ -122,7 +237,7 @@ pub struct GradeRequest {
     pub qdd: Option<JointValues>,
     pub target: Option<Target>,
     #[schema(value_type = Option<Object>)]
-    pub submitted: Option<Box<serde_json::value::RawValue>>,
+    pub submitted: Option<Submitted>,
     /// `json` (default), `gradescope` (Gradescope's `results.json`), `junit` (JUnit XML) or
     /// `csv`; without it, an `Accept` of `text/csv` or `application/xml` chooses.
     pub format: Option<String>,
@@ -248,6 +363,7 @@ pub struct ToleranceUsed {
     pub position_m: f64,
     pub rotation_rad: f64,
     pub torque: f64,
+    pub relative: f64,
 }
 
 /// `POST /grade` answer: what was graded against (to reproduce it), and the verdict (for
@@ -270,6 +386,18 @@ pub struct GradeResponse {
     pub verdict: Option<Verdict>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub results: Option<Vec<GradeItem>>,
+}
+
+impl GradeResponse {
+    /// Whether every submission was graded and passed.
+    pub fn all_pass(&self) -> bool {
+        self.verdict.as_ref().is_some_and(|v| v.pass)
+            || self.results.as_ref().is_some_and(|results| {
+                results
+                    .iter()
+                    .all(|item| matches!(item, GradeItem::Verdict(v) if v.pass))
+            })
+    }
 }
 
 /// `POST /exercises`: a reproducible set of questions.

@@ -13,16 +13,17 @@ use crate::api::dto::batch::ItemError;
 use crate::api::dto::chain_names;
 use crate::api::dto::grade::{
     Exercise, ExercisesRequest, ExercisesResponse, GradeItem, GradeKind, GradeRequest, GradeResponse, MissingDto,
-    ReferenceDto, RowVerdictDto, Submission, ToleranceUsed, Verdict,
+    ReferenceDto, RowVerdictDto, Submission, Submitted, ToleranceUsed, Verdict,
 };
 use crate::api::dto::ik::BranchDto;
 use crate::api::dto::input::JointValues;
 use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{ApiJson, RequestHints};
-use crate::api::grade_formats::{render, GradeFormat};
+use crate::api::extract::{parse_json, ApiJson, JsonBody, RequestHints};
+use crate::api::grade_formats::{self, render, GradeFormat};
 use crate::api::AppState;
 use crate::dynamics::{self, Data, Dynamics, JointState, Payload};
+use crate::grading::ik::ReferenceCache;
 use crate::grading::{self, Tolerance};
 use crate::kinematics::ik::numeric::Orientation;
 use crate::kinematics::PreparedChain;
@@ -99,26 +100,17 @@ impl Context<'_> {
     }
 }
 
-/// `submitted` as `T`, or a 422 saying what shape it must have.
-fn shaped<T: serde::de::DeserializeOwned>(field: &str, raw: &RawValue, shape: &str) -> Result<T, ApiError> {
-    serde_json::from_str(raw.get()).map_err(|_| {
-        // Once the body parsed as JSON, serde_json refuses only numbers beyond f64.
-        let got = serde_json::from_str::<Value>(raw.get()).map_or_else(
-            |_| "a number beyond ±1.8e308 (numbers must be finite)".into(),
-            |v| describe(&v),
-        );
-        ApiError::invalid(field, format!("expected {shape}, got {got}"))
-    })
-}
-
-fn describe(value: &Value) -> String {
-    match value {
-        Value::Array(items) => format!("an array of {}", items.len()),
-        Value::Object(_) => "an object".into(),
-        Value::Null => "null".into(),
-        Value::Bool(_) => "a boolean".into(),
-        Value::Number(_) => "a number".into(),
-        Value::String(_) => "a string".into(),
+/// `submitted` as a matrix of `rows` × `cols`, or a 422 saying what shape it must have.
+fn matrix(field: &str, submitted: Submitted, rows: usize, cols: usize) -> Result<Vec<Vec<f64>>, ApiError> {
+    match submitted {
+        Submitted::Rows(m) if m.len() == rows && m.iter().all(|r| r.len() == cols) => Ok(m),
+        other => Err(ApiError::invalid(
+            field,
+            format!(
+                "expected a {rows}×{cols} matrix as {rows} rows of {cols} numbers, got {}",
+                other.describe()
+            ),
+        )),
     }
 }
 
@@ -136,8 +128,13 @@ fn unused(prefix: &str, kind: GradeKind, s: &Submission) -> Result<(), ApiError>
 }
 
 /// A vector answer's verdict: errors per entry, the wrong ones named.
-fn vector_verdict(expected: &[f64], submitted: &[f64], tolerance: f64, name: impl Fn(usize) -> String) -> Verdict {
-    let v = grading::grade_vector(expected, submitted, tolerance);
+fn vector_verdict(
+    expected: &[f64],
+    submitted: &[f64],
+    tolerance: &Tolerance,
+    name: impl Fn(usize) -> String,
+) -> Verdict {
+    let v = grading::grade_vector(expected, submitted, tolerance.torque, tolerance.relative);
     Verdict {
         pass: v.pass,
         max_error: Some(v.max_error),
@@ -147,15 +144,37 @@ fn vector_verdict(expected: &[f64], submitted: &[f64], tolerance: f64, name: imp
     }
 }
 
+/// One grading thread's reusable state.
+struct Workspace {
+    data: Data,
+    references: ReferenceCache,
+}
+
+impl Workspace {
+    fn new(chain: &PreparedChain) -> Self {
+        Workspace {
+            data: Data::new(chain),
+            references: ReferenceCache::new(REFERENCE_CACHE_TARGETS),
+        }
+    }
+}
+
+/// Distinct IK targets whose reference solutions one grading thread keeps (about 1 KB each).
+const REFERENCE_CACHE_TARGETS: usize = 4096;
+
+/// Submissions below which a batch is graded on one thread: spawning costs more than it saves.
+const SUBMISSIONS_PER_THREAD: usize = 64;
+
 /// Grades one submission; `prefix` is `""` or `submissions[i].`.
-fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Result<Verdict, ApiError> {
+fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> Result<Verdict, ApiError> {
+    let data = &mut ws.data;
     let field = |name: &str| format!("{prefix}{name}");
     let n = ctx.chain.dof();
     unused(prefix, ctx.kind, &s)?;
     let mut verdict = match ctx.kind {
         GradeKind::Fk => {
             let q = ctx.joint_values(field("q"), s.q)?;
-            let rows: [[f64; 4]; 4] = shaped(&field("submitted"), &s.submitted, "a 4×4 matrix as 4 rows of 4 numbers")?;
+            let rows = matrix(&field("submitted"), s.submitted, 4, 4)?;
             let m = Matrix4::from_fn(|r, c| rows[r][c]);
             let v = grading::fk::grade(ctx.chain, &q, &m, &ctx.tolerance);
             Verdict {
@@ -186,14 +205,10 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Res
             let pose = target
                 .to_isometry(ctx.unit)
                 .map_err(|e| ApiError::in_field(field("target"), e))?;
-            let shape = "an array of rows of joint values, [[q1, q2, …], …]";
-            let mut rows: Vec<Vec<f64>> = match serde_json::from_str::<Vec<Vec<f64>>>(s.submitted.get()) {
-                Ok(rows) => rows,
+            let mut rows = match s.submitted {
+                Submitted::Rows(rows) => rows,
                 // One row of numbers is one solution.
-                Err(_) => match serde_json::from_str::<Vec<f64>>(s.submitted.get()) {
-                    Ok(row) if !row.is_empty() => vec![row],
-                    _ => shaped(&field("submitted"), &s.submitted, shape)?,
-                },
+                Submitted::Vector(row) => vec![row],
             };
             for (i, row) in rows.iter_mut().enumerate() {
                 ctx.unit.q_to_rad(ctx.chain, row);
@@ -201,7 +216,8 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Res
                     .check_q(row)
                     .map_err(|e| ApiError::joint_values(format!("{prefix}submitted[{i}]"), ctx.robot, ctx.chain, e))?;
             }
-            let v = grading::ik::grade(ctx.chain, &pose, &rows, &ctx.tolerance, ctx.require_all);
+            let reference = ws.references.get(ctx.chain, &pose);
+            let v = grading::ik::grade_against(ctx.chain, &pose, reference, &rows, &ctx.tolerance, ctx.require_all);
             let to_unit = |q: &[f64]| {
                 let mut q = q.to_vec();
                 ctx.unit.q_from_rad(ctx.chain, &mut q);
@@ -264,29 +280,29 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Res
             } else {
                 dynamics::gravity_torques(&ctx.dynamics, data, &q, &mut expected);
             }
-            let submitted: Vec<f64> = shaped(&field("submitted"), &s.submitted, "an array of joint torques")?;
+            let submitted = match s.submitted {
+                Submitted::Vector(v) => v,
+                other => {
+                    return Err(ApiError::invalid(
+                        field("submitted"),
+                        format!("expected an array of {n} joint torques, got {}", other.describe()),
+                    ))
+                }
+            };
             ctx.chain
                 .check_q(&submitted)
                 .map_err(|e| ApiError::joint_values(field("submitted"), ctx.robot, ctx.chain, e))?;
-            let mut v = vector_verdict(&expected, &submitted, ctx.tolerance.torque, |i| ctx.joint_name(i));
+            let mut v = vector_verdict(&expected, &submitted, &ctx.tolerance, |i| ctx.joint_name(i));
             v.expected = Some(Value::from(expected));
             v
         }
         GradeKind::MassMatrix => {
             let q = ctx.joint_values(field("q"), s.q)?;
             dynamics::crba(&ctx.dynamics, data, &q);
-            let rows: Vec<Vec<f64>> = shaped(&field("submitted"), &s.submitted, "an n×n matrix as rows")?;
-            if rows.len() != n || rows.iter().any(|r| r.len() != n) {
-                return Err(ApiError::invalid(
-                    field("submitted"),
-                    format!("expected a {n}×{n} matrix as {n} rows of {n} numbers"),
-                ));
-            }
+            let rows = matrix(&field("submitted"), s.submitted, n, n)?;
             let expected: Vec<f64> = (0..n * n).map(|k| data.mass_matrix[(k / n, k % n)]).collect();
             let flat: Vec<f64> = rows.into_iter().flatten().collect();
-            let mut v = vector_verdict(&expected, &flat, ctx.tolerance.torque, |k| {
-                format!("{},{}", k / n, k % n)
-            });
+            let mut v = vector_verdict(&expected, &flat, &ctx.tolerance, |k| format!("{},{}", k / n, k % n));
             v.expected = Some(Value::from(
                 (0..n)
                     .map(|r| expected[r * n..(r + 1) * n].to_vec())
@@ -301,8 +317,14 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, data: &mut Data) -> Res
 
 /// The id of a submission that could not be read, when it has one.
 fn submission_id(raw: &serde_json::value::RawValue) -> Option<String> {
-    let value: Value = serde_json::from_str(raw.get()).ok()?;
-    value.get("id").and_then(Value::as_str).map(str::to_string)
+    // Only the id is read: whatever made the submission unreadable (a number beyond f64, a
+    // field of the wrong type) is skipped unread.
+    #[derive(serde::Deserialize)]
+    struct IdOnly {
+        id: Option<Value>,
+    }
+    let found: IdOnly = serde_json::from_str(raw.get()).ok()?;
+    found.id.as_ref().and_then(Value::as_str).map(str::to_string)
 }
 
 /// One submission of a batch as sent.
@@ -350,48 +372,129 @@ fn read_submission(i: usize, raw: &serde_json::value::RawValue) -> Result<Submis
 pub async fn grade(
     State(state): State<AppState>,
     headers: HeaderMap,
-    ApiJson(request): ApiJson<GradeRequest>,
+    JsonBody(body): JsonBody,
 ) -> Result<Response, ApiError> {
     let deadline = std::time::Instant::now() + state.limits.request_timeout;
-    let accept = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok());
-    let format = GradeFormat::choose(request.format.as_deref(), accept).map_err(|e| ApiError::invalid("format", e))?;
-    let (stored, chain) = state.robot_chain(
-        request.robot.as_deref(),
-        request.base.as_deref(),
-        request.tip.as_deref(),
-    )?;
-    let robot = stored.kinematics.robot().clone();
-    let id = stored.id.clone();
-    let response = match &request.submissions {
-        None => grade_request(&robot, &chain, &id, request, None)?,
-        Some(submissions) => {
-            check_batch_len(&state, "submissions", submissions.len())?;
+    let accept = headers
+        .get(header::ACCEPT)
+        .and_then(|v| v.to_str().ok())
+        .map(str::to_string);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let (content_type, answer) = if body.len() <= INLINE_PARSE_BYTES {
+        let job = Job::new(&state, parse_json(&body)?, accept.as_deref())?;
+        if job.request.submissions.is_none() {
+            job.run(None, 1)?
+        } else {
+            // Graded and serialised on the pool: 10,000 verdicts are megabytes of JSON.
+            state
+                .run_blocking_wide(cores, move |width| job.run(Some(deadline), width))
+                .await??
+        }
+    } else {
+        // A large body is parsed on the pool too (10,000 submissions take tens of
+        // milliseconds to read), not on the async runtime's threads.
+        let pool_state = state.clone();
+        state
+            .run_blocking_wide(cores, move |width| {
+                let request = parse_json(&body)?;
+                Job::new(&pool_state, request, accept.as_deref())?.run(Some(deadline), width)
+            })
+            .await??
+    };
+    Ok(([(header::CONTENT_TYPE, content_type)], answer).into_response())
+}
+
+/// Request bodies up to this size are parsed on the async runtime; larger ones on the pool.
+const INLINE_PARSE_BYTES: usize = 64 * 1024;
+
+/// A grading request bound to its robot, chain and output format, its batch size checked.
+struct Job {
+    format: GradeFormat,
+    robot: std::sync::Arc<Robot>,
+    chain: std::sync::Arc<PreparedChain>,
+    id: String,
+    request: GradeRequest,
+}
+
+impl Job {
+    fn new(state: &AppState, request: GradeRequest, accept: Option<&str>) -> Result<Job, ApiError> {
+        let format =
+            GradeFormat::choose(request.format.as_deref(), accept).map_err(|e| ApiError::invalid("format", e))?;
+        let (stored, chain) = state.robot_chain(
+            request.robot.as_deref(),
+            request.base.as_deref(),
+            request.tip.as_deref(),
+        )?;
+        if let Some(submissions) = &request.submissions {
+            check_batch_len(state, "submissions", submissions.len())?;
             check_response_bytes(
-                &state,
+                state,
                 "submissions",
                 submissions.len().saturating_mul(VERDICT_JSON_BYTES),
                 "this batch",
             )?;
-            state
-                .run_blocking(move || grade_request(&robot, &chain, &id, request, Some(deadline)))
-                .await??
         }
+        Ok(Job {
+            format,
+            robot: stored.kinematics.robot().clone(),
+            chain,
+            id: stored.id.clone(),
+            request,
+        })
+    }
+
+    /// Grades on up to `width` threads; the answer's media type and bytes.
+    fn run(self, deadline: Option<std::time::Instant>, width: usize) -> Result<(&'static str, Vec<u8>), ApiError> {
+        let response = grade_request(&self.robot, &self.chain, &self.id, self.request, deadline, width)?;
+        let bytes = match self.format {
+            GradeFormat::Json => grade_formats::json(response, width),
+            other => render(&response, other).into_bytes(),
+        };
+        Ok((self.format.content_type(), bytes))
+    }
+}
+
+/// One submission of a batch: its verdict, or its error with its index (and id, when it
+/// could be read).
+fn grade_item(
+    ctx: &Context,
+    index: usize,
+    raw: &RawValue,
+    ws: &mut Workspace,
+    deadline: Option<std::time::Instant>,
+) -> GradeItem {
+    let failed = |id: Option<String>, e: ApiError| GradeItem::Error {
+        id,
+        error: ItemError {
+            index,
+            error: e.problem(),
+        },
     };
-    Ok(match format {
-        GradeFormat::Json => Json(response).into_response(),
-        other => ([(header::CONTENT_TYPE, other.content_type())], render(&response, other)).into_response(),
-    })
+    if deadline.is_some_and(|d| std::time::Instant::now() > d) {
+        return failed(None, ApiError::Timeout);
+    }
+    match read_submission(index, raw) {
+        Ok(s) => {
+            let id = s.id.clone();
+            match grade_one(ctx, &format!("submissions[{index}]."), s, ws) {
+                Ok(v) => GradeItem::Verdict(v),
+                Err(e) => failed(id, e),
+            }
+        }
+        Err(e) => failed(submission_id(raw), e),
+    }
 }
 
 /// Grades a request's submission or submissions on `chain` of `robot` (stored as `id`): the
-/// endpoint's work, and the command line's. Past `deadline`, a batch starts no further
-/// submissions.
+/// endpoint's work, and the command line's. A batch is spread over up to `workers` threads
+/// (in order, whatever the count). Past `deadline`, a batch starts no further submissions.
 pub fn grade_request(
     robot: &Robot,
     chain: &PreparedChain,
     id: &str,
     request: GradeRequest,
     deadline: Option<std::time::Instant>,
+    workers: usize,
 ) -> Result<GradeResponse, ApiError> {
     let t = request.tolerance.unwrap_or_default();
     let defaults = Tolerance::default();
@@ -399,6 +502,7 @@ pub fn grade_request(
         position_m: t.position_m.unwrap_or(defaults.position_m),
         rotation_rad: t.rotation_rad.unwrap_or(defaults.rotation_rad),
         torque: t.torque.unwrap_or(defaults.torque),
+        relative: t.relative.unwrap_or(defaults.relative),
     };
     for (name, value) in [
         ("tolerance.position_m", tolerance.position_m),
@@ -411,6 +515,25 @@ pub fn grade_request(
                 format!("a tolerance must be positive, got {value}"),
             ));
         }
+    }
+    // Infinite tolerances would pass anything; a relative one of 1 already allows 100 %.
+    for (name, value) in [
+        ("tolerance.position_m", tolerance.position_m),
+        ("tolerance.rotation_rad", tolerance.rotation_rad),
+        ("tolerance.torque", tolerance.torque),
+    ] {
+        if value.is_infinite() {
+            return Err(ApiError::invalid(name, "a tolerance must be finite"));
+        }
+    }
+    if !(0.0..=1.0).contains(&tolerance.relative) {
+        return Err(ApiError::invalid(
+            "tolerance.relative",
+            format!(
+                "a relative tolerance is from 0 to 1 (1e-3 is 0.1 %), got {}",
+                tolerance.relative
+            ),
+        ));
     }
     let payload = match &request.payload {
         Some(p) => Some(crate::api::routes::dynamics::payload(p)?),
@@ -429,6 +552,7 @@ pub fn grade_request(
             position_m: tolerance.position_m,
             rotation_rad: tolerance.rotation_rad,
             torque: tolerance.torque,
+            relative: tolerance.relative,
         },
         family: (request.kind == GradeKind::Ik).then(|| chain.ik().family()).flatten(),
         service_version: env!("CARGO_PKG_VERSION"),
@@ -444,7 +568,6 @@ pub fn grade_request(
         gravity,
     };
     let ctx = settings.context(robot, chain, payload.as_ref());
-    let mut data = Data::new(chain);
     match request.submissions {
         None => {
             let submitted = request.submitted.ok_or_else(|| {
@@ -461,7 +584,7 @@ pub fn grade_request(
                 target: request.target,
                 submitted,
             };
-            response.verdict = Some(grade_one(&ctx, "", submission, &mut data)?);
+            response.verdict = Some(grade_one(&ctx, "", submission, &mut Workspace::new(chain))?);
         }
         Some(submissions) => {
             let given = [
@@ -478,32 +601,37 @@ pub fn grade_request(
                     "give either one submission (its fields at the top level) or \"submissions\", not both",
                 ));
             }
-            let results = submissions
-                .iter()
-                .enumerate()
-                .map(|(index, raw)| {
-                    let failed = |id: Option<String>, e: ApiError| GradeItem::Error {
-                        id,
-                        error: ItemError {
-                            index,
-                            error: e.problem(),
-                        },
-                    };
-                    if deadline.is_some_and(|d| std::time::Instant::now() > d) {
-                        return failed(None, ApiError::Timeout);
-                    }
-                    match read_submission(index, raw) {
-                        Ok(s) => {
-                            let id = s.id.clone();
-                            match grade_one(&ctx, &format!("submissions[{index}]."), s, &mut data) {
-                                Ok(v) => GradeItem::Verdict(v),
-                                Err(e) => failed(id, e),
-                            }
+            let grade_from = |first: usize, chunk: &[Box<RawValue>]| -> Vec<GradeItem> {
+                let mut ws = Workspace::new(chain);
+                chunk
+                    .iter()
+                    .enumerate()
+                    .map(|(offset, raw)| grade_item(&ctx, first + offset, raw, &mut ws, deadline))
+                    .collect()
+            };
+            let threads = workers.clamp(1, submissions.len().div_ceil(SUBMISSIONS_PER_THREAD).max(1));
+            let results = if threads == 1 {
+                grade_from(0, &submissions)
+            } else {
+                // Contiguous chunks, one per thread, joined back in order.
+                let size = submissions.len().div_ceil(threads);
+                std::thread::scope(|scope| {
+                    let grade_from = &grade_from;
+                    let handles: Vec<_> = submissions
+                        .chunks(size)
+                        .enumerate()
+                        .map(|(k, chunk)| scope.spawn(move || grade_from(k * size, chunk)))
+                        .collect();
+                    let mut results = Vec::with_capacity(submissions.len());
+                    for handle in handles {
+                        match handle.join() {
+                            Ok(items) => results.extend(items),
+                            Err(panic) => std::panic::resume_unwind(panic),
                         }
-                        Err(e) => failed(submission_id(raw), e),
                     }
+                    results
                 })
-                .collect();
+            };
             response.results = Some(results);
         }
     }
