@@ -99,6 +99,15 @@ fn request_body(args: &GradeArgs, bytes: &[u8]) -> Result<Vec<u8>, String> {
             .map_err(|e| format!("{}: {e}", args.submissions.display()))?;
         return Ok(body.to_string().into_bytes());
     }
+    let text = bytes.strip_prefix("\u{feff}".as_bytes()).unwrap_or(bytes);
+    let first = text.iter().find(|b| !b.is_ascii_whitespace());
+    let first_line = text.split(|&b| b == b'\n').next().unwrap_or_default();
+    if first.is_some_and(|&b| b != b'{') && (first_line.contains(&b',') || first_line.contains(&b';')) {
+        return Err(format!(
+            "{}: this looks like CSV, not JSON: name the file .csv or add --input csv",
+            args.submissions.display()
+        ));
+    }
     let flags = settings(args);
     if flags.is_empty() {
         return Ok(bytes.to_vec());
@@ -148,7 +157,14 @@ fn grade(args: GradeArgs) -> ExitCode {
     let (text, name) = match &args.robot {
         Some(path) => match std::fs::read(path) {
             Ok(bytes) => (bytes, path.display().to_string()),
-            Err(e) => return fail(format!("cannot read {}: {e}", path.display())),
+            Err(e) => {
+                let hint = if path.extension().is_none() && !path.exists() {
+                    " (--robot takes a URDF file; leave it out for the built-in course cobot)"
+                } else {
+                    ""
+                };
+                return fail(format!("cannot read {}: {e}{hint}", path.display()));
+            }
         },
         None => (
             urdfkin::store::COBOT_URDF.as_bytes().to_vec(),
@@ -170,7 +186,11 @@ fn grade(args: GradeArgs) -> ExitCode {
         "table" => None,
         other => match GradeFormat::choose(Some(other), None) {
             Ok(format) => Some(format),
-            Err(e) => return fail(e),
+            Err(_) => {
+                return fail(format!(
+                    "unknown format \"{other}\"; expected table, json, gradescope, junit or csv"
+                ))
+            }
         },
     };
     let problem = |e: urdfkin::api::ApiError| {

@@ -13,12 +13,26 @@ use serde_json::{Map, Value};
 /// Columns that describe the whole file rather than one submission.
 const FILE_COLUMNS: [&str; 4] = ["kind", "base", "tip", "angle_unit"];
 
+/// Columns of one submission.
+const SUBMISSION_COLUMNS: [&str; 6] = ["id", "q", "qd", "qdd", "target", "submitted"];
+
 /// The `POST /grade` body for the CSV `text`; `settings` are the top-level fields given
 /// otherwise (the command line's flags), which the file's own columns must agree with.
 pub fn request_body(text: &[u8], mut settings: Map<String, Value>) -> Result<Value, String> {
     let text = text.strip_prefix("\u{feff}".as_bytes()).unwrap_or(text);
+    if text.iter().all(u8::is_ascii_whitespace) {
+        return Err("the file is empty: a header row (id, q, target, submitted, …) and one row per submission".into());
+    }
+    // Spreadsheets set to a decimal comma save CSV with semicolons.
+    let first_line = text.split(|&b| b == b'\n').next().unwrap_or_default();
+    let delimiter = if !first_line.contains(&b',') && first_line.contains(&b';') {
+        b';'
+    } else {
+        b','
+    };
     let mut reader = csv::ReaderBuilder::new()
-        .flexible(false)
+        .delimiter(delimiter)
+        .flexible(true)
         .trim(csv::Trim::All)
         .from_reader(text);
     let header: Vec<String> = reader
@@ -34,7 +48,24 @@ pub fn request_body(text: &[u8], mut settings: Map<String, Value>) -> Result<Val
         if header[..i].contains(name) {
             return Err(format!("the column \"{}\" appears twice in the header", clip(name)));
         }
+        if !SUBMISSION_COLUMNS.contains(&name.as_str()) && !FILE_COLUMNS.contains(&name.as_str()) {
+            let hint = match name.as_str() {
+                "answer" | "answers" | "solution" | "solutions" | "pose" => "; the answer's column is \"submitted\"",
+                "student" | "name" | "student_id" | "email" => "; the student's column is \"id\"",
+                _ => "",
+            };
+            return Err(format!(
+                "unknown column \"{}\"{hint}; the columns are {} (and kind, base, tip, angle_unit for the whole file)",
+                clip(name),
+                SUBMISSION_COLUMNS.join(", ")
+            ));
+        }
     }
+    // Where each file-wide value came from, to say so when another row or a flag disagrees.
+    let mut given_by: Map<String, Value> = settings
+        .keys()
+        .map(|k| (k.clone(), Value::from(format!("--{}", k.replace('_', "-")))))
+        .collect();
     let mut submissions = Vec::new();
     for record in reader.records() {
         let record = record.map_err(|e| match e.position() {
@@ -42,6 +73,18 @@ pub fn request_body(text: &[u8], mut settings: Map<String, Value>) -> Result<Val
             None => e.to_string(),
         })?;
         let line = record.position().map_or(0, |p| p.line());
+        if record.len() != header.len() && !(record.len() == 1 && record.iter().all(str::is_empty)) {
+            let separator = if delimiter == b';' {
+                "read with semicolons, as the header has no commas; a semicolon"
+            } else {
+                "a comma"
+            };
+            return Err(format!(
+                "line {line} has {} cells, the header {} ({separator} inside a cell needs the cell in double quotes)",
+                record.len(),
+                header.len()
+            ));
+        }
         let mut submission = Map::new();
         for (name, cell) in header.iter().zip(record.iter()) {
             if cell.is_empty() {
@@ -51,15 +94,17 @@ pub fn request_body(text: &[u8], mut settings: Map<String, Value>) -> Result<Val
                 let value = Value::String(cell.to_string());
                 match settings.get(name) {
                     Some(given) if *given != value => {
+                        let source = given_by.get(name).and_then(Value::as_str).unwrap_or("an earlier row");
                         return Err(format!(
-                            "line {line}: \"{}\" is {}, but {} elsewhere: one file grades one {}",
+                            "line {line}: \"{}\" is {}, but {given} in {source}: one file grades one {}",
                             clip(name),
                             clip(cell),
-                            given,
                             if name == "kind" { "kind" } else { "chain" }
-                        ))
+                        ));
                     }
-                    _ => {
+                    Some(_) => {}
+                    None => {
+                        given_by.insert(name.clone(), Value::from(format!("line {line}")));
                         settings.insert(name.clone(), value);
                     }
                 }
@@ -100,8 +145,9 @@ fn cell_value(cell: &str) -> Value {
     matlab_matrix(cell).unwrap_or_else(|| Value::String(cell.to_string()))
 }
 
-/// `[a b c]` or `[a, b, c]` as `[a, b, c]`; `[a b; c d]` (rows by `;` or line breaks) as
-/// `[[a, b], [c, d]]`. Numbers must be finite.
+/// `[a b c]` or `[a, b, c]` as `[a, b, c]`, and so is the column `[a; b; c]`; `[a b; c d]`
+/// (rows by `;` or line breaks) as `[[a, b], [c, d]]`. `NaN` and `Inf` become `null`, which
+/// the grader refuses in its place (as it does MATLAB's `jsonencode` output).
 fn matlab_matrix(cell: &str) -> Option<Value> {
     let inner = cell.strip_prefix('[')?.strip_suffix(']')?;
     let rows: Vec<Vec<f64>> = inner
@@ -111,14 +157,18 @@ fn matlab_matrix(cell: &str) -> Option<Value> {
         .map(|row| {
             row.split(|c: char| c == ',' || c.is_whitespace())
                 .filter(|x| !x.is_empty())
-                .map(|x| x.parse::<f64>().ok().filter(|v| v.is_finite()))
+                .map(|x| x.parse::<f64>().ok())
                 .collect::<Option<Vec<f64>>>()
         })
         .collect::<Option<_>>()?;
+    let number = |v: f64| if v.is_finite() { Value::from(v) } else { Value::Null };
+    let numbers = |r: &[f64]| Value::Array(r.iter().map(|&v| number(v)).collect());
     let single_row = !inner.contains([';', '\n']);
+    let column = rows.len() > 1 && rows.iter().all(|r| r.len() == 1);
     Some(match rows.as_slice() {
-        [row] if single_row => Value::from(row.clone()),
-        _ => Value::from(rows),
+        [row] if single_row => numbers(row),
+        _ if column => Value::Array(rows.iter().map(|r| number(r[0])).collect()),
+        _ => Value::Array(rows.iter().map(|r| numbers(r)).collect()),
     })
 }
 
@@ -159,13 +209,14 @@ mod tests {
     fn file_columns_must_agree() {
         let csv = "id,kind,q\na,fk,[0]\nb,ik,[0]\n";
         let e = body(csv, None).expect_err("two kinds");
-        assert!(e.contains("line 3") && e.contains("one kind"), "{e}");
+        assert!(
+            e.contains("line 3") && e.contains("in line 2") && e.contains("one kind"),
+            "{e}"
+        );
         let agreed = body("id,kind,q\na,fk,[0]\nb,fk,[0]\n", None).expect("one kind");
         assert_eq!(agreed["kind"], "fk");
-        assert!(
-            body("id,kind\na,fk\n", Some("ik")).is_err(),
-            "a flag and a column disagree"
-        );
+        let e = body("id,kind\na,fk\n", Some("ik")).expect_err("a flag and a column disagree");
+        assert!(e.contains("in --kind"), "{e}");
         let e = body("id,q\na,[0]\n", None).expect_err("no kind");
         assert!(e.contains("--kind"), "{e}");
     }
@@ -175,9 +226,22 @@ mod tests {
         assert!(body("id,q\n", Some("fk")).expect_err("no rows").contains("no rows"));
         assert!(body("id,id\na,b\n", Some("fk")).expect_err("twice").contains("twice"));
         let e = body("id,q\na,[0],extra\n", Some("fk")).expect_err("ragged");
-        assert!(e.contains("line 2"), "{e}");
-        // A matrix with a non-number is text, which the grader then refuses by shape.
+        assert!(e.contains("line 2 has 3 cells"), "{e}");
+        // A matrix with a non-number is text, which the grader then refuses by shape; NaN
+        // and Inf are null, refused in their place.
         assert_eq!(cell_value("[1 x]"), Value::from("[1 x]"));
-        assert_eq!(cell_value("[1 1e999]"), Value::from("[1 1e999]"));
+        assert_eq!(
+            cell_value("[1 NaN;0 1e999]"),
+            serde_json::json!([[1.0, null], [0.0, null]])
+        );
+        // A column vector, as mat2str writes one, is a vector.
+        assert_eq!(cell_value("[0.5;1;-0.8]"), serde_json::json!([0.5, 1.0, -0.8]));
+        // Semicolons for a spreadsheet with decimal commas; unknown columns and ragged rows
+        // name what is wrong.
+        let semicolons = body("id;q;submitted\na;[0 0];[1 2]\n", Some("fk")).expect("semicolons");
+        assert_eq!(semicolons["submissions"][0]["q"], serde_json::json!([0.0, 0.0]));
+        let e = body("id,answer\na,[1 2]\n", Some("fk")).expect_err("answer");
+        assert!(e.contains("\"submitted\""), "{e}");
+        assert!(body("", Some("fk")).expect_err("empty").contains("empty"));
     }
 }

@@ -93,7 +93,11 @@ fn summary(kind: GradeKind, v: &Verdict) -> String {
                     .map(|i| i.to_string())
                     .collect();
                 if !invalid.is_empty() {
-                    words.push(format!("rows that do not reach the target: {}", invalid.join(", ")));
+                    let which = if invalid.len() == 1 { "row" } else { "rows" };
+                    words.push(format!(
+                        "{which} {} (from 0) do not reach the target",
+                        invalid.join(", ")
+                    ));
                 }
             }
             if let Some(missing) = v.missing.as_ref().filter(|m| !m.is_empty()) {
@@ -196,8 +200,8 @@ fn xml_escape(text: &str) -> String {
             '\n' => out.push_str("&#10;"),
             '\r' => out.push_str("&#13;"),
             '\t' => out.push_str("&#9;"),
-            // XML 1.0 allows no other control characters.
-            c if (c as u32) < 0x20 && !matches!(c, '\t' | '\n' | '\r') => out.push('\u{FFFD}'),
+            // XML 1.0 allows no other control characters, nor U+FFFE and U+FFFF.
+            c if (c as u32) < 0x20 || matches!(c, '\u{FFFE}' | '\u{FFFF}') => out.push('\u{FFFD}'),
             c => out.push(c),
         }
     }
@@ -361,6 +365,7 @@ mod tests {
             xml_escape("<a href='x'>&\"\u{1}"),
             "&lt;a href=&apos;x&apos;&gt;&amp;&quot;\u{FFFD}"
         );
+        assert_eq!(xml_escape("\u{FFFE}\u{FFFF}"), "\u{FFFD}\u{FFFD}");
         assert_eq!(csv_cell("=HYPERLINK(\"x\")"), "\"'=HYPERLINK(\"\"x\"\")\"");
         assert_eq!(csv_cell("plain, with comma"), "\"plain, with comma\"");
     }

@@ -68,7 +68,9 @@ fn compare(m: &Matrix4<f64>, expected: &Matrix4<f64>) -> (f64, f64, Vec<String>)
                  sign lost?"
             ));
         }
-        let nearest = Rotation3::from_matrix(&r);
+        // Bounded: nalgebra's unbounded iteration never ends on a matrix far from a
+        // rotation (entries of 1e4 and up); it converges in a few steps near one.
+        let nearest = Rotation3::from_matrix_eps(&r, 1e-12, 64, Rotation3::identity());
         let want = Rotation3::from_matrix_unchecked(expected.fixed_view::<3, 3>(0, 0).into_owned());
         rotation_distance(&nearest, &want)
     };

@@ -102,9 +102,14 @@ fn nearest(chain: &Chain, set: &[Reference], row: &[f64]) -> Option<(usize, f64)
 }
 
 /// The closed form's solutions for `target`, seeded by `seed`, limits ignored.
-fn closed_form(chain: &PreparedChain, target: &IsometryMatrix3<f64>, seed: Option<&[f64]>) -> Vec<Reference> {
+fn closed_form(
+    chain: &PreparedChain,
+    target: &IsometryMatrix3<f64>,
+    seed: Option<&[f64]>,
+    options: &IkOptions,
+) -> Vec<Reference> {
     chain
-        .solve_ik(target, seed, LimitsMode::Flag, &IkOptions::default())
+        .solve_ik(target, seed, LimitsMode::Flag, options)
         .map(|answer| {
             answer
                 .solutions
@@ -124,14 +129,20 @@ fn closed_form(chain: &PreparedChain, target: &IsometryMatrix3<f64>, seed: Optio
 const SAME_BRANCH: f64 = 0.05;
 
 /// The reference solution a valid `row` covers.
-fn cover(chain: &PreparedChain, target: &IsometryMatrix3<f64>, reference: &[Reference], row: &[f64]) -> Option<usize> {
+fn cover(
+    chain: &PreparedChain,
+    target: &IsometryMatrix3<f64>,
+    reference: &[Reference],
+    row: &[f64],
+    options: &IkOptions,
+) -> Option<usize> {
     let direct = nearest(chain, reference, row);
     if let Some((i, distance)) = direct {
         if distance <= SAME_BRANCH {
             return Some(i);
         }
     }
-    let seeded = closed_form(chain, target, Some(row));
+    let seeded = closed_form(chain, target, Some(row), options);
     let closest = &seeded[nearest(chain, &seeded, row)?.0];
     match closest.branch {
         Some(branch) => reference.iter().position(|r| r.branch == Some(branch)),
@@ -139,11 +150,24 @@ fn cover(chain: &PreparedChain, target: &IsometryMatrix3<f64>, reference: &[Refe
     }
 }
 
-/// The reference solutions for `target`: the closed form's, every branch, limits ignored;
-/// empty without a closed form.
-pub fn reference(chain: &PreparedChain, target: &IsometryMatrix3<f64>) -> Arc<[Reference]> {
+/// The closed form's options for grading at `tolerance`: wrist roots closer than the rotation
+/// tolerance are one solution, and a solution counts when it reproduces the target within the
+/// tolerance. A target within the tolerance of a wrist singularity (a singular pose written
+/// to 4 decimals) then has the singular pose's solutions, whichever side of it the rounding
+/// fell: the two wrist branches that nearly meet are one answer to a student, not two.
+pub fn options(tolerance: &Tolerance) -> IkOptions {
+    let mut options = IkOptions::default();
+    let rotation = tolerance.rotation_rad.min(0.1);
+    options.tolerances.wrist_snap = options.tolerances.wrist_snap.max(rotation);
+    options.max_residual = options.max_residual.max(tolerance.position_m.min(rotation));
+    options
+}
+
+/// The reference solutions for `target` at `tolerance` (see [`options`]): the closed
+/// form's, every branch, limits ignored; empty without a closed form.
+pub fn reference(chain: &PreparedChain, target: &IsometryMatrix3<f64>, tolerance: &Tolerance) -> Arc<[Reference]> {
     if chain.ik().family().is_some() {
-        closed_form(chain, target, None).into()
+        closed_form(chain, target, None, &options(tolerance)).into()
     } else {
         Arc::from([])
     }
@@ -167,8 +191,14 @@ impl ReferenceCache {
         }
     }
 
-    /// The reference solutions for `target` on `chain` (the same chain on every call).
-    pub fn get(&mut self, chain: &PreparedChain, target: &IsometryMatrix3<f64>) -> Arc<[Reference]> {
+    /// The reference solutions for `target` on `chain` at `tolerance` (the same chain and
+    /// tolerance on every call).
+    pub fn get(
+        &mut self,
+        chain: &PreparedChain,
+        target: &IsometryMatrix3<f64>,
+        tolerance: &Tolerance,
+    ) -> Arc<[Reference]> {
         // The exact bits: targets given the same way parse to the same pose.
         let r = target.rotation.matrix();
         let t = target.translation.vector;
@@ -176,7 +206,7 @@ impl ReferenceCache {
         if let Some(found) = self.solved.get(&key) {
             return found.clone();
         }
-        let solved = reference(chain, target);
+        let solved = reference(chain, target, tolerance);
         if self.solved.len() < self.capacity {
             self.solved.insert(key, solved.clone());
         }
@@ -212,7 +242,7 @@ pub fn grade(
     grade_against(
         chain,
         target,
-        reference(chain, target),
+        reference(chain, target, tolerance),
         submitted,
         tolerance,
         require_all,
@@ -231,6 +261,7 @@ pub fn grade_against(
 ) -> IkVerdict {
     let family = chain.ik().family();
     let complete_reference = family.is_some();
+    let solve_options = options(tolerance);
     let mut rows: Vec<RowVerdict> = Vec::with_capacity(submitted.len());
     let mut covered_by: Vec<Option<usize>> = vec![None; reference.len()];
     let mut duplicates = Vec::new();
@@ -240,7 +271,7 @@ pub fn grade_against(
         let rotation_error_rad = rotation_distance(&pose.rotation, &target.rotation);
         let valid = position_error_m <= tolerance.position_m && rotation_error_rad <= tolerance.rotation_rad;
         let matched = (valid && complete_reference)
-            .then(|| cover(chain, target, &reference, q))
+            .then(|| cover(chain, target, &reference, q, &solve_options))
             .flatten();
         let duplicate_of = matched.and_then(|m| covered_by[m]);
         match (matched, duplicate_of) {

@@ -299,3 +299,56 @@ const GOLDEN_FK_42: [u64; 6] = [
     13832821907983749712,
     4604335396079106056,
 ];
+
+#[test]
+fn a_rounded_target_near_a_wrist_singularity_takes_the_singular_answers() {
+    let kin = cobot();
+    let chain = kin.default_chain().unwrap();
+    let q = [0.5, 1.0, -0.8, 0.2, 0.0, 0.6];
+    let exact = chain.tip_pose(&q);
+    // The target as the course prints it, to 4 decimals: no longer exactly singular.
+    let printed = rounded(&exact.to_homogeneous(), 4);
+    let r = nalgebra::Matrix3::from_fn(|i, j| printed[(i, j)]);
+    let svd = r.svd(true, true);
+    let rotation = nalgebra::Rotation3::from_matrix_unchecked(svd.u.unwrap() * svd.v_t.unwrap());
+    let target = nalgebra::IsometryMatrix3::from_parts(
+        nalgebra::Translation3::new(printed[(0, 3)], printed[(1, 3)], printed[(2, 3)]),
+        rotation,
+    );
+    let solve = |t: &nalgebra::IsometryMatrix3<f64>| -> Vec<Vec<f64>> {
+        chain
+            .solve_ik(t, None, crate::kinematics::ik::LimitsMode::Flag, &Default::default())
+            .unwrap()
+            .solutions
+            .into_iter()
+            .map(|s| s.q)
+            .collect()
+    };
+    let singular_answers = solve(&exact);
+    let near_answers = solve(&target);
+    assert!(
+        singular_answers.len() < near_answers.len(),
+        "the exact pose merges the wrist branches ({} and {})",
+        singular_answers.len(),
+        near_answers.len()
+    );
+    let tolerance = Tolerance::default();
+    // A student who solved the exact (singular) pose, and one who solved the printed one:
+    // both are right against the printed target.
+    for (who, rows) in [("singular", &singular_answers), ("near-singular", &near_answers)] {
+        let verdict = ik::grade(chain, &target, rows, &tolerance, true);
+        assert!(verdict.pass, "{who}: {verdict:?}");
+        assert_eq!(verdict.score, 1.0, "{who}");
+        assert!(
+            verdict.rows.iter().all(|r| r.valid && r.matched.is_some()),
+            "{who}: {verdict:?}"
+        );
+    }
+    // With a tolerance tighter than the rounding, the wrist branches are two answers again.
+    let tight = Tolerance {
+        position_m: 1e-6,
+        rotation_rad: 1e-6,
+        ..Tolerance::default()
+    };
+    assert_eq!(ik::reference(chain, &target, &tight).len(), near_answers.len());
+}

@@ -56,6 +56,14 @@ async fn fk_answers_pass_at_four_decimals_and_slips_are_named() {
     )
     .await;
     assert!(verdict["findings"].to_string().contains("read as degrees"), "{verdict}");
+    // Entries far from a rotation answer at once, as "not rigid" (this once spun for ever).
+    for huge in [1e4, 1e155, 1e308] {
+        let mut wild = rows.clone();
+        wild[0][0] = huge;
+        let verdict = post(&app, "/grade", json!({"kind": "fk", "q": COURSE_Q, "submitted": wild})).await;
+        assert_eq!(verdict["pass"], false);
+        assert_eq!(verdict["rigid"], false, "{verdict}");
+    }
     // Not a rigid transform.
     let mut sheared = rows.clone();
     sheared[0][1] += 0.02;
@@ -241,12 +249,16 @@ async fn a_batch_echoes_ids_and_fails_bad_submissions_alone() {
             {"id": "student-2", "q": [0.5, 1.0], "submitted": good},
             {"id": "student-3", "q": COURSE_Q, "submitted": [[1, 0], [0, 1]]},
             {"id": "student-4", "q": COURSE_Q, "submitted": good, "qd": [0]},
-            7
+            7,
+            {"id": 1042, "q": COURSE_Q, "submitted": good}
         ]}),
     )
     .await;
     let results = answer["results"].as_array().unwrap();
-    assert_eq!(results.len(), 5);
+    assert_eq!(results.len(), 6);
+    // A student number as the id is its decimal text.
+    assert_eq!(results[5]["id"], "1042");
+    assert_eq!(results[5]["pass"], true);
     assert_eq!(results[0]["id"], "student-1");
     assert_eq!(results[0]["pass"], true);
     assert_eq!(results[1]["id"], "student-2");
@@ -296,6 +308,21 @@ async fn bad_grade_requests_are_422_naming_the_field() {
         (
             json!({"kind": "gravity", "q": COURSE_Q, "submitted": [0, 0, 0, 0, 0, 0], "tolerance": {"relative": 5}}),
             "tolerance.relative",
+            "invalid_request",
+        ),
+        (
+            json!({"kind": "id", "q": COURSE_Q, "qd": [1e160, 0, 0, 0, 0, 0], "qdd": [0, 0, 0, 0, 0, 0], "submitted": [0, 0, 0, 0, 0, 0]}),
+            "qd",
+            "invalid_request",
+        ),
+        (
+            json!({"kind": "id", "q": COURSE_Q, "qd": [0, 0, 0, 0, 0, 0], "qdd": [1e308, 1e308, 0, 0, 0, 0], "submitted": [0, 0, 0, 0, 0, 0]}),
+            "qdd",
+            "invalid_request",
+        ),
+        (
+            json!({"kind": "ik", "target": {"position": [0.5, 0, 0.5], "rpy": [0, 0, 0]}, "submitted": vec![COURSE_Q; 257]}),
+            "submitted",
             "invalid_request",
         ),
         (

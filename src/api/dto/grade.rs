@@ -68,7 +68,10 @@ pub struct ToleranceDto {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Submission {
-    /// The grader's name for it (a student id), echoed in the verdict.
+    /// The grader's name for it (a student id), echoed in the verdict. A whole number is
+    /// taken as its decimal text.
+    #[serde(default, deserialize_with = "id_text")]
+    #[schema(value_type = Option<String>)]
     pub id: Option<String>,
     /// Joint values (for `fk`, `id`, `gravity`, `mass_matrix`), in `angle_unit`.
     #[schema(value_type = Option<Vec<f64>>)]
@@ -84,6 +87,33 @@ pub struct Submission {
     /// The answer: a 4×4 matrix as rows (`fk`), rows of joint values in `angle_unit` (`ik`),
     /// a vector (`id`, `gravity`) or an n×n matrix as rows (`mass_matrix`).
     pub submitted: Submitted,
+}
+
+/// A submission's id: text, or a whole number (a student number) as its decimal text.
+fn id_text<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Option<String>, D::Error> {
+    struct IdVisitor;
+    impl<'de> serde::de::Visitor<'de> for IdVisitor {
+        type Value = Option<String>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a string or a whole number")
+        }
+        fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Self::Value, E> {
+            Ok(Some(v.to_string()))
+        }
+        fn visit_string<E: serde::de::Error>(self, v: String) -> Result<Self::Value, E> {
+            Ok(Some(v))
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Self::Value, E> {
+            Ok(Some(v.to_string()))
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Self::Value, E> {
+            Ok(Some(v.to_string()))
+        }
+        fn visit_unit<E: serde::de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+    }
+    deserializer.deserialize_any(IdVisitor)
 }
 
 /// A submitted answer as sent: numbers, or rows of numbers. Which one a kind needs, and its
@@ -227,7 +257,9 @@ pub struct GradeRequest {
     pub gravity: Option<[f64; 3]>,
     /// For `id`, `gravity`, `mass_matrix`: a payload on the tip.
     pub payload: Option<PayloadDto>,
-    /// The grader's name for a single submission.
+    /// The grader's name for a single submission (text, or a whole number).
+    #[serde(default, deserialize_with = "id_text")]
+    #[schema(value_type = Option<String>)]
     pub id: Option<String>,
     #[schema(value_type = Option<Vec<f64>>)]
     pub q: Option<JointValues>,

@@ -159,6 +159,9 @@ impl Workspace {
     }
 }
 
+/// Most rows in one IK answer: far above any arm's solution count, and a bound on the verdict.
+const MAX_IK_ROWS: usize = 256;
+
 /// Distinct IK targets whose reference solutions one grading thread keeps (about 1 KB each).
 const REFERENCE_CACHE_TARGETS: usize = 4096;
 
@@ -210,13 +213,22 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
                 // One row of numbers is one solution.
                 Submitted::Vector(row) => vec![row],
             };
+            if rows.len() > MAX_IK_ROWS {
+                return Err(ApiError::invalid(
+                    field("submitted"),
+                    format!(
+                        "{} rows; an IK answer has at most {MAX_IK_ROWS} (a 6-joint arm has at most 16 solutions)",
+                        rows.len()
+                    ),
+                ));
+            }
             for (i, row) in rows.iter_mut().enumerate() {
                 ctx.unit.q_to_rad(ctx.chain, row);
                 ctx.chain
                     .check_q(row)
                     .map_err(|e| ApiError::joint_values(format!("{prefix}submitted[{i}]"), ctx.robot, ctx.chain, e))?;
             }
-            let reference = ws.references.get(ctx.chain, &pose);
+            let reference = ws.references.get(ctx.chain, &pose, &ctx.tolerance);
             let v = grading::ik::grade_against(ctx.chain, &pose, reference, &rows, &ctx.tolerance, ctx.require_all);
             let to_unit = |q: &[f64]| {
                 let mut q = q.to_vec();
@@ -268,9 +280,24 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
             let id = ctx.kind == GradeKind::Id;
             let q = ctx.joint_values(field("q"), s.q)?;
             let mut expected = vec![0.0; n];
+            // The field an overflowing answer is blamed on, as `POST /id` names it: velocities
+            // count squared, prismatic positions move lever arms.
+            let mut culprit = (
+                "q",
+                q.iter()
+                    .zip(&ctx.chain.rotational)
+                    .filter(|(_, &r)| !r)
+                    .fold(0.0f64, |m, (x, _)| m.max(x.abs())),
+            );
             if id {
                 let qd = ctx.joint_values(field("qd"), s.qd)?;
                 let qdd = ctx.joint_values(field("qdd"), s.qdd)?;
+                let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                for candidate in [("qd", largest(&qd).powi(2)), ("qdd", largest(&qdd))] {
+                    if candidate.1 > culprit.1 {
+                        culprit = candidate;
+                    }
+                }
                 let state = JointState {
                     q: &q,
                     qd: Some(&qd),
@@ -279,6 +306,12 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
                 dynamics::rnea(&ctx.dynamics, data, state, &mut expected);
             } else {
                 dynamics::gravity_torques(&ctx.dynamics, data, &q, &mut expected);
+            }
+            if !expected.iter().all(|t| t.is_finite()) {
+                return Err(ApiError::invalid(
+                    field(culprit.0),
+                    "the values are so large that the answer overflows",
+                ));
             }
             let submitted = match s.submitted {
                 Submitted::Vector(v) => v,
@@ -299,6 +332,12 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
         GradeKind::MassMatrix => {
             let q = ctx.joint_values(field("q"), s.q)?;
             dynamics::crba(&ctx.dynamics, data, &q);
+            if !data.mass_matrix.iter().all(|m| m.is_finite()) {
+                return Err(ApiError::invalid(
+                    field("q"),
+                    "the values are so large that the answer overflows",
+                ));
+            }
             let rows = matrix(&field("submitted"), s.submitted, n, n)?;
             let expected: Vec<f64> = (0..n * n).map(|k| data.mass_matrix[(k / n, k % n)]).collect();
             let flat: Vec<f64> = rows.into_iter().flatten().collect();
@@ -324,7 +363,11 @@ fn submission_id(raw: &serde_json::value::RawValue) -> Option<String> {
         id: Option<Value>,
     }
     let found: IdOnly = serde_json::from_str(raw.get()).ok()?;
-    found.id.as_ref().and_then(Value::as_str).map(str::to_string)
+    match found.id? {
+        Value::String(s) => Some(s),
+        Value::Number(n) if n.is_u64() || n.is_i64() => Some(n.to_string()),
+        _ => None,
+    }
 }
 
 /// One submission of a batch as sent.
