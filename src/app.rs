@@ -17,6 +17,7 @@ use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
 use utoipa_swagger_ui::SwaggerUi;
 
+use crate::api::auth::{TokenSources, Tokens};
 use crate::api::extract::BodyLimit;
 use crate::api::{openapi, ApiError, ApiLimits, AppState};
 use crate::kinematics::ChainCache;
@@ -88,9 +89,44 @@ pub struct Config {
     /// milliseconds (never below `--ik-time-budget-ms`).
     #[arg(long, env = "URDFKIN_IK_MAX_TIME_BUDGET_MS", default_value_t = 1000)]
     pub ik_max_time_budget_ms: u64,
+    /// Directory of robots the administrator preloads: each `NAME.urdf` is served as the
+    /// robot `NAME` (like `cobot`), a name no upload can take; they cannot be deleted.
+    #[arg(long, env = "URDFKIN_ROBOTS_DIR")]
+    pub robots_dir: Option<PathBuf>,
+    /// Most uploaded robots stored; beyond it uploads get 507.
+    #[arg(long, env = "URDFKIN_MAX_ROBOTS", default_value_t = 10_000)]
+    pub max_robots: usize,
+    /// Most bytes of uploaded URDFs stored, all together; beyond it uploads get 507.
+    #[arg(long, env = "URDFKIN_MAX_STORE_BYTES", default_value_t = 1 << 30)]
+    pub max_store_bytes: u64,
+    /// File holding the token uploads need (`Authorization: Bearer …`); without it (or
+    /// `URDFKIN_UPLOAD_TOKEN`), uploading is open.
+    #[arg(long, env = "URDFKIN_UPLOAD_TOKEN_FILE")]
+    pub upload_token_file: Option<PathBuf>,
+    /// File holding the grader token (or `URDFKIN_GRADER_TOKEN`): exercise answers, deleting
+    /// robots, uploads.
+    #[arg(long, env = "URDFKIN_GRADER_TOKEN_FILE")]
+    pub grader_token_file: Option<PathBuf>,
+    /// File holding the admin token (or `URDFKIN_ADMIN_TOKEN`): everything a grader may.
+    #[arg(long, env = "URDFKIN_ADMIN_TOKEN_FILE")]
+    pub admin_token_file: Option<PathBuf>,
     /// Print the OpenAPI document and exit.
     #[arg(long)]
     pub print_openapi: bool,
+}
+
+/// Why the server could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The store could not be opened (or a preloaded robot not loaded).
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// A setting is not usable (a token file, for instance).
+    #[error("{0}")]
+    Config(String),
+    /// Serving failed.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
 }
 
 impl Config {
@@ -117,6 +153,8 @@ impl Config {
         StoreLimits {
             scan: self.scan_limits(),
             max_robot_bytes: self.max_robot_bytes,
+            max_robots: self.max_robots,
+            max_total_bytes: self.max_store_bytes,
         }
     }
 }
@@ -175,8 +213,15 @@ pub fn build_app(state: AppState, config: &Config) -> Router {
 }
 
 /// Opens the store and builds the shared state.
-pub fn build_state(config: &Config) -> Result<AppState, StoreError> {
-    let store = Store::open(&config.data_dir, config.store_limits())?;
+pub fn build_state(config: &Config) -> Result<AppState, StartError> {
+    let tokens = Tokens::read(&TokenSources {
+        upload_file: config.upload_token_file.as_deref(),
+        grader_file: config.grader_token_file.as_deref(),
+        admin_file: config.admin_token_file.as_deref(),
+    })
+    .map_err(StartError::Config)?;
+    tracing::info!(access = %tokens.summary(), "tokens");
+    let store = Store::open_with(&config.data_dir, config.robots_dir.as_deref(), config.store_limits())?;
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
     Ok(AppState {
         store: Arc::new(store),
@@ -191,6 +236,7 @@ pub fn build_state(config: &Config) -> Result<AppState, StoreError> {
         },
         chains: Arc::new(ChainCache::new(config.chain_cache_bytes)),
         cpu: Arc::new(Semaphore::new(cores)),
+        tokens: Arc::new(tokens),
     })
 }
 
@@ -200,8 +246,19 @@ pub async fn serve(
     listener: TcpListener,
     config: Config,
     shutdown: impl Future<Output = ()> + Send + 'static,
-) -> Result<(), StoreError> {
+) -> Result<(), StartError> {
     let state = build_state(&config)?;
+    serve_state(listener, state, config, shutdown).await
+}
+
+/// [`serve`] with the state already built (the binary opens the store before it binds, so
+/// that no client waits on a port whose server is still loading).
+pub async fn serve_state(
+    listener: TcpListener,
+    state: AppState,
+    config: Config,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> Result<(), StartError> {
     let app = build_app(state, &config);
     tracing::info!(addr = %listener.local_addr()?, "urdfkin listening");
     axum::serve(listener, app).with_graceful_shutdown(shutdown).await?;

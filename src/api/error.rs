@@ -102,6 +102,22 @@ pub enum ApiError {
     MethodNotAllowed(String),
     #[error("the request took too long")]
     Timeout,
+    /// No credentials, or wrong ones, for an action that needs a token; `invalid` when a
+    /// token was sent and is not one the server knows.
+    #[error("{detail}")]
+    Unauthorized { detail: String, invalid: bool },
+    /// An action this server does not allow at all (no token configured for it).
+    #[error("{0}")]
+    Forbidden(String),
+    /// A built-in or preloaded robot cannot be changed.
+    #[error("{0}")]
+    Reserved(String),
+    /// The store is full (a quota, or the disk).
+    #[error("{0}")]
+    InsufficientStorage(String),
+    /// The server is not ready (its store cannot be written).
+    #[error("{0}")]
+    NotReady(String),
     /// Forward dynamics at a singular mass matrix, first singular at joint `index` of `q`.
     #[error(
         "the joint-space inertia matrix is singular at joint '{}' (q[{index}]), so no torque determines its \
@@ -204,6 +220,11 @@ impl ApiError {
             ApiError::NoRoute(_) => (S::NOT_FOUND, "not_found", "Not found"),
             ApiError::MethodNotAllowed(_) => (S::METHOD_NOT_ALLOWED, "method_not_allowed", "Method not allowed"),
             ApiError::Timeout => (S::SERVICE_UNAVAILABLE, "timeout", "Request timed out"),
+            ApiError::Unauthorized { .. } => (S::UNAUTHORIZED, "unauthorized", "Authentication required"),
+            ApiError::Forbidden(_) => (S::FORBIDDEN, "forbidden", "Not allowed on this server"),
+            ApiError::Reserved(_) => (S::CONFLICT, "reserved_robot", "Reserved robot"),
+            ApiError::InsufficientStorage(_) => (S::INSUFFICIENT_STORAGE, "insufficient_storage", "Store full"),
+            ApiError::NotReady(_) => (S::SERVICE_UNAVAILABLE, "not_ready", "Not ready"),
             ApiError::SingularMassMatrix { .. } => {
                 (S::UNPROCESSABLE_ENTITY, "singular_mass_matrix", "Singular mass matrix")
             }
@@ -315,6 +336,10 @@ impl From<StoreError> for ApiError {
                 "{e} (the server's --max-robot-bytes); real robots need far less: is the tree generated?"
             )),
             StoreError::Io(e) => ApiError::Internal(format!("store: {e}")),
+            StoreError::Full(detail) => ApiError::InsufficientStorage(detail),
+            e @ StoreError::Reserved(_) => ApiError::Reserved(e.to_string()),
+            StoreError::NotFound(id) => ApiError::RobotNotFound { id, named: Vec::new() },
+            StoreError::Preload(detail) => ApiError::Internal(detail),
         }
     }
 }
@@ -366,6 +391,18 @@ impl IntoResponse for ApiError {
         let problem = self.problem();
         let status = StatusCode::from_u16(problem.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
         let body = serde_json::to_vec(&problem).unwrap_or_else(|_| b"{\"title\":\"Internal error\"}".to_vec());
-        (status, [(header::CONTENT_TYPE, PROBLEM_JSON)], body).into_response()
+        let mut response = (status, [(header::CONTENT_TYPE, PROBLEM_JSON)], body).into_response();
+        if let ApiError::Unauthorized { invalid, .. } = &self {
+            // RFC 6750: the scheme, and `invalid_token` when a token was sent and refused.
+            let challenge = if *invalid {
+                "Bearer realm=\"urdfkin\", error=\"invalid_token\""
+            } else {
+                "Bearer realm=\"urdfkin\""
+            };
+            response
+                .headers_mut()
+                .insert(header::WWW_AUTHENTICATE, header::HeaderValue::from_static(challenge));
+        }
+        response
     }
 }

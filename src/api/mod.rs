@@ -4,6 +4,7 @@
 //! CPU-heavy work (parsing an upload, batches) runs on the blocking pool, bounded by
 //! [`AppState::cpu`].
 
+pub mod auth;
 pub mod batch;
 pub mod dto;
 pub mod error;
@@ -79,6 +80,8 @@ pub struct AppState {
     pub limits: ApiLimits,
     /// Permits for CPU-heavy work on the blocking pool.
     pub cpu: Arc<Semaphore>,
+    /// Who may upload, delete and see answers.
+    pub tokens: Arc<auth::Tokens>,
 }
 
 impl AppState {

@@ -22,16 +22,29 @@ use super::AppState;
         (name = "kinematics", description = "Forward and inverse kinematics, Jacobians"),
         (name = "grading", description = "Verdicts on students' FK, IK and dynamics answers"),
         (name = "dynamics", description = "Inverse and forward dynamics, gravity torques, the mass matrix, from the URDF's inertials"),
-        (name = "service", description = "Health"),
-    )
+        (name = "service", description = "Health and readiness"),
+    ),
+    modifiers(&BearerScheme)
 )]
 struct ApiDoc;
+
+/// The `bearer` security scheme: `Authorization: Bearer <token>` for uploads (when the
+/// server requires a token), deletions and exercise answers.
+struct BearerScheme;
+
+impl utoipa::Modify for BearerScheme {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::security::{Http, HttpAuthScheme, SecurityScheme};
+        let components = openapi.components.get_or_insert_with(Default::default);
+        components.add_security_scheme("bearer", SecurityScheme::Http(Http::new(HttpAuthScheme::Bearer)));
+    }
+}
 
 /// The API routes with their OpenAPI description.
 pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::with_openapi(ApiDoc::openapi())
         .routes(routes!(robots::create_robot, robots::list_robots))
-        .routes(routes!(robots::get_robot))
+        .routes(routes!(robots::get_robot, robots::delete_robot))
         .routes(routes!(robots::get_robot_urdf))
         .routes(routes!(fk::compute_fk))
         .routes(routes!(ik::solve_ik))
@@ -44,6 +57,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(grade::grade))
         .routes(routes!(grade::exercises))
         .routes(routes!(health::get_health))
+        .routes(routes!(health::get_ready))
 }
 
 /// The OpenAPI document as served at `/openapi.json`.

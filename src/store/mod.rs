@@ -6,7 +6,12 @@
 //! that no longer loads is logged and skipped. The built-in course robot is always
 //! present as `cobot` and is never written to disk.
 //!
-//! Readers never lock: the map is swapped as a whole on each (rare) upload.
+//! Readers never lock: the map is swapped as a whole on each (rare) upload or deletion.
+//!
+//! Robots preloaded by the administrator from a directory (`NAME.urdf`) are served under
+//! `NAME`, like `cobot`: those names are reserved, never written or deleted through the API.
+//! Uploads are counted against quotas (robots and bytes); a full store or a full disk is
+//! [`StoreError::Full`].
 
 use std::collections::HashMap;
 use std::fs;
@@ -39,9 +44,32 @@ pub enum StoreError {
         limit / 1024
     )]
     OverBudget { bytes: usize, limit: usize },
+    /// A quota is reached, or the disk is full.
+    #[error("{0}")]
+    Full(String),
+    /// A reserved robot (built in, or preloaded by the administrator) cannot be deleted.
+    #[error("robot '{0}' is the server's own (built in or preloaded), and cannot be deleted")]
+    Reserved(String),
+    /// No robot has this id.
+    #[error("no robot '{0}'")]
+    NotFound(String),
+    /// A preloaded robot's file or name is not usable (at start only).
+    #[error("{0}")]
+    Preload(String),
     /// The data directory could not be read or written.
     #[error("storage I/O failed: {0}")]
     Io(#[from] io::Error),
+}
+
+impl StoreError {
+    /// An I/O error, or [`StoreError::Full`] when the disk is full.
+    fn from_io(e: io::Error) -> Self {
+        if e.kind() == io::ErrorKind::StorageFull || e.kind() == io::ErrorKind::QuotaExceeded {
+            StoreError::Full(format!("the server's disk is full ({e}); nothing was stored"))
+        } else {
+            StoreError::Io(e)
+        }
+    }
 }
 
 /// What the store accepts.
@@ -51,6 +79,10 @@ pub struct StoreLimits {
     pub scan: ScanLimits,
     /// Most memory one loaded robot may hold (its model and default chain), in bytes.
     pub max_robot_bytes: usize,
+    /// Most uploaded robots stored (the built-in and preloaded ones not counted).
+    pub max_robots: usize,
+    /// Most bytes of uploaded URDFs stored, all together.
+    pub max_total_bytes: u64,
 }
 
 impl Default for StoreLimits {
@@ -58,6 +90,8 @@ impl Default for StoreLimits {
         StoreLimits {
             scan: ScanLimits::default(),
             max_robot_bytes: 16 << 20,
+            max_robots: 10_000,
+            max_total_bytes: 1 << 30,
         }
     }
 }
@@ -67,7 +101,8 @@ impl Default for StoreLimits {
 pub struct StoredRobot {
     /// Content id (or `cobot`).
     pub id: String,
-    /// Whether this is the built-in robot.
+    /// Whether this is the server's own robot: the built-in one, or one preloaded by the
+    /// administrator. Its name is reserved, and it is never deleted.
     pub builtin: bool,
     /// The URDF bytes as uploaded.
     pub urdf: Arc<[u8]>,
@@ -125,19 +160,73 @@ fn is_content_id(s: &str) -> bool {
     s.len() == 16 && s.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
 }
 
+/// Whether `name` may name a preloaded robot: 1 to 64 letters, digits, `-` and `_`, not a
+/// content id (so that it can never be taken by an upload).
+fn is_reserved_name(name: &str) -> bool {
+    (1..=64).contains(&name.len())
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+        && !is_content_id(name)
+}
+
+/// Temporary files of a write that never finished (the process was killed mid-write).
+fn is_temp_file(name: &str) -> bool {
+    name.starts_with('.') && name.ends_with(".tmp")
+}
+
+/// The usage counted against the quotas: uploaded robots and their bytes.
+#[derive(Debug, Clone, Copy, Default)]
+struct Usage {
+    robots: usize,
+    bytes: u64,
+}
+
 impl Store {
     /// Opens (creating if needed) the data directory and loads every stored robot.
     pub fn open(dir: &Path, limits: StoreLimits) -> Result<Store, StoreError> {
+        Store::open_with(dir, None, limits)
+    }
+
+    /// [`Store::open`], with the administrator's robots from `preload` (each `NAME.urdf`
+    /// served as `NAME`). A preloaded file that does not load, or a name that is not usable,
+    /// stops the start: the administrator should hear of it at once.
+    pub fn open_with(dir: &Path, preload: Option<&Path>, limits: StoreLimits) -> Result<Store, StoreError> {
         fs::create_dir_all(dir)?;
         let mut robots = HashMap::new();
         let cobot = load(COBOT_ID.to_string(), true, Arc::from(COBOT_URDF.as_bytes()), &limits)?;
         robots.insert(COBOT_ID.to_string(), Arc::new(cobot));
-        let mut entries: Vec<PathBuf> = fs::read_dir(dir)?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|e| e == "urdf"))
-            .collect();
-        entries.sort();
-        for path in entries {
+        if let Some(preload) = preload {
+            let files = urdf_files(preload).map_err(|e| StoreError::Preload(format!("{}: {e}", preload.display())))?;
+            for path in files {
+                let name = path
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or_default()
+                    .to_string();
+                if !is_reserved_name(&name) || robots.contains_key(&name) {
+                    return Err(StoreError::Preload(format!(
+                        "{}: a preloaded robot's file name must be 1 to 64 letters, digits, '-' or '_', not 16 hex \
+                         digits (an upload's id), and not '{COBOT_ID}'",
+                        path.display()
+                    )));
+                }
+                let bytes = fs::read(&path).map_err(|e| StoreError::Preload(format!("{}: {e}", path.display())))?;
+                let robot = load(name.clone(), true, Arc::from(bytes), &limits)
+                    .map_err(|e| StoreError::Preload(format!("{}: {e}", path.display())))?;
+                robots.insert(name, Arc::new(robot));
+            }
+        }
+        let mut stale = 0;
+        for entry in fs::read_dir(dir)?.filter_map(Result::ok) {
+            if entry.file_name().to_str().is_some_and(is_temp_file) && fs::remove_file(entry.path()).is_ok() {
+                stale += 1;
+            }
+        }
+        if stale > 0 {
+            tracing::warn!(dir = %dir.display(), files = stale, "removed temporary files of unfinished writes");
+        }
+        for path in urdf_files(dir)? {
             let bytes = match fs::read(&path) {
                 Ok(bytes) => bytes,
                 Err(e) => {
@@ -218,13 +307,75 @@ impl Store {
         if let Some(existing) = self.get(&id) {
             return Ok((existing, false));
         }
-        self.write_atomically(&id, bytes)?;
+        let usage = self.usage();
+        if usage.robots >= self.limits.max_robots {
+            return Err(StoreError::Full(format!(
+                "the store holds {} uploaded robots, its limit: nothing was stored (an administrator can delete \
+                 robots, or raise --max-robots)",
+                usage.robots
+            )));
+        }
+        if usage.bytes + bytes.len() as u64 > self.limits.max_total_bytes {
+            return Err(StoreError::Full(format!(
+                "the store holds {} KiB of URDFs and this one would pass its limit of {} KiB: nothing was stored \
+                 (an administrator can delete robots, or raise --max-store-bytes)",
+                usage.bytes / 1024,
+                self.limits.max_total_bytes / 1024
+            )));
+        }
+        self.write_atomically(&id, bytes).map_err(StoreError::from_io)?;
         self.robots.rcu(|current| {
             let mut next = HashMap::clone(current);
             next.insert(id.clone(), stored.clone());
             next
         });
         Ok((stored, true))
+    }
+
+    /// Deletes an uploaded robot (its file, then its entry). Built-in and preloaded robots
+    /// are refused. CPU- and I/O-bound: call it off the async runtime.
+    pub fn remove(&self, id: &str) -> Result<Arc<StoredRobot>, StoreError> {
+        let _guard = self.write.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let stored = self.get(id).ok_or_else(|| StoreError::NotFound(id.to_string()))?;
+        if stored.builtin {
+            return Err(StoreError::Reserved(id.to_string()));
+        }
+        match fs::remove_file(self.dir.join(format!("{}.urdf", stored.id))) {
+            Ok(()) => fs::File::open(&self.dir)?.sync_all()?,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+            Err(e) => return Err(e.into()),
+        }
+        self.robots.rcu(|current| {
+            let mut next = HashMap::clone(current);
+            next.remove(&stored.id);
+            next
+        });
+        Ok(stored)
+    }
+
+    /// Whether the data directory takes a write now (a probe file, written, synced and
+    /// removed): what `/readyz` reports.
+    pub fn check_writable(&self) -> Result<(), StoreError> {
+        let probe = self.dir.join(".readyz.tmp");
+        let result = (|| {
+            let mut file = fs::File::create(&probe)?;
+            file.write_all(b"ok")?;
+            file.sync_all()
+        })();
+        let _ = fs::remove_file(&probe);
+        result.map_err(StoreError::from_io)
+    }
+
+    /// Uploaded robots and their bytes, for the quotas.
+    fn usage(&self) -> Usage {
+        self.robots
+            .load()
+            .values()
+            .filter(|r| !r.builtin)
+            .fold(Usage::default(), |u, r| Usage {
+                robots: u.robots + 1,
+                bytes: u.bytes + r.urdf.len() as u64,
+            })
     }
 
     fn write_atomically(&self, id: &str, bytes: &[u8]) -> io::Result<()> {
@@ -245,6 +396,16 @@ impl Store {
         }
         result
     }
+}
+
+/// The `*.urdf` files of a directory, sorted.
+fn urdf_files(dir: &Path) -> io::Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "urdf"))
+        .collect();
+    files.sort();
+    Ok(files)
 }
 
 #[cfg(test)]

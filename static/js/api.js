@@ -24,7 +24,7 @@ async function request(method, path, body, contentType = 'application/json') {
   return data;
 }
 
-export const listRobots = () => request('GET', '/robots').then((r) => r.robots);
+export const listRobots = () => request('GET', '/robots?limit=1000').then((r) => r.robots);
 export const getRobot = (id) => request('GET', `/robots/${encodeURIComponent(id)}`);
 export const uploadUrdf = (text) => request('POST', '/robots', text, 'application/xml');
 export const forward = (body) => request('POST', '/fk', body);

@@ -4,12 +4,20 @@ use std::f64::consts::TAU;
 
 use serde_json::{json, Value};
 
-use crate::helpers::{expect_problem, fixture, spawn_app, TestApp};
+use crate::helpers::{expect_problem, fixture, spawn_app_with_grader, TestApp, GRADER_TOKEN};
 
 const COURSE_Q: [f64; 6] = [0.5, 1.0, -0.8, 0.2, -0.4, 0.6];
 
+/// Posts as the grader (the token matters only where answers are asked for).
 async fn post(app: &TestApp, path: &str, body: Value) -> Value {
-    let response = app.post_json(path, &body).await;
+    let response = app
+        .client
+        .post(app.url(path))
+        .bearer_auth(GRADER_TOKEN)
+        .json(&body)
+        .send()
+        .await
+        .unwrap();
     let status = response.status();
     let answer: Value = response.json().await.unwrap();
     assert_eq!(status, 200, "{path}: {answer}");
@@ -27,7 +35,7 @@ fn rounded(v: &Value, decimals: i32) -> Value {
 
 #[tokio::test]
 async fn fk_answers_pass_at_four_decimals_and_slips_are_named() {
-    let (app, _dir) = spawn_app().await;
+    let (app, _dir) = spawn_app_with_grader().await;
     let fk = post(&app, "/fk", json!({"q": COURSE_Q})).await;
     let pose = rounded(&fk["pose"], 4);
     let verdict = post(&app, "/grade", json!({"kind": "fk", "q": COURSE_Q, "submitted": pose})).await;
@@ -83,7 +91,7 @@ async fn fk_answers_pass_at_four_decimals_and_slips_are_named() {
 
 #[tokio::test]
 async fn ik_answers_are_judged_by_their_own_forward_kinematics_and_matched_by_branch() {
-    let (app, _dir) = spawn_app().await;
+    let (app, _dir) = spawn_app_with_grader().await;
     let fk = post(&app, "/fk", json!({"q": COURSE_Q})).await;
     let target = fk["pose"].clone();
     let ik = post(&app, "/ik", json!({"target": target})).await;
@@ -154,7 +162,7 @@ async fn ik_answers_are_judged_by_their_own_forward_kinematics_and_matched_by_br
 
 #[tokio::test]
 async fn a_redundant_arm_and_the_dynamics_kinds_are_graded() {
-    let (app, _dir) = spawn_app().await;
+    let (app, _dir) = spawn_app_with_grader().await;
     let panda: Value = app.post_urdf(fixture("panda.urdf")).await.json().await.unwrap();
     let id = panda["id"].as_str().unwrap();
     let q = [0.1, -0.3, 0.2, -1.8, 0.1, 1.6, 0.4];
@@ -238,7 +246,7 @@ async fn a_redundant_arm_and_the_dynamics_kinds_are_graded() {
 
 #[tokio::test]
 async fn a_batch_echoes_ids_and_fails_bad_submissions_alone() {
-    let (app, _dir) = spawn_app().await;
+    let (app, _dir) = spawn_app_with_grader().await;
     let fk = post(&app, "/fk", json!({"q": COURSE_Q})).await;
     let good = rounded(&fk["pose"], 4);
     let answer = post(
@@ -272,7 +280,7 @@ async fn a_batch_echoes_ids_and_fails_bad_submissions_alone() {
 
 #[tokio::test]
 async fn bad_grade_requests_are_422_naming_the_field() {
-    let (app, _dir) = spawn_app().await;
+    let (app, _dir) = spawn_app_with_grader().await;
     let cases = [
         (json!({"kind": "fk", "q": COURSE_Q}), "submitted", "invalid_request"),
         (
@@ -346,7 +354,7 @@ async fn bad_grade_requests_are_422_naming_the_field() {
 
 #[tokio::test]
 async fn verdicts_come_as_gradescope_junit_and_csv_with_hostile_ids_escaped() {
-    let (app, _dir) = spawn_app().await;
+    let (app, _dir) = spawn_app_with_grader().await;
     let fk = post(&app, "/fk", json!({"q": COURSE_Q})).await;
     let good = rounded(&fk["pose"], 4);
     let hostile = "=HYPERLINK(\"x\")<script>&'";
@@ -429,7 +437,7 @@ async fn verdicts_come_as_gradescope_junit_and_csv_with_hostile_ids_escaped() {
 
 #[tokio::test]
 async fn exercise_sets_are_reproducible_and_their_answers_check_out() {
-    let (app, _dir) = spawn_app().await;
+    let (app, _dir) = spawn_app_with_grader().await;
     let body = json!({"kind": "ik", "count": 10, "seed": 7, "with_answers": true,
         "include": ["generic", "near_singular", "singular", "unreachable", "boundary"]});
     let first = post(&app, "/exercises", body.clone()).await;
@@ -506,7 +514,7 @@ async fn exercise_sets_are_reproducible_and_their_answers_check_out() {
 async fn a_large_batch_is_graded_in_order_each_as_if_alone() {
     // Enough submissions to be spread over threads, with targets shared between students
     // (as a class answering one exercise set) and bad submissions interleaved.
-    let (app, _dir) = spawn_app().await;
+    let (app, _dir) = spawn_app_with_grader().await;
     let set = post(
         &app,
         "/exercises",

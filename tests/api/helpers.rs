@@ -78,6 +78,20 @@ pub async fn spawn_app_with(config: Config) -> TestApp {
     }
 }
 
+/// The grader token of [`spawn_app_with_grader`].
+pub const GRADER_TOKEN: &str = "grader-token-for-tests-0123456789";
+
+/// Starts the server with a fresh data directory and [`GRADER_TOKEN`] as its grader token
+/// (read from a file, as an administrator configures it).
+pub async fn spawn_app_with_grader() -> (TestApp, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let token_file = dir.path().join("grader.token");
+    std::fs::write(&token_file, format!("{GRADER_TOKEN}\n")).unwrap();
+    let mut config = Config::with_data_dir(dir.path().join("data"));
+    config.grader_token_file = Some(token_file);
+    (spawn_app_with(config).await, dir)
+}
+
 /// Starts the server with a fresh temporary data directory (kept alive by the returned guard).
 pub async fn spawn_app() -> (TestApp, tempfile::TempDir) {
     let dir = tempfile::tempdir().unwrap();

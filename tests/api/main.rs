@@ -16,3 +16,4 @@ mod openapi;
 mod reference;
 mod robots;
 mod security;
+mod shared;

@@ -219,3 +219,12 @@ pub struct Health {
     #[schema(example = "0.1.0")]
     pub version: &'static str,
 }
+
+/// `GET /readyz`.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct Ready {
+    #[schema(example = "ready")]
+    pub status: &'static str,
+    /// Number of robots loaded (including the built-in and preloaded ones).
+    pub robots: usize,
+}

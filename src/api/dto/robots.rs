@@ -328,10 +328,24 @@ impl From<&StoredRobot> for RobotListItem {
     }
 }
 
-/// `GET /robots`.
+/// `GET /robots`: a page of robots, the built-in and preloaded ones first, then by name and id.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct RobotList {
     pub robots: Vec<RobotListItem>,
+    /// Robots stored in all.
+    pub total: usize,
+    /// The next page (`/robots?after=…&limit=…`), or null on the last one.
+    pub next: Option<String>,
+}
+
+/// `GET /robots` paging.
+#[derive(Debug, Clone, Deserialize, utoipa::IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct RobotPage {
+    /// Robots per page, 1 to 1000 (default 100).
+    pub limit: Option<usize>,
+    /// The id of the last robot of the previous page (the `next` link carries it).
+    pub after: Option<String>,
 }
 
 /// `POST /robots` with `content-type: application/json`.

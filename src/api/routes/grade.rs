@@ -8,6 +8,7 @@ use nalgebra::{Matrix4, Vector3};
 use serde_json::value::RawValue;
 use serde_json::Value;
 
+use crate::api::auth::Action;
 use crate::api::batch::{check_batch_len, check_response_bytes, read_item};
 use crate::api::dto::batch::ItemError;
 use crate::api::dto::chain_names;
@@ -689,21 +690,29 @@ const MAX_EXERCISES: usize = 1000;
 /// A reproducible exercise set: `count` questions of `kind` (`fk`, `ik`, `id`) from `seed`,
 /// cycling through the `include`d categories. The same robot, chain, kind, seed and
 /// categories give the same set on every server of the same major version (a golden test pins
-/// it). Answers only with `"with_answers": true`.
+/// it). Answers only with `"with_answers": true`, which needs a grader or admin token
+/// (`Authorization: Bearer …`).
 #[utoipa::path(post, path = "/exercises", operation_id = "exercises", tag = "grading",
     request_body(content = ExercisesRequest, content_type = "application/json"),
     responses(
         (status = 200, description = "The exercises", body = ExercisesResponse),
         (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 401, description = "`with_answers` without a grader or admin token, or with a wrong one", body = Problem, content_type = "application/problem+json"),
+        (status = 403, description = "`with_answers` on a server without grader or admin tokens", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An unknown kind or category, a count out of range", body = Problem, content_type = "application/problem+json"),
-    ))]
+    ),
+    security((), ("bearer" = [])))]
 pub async fn exercises(
     State(state): State<AppState>,
+    headers: HeaderMap,
     ApiJson(request): ApiJson<ExercisesRequest>,
 ) -> Result<Json<ExercisesResponse>, ApiError> {
     use crate::grading::exercises::{generate, Category};
+    if request.with_answers {
+        state.tokens.authorize(&headers, Action::Answers)?;
+    }
     if !matches!(request.kind.as_str(), "fk" | "ik" | "id") {
         return Err(ApiError::invalid(
             "kind",

@@ -1,7 +1,8 @@
 use axum::extract::State;
 use axum::Json;
 
-use crate::api::dto::Health;
+use crate::api::dto::{Health, Ready};
+use crate::api::error::{ApiError, Problem};
 use crate::api::AppState;
 
 /// Liveness and a count of loaded robots.
@@ -13,4 +14,25 @@ pub async fn get_health(State(state): State<AppState>) -> Json<Health> {
         robots: state.store.len(),
         version: env!("CARGO_PKG_VERSION"),
     })
+}
+
+/// Readiness: the store is loaded (the server binds only after it is) and its directory
+/// takes a write now. A full or read-only disk answers 503, so a load balancer sends
+/// uploads elsewhere.
+#[utoipa::path(get, path = "/readyz", operation_id = "get_ready", tag = "service",
+    responses(
+        (status = 200, description = "Ready: robots loaded, the store writable", body = Ready),
+        (status = 503, description = "Not ready: the store cannot be written", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn get_ready(State(state): State<AppState>) -> Result<Json<Ready>, ApiError> {
+    let store = state.store.clone();
+    // Not behind the CPU permits: readiness must answer while batches run.
+    tokio::task::spawn_blocking(move || store.check_writable())
+        .await
+        .map_err(|e| ApiError::Internal(format!("readiness probe failed: {e}")))?
+        .map_err(|e| ApiError::NotReady(format!("the robot store cannot be written: {e}")))?;
+    Ok(Json(Ready {
+        status: "ready",
+        robots: state.store.len(),
+    }))
 }

@@ -1,9 +1,10 @@
-use axum::extract::{Path, State};
+use axum::extract::{Path, Query, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 
-use crate::api::dto::robots::{RobotList, RobotListItem, RobotSummary, UploadRobot};
+use crate::api::auth::Action;
+use crate::api::dto::robots::{RobotList, RobotListItem, RobotPage, RobotSummary, UploadRobot};
 use crate::api::error::{clip, ApiError, Problem};
 use crate::api::extract::{media_type, parse_json, RawBody, RequestHints};
 use crate::api::AppState;
@@ -29,13 +30,17 @@ impl RequestHints for UploadRobot {}
         (status = 400, description = "Malformed XML or JSON", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Content type other than XML or JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 401, description = "The server requires an upload token, and none or a wrong one was sent", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Invalid URDF: the problem names the element", body = Problem, content_type = "application/problem+json"),
-    ))]
+        (status = 507, description = "The store is full: its robot or byte quota, or the disk", body = Problem, content_type = "application/problem+json"),
+    ),
+    security((), ("bearer" = [])))]
 pub async fn create_robot(
     State(state): State<AppState>,
     headers: HeaderMap,
     RawBody(body): RawBody,
 ) -> Result<Response, ApiError> {
+    state.tokens.authorize(&headers, Action::Upload)?;
     let limit = state.limits.max_urdf_bytes;
     let urdf: Vec<u8> = match media_type(&headers).as_deref() {
         Some("application/xml" | "text/xml") => body.into(),
@@ -81,13 +86,88 @@ pub async fn create_robot(
     Ok(response)
 }
 
-/// List the stored robots.
+/// List the stored robots, a page at a time.
 #[utoipa::path(get, path = "/robots", operation_id = "list_robots", tag = "robots",
-    responses((status = 200, description = "Every robot, the built-in one first", body = RobotList)))]
-pub async fn list_robots(State(state): State<AppState>) -> Json<RobotList> {
-    Json(RobotList {
-        robots: state.store.list().iter().map(|r| RobotListItem::from(&**r)).collect(),
-    })
+    params(RobotPage),
+    responses(
+        (status = 200, description = "A page of robots, the built-in and preloaded ones first; `next` links the next page", body = RobotList),
+        (status = 422, description = "A limit out of range", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn list_robots(
+    State(state): State<AppState>,
+    Query(page): Query<RobotPage>,
+) -> Result<Json<RobotList>, ApiError> {
+    let limit = page.limit.unwrap_or(DEFAULT_PAGE);
+    if !(1..=MAX_PAGE).contains(&limit) {
+        return Err(ApiError::invalid(
+            "limit",
+            format!("from 1 to {MAX_PAGE} robots per page, got {limit}"),
+        ));
+    }
+    let all = state.store.list();
+    let start = match page.after.as_deref() {
+        None => 0,
+        Some(after) => match all.iter().position(|r| r.id == after) {
+            Some(i) => i + 1,
+            None => {
+                return Err(ApiError::invalid(
+                    "after",
+                    format!(
+                        "no robot '{}' (deleted since the last page?): list again from the start",
+                        clip(after, 40)
+                    ),
+                ))
+            }
+        },
+    };
+    let robots: Vec<RobotListItem> = all
+        .iter()
+        .skip(start)
+        .take(limit)
+        .map(|r| RobotListItem::from(&**r))
+        .collect();
+    let next = (start + robots.len() < all.len())
+        .then(|| {
+            robots
+                .last()
+                .map(|last| format!("/robots?after={}&limit={limit}", last.id))
+        })
+        .flatten();
+    Ok(Json(RobotList {
+        robots,
+        total: all.len(),
+        next,
+    }))
+}
+
+/// Robots per page of `GET /robots` by default, and at most.
+const DEFAULT_PAGE: usize = 100;
+const MAX_PAGE: usize = 1000;
+
+/// Delete an uploaded robot.
+///
+/// Needs a grader or admin token. The built-in robot and those the administrator preloaded
+/// cannot be deleted (409). Other replicas drop it when they next look it up in the store.
+#[utoipa::path(delete, path = "/robots/{id}", operation_id = "delete_robot", tag = "robots",
+    params(("id" = String, Path, description = "Robot id")),
+    responses(
+        (status = 204, description = "Deleted"),
+        (status = 401, description = "No token, or a wrong one", body = Problem, content_type = "application/problem+json"),
+        (status = 403, description = "This server has no grader or admin token: deleting is off", body = Problem, content_type = "application/problem+json"),
+        (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "A built-in or preloaded robot", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = [])))]
+pub async fn delete_robot(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    Path(id): Path<String>,
+) -> Result<StatusCode, ApiError> {
+    state.tokens.authorize(&headers, Action::Delete)?;
+    let store = state.store.clone();
+    let removed = state.run_blocking(move || store.remove(&id)).await??;
+    tracing::info!(robot = %removed.id, "robot deleted");
+    Ok(StatusCode::NO_CONTENT)
 }
 
 /// A robot's kinematic summary.

@@ -1,0 +1,276 @@
+//! A lab-wide shared server: who may change what (tokens, reserved names), quotas, paging,
+//! start-up hygiene and readiness.
+
+use reqwest::header::{AUTHORIZATION, WWW_AUTHENTICATE};
+use serde_json::{json, Value};
+use urdfkin::app::Config;
+
+use crate::helpers::{expect_problem, fixture, spawn_app, spawn_app_with, TestApp};
+
+const UPLOAD: &str = "upload-token-0123456789abcdef";
+const ADMIN: &str = "admin-token-0123456789abcdef";
+
+/// A server with upload and admin tokens, from files.
+async fn locked_app() -> (TestApp, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let upload = dir.path().join("upload.token");
+    let admin = dir.path().join("admin.token");
+    std::fs::write(&upload, UPLOAD).unwrap();
+    std::fs::write(&admin, format!("{ADMIN}\n")).unwrap();
+    let mut config = Config::with_data_dir(dir.path().join("data"));
+    config.upload_token_file = Some(upload);
+    config.admin_token_file = Some(admin);
+    (spawn_app_with(config).await, dir)
+}
+
+fn tiny_urdf(name: &str) -> String {
+    format!(
+        r#"<robot name="{name}"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#
+    )
+}
+
+async fn total(app: &TestApp) -> u64 {
+    let list: Value = app.get("/robots").await.json().await.unwrap();
+    list["total"].as_u64().unwrap()
+}
+
+/// `None`: no header; `Some(t)`: `Bearer t`.
+async fn upload(app: &TestApp, urdf: &str, token: Option<&str>) -> reqwest::Response {
+    let mut request = app
+        .client
+        .post(app.url("/robots"))
+        .header("content-type", "application/xml")
+        .body(urdf.to_string());
+    if let Some(t) = token {
+        request = request.bearer_auth(t);
+    }
+    request.send().await.unwrap()
+}
+
+async fn delete(app: &TestApp, id: &str, token: Option<&str>) -> reqwest::Response {
+    let mut request = app.client.delete(app.url(&format!("/robots/{id}")));
+    if let Some(t) = token {
+        request = request.bearer_auth(t);
+    }
+    request.send().await.unwrap()
+}
+
+async fn answers(app: &TestApp, token: Option<&str>) -> reqwest::Response {
+    let mut request = app
+        .client
+        .post(app.url("/exercises"))
+        .json(&json!({"kind": "fk", "count": 2, "seed": 1, "with_answers": true}));
+    if let Some(t) = token {
+        request = request.bearer_auth(t);
+    }
+    request.send().await.unwrap()
+}
+
+#[tokio::test]
+async fn the_auth_matrix_holds_and_no_refusal_changes_the_registry() {
+    let (app, _dir) = locked_app().await;
+    let before = total(&app).await;
+    // Upload: none and wrong are 401 (with the challenge); the upload and admin tokens work.
+    let none = upload(&app, &tiny_urdf("one"), None).await;
+    assert_eq!(
+        none.headers().get(WWW_AUTHENTICATE).unwrap(),
+        "Bearer realm=\"urdfkin\""
+    );
+    expect_problem(none, 401, "unauthorized").await;
+    let wrong = upload(&app, &tiny_urdf("one"), Some("not-the-token-at-all-0000")).await;
+    assert!(wrong
+        .headers()
+        .get(WWW_AUTHENTICATE)
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .contains("invalid_token"));
+    expect_problem(wrong, 401, "unauthorized").await;
+    assert_eq!(total(&app).await, before, "a refused upload stores nothing");
+    let stored: Value = upload(&app, &tiny_urdf("one"), Some(UPLOAD))
+        .await
+        .json()
+        .await
+        .unwrap();
+    let id = stored["id"].as_str().unwrap().to_string();
+    assert_eq!(total(&app).await, before + 1);
+    assert_eq!(upload(&app, &tiny_urdf("two"), Some(ADMIN)).await.status(), 201);
+    assert_eq!(total(&app).await, before + 2);
+    // Delete: none, wrong, and the upload token are 401; the admin token deletes.
+    for token in [None, Some("not-the-token-at-all-0000"), Some(UPLOAD)] {
+        expect_problem(delete(&app, &id, token).await, 401, "unauthorized").await;
+        assert_eq!(total(&app).await, before + 2, "{token:?}");
+    }
+    assert_eq!(delete(&app, &id, Some(ADMIN)).await.status(), 204);
+    assert_eq!(total(&app).await, before + 1);
+    expect_problem(app.get(&format!("/robots/{id}")).await, 404, "robot_not_found").await;
+    expect_problem(delete(&app, &id, Some(ADMIN)).await, 404, "robot_not_found").await;
+    // The built-in robot is the server's own.
+    expect_problem(delete(&app, "cobot", Some(ADMIN)).await, 409, "reserved_robot").await;
+    // Answers: none and wrong are 401; the admin token gets them.
+    expect_problem(answers(&app, None).await, 401, "unauthorized").await;
+    expect_problem(
+        answers(&app, Some("not-the-token-at-all-0000")).await,
+        401,
+        "unauthorized",
+    )
+    .await;
+    let set: Value = answers(&app, Some(ADMIN)).await.json().await.unwrap();
+    assert!(set["exercises"][0]["answer"].is_array(), "{set}");
+    // Questions without answers need nothing.
+    let questions = app
+        .post_json("/exercises", &json!({"kind": "fk", "count": 2, "seed": 1}))
+        .await;
+    assert_eq!(questions.status(), 200);
+    // A malformed header is refused as such.
+    let basic = app
+        .client
+        .delete(app.url("/robots/0000000000000000"))
+        .header(AUTHORIZATION, format!("Basic {ADMIN}"))
+        .send()
+        .await
+        .unwrap();
+    let problem = expect_problem(basic, 401, "unauthorized").await;
+    assert!(problem["detail"].as_str().unwrap().contains("Bearer"), "{problem}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn without_tokens_uploads_are_open_and_deleting_and_answers_are_off() {
+    let (app, _dir) = spawn_app().await;
+    let stored: Value = upload(&app, &tiny_urdf("open"), None).await.json().await.unwrap();
+    let id = stored["id"].as_str().unwrap();
+    let problem = expect_problem(delete(&app, id, None).await, 403, "forbidden").await;
+    assert!(
+        problem["detail"].as_str().unwrap().contains("--admin-token-file"),
+        "{problem}"
+    );
+    expect_problem(
+        answers(&app, Some("anything-anything-anything")).await,
+        403,
+        "forbidden",
+    )
+    .await;
+    assert!(app.get(&format!("/robots/{id}")).await.status().is_success());
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn preloaded_robots_are_served_by_name_and_reserved() {
+    let dir = tempfile::tempdir().unwrap();
+    let robots = dir.path().join("robots");
+    std::fs::create_dir(&robots).unwrap();
+    std::fs::write(robots.join("irb120.urdf"), fixture("irb120.urdf")).unwrap();
+    let token = dir.path().join("admin.token");
+    std::fs::write(&token, ADMIN).unwrap();
+    let mut config = Config::with_data_dir(dir.path().join("data"));
+    config.robots_dir = Some(robots.clone());
+    config.admin_token_file = Some(token);
+    let app = spawn_app_with(config).await;
+    let list: Value = app.get("/robots").await.json().await.unwrap();
+    assert_eq!(list["robots"][0]["id"], "cobot");
+    assert!(list["robots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|r| r["id"] == "irb120" && r["builtin"] == true));
+    let fk = app
+        .post_json("/fk", &json!({"robot": "irb120", "q": [0, 0, 0, 0, 0, 0]}))
+        .await;
+    assert_eq!(fk.status(), 200);
+    // The same bytes uploaded get their content id; the name stays the lab's.
+    let uploaded: Value = upload(&app, &fixture("irb120.urdf"), None).await.json().await.unwrap();
+    assert_ne!(uploaded["id"], "irb120");
+    expect_problem(delete(&app, "irb120", Some(ADMIN)).await, 409, "reserved_robot").await;
+    assert!(app.get("/robots/irb120").await.status().is_success());
+    app.stop().await;
+    // A preloaded file whose name an upload could take, or that does not load, stops the start.
+    std::fs::write(robots.join("0123456789abcdef.urdf"), tiny_urdf("x")).unwrap();
+    let mut config = Config::with_data_dir(dir.path().join("data"));
+    config.robots_dir = Some(robots.clone());
+    let error = urdfkin::app::build_state(&config).unwrap_err().to_string();
+    assert!(
+        error.contains("0123456789abcdef.urdf") && error.contains("hex"),
+        "{error}"
+    );
+    std::fs::remove_file(robots.join("0123456789abcdef.urdf")).unwrap();
+    std::fs::write(robots.join("broken.urdf"), "<robot").unwrap();
+    let error = urdfkin::app::build_state(&config).unwrap_err().to_string();
+    assert!(error.contains("broken.urdf"), "{error}");
+}
+
+#[tokio::test]
+async fn quotas_answer_507_and_store_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::with_data_dir(dir.path());
+    config.max_robots = 2;
+    let app = spawn_app_with(config).await;
+    for name in ["a", "b"] {
+        assert_eq!(upload(&app, &tiny_urdf(name), None).await.status(), 201);
+    }
+    // The same bytes again are no new robot: still fine when full.
+    assert_eq!(upload(&app, &tiny_urdf("a"), None).await.status(), 200);
+    let problem = expect_problem(upload(&app, &tiny_urdf("c"), None).await, 507, "insufficient_storage").await;
+    assert!(
+        problem["detail"].as_str().unwrap().contains("--max-robots"),
+        "{problem}"
+    );
+    assert_eq!(total(&app).await, 3);
+    app.stop().await;
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::with_data_dir(dir.path());
+    config.max_store_bytes = 300;
+    let app = spawn_app_with(config).await;
+    assert_eq!(upload(&app, &tiny_urdf("a"), None).await.status(), 201);
+    expect_problem(upload(&app, &tiny_urdf("b"), None).await, 507, "insufficient_storage").await;
+    let files = std::fs::read_dir(dir.path()).unwrap().count();
+    assert_eq!(files, 1, "only the first robot's file");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn robots_are_listed_a_page_at_a_time() {
+    let (app, _dir) = spawn_app().await;
+    for i in 0..7 {
+        assert_eq!(upload(&app, &tiny_urdf(&format!("r{i}")), None).await.status(), 201);
+    }
+    let mut seen = Vec::new();
+    let mut next = Some("/robots?limit=3".to_string());
+    while let Some(path) = next {
+        let page: Value = app.get(&path).await.json().await.unwrap();
+        assert_eq!(page["total"], 8);
+        let robots = page["robots"].as_array().unwrap();
+        assert!(robots.len() <= 3);
+        seen.extend(robots.iter().map(|r| r["id"].as_str().unwrap().to_string()));
+        next = page["next"].as_str().map(str::to_string);
+    }
+    assert_eq!(seen.len(), 8);
+    assert_eq!(seen[0], "cobot");
+    let mut unique = seen.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), 8, "{seen:?}");
+    let problem = expect_problem(app.get("/robots?limit=0").await, 422, "invalid_request").await;
+    assert_eq!(problem["errors"][0]["name"], "limit");
+    expect_problem(app.get("/robots?after=ffffffffffffffff").await, 422, "invalid_request").await;
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn stale_temp_files_are_removed_and_readiness_follows_the_disk() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    std::fs::create_dir(&data).unwrap();
+    // What a write killed half-way leaves behind.
+    std::fs::write(data.join(".0123456789abcdef.urdf.tmp"), "<robot name=\"half").unwrap();
+    let app = spawn_app_with(Config::with_data_dir(&data)).await;
+    let ready: Value = app.get("/readyz").await.json().await.unwrap();
+    assert_eq!(ready["status"], "ready");
+    // Answering means the store has opened, and removed it.
+    assert!(!data.join(".0123456789abcdef.urdf.tmp").exists());
+    // The directory gone (a lost mount): not ready, while still alive.
+    std::fs::remove_dir_all(&data).unwrap();
+    expect_problem(app.get("/readyz").await, 503, "not_ready").await;
+    assert_eq!(app.get("/healthz").await.status(), 200);
+    app.stop().await;
+}
