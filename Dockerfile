@@ -19,5 +19,9 @@ USER urdfkin
 ENV URDFKIN_ADDR=0.0.0.0:8080 \
     URDFKIN_DATA_DIR=/var/lib/urdfkin/data
 VOLUME ["/var/lib/urdfkin/data"]
+# Connections are file descriptors: run with `--ulimit nofile=65536:65536` (Docker's default
+# soft limit is often 1024, under --max-connections' 900 plus the store's files). SIGTERM
+# gives in-flight requests --shutdown-grace-secs (10 s), inside Docker's 10 s stop timeout
+# when `docker stop -t 15` is used.
 EXPOSE 8080
 ENTRYPOINT ["/usr/local/bin/urdfkin"]

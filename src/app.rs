@@ -18,7 +18,7 @@ use tower_http::trace::TraceLayer;
 use utoipa_swagger_ui::SwaggerUi;
 
 use crate::api::auth::{TokenSources, Tokens};
-use crate::api::extract::BodyLimit;
+use crate::api::extract::{BodyLimit, BodyTimeout};
 use crate::api::{openapi, ApiError, ApiLimits, AppState};
 use crate::kinematics::ChainCache;
 use crate::model::ScanLimits;
@@ -110,6 +110,23 @@ pub struct Config {
     /// File holding the admin token (or `URDFKIN_ADMIN_TOKEN`): everything a grader may.
     #[arg(long, env = "URDFKIN_ADMIN_TOKEN_FILE")]
     pub admin_token_file: Option<PathBuf>,
+    /// Seconds a client has to send a request's headers; also how long an idle keep-alive
+    /// connection stays open.
+    #[arg(long, env = "URDFKIN_HEADER_TIMEOUT_SECS", default_value_t = 10)]
+    pub header_timeout_secs: u64,
+    /// Seconds a client has to send a request's body once its headers are in; beyond, 408.
+    #[arg(long, env = "URDFKIN_BODY_TIMEOUT_SECS", default_value_t = 20)]
+    pub body_timeout_secs: u64,
+    /// Most open connections, all clients together; beyond it new ones are closed at once.
+    /// Keep it well under the process's file-descriptor limit (`ulimit -n`).
+    #[arg(long, env = "URDFKIN_MAX_CONNECTIONS", default_value_t = 900)]
+    pub max_connections: usize,
+    /// Most open connections from one client address.
+    #[arg(long, env = "URDFKIN_MAX_CONNECTIONS_PER_CLIENT", default_value_t = 64)]
+    pub max_connections_per_client: usize,
+    /// Seconds in-flight requests get to finish after SIGTERM before the server exits.
+    #[arg(long, env = "URDFKIN_SHUTDOWN_GRACE_SECS", default_value_t = 10)]
+    pub shutdown_grace_secs: u64,
     /// Print the OpenAPI document and exit.
     #[arg(long)]
     pub print_openapi: bool,
@@ -145,6 +162,16 @@ impl Config {
             max_tag_bytes: self.max_xml_tag_bytes,
             max_attributes: self.max_xml_attributes,
             max_links: self.max_links,
+        }
+    }
+
+    /// How connections are bounded.
+    pub fn connection_limits(&self) -> crate::connections::ConnectionLimits {
+        crate::connections::ConnectionLimits {
+            max_connections: self.max_connections.max(1),
+            max_per_client: self.max_connections_per_client.max(1),
+            header_timeout: Duration::from_secs(self.header_timeout_secs.max(1)),
+            shutdown_grace: Duration::from_secs(self.shutdown_grace_secs),
         }
     }
 
@@ -202,6 +229,9 @@ pub fn build_app(state: AppState, config: &Config) -> Router {
         .method_not_allowed_fallback(method_not_allowed)
         .layer(DefaultBodyLimit::max(config.max_json_bytes))
         .layer(Extension(BodyLimit(config.max_json_bytes)))
+        .layer(Extension(BodyTimeout(Duration::from_secs(
+            config.body_timeout_secs.max(1),
+        ))))
         .layer(TimeoutLayer::with_status_code(
             StatusCode::SERVICE_UNAVAILABLE,
             Duration::from_secs(config.request_timeout_secs),
@@ -261,6 +291,6 @@ pub async fn serve_state(
 ) -> Result<(), StartError> {
     let app = build_app(state, &config);
     tracing::info!(addr = %listener.local_addr()?, "urdfkin listening");
-    axum::serve(listener, app).with_graceful_shutdown(shutdown).await?;
+    crate::connections::serve(listener, app, &config.connection_limits(), shutdown).await?;
     Ok(())
 }

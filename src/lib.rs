@@ -21,6 +21,7 @@
 
 pub mod api;
 pub mod app;
+pub mod connections;
 pub mod dynamics;
 pub mod grading;
 pub mod kinematics;

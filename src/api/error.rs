@@ -102,6 +102,9 @@ pub enum ApiError {
     MethodNotAllowed(String),
     #[error("the request took too long")]
     Timeout,
+    /// The body did not arrive within the body timeout (seconds).
+    #[error("the request body did not arrive within {0} s of its headers; send it whole, at once")]
+    BodyTimeout(u64),
     /// No credentials, or wrong ones, for an action that needs a token; `invalid` when a
     /// token was sent and is not one the server knows.
     #[error("{detail}")]
@@ -220,6 +223,7 @@ impl ApiError {
             ApiError::NoRoute(_) => (S::NOT_FOUND, "not_found", "Not found"),
             ApiError::MethodNotAllowed(_) => (S::METHOD_NOT_ALLOWED, "method_not_allowed", "Method not allowed"),
             ApiError::Timeout => (S::SERVICE_UNAVAILABLE, "timeout", "Request timed out"),
+            ApiError::BodyTimeout(_) => (S::REQUEST_TIMEOUT, "request_timeout", "Request body too slow"),
             ApiError::Unauthorized { .. } => (S::UNAUTHORIZED, "unauthorized", "Authentication required"),
             ApiError::Forbidden(_) => (S::FORBIDDEN, "forbidden", "Not allowed on this server"),
             ApiError::Reserved(_) => (S::CONFLICT, "reserved_robot", "Reserved robot"),

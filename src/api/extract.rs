@@ -26,6 +26,10 @@ fn limit_of(req: &Request) -> usize {
     req.extensions().get::<BodyLimit>().map_or(0, |l| l.0)
 }
 
+/// How long a request's body may take to arrive once its headers are in (a layer sets it).
+#[derive(Debug, Clone, Copy)]
+pub struct BodyTimeout(pub std::time::Duration);
+
 /// Hints a request type gives for an unknown field (e.g. `q` sent to `/ik`).
 pub trait RequestHints {
     /// Extra words for an unknown field named `field`.
@@ -317,10 +321,17 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
         if limit > 0 && declared.is_some_and(|n| n > limit as u64) {
             return Err(ApiError::BodyTooLarge { limit });
         }
-        Bytes::from_request(req, state)
-            .await
-            .map(RawBody)
-            .map_err(|e| body_error(e, limit))
+        // A client that stops sending mid-body is its own fault: 408, not the 503 of work
+        // that took too long.
+        let timeout = req.extensions().get::<BodyTimeout>().map(|t| t.0);
+        let read = Bytes::from_request(req, state);
+        let bytes = match timeout {
+            Some(timeout) => tokio::time::timeout(timeout, read)
+                .await
+                .map_err(|_| ApiError::BodyTimeout(timeout.as_secs()))?,
+            None => read.await,
+        };
+        bytes.map(RawBody).map_err(|e| body_error(e, limit))
     }
 }
 
