@@ -13,8 +13,11 @@ use axum::{Extension, Router};
 use clap::Parser;
 use tokio::net::TcpListener;
 use tokio::sync::Semaphore;
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::request_id::{MakeRequestId, PropagateRequestIdLayer, RequestId, SetRequestIdLayer};
 use tower_http::timeout::TimeoutLayer;
-use tower_http::trace::TraceLayer;
+use tower_http::trace::{DefaultOnResponse, TraceLayer};
+use tower_http::LatencyUnit;
 use utoipa_swagger_ui::SwaggerUi;
 
 use crate::api::auth::{TokenSources, Tokens};
@@ -127,9 +130,19 @@ pub struct Config {
     /// Seconds in-flight requests get to finish after SIGTERM before the server exits.
     #[arg(long, env = "URDFKIN_SHUTDOWN_GRACE_SECS", default_value_t = 10)]
     pub shutdown_grace_secs: u64,
+    /// Log lines as `text` or `json` (one object per line, for a log collector).
+    #[arg(long, env = "URDFKIN_LOG_FORMAT", value_enum, default_value = "text")]
+    pub log_format: LogFormat,
     /// Print the OpenAPI document and exit.
     #[arg(long)]
     pub print_openapi: bool,
+}
+
+/// How log lines are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    Text,
+    Json,
 }
 
 /// Why the server could not start.
@@ -223,7 +236,68 @@ async fn security_headers(request: Request, next: axum::middleware::Next) -> Res
 /// and every layer.
 pub fn build_app(state: AppState, config: &Config) -> Router {
     let (api, doc) = openapi::router().split_for_parts();
-    api.with_state(state)
+    with_layers(api.with_state(state), doc, config)
+}
+
+/// A request id for each request: the client's `x-request-id` when it sent a sane one, else
+/// the next of this process's (its start time and a counter, so ids from restarts differ).
+#[derive(Debug, Clone)]
+struct NextRequestId {
+    prefix: u32,
+    counter: Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl MakeRequestId for NextRequestId {
+    fn make_request_id<B>(&mut self, request: &axum::http::Request<B>) -> Option<RequestId> {
+        if let Some(given) = request.headers().get(&REQUEST_ID).filter(|v| is_safe_request_id(v)) {
+            return Some(RequestId::new(given.clone()));
+        }
+        let n = self.counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        HeaderValue::from_str(&format!("{:08x}-{n:x}", self.prefix))
+            .ok()
+            .map(RequestId::new)
+    }
+}
+
+static REQUEST_ID: header::HeaderName = header::HeaderName::from_static("x-request-id");
+
+/// The access log's span: method, path, client address and request id (never a header's
+/// value: an `Authorization` token must not reach the logs).
+fn request_span(request: &axum::http::Request<axum::body::Body>) -> tracing::Span {
+    let id = request
+        .headers()
+        .get(&REQUEST_ID)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("-");
+    let client = request
+        .extensions()
+        .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
+        .map(|c| c.0.ip().to_string())
+        .unwrap_or_else(|| "-".into());
+    tracing::info_span!("request", method = %request.method(), path = %request.uri().path(), %client, request_id = %id)
+}
+
+/// A panic in a handler: logged once with its request's span, answered as a 500 problem;
+/// the connection and the server go on.
+fn panic_response(panic: Box<dyn std::any::Any + Send + 'static>) -> Response {
+    let message = panic
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| panic.downcast_ref::<&str>().copied())
+        .unwrap_or("a panic without a message");
+    tracing::error!(panic = %crate::model::clip(message, 300), "handler panicked");
+    ApiError::Internal("the server hit a bug answering this request; it is logged".into()).into_response()
+}
+
+/// Every layer, around `routes` (the API, or a test's routes).
+fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -> Router {
+    let ids = NextRequestId {
+        prefix: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs() as u32),
+        counter: Arc::new(std::sync::atomic::AtomicU64::new(1)),
+    };
+    routes
         .merge(SwaggerUi::new("/docs").url("/openapi.json", doc))
         .fallback(crate::web::serve_asset)
         .method_not_allowed_fallback(method_not_allowed)
@@ -239,7 +313,43 @@ pub fn build_app(state: AppState, config: &Config) -> Router {
         // Outside the timeout layer, so that its empty 503 gets a problem body.
         .layer(axum::middleware::map_response(problem_for_timeout))
         .layer(axum::middleware::from_fn(security_headers))
-        .layer(TraceLayer::new_for_http())
+        .layer(CatchPanicLayer::custom(panic_response))
+        .layer(
+            TraceLayer::new_for_http()
+                .make_span_with(request_span)
+                .on_request(())
+                .on_response(
+                    DefaultOnResponse::new()
+                        .level(tracing::Level::INFO)
+                        .latency_unit(LatencyUnit::Micros),
+                )
+                .on_failure(()),
+        )
+        .layer(PropagateRequestIdLayer::new(REQUEST_ID.clone()))
+        .layer(SetRequestIdLayer::new(REQUEST_ID.clone(), ids))
+        .layer(axum::middleware::map_request(drop_unsafe_request_id))
+}
+
+/// Whether a client's `x-request-id` may be kept (it is logged and echoed): 1 to 64 letters,
+/// digits, `-`, `_` or `.`.
+fn is_safe_request_id(value: &HeaderValue) -> bool {
+    let bytes = value.as_bytes();
+    (1..=64).contains(&bytes.len())
+        && bytes
+            .iter()
+            .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'-' | b'_' | b'.'))
+}
+
+/// Removes a client's `x-request-id` that is not safe to log and echo; the server makes one.
+async fn drop_unsafe_request_id(mut request: Request) -> Request {
+    if request
+        .headers()
+        .get(&REQUEST_ID)
+        .is_some_and(|v| !is_safe_request_id(v))
+    {
+        request.headers_mut().remove(&REQUEST_ID);
+    }
+    request
 }
 
 /// Opens the store and builds the shared state.
@@ -293,4 +403,60 @@ pub async fn serve_state(
     tracing::info!(addr = %listener.local_addr()?, "urdfkin listening");
     crate::connections::serve(listener, app, &config.connection_limits(), shutdown).await?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use axum::body::Body;
+    use axum::routing::get;
+    use tower::ServiceExt;
+
+    use super::*;
+
+    /// The fault hook: a route that panics, compiled only into tests.
+    fn faulty_app() -> Router {
+        let routes = Router::new()
+            .route("/fault/panic", get(|| async { panic!("fault hook") as &'static str }))
+            .route("/ok", get(|| async { "ok" }));
+        let config = Config::with_data_dir(std::env::temp_dir());
+        with_layers(routes, utoipa::openapi::OpenApi::default(), &config)
+    }
+
+    async fn call(app: &Router, path: &str, id: Option<&str>) -> Response {
+        let mut request = axum::http::Request::get(path);
+        if let Some(id) = id {
+            request = request.header("x-request-id", id);
+        }
+        app.clone().oneshot(request.body(Body::empty()).unwrap()).await.unwrap()
+    }
+
+    #[tokio::test]
+    async fn a_panic_is_a_500_problem_and_the_next_request_is_served() {
+        let app = faulty_app();
+        let response = call(&app, "/fault/panic", None).await;
+        assert_eq!(response.status(), StatusCode::INTERNAL_SERVER_ERROR);
+        assert_eq!(response.headers()["content-type"], "application/problem+json");
+        assert!(response.headers().contains_key("x-request-id"));
+        let body = axum::body::to_bytes(response.into_body(), 4096).await.unwrap();
+        let problem: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        assert_eq!(problem["code"], "internal");
+        assert!(
+            !problem["detail"].as_str().unwrap().contains("fault hook"),
+            "the panic stays in the log"
+        );
+        let response = call(&app, "/ok", None).await;
+        assert_eq!(response.status(), StatusCode::OK);
+    }
+
+    #[tokio::test]
+    async fn request_ids_are_made_or_echoed_when_sane() {
+        let app = faulty_app();
+        let a = call(&app, "/ok", None).await.headers()["x-request-id"].clone();
+        let b = call(&app, "/ok", None).await.headers()["x-request-id"].clone();
+        assert_ne!(a, b);
+        let echoed = call(&app, "/ok", Some("lb-1234.abc")).await;
+        assert_eq!(echoed.headers()["x-request-id"], "lb-1234.abc");
+        let replaced = call(&app, "/ok", Some("<script>")).await;
+        assert_ne!(replaced.headers()["x-request-id"], "<script>");
+    }
 }
