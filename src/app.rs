@@ -22,6 +22,7 @@ use utoipa_swagger_ui::SwaggerUi;
 
 use crate::api::auth::{TokenSources, Tokens};
 use crate::api::extract::{BodyLimit, BodyTimeout};
+use crate::api::rate::RateLimits;
 use crate::api::{openapi, ApiError, ApiLimits, AppState};
 use crate::kinematics::ChainCache;
 use crate::model::ScanLimits;
@@ -130,6 +131,16 @@ pub struct Config {
     /// Seconds in-flight requests get to finish after SIGTERM before the server exits.
     #[arg(long, env = "URDFKIN_SHUTDOWN_GRACE_SECS", default_value_t = 10)]
     pub shutdown_grace_secs: u64,
+    /// Uploads one client may make per minute (a quarter of them in a burst); 0 for no limit.
+    #[arg(long, env = "URDFKIN_UPLOADS_PER_MINUTE", default_value_t = 60)]
+    pub uploads_per_minute: u32,
+    /// Requests with bodies over 64 KiB (batches) one client may make per minute; 0 for no
+    /// limit.
+    #[arg(long, env = "URDFKIN_BATCHES_PER_MINUTE", default_value_t = 240)]
+    pub batches_per_minute: u32,
+    /// Take the client's address from `X-Forwarded-For` (only behind a proxy that sets it).
+    #[arg(long, env = "URDFKIN_TRUST_PROXY")]
+    pub trust_proxy: bool,
     /// Log lines as `text` or `json` (one object per line, for a log collector).
     #[arg(long, env = "URDFKIN_LOG_FORMAT", value_enum, default_value = "text")]
     pub log_format: LogFormat,
@@ -312,6 +323,10 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
         ))
         // Outside the timeout layer, so that its empty 503 gets a problem body.
         .layer(axum::middleware::map_response(problem_for_timeout))
+        .layer(axum::middleware::from_fn_with_state(
+            RateLimits::new(config.uploads_per_minute, config.batches_per_minute, config.trust_proxy),
+            crate::api::rate::limit,
+        ))
         .layer(axum::middleware::from_fn(security_headers))
         .layer(CatchPanicLayer::custom(panic_response))
         .layer(

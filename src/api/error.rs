@@ -102,6 +102,9 @@ pub enum ApiError {
     MethodNotAllowed(String),
     #[error("the request took too long")]
     Timeout,
+    /// A client over its rate limit.
+    #[error("{0}")]
+    RateLimited(String),
     /// The body did not arrive within the body timeout (seconds).
     #[error("the request body did not arrive within {0} s of its headers; send it whole, at once")]
     BodyTimeout(u64),
@@ -223,6 +226,7 @@ impl ApiError {
             ApiError::NoRoute(_) => (S::NOT_FOUND, "not_found", "Not found"),
             ApiError::MethodNotAllowed(_) => (S::METHOD_NOT_ALLOWED, "method_not_allowed", "Method not allowed"),
             ApiError::Timeout => (S::SERVICE_UNAVAILABLE, "timeout", "Request timed out"),
+            ApiError::RateLimited(_) => (S::TOO_MANY_REQUESTS, "rate_limited", "Too many requests"),
             ApiError::BodyTimeout(_) => (S::REQUEST_TIMEOUT, "request_timeout", "Request body too slow"),
             ApiError::Unauthorized { .. } => (S::UNAUTHORIZED, "unauthorized", "Authentication required"),
             ApiError::Forbidden(_) => (S::FORBIDDEN, "forbidden", "Not allowed on this server"),

@@ -12,6 +12,7 @@ pub mod extract;
 pub mod grade_csv;
 pub mod grade_formats;
 pub mod openapi;
+pub mod rate;
 pub mod routes;
 
 use std::sync::Arc;

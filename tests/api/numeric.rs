@@ -10,6 +10,8 @@ async fn spawn_app() -> (TestApp, tempfile::TempDir) {
     let dir = tempfile::tempdir().unwrap();
     let mut config = urdfkin::app::Config::with_data_dir(dir.path());
     config.ik_time_budget_ms = 60_000;
+    // One client uploading every fixture at once.
+    config.uploads_per_minute = 0;
     (spawn_app_with(config).await, dir)
 }
 

@@ -365,3 +365,34 @@ async fn slow_and_idle_clients_are_cut_off_and_none_takes_every_connection() {
     app.stop().await;
     assert!(started.elapsed() < Duration::from_secs(4), "{:?}", started.elapsed());
 }
+
+#[tokio::test]
+async fn a_client_over_its_upload_rate_gets_429_and_others_do_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::with_data_dir(dir.path());
+    // 4 a minute, in bursts of 1; clients told apart by X-Forwarded-For (behind a proxy).
+    config.uploads_per_minute = 4;
+    config.trust_proxy = true;
+    let app = spawn_app_with(config).await;
+    let post = |name: &'static str, client: &'static str| {
+        let request = app
+            .client
+            .post(app.url("/robots"))
+            .header("content-type", "application/xml")
+            .header("x-forwarded-for", client)
+            .body(tiny_urdf(name));
+        async move { request.send().await.unwrap() }
+    };
+    assert_eq!(post("a", "10.0.0.1").await.status(), 201);
+    let limited = post("b", "10.0.0.1").await;
+    let retry: u64 = limited.headers()["retry-after"].to_str().unwrap().parse().unwrap();
+    assert!((1..=60).contains(&retry), "{retry}");
+    expect_problem(limited, 429, "rate_limited").await;
+    assert_eq!(post("c", "10.0.0.2").await.status(), 201, "another client");
+    // Reading and computing are never limited.
+    for _ in 0..20 {
+        assert_eq!(app.get("/robots").await.status(), 200);
+    }
+    assert_eq!(total(&app).await, 3);
+    app.stop().await;
+}

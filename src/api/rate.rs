@@ -1,0 +1,101 @@
+//! Per-client rate limits for the requests that cost the server most: uploads, and large
+//! bodies (batches). Excess gets 429 with `Retry-After`; other clients are unaffected.
+//!
+//! The client is the connection's peer address, or with `--trust-proxy` the first address of
+//! `X-Forwarded-For` (only behind a proxy that sets it: otherwise any client could pick its
+//! own key).
+
+use std::net::{IpAddr, SocketAddr};
+use std::num::NonZeroU32;
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::extract::{ConnectInfo, Request, State};
+use axum::http::{header, HeaderValue, Method};
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
+use governor::clock::{Clock, DefaultClock};
+use governor::{DefaultKeyedRateLimiter, Quota, RateLimiter};
+
+use super::ApiError;
+
+/// Bodies above this size count as batches.
+pub const BATCH_BODY_BYTES: u64 = 64 * 1024;
+
+/// Keys kept before old ones are pruned.
+const PRUNE_ABOVE: usize = 10_000;
+
+/// The limits and their per-client state.
+#[derive(Debug, Clone)]
+pub struct RateLimits {
+    uploads: Option<Arc<DefaultKeyedRateLimiter<IpAddr>>>,
+    batches: Option<Arc<DefaultKeyedRateLimiter<IpAddr>>>,
+    trust_proxy: bool,
+}
+
+fn limiter(per_minute: u32) -> Option<Arc<DefaultKeyedRateLimiter<IpAddr>>> {
+    let rate = NonZeroU32::new(per_minute)?;
+    // A burst of a quarter of the minute's share (at least 1).
+    let burst = NonZeroU32::new((per_minute / 4).max(1)).unwrap_or(NonZeroU32::MIN);
+    Some(Arc::new(RateLimiter::keyed(Quota::per_minute(rate).allow_burst(burst))))
+}
+
+impl RateLimits {
+    /// `0` turns a limit off.
+    pub fn new(uploads_per_minute: u32, batches_per_minute: u32, trust_proxy: bool) -> Self {
+        RateLimits {
+            uploads: limiter(uploads_per_minute),
+            batches: limiter(batches_per_minute),
+            trust_proxy,
+        }
+    }
+
+    fn client(&self, request: &Request) -> Option<IpAddr> {
+        if self.trust_proxy {
+            let forwarded = request
+                .headers()
+                .get("x-forwarded-for")
+                .and_then(|v| v.to_str().ok())
+                .and_then(|v| v.split(',').next())
+                .and_then(|ip| ip.trim().parse().ok());
+            if forwarded.is_some() {
+                return forwarded;
+            }
+        }
+        request.extensions().get::<ConnectInfo<SocketAddr>>().map(|c| c.0.ip())
+    }
+}
+
+/// The middleware: checks the request's bucket, if it has one.
+pub async fn limit(State(limits): State<RateLimits>, request: Request, next: Next) -> Response {
+    let upload = request.method() == Method::POST && request.uri().path() == "/robots";
+    let large = request
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok())
+        .is_some_and(|n| n > BATCH_BODY_BYTES);
+    let bucket = match (upload, large) {
+        (true, _) => limits.uploads.as_ref().map(|l| (l, "uploads")),
+        (false, true) => limits.batches.as_ref().map(|l| (l, "large requests (batches)")),
+        _ => None,
+    };
+    if let (Some((limiter, what)), Some(client)) = (bucket, limits.client(&request)) {
+        if limiter.len() > PRUNE_ABOVE {
+            limiter.retain_recent();
+        }
+        if let Err(not_until) = limiter.check_key(&client) {
+            let wait = not_until.wait_time_from(DefaultClock::default().now());
+            let seconds = wait.max(Duration::from_secs(1)).as_secs_f64().ceil() as u64;
+            let mut response = ApiError::RateLimited(format!(
+                "too many {what} from {client}: try again in {seconds} s (other clients are not affected)"
+            ))
+            .into_response();
+            if let Ok(value) = HeaderValue::from_str(&seconds.to_string()) {
+                response.headers_mut().insert(header::RETRY_AFTER, value);
+            }
+            return response;
+        }
+    }
+    next.run(request).await
+}
