@@ -141,6 +141,10 @@ pub struct Config {
     /// Take the client's address from `X-Forwarded-For` (only behind a proxy that sets it).
     #[arg(long, env = "URDFKIN_TRUST_PROXY")]
     pub trust_proxy: bool,
+    /// Most heavy requests (batches, numeric IK, uploads being parsed) waiting for a core;
+    /// beyond, 503 with `Retry-After` at once.
+    #[arg(long, env = "URDFKIN_MAX_QUEUED", default_value_t = 64)]
+    pub max_queued: usize,
     /// Log lines as `text` or `json` (one object per line, for a log collector).
     #[arg(long, env = "URDFKIN_LOG_FORMAT", value_enum, default_value = "text")]
     pub log_format: LogFormat,
@@ -388,10 +392,12 @@ pub fn build_state(config: &Config) -> Result<AppState, StartError> {
             ik_time_budget: Duration::from_millis(config.ik_time_budget_ms),
             ik_max_time_budget: Duration::from_millis(config.ik_max_time_budget_ms.max(config.ik_time_budget_ms)),
             request_timeout: Duration::from_secs(config.request_timeout_secs),
+            max_queued: config.max_queued,
         },
         chains: Arc::new(ChainCache::new(config.chain_cache_bytes)),
         cpu: Arc::new(Semaphore::new(cores)),
         tokens: Arc::new(tokens),
+        queued: Arc::new(std::sync::atomic::AtomicUsize::new(0)),
     })
 }
 

@@ -102,6 +102,9 @@ pub enum ApiError {
     MethodNotAllowed(String),
     #[error("the request took too long")]
     Timeout,
+    /// Every CPU permit is taken and the queue for them is full.
+    #[error("the server is busy with other heavy requests: try again in a second")]
+    Busy,
     /// A client over its rate limit.
     #[error("{0}")]
     RateLimited(String),
@@ -226,6 +229,7 @@ impl ApiError {
             ApiError::NoRoute(_) => (S::NOT_FOUND, "not_found", "Not found"),
             ApiError::MethodNotAllowed(_) => (S::METHOD_NOT_ALLOWED, "method_not_allowed", "Method not allowed"),
             ApiError::Timeout => (S::SERVICE_UNAVAILABLE, "timeout", "Request timed out"),
+            ApiError::Busy => (S::SERVICE_UNAVAILABLE, "busy", "Server busy"),
             ApiError::RateLimited(_) => (S::TOO_MANY_REQUESTS, "rate_limited", "Too many requests"),
             ApiError::BodyTimeout(_) => (S::REQUEST_TIMEOUT, "request_timeout", "Request body too slow"),
             ApiError::Unauthorized { .. } => (S::UNAUTHORIZED, "unauthorized", "Authentication required"),
@@ -400,6 +404,11 @@ impl IntoResponse for ApiError {
         let status = StatusCode::from_u16(problem.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
         let body = serde_json::to_vec(&problem).unwrap_or_else(|_| b"{\"title\":\"Internal error\"}".to_vec());
         let mut response = (status, [(header::CONTENT_TYPE, PROBLEM_JSON)], body).into_response();
+        if let ApiError::Busy = &self {
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, header::HeaderValue::from_static("1"));
+        }
         if let ApiError::Unauthorized { invalid, .. } = &self {
             // RFC 6750: the scheme, and `invalid_token` when a token was sent and refused.
             let challenge = if *invalid {

@@ -41,6 +41,8 @@ pub struct ApiLimits {
     pub ik_max_time_budget: std::time::Duration,
     /// The request timeout: blocking work of a request stops starting new items after it.
     pub request_timeout: std::time::Duration,
+    /// Most requests waiting for a CPU permit; beyond, 503 with `Retry-After` at once.
+    pub max_queued: usize,
 }
 
 /// The IK method a request asks for.
@@ -83,6 +85,17 @@ pub struct AppState {
     pub cpu: Arc<Semaphore>,
     /// Who may upload, delete and see answers.
     pub tokens: Arc<auth::Tokens>,
+    /// Requests waiting for a CPU permit now.
+    pub queued: Arc<std::sync::atomic::AtomicUsize>,
+}
+
+/// One request counted as waiting for a CPU permit, until dropped.
+struct Queued(Arc<std::sync::atomic::AtomicUsize>);
+
+impl Drop for Queued {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, std::sync::atomic::Ordering::Relaxed);
+    }
 }
 
 impl AppState {
@@ -140,12 +153,25 @@ impl AppState {
         F: FnOnce(usize) -> T + Send + 'static,
         T: Send + 'static,
     {
-        let first = self
-            .cpu
-            .clone()
-            .acquire_owned()
-            .await
-            .map_err(|e| ApiError::Internal(e.to_string()))?;
+        let first = match self.cpu.clone().try_acquire_owned() {
+            Ok(permit) => permit,
+            Err(_) => {
+                // The queue is bounded: past it a client hears at once that the server is
+                // busy, rather than waiting behind work it cannot see.
+                let queued = Queued(self.queued.clone());
+                if queued.0.fetch_add(1, std::sync::atomic::Ordering::Relaxed) >= self.limits.max_queued {
+                    return Err(ApiError::Busy);
+                }
+                let permit = self
+                    .cpu
+                    .clone()
+                    .acquire_owned()
+                    .await
+                    .map_err(|e| ApiError::Internal(e.to_string()))?;
+                drop(queued);
+                permit
+            }
+        };
         let mut permits = vec![first];
         while permits.len() < max_width {
             match self.cpu.clone().try_acquire_owned() {

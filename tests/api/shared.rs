@@ -396,3 +396,54 @@ async fn a_client_over_its_upload_rate_gets_429_and_others_do_not() {
     assert_eq!(total(&app).await, 3);
     app.stop().await;
 }
+
+#[tokio::test]
+async fn heavy_requests_beyond_the_queue_get_503_at_once_and_light_ones_go_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::with_data_dir(dir.path());
+    config.max_queued = 0;
+    config.batches_per_minute = 0;
+    let app = spawn_app_with(config).await;
+    // A grading batch of 10,000 distinct targets (tens of milliseconds of work each).
+    let qs: Vec<Vec<f64>> = (0..10_000)
+        .map(|i| (0..6).map(|j| ((i * 7 + j * 13) % 97) as f64 / 31.0 - 1.5).collect())
+        .collect();
+    let fk: Value = app.post_json("/fk", &json!({"qs": qs})).await.json().await.unwrap();
+    let submissions: Vec<Value> = fk["poses"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| json!({"target": p["pose"], "submitted": [[0, 0, 0, 0, 0, 0]]}))
+        .collect();
+    let body = json!({"kind": "ik", "submissions": submissions}).to_string();
+    // More at once than there are cores: with no queue, the ones that find every core busy
+    // are told so at once; none waits, and none fails otherwise.
+    let mut sent = Vec::new();
+    for _ in 0..8 {
+        let request = app
+            .client
+            .post(app.url("/grade"))
+            .header("content-type", "application/json")
+            .body(body.clone());
+        sent.push(tokio::spawn(async move {
+            let response = request.send().await.unwrap();
+            let retry = response
+                .headers()
+                .get("retry-after")
+                .map(|v| v.to_str().unwrap().to_string());
+            (response.status().as_u16(), retry)
+        }));
+    }
+    let mut busy = 0;
+    for handle in sent {
+        match handle.await.unwrap() {
+            (200, _) => {}
+            (503, Some(retry)) if retry == "1" => busy += 1,
+            other => panic!("{other:?}"),
+        }
+    }
+    assert!(busy > 0, "8 batches at once on a pool without a queue");
+    // Health is never heavy.
+    assert_eq!(app.get("/healthz").await.status(), 200);
+    app.stop().await;
+}
