@@ -333,6 +333,7 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
         ))
         .layer(axum::middleware::from_fn(security_headers))
         .layer(CatchPanicLayer::custom(panic_response))
+        .layer(axum::middleware::from_fn(crate::api::metrics::track))
         .layer(
             TraceLayer::new_for_http()
                 .make_span_with(request_span)
@@ -373,6 +374,7 @@ async fn drop_unsafe_request_id(mut request: Request) -> Request {
 
 /// Opens the store and builds the shared state.
 pub fn build_state(config: &Config) -> Result<AppState, StartError> {
+    crate::api::metrics::handle();
     let tokens = Tokens::read(&TokenSources {
         upload_file: config.upload_token_file.as_deref(),
         grader_file: config.grader_token_file.as_deref(),

@@ -101,6 +101,7 @@ pub async fn serve(
         let slot = clients.enter(peer.ip(), limits.max_per_client);
         let (Ok(permit), Some(slot)) = (global, slot) else {
             // Closed at once: a client over its share, or a full server, costs one accept.
+            crate::api::metrics::rejected("connection_limit");
             if refused_logged.elapsed() > Duration::from_secs(10) {
                 tracing::warn!(client = %peer.ip(), "connection refused: connection limit reached");
                 refused_logged = std::time::Instant::now();

@@ -400,6 +400,21 @@ impl IntoResponse for ApiError {
         if let ApiError::Internal(cause) = &self {
             tracing::error!(%cause, "internal error");
         }
+        let reason = match &self {
+            ApiError::Busy => Some("busy"),
+            ApiError::RateLimited(_) => Some("rate_limited"),
+            ApiError::Unauthorized { .. } => Some("unauthorized"),
+            ApiError::Forbidden(_) => Some("forbidden"),
+            ApiError::InsufficientStorage(_) => Some("store_full"),
+            ApiError::BodyTooLarge { .. } => Some("body_too_large"),
+            ApiError::BodyTimeout(_) => Some("body_timeout"),
+            ApiError::Timeout => Some("timeout"),
+            ApiError::TooMuchWork { .. } | ApiError::ResponseTooLarge { .. } => Some("too_much_work"),
+            _ => None,
+        };
+        if let Some(reason) = reason {
+            crate::api::metrics::rejected(reason);
+        }
         let problem = self.problem();
         let status = StatusCode::from_u16(problem.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
         let body = serde_json::to_vec(&problem).unwrap_or_else(|_| b"{\"title\":\"Internal error\"}".to_vec());

@@ -11,6 +11,7 @@ pub mod error;
 pub mod extract;
 pub mod grade_csv;
 pub mod grade_formats;
+pub mod metrics;
 pub mod openapi;
 pub mod rate;
 pub mod routes;

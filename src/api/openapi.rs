@@ -58,6 +58,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(grade::exercises))
         .routes(routes!(health::get_health))
         .routes(routes!(health::get_ready))
+        .routes(routes!(super::metrics::get_metrics))
 }
 
 /// The OpenAPI document as served at `/openapi.json`.

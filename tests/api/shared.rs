@@ -447,3 +447,37 @@ async fn heavy_requests_beyond_the_queue_get_503_at_once_and_light_ones_go_on() 
     assert_eq!(app.get("/healthz").await.status(), 200);
     app.stop().await;
 }
+
+#[tokio::test]
+async fn metrics_count_requests_by_route_and_rejections_by_reason() {
+    let (app, _dir) = locked_app().await;
+    assert_eq!(
+        app.post_json("/fk", &json!({"q": [0.5, 1, -0.8, 0.2, -0.4, 0.6]}))
+            .await
+            .status(),
+        200
+    );
+    assert_eq!(app.get("/robots/cobot").await.status(), 200);
+    expect_problem(upload(&app, &tiny_urdf("m"), None).await, 401, "unauthorized").await;
+    let response = app.get("/metrics").await;
+    assert_eq!(response.status(), 200);
+    assert!(response.headers()["content-type"]
+        .to_str()
+        .unwrap()
+        .starts_with("text/plain"));
+    let text = response.text().await.unwrap();
+    for expected in [
+        "urdfkin_requests_total{route=\"/fk\",method=\"POST\",status=\"2xx\"}",
+        "urdfkin_requests_total{route=\"/robots/{id}\",method=\"GET\",status=\"2xx\"}",
+        "urdfkin_request_duration_seconds_bucket{route=\"/fk\",le=\"0.001\"}",
+        "urdfkin_rejected_total{reason=\"unauthorized\"}",
+        "urdfkin_robots_stored",
+        "urdfkin_pool_permits_free",
+        "urdfkin_pool_queued",
+    ] {
+        assert!(text.contains(expected), "{expected} in:\n{text}");
+    }
+    // Robot ids never become labels.
+    assert!(!text.contains("cobot"), "{text}");
+    app.stop().await;
+}

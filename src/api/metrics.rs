@@ -1,0 +1,99 @@
+//! Prometheus metrics at `/metrics`: requests, latency and errors per route, robots stored,
+//! the pool's saturation and rejected requests by reason.
+//!
+//! One recorder per process (the `metrics` crate's is global); servers in one process (the
+//! tests') share it.
+
+use std::sync::OnceLock;
+use std::time::Instant;
+
+use axum::extract::{Request, State};
+use axum::http::header;
+use axum::middleware::Next;
+use axum::response::{IntoResponse, Response};
+use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
+
+use super::AppState;
+
+/// Latency buckets (seconds): 100 µs to 30 s.
+const BUCKETS: [f64; 14] = [
+    0.0001, 0.00025, 0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0, 5.0, 30.0,
+];
+
+/// The process's recorder, installed on first use.
+pub fn handle() -> &'static PrometheusHandle {
+    static HANDLE: OnceLock<PrometheusHandle> = OnceLock::new();
+    HANDLE.get_or_init(|| {
+        let builder = PrometheusBuilder::new()
+            .set_buckets_for_metric(Matcher::Full("urdfkin_request_duration_seconds".into()), &BUCKETS)
+            .unwrap_or_else(|_| PrometheusBuilder::new());
+        let recorder = builder.build_recorder();
+        let handle = recorder.handle();
+        // Another recorder already installed (an embedding program's) keeps its place.
+        let _ = metrics::set_global_recorder(recorder);
+        handle
+    })
+}
+
+/// The route a path belongs to, as a bounded label (never the raw path: ids would make a
+/// series per robot).
+fn route(path: &str) -> &'static str {
+    match path {
+        "/robots" => "/robots",
+        "/fk" => "/fk",
+        "/ik" => "/ik",
+        "/jacobian" => "/jacobian",
+        "/id" => "/id",
+        "/gravity" => "/gravity",
+        "/mass-matrix" => "/mass-matrix",
+        "/nle" => "/nle",
+        "/fd" => "/fd",
+        "/grade" => "/grade",
+        "/exercises" => "/exercises",
+        "/healthz" => "/healthz",
+        "/readyz" => "/readyz",
+        "/metrics" => "/metrics",
+        "/openapi.json" => "/openapi.json",
+        p if p.starts_with("/robots/") && p.ends_with("/urdf") => "/robots/{id}/urdf",
+        p if p.starts_with("/robots/") => "/robots/{id}",
+        p if p.starts_with("/docs") => "/docs",
+        _ => "other",
+    }
+}
+
+/// Counts a rejection (a limit or a refusal) by its reason.
+pub fn rejected(reason: &'static str) {
+    metrics::counter!("urdfkin_rejected_total", "reason" => reason).increment(1);
+}
+
+/// The middleware: each request's route, status and latency.
+pub async fn track(request: Request, next: Next) -> Response {
+    let started = Instant::now();
+    let route = route(request.uri().path());
+    let method = request.method().as_str().to_owned();
+    let response = next.run(request).await;
+    let status = response.status();
+    let class = match status.as_u16() {
+        200..=299 => "2xx",
+        300..=399 => "3xx",
+        400..=499 => "4xx",
+        _ => "5xx",
+    };
+    metrics::counter!("urdfkin_requests_total", "route" => route, "method" => method, "status" => class).increment(1);
+    metrics::histogram!("urdfkin_request_duration_seconds", "route" => route).record(started.elapsed().as_secs_f64());
+    response
+}
+
+/// Prometheus text: the counters above, and the gauges read now.
+#[utoipa::path(get, path = "/metrics", operation_id = "get_metrics", tag = "service",
+    responses((status = 200, description = "Prometheus text exposition", body = String, content_type = "text/plain")))]
+pub async fn get_metrics(State(state): State<AppState>) -> Response {
+    metrics::gauge!("urdfkin_robots_stored").set(state.store.len() as f64);
+    metrics::gauge!("urdfkin_pool_permits_free").set(state.cpu.available_permits() as f64);
+    metrics::gauge!("urdfkin_pool_queued").set(state.queued.load(std::sync::atomic::Ordering::Relaxed) as f64);
+    (
+        [(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")],
+        handle().render(),
+    )
+        .into_response()
+}
