@@ -55,7 +55,7 @@ pub struct DynamicsRequest {
     /// `results`.
     // Kept as raw text: each sample is parsed on its own (a bad one fails alone) straight
     // into its type, without building a JSON tree first.
-    #[schema(value_type = Option<Vec<DynamicsSample>>)]
+    #[schema(value_type = Option<Vec<DynamicsSample>>, max_items = 10000)]
     pub samples: Option<Vec<Box<serde_json::value::RawValue>>>,
     /// The acceleration of free fall in the base frame, m/s²; default `[0, 0, -9.81]` (a
     /// robot standing on a Z-up floor).

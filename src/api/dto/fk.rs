@@ -22,7 +22,7 @@ pub struct FkRequest {
     pub q: Option<JointValues>,
     /// A batch of configurations, each answered on its own (see `poses`). A flat array of
     /// numbers is one configuration (one per number for a one-joint chain).
-    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    #[schema(value_type = Option<Vec<Vec<f64>>>, max_items = 10000)]
     pub qs: Option<JointRows>,
     /// Base link; default the root link.
     pub base: Option<String>,

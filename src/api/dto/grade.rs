@@ -274,7 +274,7 @@ pub struct GradeRequest {
     /// `csv`; without it, an `Accept` of `text/csv` or `application/xml` chooses.
     pub format: Option<String>,
     /// A batch: one verdict per submission, in order, each with its own errors.
-    #[schema(value_type = Option<Vec<Submission>>)]
+    #[schema(value_type = Option<Vec<Submission>>, max_items = 10000)]
     pub submissions: Option<Vec<Box<serde_json::value::RawValue>>>,
 }
 

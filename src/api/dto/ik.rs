@@ -43,7 +43,7 @@ pub struct IkRequest {
     pub target: Option<Target>,
     /// A batch of targets, each answered on its own (see `results`). A single 4×4 matrix is
     /// accepted as one target.
-    #[schema(value_type = Option<Vec<Target>>)]
+    #[schema(value_type = Option<Vec<Target>>, max_items = 10000)]
     pub targets: Option<Vec<serde_json::Value>>,
     /// Base link; default the root link.
     pub base: Option<String>,
