@@ -16,7 +16,7 @@ use subtle::ConstantTimeEq;
 
 use super::ApiError;
 
-/// Shortest token accepted: shorter ones are guessable.
+/// Shortest token accepted (characters): shorter ones are guessable.
 pub const MIN_TOKEN_BYTES: usize = 16;
 
 /// A secret token.
@@ -85,7 +85,7 @@ fn read_token(what: &str, file: Option<&Path>, env: &str) -> Result<Option<Token
         },
     };
     let token = text.lines().next().unwrap_or_default().trim();
-    if token.len() < MIN_TOKEN_BYTES {
+    if token.chars().count() < MIN_TOKEN_BYTES {
         return Err(format!(
             "the {what} token ({}) is shorter than {MIN_TOKEN_BYTES} characters: use a long random one (openssl rand \
              -hex 32)",
@@ -164,10 +164,8 @@ impl Tokens {
             });
         };
         let given = value.as_bytes();
-        let token = given
-            .strip_prefix(b"Bearer ")
-            .or_else(|| given.strip_prefix(b"bearer "))
-            .map(<[u8]>::trim_ascii);
+        // The scheme is case-insensitive (RFC 9110).
+        let token = (given.len() > 7 && given[..7].eq_ignore_ascii_case(b"bearer ")).then(|| given[7..].trim_ascii());
         let Some(token) = token else {
             return Err(ApiError::Unauthorized {
                 detail: "the Authorization header must be \"Bearer <token>\"".into(),
@@ -224,6 +222,9 @@ mod tests {
             tokens.authorize(&with(Some(&format!("Basic {admin}"))), Action::Delete),
             Err(ApiError::Unauthorized { invalid: true, .. })
         ));
+        assert!(tokens
+            .authorize(&with(Some(&format!("BEARER {admin}"))), Action::Delete)
+            .is_ok());
         // A prefix of a token is not the token.
         assert!(tokens.authorize(&bearer(&admin[..19]), Action::Delete).is_err());
     }

@@ -69,12 +69,16 @@ impl RateLimits {
 /// The middleware: checks the request's bucket, if it has one.
 pub async fn limit(State(limits): State<RateLimits>, request: Request, next: Next) -> Response {
     let upload = request.method() == Method::POST && request.uri().path() == "/robots";
-    let large = request
-        .headers()
-        .get(header::CONTENT_LENGTH)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.parse::<u64>().ok())
-        .is_some_and(|n| n > BATCH_BODY_BYTES);
+    // A body of unknown length (chunked) counts as large: its size is not known before it
+    // is read, and it must not pass the limit by hiding its length.
+    let large = match request.headers().get(header::CONTENT_LENGTH) {
+        Some(length) => length
+            .to_str()
+            .ok()
+            .and_then(|v| v.parse::<u64>().ok())
+            .is_none_or(|n| n > BATCH_BODY_BYTES),
+        None => request.headers().contains_key(header::TRANSFER_ENCODING),
+    };
     let bucket = match (upload, large) {
         (true, _) => limits.uploads.as_ref().map(|l| (l, "uploads")),
         (false, true) => limits.batches.as_ref().map(|l| (l, "large requests (batches)")),

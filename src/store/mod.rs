@@ -317,10 +317,11 @@ impl Store {
         }
         if usage.bytes + bytes.len() as u64 > self.limits.max_total_bytes {
             return Err(StoreError::Full(format!(
-                "the store holds {} KiB of URDFs and this one would pass its limit of {} KiB: nothing was stored \
-                 (an administrator can delete robots, or raise --max-store-bytes)",
-                usage.bytes / 1024,
-                self.limits.max_total_bytes / 1024
+                "the store holds {} bytes of URDFs and this one ({} bytes) would pass its limit of {} bytes: nothing \
+                 was stored (an administrator can delete robots, or raise --max-store-bytes)",
+                usage.bytes,
+                bytes.len(),
+                self.limits.max_total_bytes
             )));
         }
         self.write_atomically(&id, bytes).map_err(StoreError::from_io)?;

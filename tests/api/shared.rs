@@ -253,6 +253,9 @@ async fn robots_are_listed_a_page_at_a_time() {
     let problem = expect_problem(app.get("/robots?limit=0").await, 422, "invalid_request").await;
     assert_eq!(problem["errors"][0]["name"], "limit");
     expect_problem(app.get("/robots?after=ffffffffffffffff").await, 422, "invalid_request").await;
+    // Malformed queries and paths are problems too, not plain text.
+    expect_problem(app.get("/robots?limit=abc").await, 422, "invalid_request").await;
+    expect_problem(app.get("/robots/%FF").await, 422, "invalid_request").await;
     app.stop().await;
 }
 
@@ -394,6 +397,28 @@ async fn a_client_over_its_upload_rate_gets_429_and_others_do_not() {
         assert_eq!(app.get("/robots").await.status(), 200);
     }
     assert_eq!(total(&app).await, 3);
+    app.stop().await;
+    // A batch sent chunked (its length unknown) counts as a large request.
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::with_data_dir(dir.path());
+    config.batches_per_minute = 4;
+    let app = spawn_app_with(config).await;
+    let addr = app.base.trim_start_matches("http://").to_string();
+    let mut statuses = Vec::new();
+    for _ in 0..2 {
+        use tokio::io::{AsyncReadExt, AsyncWriteExt};
+        let mut stream = tokio::net::TcpStream::connect(&addr).await.unwrap();
+        let body = r#"{"q":[0,0,0,0,0,0]}"#;
+        let request = format!(
+            "POST /fk HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n{:x}\r\n{body}\r\n0\r\n\r\n",
+            body.len()
+        );
+        stream.write_all(request.as_bytes()).await.unwrap();
+        let mut answer = String::new();
+        let _ = stream.read_to_string(&mut answer).await;
+        statuses.push(answer.get(9..12).unwrap_or_default().to_string());
+    }
+    assert_eq!(statuses, ["200", "429"]);
     app.stop().await;
 }
 

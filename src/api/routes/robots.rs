@@ -1,3 +1,4 @@
+use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::extract::{Path, Query, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -10,6 +11,12 @@ use crate::api::extract::{media_type, parse_json, RawBody, RequestHints};
 use crate::api::AppState;
 
 impl RequestHints for UploadRobot {}
+
+/// The robot id of a path, or a problem (not axum's plain-text 400) when it is not UTF-8.
+fn robot_id(id: Result<Path<String>, PathRejection>) -> Result<String, ApiError> {
+    id.map(|Path(id)| id)
+        .map_err(|e| ApiError::invalid("id", clip(&e.body_text(), 200)))
+}
 
 /// Upload a URDF robot.
 ///
@@ -95,8 +102,9 @@ pub async fn create_robot(
     ))]
 pub async fn list_robots(
     State(state): State<AppState>,
-    Query(page): Query<RobotPage>,
+    page: Result<Query<RobotPage>, QueryRejection>,
 ) -> Result<Json<RobotList>, ApiError> {
+    let Query(page) = page.map_err(|e| ApiError::invalid("query", clip(&e.body_text(), 200)))?;
     let limit = page.limit.unwrap_or(DEFAULT_PAGE);
     if !(1..=MAX_PAGE).contains(&limit) {
         return Err(ApiError::invalid(
@@ -161,8 +169,9 @@ const MAX_PAGE: usize = 1000;
 pub async fn delete_robot(
     State(state): State<AppState>,
     headers: HeaderMap,
-    Path(id): Path<String>,
+    id: Result<Path<String>, PathRejection>,
 ) -> Result<StatusCode, ApiError> {
+    let id = robot_id(id)?;
     state.tokens.authorize(&headers, Action::Delete)?;
     let store = state.store.clone();
     let removed = state.run_blocking(move || store.remove(&id)).await??;
@@ -180,7 +189,11 @@ pub async fn delete_robot(
         (status = 200, description = "The robot", body = RobotSummary),
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
     ))]
-pub async fn get_robot(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<RobotSummary>, ApiError> {
+pub async fn get_robot(
+    State(state): State<AppState>,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Json<RobotSummary>, ApiError> {
+    let id = robot_id(id)?;
     let stored = state.robot(&id)?;
     Ok(Json(RobotSummary::new(&stored, &state.chains)))
 }
@@ -195,7 +208,11 @@ pub async fn get_robot(State(state): State<AppState>, Path(id): Path<String>) ->
         (status = 200, description = "The URDF bytes", body = String, content_type = "text/plain"),
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
     ))]
-pub async fn get_robot_urdf(State(state): State<AppState>, Path(id): Path<String>) -> Result<Response, ApiError> {
+pub async fn get_robot_urdf(
+    State(state): State<AppState>,
+    id: Result<Path<String>, PathRejection>,
+) -> Result<Response, ApiError> {
+    let id = robot_id(id)?;
     let stored = state.robot(&id)?;
     let disposition = format!("inline; filename=\"{}.urdf\"", stored.id);
     let mut response = (
