@@ -98,7 +98,7 @@ pub async fn create_robot(
     params(RobotPage),
     responses(
         (status = 200, description = "A page of robots, the built-in and preloaded ones first; `next` links the next page", body = RobotList),
-        (status = 422, description = "A limit out of range", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "A limit out of range or not a number, or an `after` that is no robot", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn list_robots(
     State(state): State<AppState>,
@@ -164,6 +164,7 @@ const MAX_PAGE: usize = 1000;
         (status = 403, description = "This server has no grader or admin token: deleting is off", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "A built-in or preloaded robot", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "An id that is not UTF-8", body = Problem, content_type = "application/problem+json"),
     ),
     security(("bearer" = [])))]
 pub async fn delete_robot(
@@ -188,6 +189,7 @@ pub async fn delete_robot(
     responses(
         (status = 200, description = "The robot", body = RobotSummary),
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "An id that is not UTF-8", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn get_robot(
     State(state): State<AppState>,
@@ -207,6 +209,7 @@ pub async fn get_robot(
     responses(
         (status = 200, description = "The URDF bytes", body = String, content_type = "text/plain"),
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "An id that is not UTF-8", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn get_robot_urdf(
     State(state): State<AppState>,
