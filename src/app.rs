@@ -254,8 +254,8 @@ pub fn build_app(state: AppState, config: &Config) -> Router {
     with_layers(api.with_state(state), doc, config)
 }
 
-/// A request id for each request: the client's `x-request-id` when it sent a sane one, else
-/// the next of this process's (its start time and a counter, so ids from restarts differ).
+/// A request id for a request without one (a client's unsafe one was removed before): the
+/// next of this process's (its start time and a counter, so ids from restarts differ).
 #[derive(Debug, Clone)]
 struct NextRequestId {
     prefix: u32,
@@ -263,10 +263,7 @@ struct NextRequestId {
 }
 
 impl MakeRequestId for NextRequestId {
-    fn make_request_id<B>(&mut self, request: &axum::http::Request<B>) -> Option<RequestId> {
-        if let Some(given) = request.headers().get(&REQUEST_ID).filter(|v| is_safe_request_id(v)) {
-            return Some(RequestId::new(given.clone()));
-        }
+    fn make_request_id<B>(&mut self, _request: &axum::http::Request<B>) -> Option<RequestId> {
         let n = self.counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         HeaderValue::from_str(&format!("{:08x}-{n:x}", self.prefix))
             .ok()

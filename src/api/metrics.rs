@@ -70,7 +70,14 @@ pub fn rejected(reason: &'static str) {
 pub async fn track(request: Request, next: Next) -> Response {
     let started = Instant::now();
     let route = route(request.uri().path());
-    let method = request.method().as_str().to_owned();
+    // A bounded label without an allocation per request.
+    let method = match *request.method() {
+        axum::http::Method::GET => "GET",
+        axum::http::Method::POST => "POST",
+        axum::http::Method::DELETE => "DELETE",
+        axum::http::Method::HEAD => "HEAD",
+        _ => "other",
+    };
     let response = next.run(request).await;
     let status = response.status();
     let class = match status.as_u16() {

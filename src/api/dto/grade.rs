@@ -90,7 +90,7 @@ pub struct Submission {
 }
 
 /// A submission's id: text, or a whole number (a student number) as its decimal text.
-fn id_text<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Option<String>, D::Error> {
+pub(crate) fn id_text<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Option<String>, D::Error> {
     struct IdVisitor;
     impl<'de> serde::de::Visitor<'de> for IdVisitor {
         type Value = Option<String>;
@@ -268,7 +268,6 @@ pub struct GradeRequest {
     #[schema(value_type = Option<Vec<f64>>)]
     pub qdd: Option<JointValues>,
     pub target: Option<Target>,
-    #[schema(value_type = Option<Object>)]
     pub submitted: Option<Submitted>,
     /// `json` (default), `gradescope` (Gradescope's `results.json`), `junit` (JUnit XML) or
     /// `csv`; without it, an `Accept` of `text/csv` or `application/xml` chooses.

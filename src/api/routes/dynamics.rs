@@ -379,7 +379,23 @@ fn evaluate(
     }
     if !answer.is_finite() {
         return Err(ApiError::invalid(
-            format!("{prefix}{}", overflow_culprit(ctx, &state)),
+            format!("{prefix}{}", {
+                let reads = ctx.quantity.reads();
+                fn read(on: bool, v: &[f64]) -> &[f64] {
+                    if on {
+                        v
+                    } else {
+                        &[]
+                    }
+                }
+                overflow_culprit(
+                    ctx.chain,
+                    &state.q,
+                    read(reads[0], &state.qd),
+                    read(reads[1], &state.qdd),
+                    read(reads[2], &state.tau),
+                )
+            }),
             "the values are so large that the answer overflows",
         ));
     }
@@ -404,20 +420,18 @@ fn evaluate(
 
 /// The field whose size most likely overflowed an answer: the rates and torques scale it
 /// (squared, for `qd`), prismatic positions move lever arms; gravity and the payload were
-/// bounded when read.
-fn overflow_culprit(ctx: &Context, state: &StateValues) -> &'static str {
+/// bounded when read. Fields an endpoint does not read are empty.
+pub(crate) fn overflow_culprit(chain: &Chain, q: &[f64], qd: &[f64], qdd: &[f64], tau: &[f64]) -> &'static str {
     let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let prismatic = state
-        .q
+    let prismatic = q
         .iter()
-        .zip(&ctx.chain.rotational)
+        .zip(&chain.rotational)
         .filter(|(_, &r)| !r)
         .fold(0.0f64, |m, (x, _)| m.max(x.abs()));
-    let reads = ctx.quantity.reads();
     let candidates = [
-        ("qd", if reads[0] { largest(&state.qd).powi(2) } else { 0.0 }),
-        ("qdd", if reads[1] { largest(&state.qdd) } else { 0.0 }),
-        ("tau", if reads[2] { largest(&state.tau) } else { 0.0 }),
+        ("qd", largest(qd).powi(2)),
+        ("qdd", largest(qdd)),
+        ("tau", largest(tau)),
         ("q", prismatic),
     ];
     candidates

@@ -22,6 +22,7 @@ use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{parse_json, ApiJson, JsonBody, RequestHints};
 use crate::api::grade_formats::{self, render, GradeFormat};
+use crate::api::routes::dynamics::overflow_culprit;
 use crate::api::AppState;
 use crate::dynamics::{self, Data, Dynamics, JointState, Payload};
 use crate::grading::ik::ReferenceCache;
@@ -281,24 +282,12 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
             let id = ctx.kind == GradeKind::Id;
             let q = ctx.joint_values(field("q"), s.q)?;
             let mut expected = vec![0.0; n];
-            // The field an overflowing answer is blamed on, as `POST /id` names it: velocities
-            // count squared, prismatic positions move lever arms.
-            let mut culprit = (
-                "q",
-                q.iter()
-                    .zip(&ctx.chain.rotational)
-                    .filter(|(_, &r)| !r)
-                    .fold(0.0f64, |m, (x, _)| m.max(x.abs())),
-            );
+            // The field an overflowing answer is blamed on, as `POST /id` names it.
+            let mut culprit = overflow_culprit(ctx.chain, &q, &[], &[], &[]);
             if id {
                 let qd = ctx.joint_values(field("qd"), s.qd)?;
                 let qdd = ctx.joint_values(field("qdd"), s.qdd)?;
-                let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-                for candidate in [("qd", largest(&qd).powi(2)), ("qdd", largest(&qdd))] {
-                    if candidate.1 > culprit.1 {
-                        culprit = candidate;
-                    }
-                }
+                culprit = overflow_culprit(ctx.chain, &q, &qd, &qdd, &[]);
                 let state = JointState {
                     q: &q,
                     qd: Some(&qd),
@@ -310,7 +299,7 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
             }
             if !expected.iter().all(|t| t.is_finite()) {
                 return Err(ApiError::invalid(
-                    field(culprit.0),
+                    field(culprit),
                     "the values are so large that the answer overflows",
                 ));
             }
@@ -361,14 +350,10 @@ fn submission_id(raw: &serde_json::value::RawValue) -> Option<String> {
     // field of the wrong type) is skipped unread.
     #[derive(serde::Deserialize)]
     struct IdOnly {
-        id: Option<Value>,
+        #[serde(default, deserialize_with = "crate::api::dto::grade::id_text")]
+        id: Option<String>,
     }
-    let found: IdOnly = serde_json::from_str(raw.get()).ok()?;
-    match found.id? {
-        Value::String(s) => Some(s),
-        Value::Number(n) if n.is_u64() || n.is_i64() => Some(n.to_string()),
-        _ => None,
-    }
+    serde_json::from_str::<IdOnly>(raw.get()).ok()?.id
 }
 
 /// One submission of a batch as sent.
