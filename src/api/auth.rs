@@ -52,7 +52,7 @@ impl Action {
         match self {
             Action::Upload => "uploading a robot",
             Action::Delete => "deleting a robot",
-            Action::Answers => "exercise answers",
+            Action::Answers => "asking for exercise answers",
         }
     }
 }
