@@ -12,7 +12,6 @@ use axum::response::{IntoResponse, Response};
 use axum::{Extension, Router};
 use clap::Parser;
 use tokio::net::TcpListener;
-use tokio::sync::Semaphore;
 use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::request_id::{MakeRequestId, PropagateRequestIdLayer, RequestId, SetRequestIdLayer};
 use tower_http::timeout::TimeoutLayer;
@@ -22,6 +21,7 @@ use utoipa_swagger_ui::SwaggerUi;
 
 use crate::api::auth::{TokenSources, Tokens};
 use crate::api::extract::{BodyLimit, BodyTimeout};
+use crate::api::pools::Pools;
 use crate::api::rate::RateLimits;
 use crate::api::{openapi, ApiError, ApiLimits, AppState};
 use crate::kinematics::ChainCache;
@@ -330,6 +330,14 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
         ))
         .layer(axum::middleware::from_fn(security_headers))
         .layer(CatchPanicLayer::custom(panic_response))
+        // Outside everything that may answer before reading the body.
+        .layer(axum::middleware::from_fn_with_state(
+            crate::api::linger::Linger {
+                max_bytes: config.max_json_bytes.max(config.max_urdf_bytes),
+                within: Duration::from_secs(config.body_timeout_secs.clamp(1, 5)),
+            },
+            crate::api::linger::linger,
+        ))
         .layer(axum::middleware::from_fn(crate::api::metrics::track))
         .layer(
             TraceLayer::new_for_http()
@@ -394,9 +402,8 @@ pub fn build_state(config: &Config) -> Result<AppState, StartError> {
             max_queued: config.max_queued,
         },
         chains: Arc::new(ChainCache::new(config.chain_cache_bytes)),
-        cpu: Arc::new(Semaphore::new(cores)),
+        pools: Arc::new(Pools::new(cores, config.max_queued)),
         tokens: Arc::new(tokens),
-        queued: Arc::new(std::sync::atomic::AtomicUsize::new(0)),
     })
 }
 

@@ -76,6 +76,13 @@ pub struct TokenSources<'a> {
 /// A token from `file` (its first line, trimmed), else from the environment variable `env`.
 fn read_token(what: &str, file: Option<&Path>, env: &str) -> Result<Option<Token>, String> {
     let text = match file {
+        // Two sources would leave the administrator guessing which one is in force.
+        Some(path) if std::env::var_os(env).is_some() => {
+            return Err(format!(
+                "the {what} token is given twice, by the file {} and by {env}: keep one",
+                path.display()
+            ))
+        }
         Some(path) => {
             std::fs::read_to_string(path).map_err(|e| format!("{what} token file {}: {e}", path.display()))?
         }
@@ -174,8 +181,15 @@ impl Tokens {
         };
         // Every accepted token is compared, so the time does not tell which one nearly matched.
         let matched = accepted.iter().fold(false, |found, t| t.matches(token) | found);
+        // A known token of a lesser role: the client is who it says, and may not do this.
+        let lesser = action != Action::Upload && self.upload.as_ref().is_some_and(|t| t.matches(token));
         if matched {
             Ok(())
+        } else if lesser {
+            Err(ApiError::InsufficientScope(format!(
+                "the upload token does not allow {}: it needs a grader or admin token",
+                action.describe()
+            )))
         } else {
             Err(ApiError::Unauthorized {
                 detail: format!("the token is not valid for {}", action.describe()),
@@ -207,7 +221,10 @@ mod tests {
         for t in [&upload, &grader, &admin] {
             assert!(tokens.authorize(&bearer(t), Action::Upload).is_ok());
         }
-        assert!(tokens.authorize(&bearer(&upload), Action::Delete).is_err());
+        assert!(matches!(
+            tokens.authorize(&bearer(&upload), Action::Delete),
+            Err(ApiError::InsufficientScope(_))
+        ));
         assert!(tokens.authorize(&bearer(&grader), Action::Delete).is_ok());
         assert!(tokens.authorize(&bearer(&admin), Action::Answers).is_ok());
         assert!(matches!(

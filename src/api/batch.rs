@@ -2,8 +2,12 @@
 //! (`q`, `target`) and a list (`qs`, `targets`); a batch runs off the async runtime and
 //! answers per item.
 
+use axum::http::header;
+use axum::response::{IntoResponse, Json, Response};
+use serde::Serialize;
+
 use super::dto::batch::ItemError;
-use super::{ApiError, AppState};
+use super::{pools, ApiError, AppState};
 
 /// A request's single input or its batch.
 pub enum OneOrBatch<S, B> {
@@ -40,22 +44,58 @@ pub trait BatchItem<T> {
     fn failed(error: ItemError) -> Self;
 }
 
-/// One answer per batch item: its result or its own problem.
+/// One answer per batch item: its result or its own problem. Once the request is gone (see
+/// [`pools::cancelled`]) the remaining items are not computed: nobody will read them.
 pub fn per_item<I, T, O: BatchItem<T>>(
     items: &[I],
     mut answer: impl FnMut(usize, &I) -> Result<T, ApiError>,
 ) -> Vec<O> {
-    items
-        .iter()
-        .enumerate()
-        .map(|(index, item)| match answer(index, item) {
+    let mut out = Vec::with_capacity(items.len());
+    for (index, item) in items.iter().enumerate() {
+        if pools::cancelled() {
+            break;
+        }
+        out.push(match answer(index, item) {
             Ok(result) => O::ok(result),
             Err(e) => O::failed(ItemError {
                 index,
                 error: e.problem(),
             }),
-        })
-        .collect()
+        });
+    }
+    out
+}
+
+/// A JSON answer: a single one serialised on the async runtime, a batch's already
+/// serialised on the batch pool (megabytes of numbers take milliseconds to write, which would
+/// hold up the threads that answer everyone else).
+pub enum Reply<T> {
+    Inline(T),
+    Serialized(Vec<u8>),
+}
+
+impl<T: Serialize> IntoResponse for Reply<T> {
+    fn into_response(self) -> Response {
+        match self {
+            Reply::Inline(value) => Json(value).into_response(),
+            Reply::Serialized(bytes) => ([(header::CONTENT_TYPE, "application/json")], bytes).into_response(),
+        }
+    }
+}
+
+/// The answer `value`, serialised on the batch pool when it answers a batch.
+pub async fn reply<T: Serialize + Send + 'static>(
+    state: &AppState,
+    value: T,
+    batch: bool,
+) -> Result<Reply<T>, ApiError> {
+    if !batch {
+        return Ok(Reply::Inline(value));
+    }
+    let bytes = state.pools.batches.run(move || serde_json::to_vec(&value)).await?;
+    bytes
+        .map(Reply::Serialized)
+        .map_err(|e| ApiError::Internal(format!("serialising the answer: {e}")))
 }
 
 /// Refuses a batch longer than the configured limit.

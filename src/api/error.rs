@@ -102,9 +102,9 @@ pub enum ApiError {
     MethodNotAllowed(String),
     #[error("the request took too long")]
     Timeout,
-    /// Every CPU permit is taken and the queue for them is full.
-    #[error("the server is busy with other heavy requests: try again in a second")]
-    Busy,
+    /// Every permit of a pool is taken and its queue is full.
+    #[error("the server's {pool} pool is busy with other requests: try again in a second")]
+    Busy { pool: &'static str },
     /// A client over its rate limit.
     #[error("{0}")]
     RateLimited(String),
@@ -118,6 +118,9 @@ pub enum ApiError {
     /// An action this server does not allow at all (no token configured for it).
     #[error("{0}")]
     Forbidden(String),
+    /// A valid token that does not allow the action (an upload token on a deletion).
+    #[error("{0}")]
+    InsufficientScope(String),
     /// A built-in or preloaded robot cannot be changed.
     #[error("{0}")]
     Reserved(String),
@@ -229,11 +232,12 @@ impl ApiError {
             ApiError::NoRoute(_) => (S::NOT_FOUND, "not_found", "Not found"),
             ApiError::MethodNotAllowed(_) => (S::METHOD_NOT_ALLOWED, "method_not_allowed", "Method not allowed"),
             ApiError::Timeout => (S::SERVICE_UNAVAILABLE, "timeout", "Request timed out"),
-            ApiError::Busy => (S::SERVICE_UNAVAILABLE, "busy", "Server busy"),
+            ApiError::Busy { .. } => (S::SERVICE_UNAVAILABLE, "busy", "Server busy"),
             ApiError::RateLimited(_) => (S::TOO_MANY_REQUESTS, "rate_limited", "Too many requests"),
             ApiError::BodyTimeout(_) => (S::REQUEST_TIMEOUT, "request_timeout", "Request body too slow"),
             ApiError::Unauthorized { .. } => (S::UNAUTHORIZED, "unauthorized", "Authentication required"),
             ApiError::Forbidden(_) => (S::FORBIDDEN, "forbidden", "Not allowed on this server"),
+            ApiError::InsufficientScope(_) => (S::FORBIDDEN, "insufficient_scope", "Token not allowed this action"),
             ApiError::Reserved(_) => (S::CONFLICT, "reserved_robot", "Reserved robot"),
             ApiError::InsufficientStorage(_) => (S::INSUFFICIENT_STORAGE, "insufficient_storage", "Store full"),
             ApiError::NotReady(_) => (S::SERVICE_UNAVAILABLE, "not_ready", "Not ready"),
@@ -401,10 +405,11 @@ impl IntoResponse for ApiError {
             tracing::error!(%cause, "internal error");
         }
         let reason = match &self {
-            ApiError::Busy => Some("busy"),
+            ApiError::Busy { .. } => Some("busy"),
             ApiError::RateLimited(_) => Some("rate_limited"),
             ApiError::Unauthorized { .. } => Some("unauthorized"),
             ApiError::Forbidden(_) => Some("forbidden"),
+            ApiError::InsufficientScope(_) => Some("insufficient_scope"),
             ApiError::InsufficientStorage(_) => Some("store_full"),
             ApiError::BodyTooLarge { .. } => Some("body_too_large"),
             ApiError::BodyTimeout(_) => Some("body_timeout"),
@@ -419,18 +424,19 @@ impl IntoResponse for ApiError {
         let status = StatusCode::from_u16(problem.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
         let body = serde_json::to_vec(&problem).unwrap_or_else(|_| b"{\"title\":\"Internal error\"}".to_vec());
         let mut response = (status, [(header::CONTENT_TYPE, PROBLEM_JSON)], body).into_response();
-        if let ApiError::Busy = &self {
+        if let ApiError::Busy { .. } = &self {
             response
                 .headers_mut()
                 .insert(header::RETRY_AFTER, header::HeaderValue::from_static("1"));
         }
-        if let ApiError::Unauthorized { invalid, .. } = &self {
-            // RFC 6750: the scheme, and `invalid_token` when a token was sent and refused.
-            let challenge = if *invalid {
-                "Bearer realm=\"urdfkin\", error=\"invalid_token\""
-            } else {
-                "Bearer realm=\"urdfkin\""
-            };
+        // RFC 6750: the scheme, and why a token that was sent is refused.
+        let challenge = match &self {
+            ApiError::Unauthorized { invalid: true, .. } => Some("Bearer realm=\"urdfkin\", error=\"invalid_token\""),
+            ApiError::Unauthorized { invalid: false, .. } => Some("Bearer realm=\"urdfkin\""),
+            ApiError::InsufficientScope(_) => Some("Bearer realm=\"urdfkin\", error=\"insufficient_scope\""),
+            _ => None,
+        };
+        if let Some(challenge) = challenge {
             response
                 .headers_mut()
                 .insert(header::WWW_AUTHENTICATE, header::HeaderValue::from_static(challenge));

@@ -9,6 +9,7 @@ use axum::http::{header, HeaderMap, StatusCode};
 use serde::de::DeserializeOwned;
 
 use super::error::{clip, ApiError};
+use super::AppState;
 
 fn body_error(rejection: BytesRejection, limit: usize) -> ApiError {
     if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
@@ -271,18 +272,26 @@ pub fn json_error(
     }
 }
 
-impl<S, T> FromRequest<S> for ApiJson<T>
+impl<T> FromRequest<AppState> for ApiJson<T>
 where
-    T: DeserializeOwned + RequestHints,
-    S: Send + Sync,
+    T: DeserializeOwned + RequestHints + Send + 'static,
 {
     type Rejection = ApiError;
 
-    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+    async fn from_request(req: Request, state: &AppState) -> Result<Self, Self::Rejection> {
         let JsonBody(body) = JsonBody::from_request(req, state).await?;
-        parse_json(&body).map(ApiJson)
+        if body.len() <= INLINE_PARSE_BYTES {
+            return parse_json(&body).map(ApiJson);
+        }
+        // A batch's body takes milliseconds to read: on the batch pool, not on the threads
+        // that answer everyone else.
+        state.pools.batches.run(move || parse_json(&body)).await?.map(ApiJson)
     }
 }
+
+/// Request bodies up to this size are parsed on the async runtime; larger ones on the batch
+/// pool.
+pub const INLINE_PARSE_BYTES: usize = 64 * 1024;
 
 /// A JSON body not yet parsed (for a handler that parses a large one off the async runtime
 /// with [`parse_json`]): the media type and size checked, as [`ApiJson`] does.

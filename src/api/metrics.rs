@@ -96,8 +96,12 @@ pub async fn track(request: Request, next: Next) -> Response {
     responses((status = 200, description = "Prometheus text exposition", body = String, content_type = "text/plain")))]
 pub async fn get_metrics(State(state): State<AppState>) -> Response {
     metrics::gauge!("urdfkin_robots_stored").set(state.store.len() as f64);
-    metrics::gauge!("urdfkin_pool_permits_free").set(state.cpu.available_permits() as f64);
-    metrics::gauge!("urdfkin_pool_queued").set(state.queued.load(std::sync::atomic::Ordering::Relaxed) as f64);
+    for kind in crate::api::pools::PoolKind::ALL {
+        let pool = state.pools.get(kind);
+        metrics::gauge!("urdfkin_pool_threads", "pool" => kind.name()).set(pool.threads() as f64);
+        metrics::gauge!("urdfkin_pool_permits_free", "pool" => kind.name()).set(pool.free() as f64);
+        metrics::gauge!("urdfkin_pool_queued", "pool" => kind.name()).set(pool.queued() as f64);
+    }
     (
         [(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")],
         handle().render(),

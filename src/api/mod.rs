@@ -1,8 +1,8 @@
 //! The HTTP layer: converts requests into core calls and core errors into problem documents.
 //!
 //! Handlers are thin: parse, call the store or the kinematics core, shape the response.
-//! CPU-heavy work (parsing an upload, batches) runs on the blocking pool, bounded by
-//! [`AppState::cpu`].
+//! CPU-heavy work (parsing an upload, numeric IK, batches) runs on bounded pools, one per
+//! kind of work ([`pools`]), never on the async runtime's threads.
 
 pub mod auth;
 pub mod batch;
@@ -11,14 +11,14 @@ pub mod error;
 pub mod extract;
 pub mod grade_csv;
 pub mod grade_formats;
+pub mod linger;
 pub mod metrics;
 pub mod openapi;
+pub mod pools;
 pub mod rate;
 pub mod routes;
 
 use std::sync::Arc;
-
-use tokio::sync::Semaphore;
 
 pub use error::{ApiError, Problem};
 
@@ -42,7 +42,7 @@ pub struct ApiLimits {
     pub ik_max_time_budget: std::time::Duration,
     /// The request timeout: blocking work of a request stops starting new items after it.
     pub request_timeout: std::time::Duration,
-    /// Most requests waiting for a CPU permit; beyond, 503 with `Retry-After` at once.
+    /// Most requests waiting in each pool's queue; beyond, 503 with `Retry-After` at once.
     pub max_queued: usize,
 }
 
@@ -82,21 +82,10 @@ pub struct AppState {
     /// Chains other than robots' default ones, for all robots, bounded by bytes.
     pub chains: Arc<ChainCache>,
     pub limits: ApiLimits,
-    /// Permits for CPU-heavy work on the blocking pool.
-    pub cpu: Arc<Semaphore>,
+    /// The pools CPU-heavy work runs on, one per kind of work.
+    pub pools: Arc<pools::Pools>,
     /// Who may upload, delete and see answers.
     pub tokens: Arc<auth::Tokens>,
-    /// Requests waiting for a CPU permit now.
-    pub queued: Arc<std::sync::atomic::AtomicUsize>,
-}
-
-/// One request counted as waiting for a CPU permit, until dropped.
-struct Queued(Arc<std::sync::atomic::AtomicUsize>);
-
-impl Drop for Queued {
-    fn drop(&mut self) {
-        self.0.fetch_sub(1, std::sync::atomic::Ordering::Relaxed);
-    }
 }
 
 impl AppState {
@@ -143,57 +132,5 @@ impl AppState {
                 other => other.into(),
             }),
         }
-    }
-
-    /// Runs `work(width)` on the blocking pool once a CPU permit is free, with up to
-    /// `max_width - 1` more permits taken if they are free now (never waited for): `width`
-    /// threads `work` may use, so an idle server spreads a batch over its cores and a busy
-    /// one does not oversubscribe them.
-    pub async fn run_blocking_wide<T, F>(&self, max_width: usize, work: F) -> Result<T, ApiError>
-    where
-        F: FnOnce(usize) -> T + Send + 'static,
-        T: Send + 'static,
-    {
-        let first = match self.cpu.clone().try_acquire_owned() {
-            Ok(permit) => permit,
-            Err(_) => {
-                // The queue is bounded: past it a client hears at once that the server is
-                // busy, rather than waiting behind work it cannot see.
-                let queued = Queued(self.queued.clone());
-                if queued.0.fetch_add(1, std::sync::atomic::Ordering::Relaxed) >= self.limits.max_queued {
-                    return Err(ApiError::Busy);
-                }
-                let permit = self
-                    .cpu
-                    .clone()
-                    .acquire_owned()
-                    .await
-                    .map_err(|e| ApiError::Internal(e.to_string()))?;
-                drop(queued);
-                permit
-            }
-        };
-        let mut permits = vec![first];
-        while permits.len() < max_width {
-            match self.cpu.clone().try_acquire_owned() {
-                Ok(permit) => permits.push(permit),
-                Err(_) => break,
-            }
-        }
-        let width = permits.len();
-        let result = tokio::task::spawn_blocking(move || work(width))
-            .await
-            .map_err(|e| ApiError::Internal(format!("blocking task failed: {e}")));
-        drop(permits);
-        result
-    }
-
-    /// Runs `work` on the blocking pool once a CPU permit is free.
-    pub async fn run_blocking<T, F>(&self, work: F) -> Result<T, ApiError>
-    where
-        F: FnOnce() -> T + Send + 'static,
-        T: Send + 'static,
-    {
-        self.run_blocking_wide(1, move |_| work()).await
     }
 }

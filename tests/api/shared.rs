@@ -96,11 +96,22 @@ async fn the_auth_matrix_holds_and_no_refusal_changes_the_registry() {
     assert_eq!(total(&app).await, before + 1);
     assert_eq!(upload(&app, &tiny_urdf("two"), Some(ADMIN)).await.status(), 201);
     assert_eq!(total(&app).await, before + 2);
-    // Delete: none, wrong, and the upload token are 401; the admin token deletes.
-    for token in [None, Some("not-the-token-at-all-0000"), Some(UPLOAD)] {
+    // Delete: none and wrong are 401, the upload token 403 (known, but not allowed this);
+    // the admin token deletes.
+    for token in [None, Some("not-the-token-at-all-0000")] {
         expect_problem(delete(&app, &id, token).await, 401, "unauthorized").await;
         assert_eq!(total(&app).await, before + 2, "{token:?}");
     }
+    let lesser = delete(&app, &id, Some(UPLOAD)).await;
+    assert!(lesser
+        .headers()
+        .get(WWW_AUTHENTICATE)
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .contains("insufficient_scope"));
+    expect_problem(lesser, 403, "insufficient_scope").await;
+    assert_eq!(total(&app).await, before + 2);
     assert_eq!(delete(&app, &id, Some(ADMIN)).await.status(), 204);
     assert_eq!(total(&app).await, before + 1);
     expect_problem(app.get(&format!("/robots/{id}")).await, 404, "robot_not_found").await;
@@ -504,5 +515,126 @@ async fn metrics_count_requests_by_route_and_rejections_by_reason() {
     }
     // Robot ids never become labels.
     assert!(!text.contains("cobot"), "{text}");
+    app.stop().await;
+}
+
+/// The status line and headers of the answer read from `stream`, within `within`.
+async fn answer_head(stream: &mut tokio::net::TcpStream, within: std::time::Duration) -> String {
+    use tokio::io::AsyncReadExt;
+    let mut head = Vec::new();
+    let mut buf = [0u8; 4096];
+    let deadline = tokio::time::Instant::now() + within;
+    while !head.windows(4).any(|w| w == b"\r\n\r\n") {
+        match tokio::time::timeout_at(deadline, stream.read(&mut buf)).await {
+            Ok(Ok(n)) if n > 0 => head.extend_from_slice(&buf[..n]),
+            _ => break,
+        }
+    }
+    String::from_utf8_lossy(&head).into_owned()
+}
+
+#[tokio::test]
+async fn an_upload_without_its_token_is_refused_before_its_body_is_sent() {
+    use tokio::io::AsyncWriteExt;
+    let (app, _dir) = locked_app().await;
+    let before = total(&app).await;
+    // Headers announcing a large body, and no body: the 401 comes at once, not after the
+    // body timeout, and says the connection ends (the body was never read).
+    let mut stream = tokio::net::TcpStream::connect(app.base.trim_start_matches("http://"))
+        .await
+        .unwrap();
+    stream
+        .write_all(
+            b"POST /robots HTTP/1.1\r\nHost: x\r\nContent-Type: application/xml\r\nContent-Length: 900000\r\n\r\n",
+        )
+        .await
+        .unwrap();
+    let head = answer_head(&mut stream, std::time::Duration::from_secs(3)).await;
+    assert!(head.starts_with("HTTP/1.1 401"), "{head}");
+    assert!(head.to_ascii_lowercase().contains("connection: close"), "{head}");
+    // A client waiting for `100 Continue` is answered without sending its body either.
+    let mut stream = tokio::net::TcpStream::connect(app.base.trim_start_matches("http://"))
+        .await
+        .unwrap();
+    stream
+        .write_all(
+            b"POST /robots HTTP/1.1\r\nHost: x\r\nContent-Type: application/xml\r\nContent-Length: 900000\r\nExpect: 100-continue\r\n\r\n",
+        )
+        .await
+        .unwrap();
+    let head = answer_head(&mut stream, std::time::Duration::from_secs(3)).await;
+    assert!(head.starts_with("HTTP/1.1 401"), "{head}");
+    assert_eq!(total(&app).await, before);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_client_still_sending_its_body_gets_the_early_answer() {
+    let (app, _dir) = locked_app().await;
+    // Each of these is answered before the body is read; the client, still writing
+    // megabytes, must see the answer rather than a reset connection.
+    let big = vec![b' '; 4 << 20];
+    let wrong_type = app
+        .client
+        .post(app.url("/fk"))
+        .header("content-type", "text/plain")
+        .body(big.clone())
+        .send()
+        .await
+        .expect("the 415 reaches the client");
+    expect_problem(wrong_type, 415, "unsupported_media_type").await;
+    let no_token = app
+        .client
+        .post(app.url("/robots"))
+        .header("content-type", "application/xml")
+        .body(vec![b' '; 900_000])
+        .send()
+        .await
+        .expect("the 401 reaches the client");
+    expect_problem(no_token, 401, "unauthorized").await;
+    // The server goes on.
+    assert_eq!(app.get("/healthz").await.status(), 200);
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_batch_whose_request_timed_out_stops_computing() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::with_data_dir(dir.path());
+    config.request_timeout_secs = 1;
+    config.max_batch = 100_000;
+    config.max_json_bytes = 64 << 20;
+    config.max_response_bytes = 1 << 30;
+    config.batches_per_minute = 0;
+    let app = spawn_app_with(config).await;
+    // 100,000 FK configurations with every link frame: many seconds of work in a debug build.
+    let qs: Vec<[f64; 6]> = (0..100_000)
+        .map(|i| [i as f64 * 1e-5, 0.5, -0.8, 0.2, -0.4, 0.6])
+        .collect();
+    let started = std::time::Instant::now();
+    let response = app.post_json("/fk", &json!({"qs": qs, "frames": true})).await;
+    expect_problem(response, 503, "timeout").await;
+    // Once its client has had the 503 the work stops between items: the batch pool's
+    // permits are all free again long before the batch would have finished.
+    let free = |text: &str| -> Option<(f64, f64)> {
+        let value = |name: &str| {
+            text.lines()
+                .find(|l| l.starts_with(name) && l.contains("pool=\"batches\""))
+                .and_then(|l| l.rsplit(' ').next()?.parse::<f64>().ok())
+        };
+        Some((value("urdfkin_pool_permits_free")?, value("urdfkin_pool_threads")?))
+    };
+    loop {
+        let metrics = app.get("/metrics").await.text().await.unwrap();
+        let (free, threads) = free(&metrics).expect("the pool gauges");
+        if free == threads {
+            break;
+        }
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(4),
+            "the timed-out batch still holds the pool: {free} of {threads} permits free"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
     app.stop().await;
 }

@@ -3,10 +3,9 @@
 use std::sync::Arc;
 
 use axum::extract::State;
-use axum::Json;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
-use crate::api::batch::{check_batch_len, check_response_bytes, per_item, read_item};
+use crate::api::batch::{check_batch_len, check_response_bytes, per_item, read_item, reply, Reply};
 use crate::api::dto::dynamics::{DynamicsAnswer, DynamicsRequest, DynamicsResponse, DynamicsSample, PayloadDto};
 use crate::api::dto::input::JointValues;
 use crate::api::dto::AngleUnit;
@@ -653,7 +652,7 @@ async fn answer(
     state: AppState,
     request: DynamicsRequest,
     quantity: Quantity,
-) -> Result<Json<DynamicsResponse>, ApiError> {
+) -> Result<Reply<DynamicsResponse>, ApiError> {
     // Past the request's timeout its client has had a 503: work stops starting then, counted
     // from the request's arrival, not from when a CPU permit freed up.
     let deadline = std::time::Instant::now() + state.limits.request_timeout;
@@ -674,6 +673,7 @@ async fn answer(
         tau: request.tau,
     };
     let n = chain.dof();
+    let batch = request.samples.is_some();
     match request.samples {
         None => {
             check_response_bytes(&state, "q", quantity.answer_bytes(n), "this answer")?;
@@ -691,7 +691,7 @@ async fn answer(
             // M costs O(n²) and its factorisation O(n³): on a long chain that is CPU work for
             // the blocking pool, not for the async runtime.
             let (answer, warnings) = if quantity.uses_mass_matrix() && n > INLINE_MASS_MATRIX_DOF {
-                state.run_blocking(single).await??
+                state.pools.singles.run(single).await??
             } else {
                 single()?
             };
@@ -716,7 +716,9 @@ async fn answer(
             check_work(&chain, quantity, samples.len())?;
             let warnings = std::mem::take(&mut response.warnings);
             let (results, warnings) = state
-                .run_blocking(move || {
+                .pools
+                .batches
+                .run(move || {
                     let ctx = context(&robot, &chain, gravity, payload.as_ref(), quantity, unit);
                     let mut warnings = warnings;
                     request_warnings(&ctx, &Vector3::from(gravity), payload.as_ref(), &mut warnings);
@@ -734,7 +736,7 @@ async fn answer(
             (response.results, response.warnings) = (Some(results), warnings);
         }
     }
-    Ok(Json(response))
+    reply(&state, response, batch).await
 }
 
 fn context<'a>(
@@ -822,7 +824,7 @@ enum DynamicsProblems {
 pub async fn inverse_dynamics(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<DynamicsRequest>,
-) -> Result<Json<DynamicsResponse>, ApiError> {
+) -> Result<Reply<DynamicsResponse>, ApiError> {
     answer(state, request, Quantity::InverseDynamics).await
 }
 
@@ -840,7 +842,7 @@ pub async fn inverse_dynamics(
 pub async fn gravity_torques(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<DynamicsRequest>,
-) -> Result<Json<DynamicsResponse>, ApiError> {
+) -> Result<Reply<DynamicsResponse>, ApiError> {
     answer(state, request, Quantity::Gravity).await
 }
 
@@ -858,7 +860,7 @@ pub async fn gravity_torques(
 pub async fn mass_matrix(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<DynamicsRequest>,
-) -> Result<Json<DynamicsResponse>, ApiError> {
+) -> Result<Reply<DynamicsResponse>, ApiError> {
     answer(state, request, Quantity::MassMatrix).await
 }
 
@@ -875,7 +877,7 @@ pub async fn mass_matrix(
 pub async fn nonlinear_effects(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<DynamicsRequest>,
-) -> Result<Json<DynamicsResponse>, ApiError> {
+) -> Result<Reply<DynamicsResponse>, ApiError> {
     answer(state, request, Quantity::NonlinearEffects).await
 }
 
@@ -894,6 +896,6 @@ pub async fn nonlinear_effects(
 pub async fn forward_dynamics(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<DynamicsRequest>,
-) -> Result<Json<DynamicsResponse>, ApiError> {
+) -> Result<Reply<DynamicsResponse>, ApiError> {
     answer(state, request, Quantity::ForwardDynamics).await
 }

@@ -1,7 +1,6 @@
 use axum::extract::State;
-use axum::Json;
 
-use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, OneOrBatch};
+use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, reply, OneOrBatch, Reply};
 use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
 use crate::api::dto::input::{JointValues, RowError};
 use crate::api::dto::{AngleUnit, Pose};
@@ -154,7 +153,7 @@ fn batch_poses(
 pub async fn compute_fk(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<FkRequest>,
-) -> Result<Json<FkResponse>, ApiError> {
+) -> Result<Reply<FkResponse>, ApiError> {
     let (stored, chain) = state.robot_chain(
         request.robot.as_deref(),
         request.base.as_deref(),
@@ -163,6 +162,7 @@ pub async fn compute_fk(
     let robot = stored.kinematics.robot().clone();
     let (unit, frames) = (request.angle_unit, request.frames);
     let mut response = FkResponse::new(&stored.id, &robot, &chain, unit);
+    let batch = request.qs.is_some();
     match one_or_batch(request.q, request.qs, ("q", "qs"), "an array of joint values")? {
         OneOrBatch::One(JointValues(mut q)) => {
             unit.q_to_rad(&chain, &mut q);
@@ -181,10 +181,12 @@ pub async fn compute_fk(
             let what = if frames { "this batch with frames" } else { "this batch" };
             check_response_bytes(&state, "qs", rows.len().saturating_mul(per_pose), what)?;
             let (poses, warnings) = state
-                .run_blocking(move || batch_poses(&robot, &chain, &rows, frames, unit))
+                .pools
+                .batches
+                .run(move || batch_poses(&robot, &chain, &rows, frames, unit))
                 .await?;
             (response.poses, response.warnings) = (Some(poses), warnings);
         }
     }
-    Ok(Json(response))
+    reply(&state, response, batch).await
 }

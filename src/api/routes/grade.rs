@@ -20,7 +20,7 @@ use crate::api::dto::ik::BranchDto;
 use crate::api::dto::input::JointValues;
 use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{parse_json, ApiJson, JsonBody, RequestHints};
+use crate::api::extract::{parse_json, ApiJson, JsonBody, RequestHints, INLINE_PARSE_BYTES};
 use crate::api::grade_formats::{self, render, GradeFormat};
 use crate::api::routes::dynamics::overflow_culprit;
 use crate::api::AppState;
@@ -416,7 +416,9 @@ pub async fn grade(
         } else {
             // Graded and serialised on the pool: 10,000 verdicts are megabytes of JSON.
             state
-                .run_blocking_wide(cores, move |width| job.run(Some(deadline), width))
+                .pools
+                .batches
+                .run_wide(cores, move |width| job.run(Some(deadline), width))
                 .await??
         }
     } else {
@@ -424,7 +426,9 @@ pub async fn grade(
         // milliseconds to read), not on the async runtime's threads.
         let pool_state = state.clone();
         state
-            .run_blocking_wide(cores, move |width| {
+            .pools
+            .batches
+            .run_wide(cores, move |width| {
                 let request = parse_json(&body)?;
                 Job::new(&pool_state, request, accept.as_deref())?.run(Some(deadline), width)
             })
@@ -432,9 +436,6 @@ pub async fn grade(
     };
     Ok(([(header::CONTENT_TYPE, content_type)], answer).into_response())
 }
-
-/// Request bodies up to this size are parsed on the async runtime; larger ones on the pool.
-const INLINE_PARSE_BYTES: usize = 64 * 1024;
 
 /// A grading request bound to its robot, chain and output format, its batch size checked.
 struct Job {
@@ -491,6 +492,7 @@ fn grade_item(
     raw: &RawValue,
     ws: &mut Workspace,
     deadline: Option<std::time::Instant>,
+    cancel: Option<&std::sync::atomic::AtomicBool>,
 ) -> GradeItem {
     let failed = |id: Option<String>, e: ApiError| GradeItem::Error {
         id,
@@ -499,7 +501,8 @@ fn grade_item(
             error: e.problem(),
         },
     };
-    if deadline.is_some_and(|d| std::time::Instant::now() > d) {
+    let gone = cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
+    if gone || deadline.is_some_and(|d| std::time::Instant::now() > d) {
         return failed(None, ApiError::Timeout);
     }
     match read_submission(index, raw) {
@@ -630,12 +633,14 @@ pub fn grade_request(
                     "give either one submission (its fields at the top level) or \"submissions\", not both",
                 ));
             }
+            // Read here, on the pool thread: the threads spawned below check it too.
+            let cancel = crate::api::pools::cancel_flag();
             let grade_from = |first: usize, chunk: &[Box<RawValue>]| -> Vec<GradeItem> {
                 let mut ws = Workspace::new(chain);
                 chunk
                     .iter()
                     .enumerate()
-                    .map(|(offset, raw)| grade_item(&ctx, first + offset, raw, &mut ws, deadline))
+                    .map(|(offset, raw)| grade_item(&ctx, first + offset, raw, &mut ws, deadline, cancel.as_deref()))
                     .collect()
             };
             let threads = workers.clamp(1, submissions.len().div_ceil(SUBMISSIONS_PER_THREAD).max(1));

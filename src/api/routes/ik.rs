@@ -1,8 +1,7 @@
 use axum::extract::State;
-use axum::Json;
 use serde_json::Value;
 
-use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, OneOrBatch};
+use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, reply, OneOrBatch, Reply};
 use crate::api::dto::ik::{IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
 use crate::api::dto::AngleUnit;
@@ -261,7 +260,7 @@ fn solve_one(
 pub async fn solve_ik(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<IkRequest>,
-) -> Result<Json<IkResponse>, ApiError> {
+) -> Result<Reply<IkResponse>, ApiError> {
     let (stored, chain) = state.robot_chain(
         request.robot.as_deref(),
         request.base.as_deref(),
@@ -324,6 +323,7 @@ pub async fn solve_ik(
         unit,
         numeric,
     };
+    let batch = request.targets.is_some();
     match one_or_batch(request.target, request.targets, ("target", "targets"), TARGET_SHAPES)? {
         OneOrBatch::One(target) => {
             if target.rpy_looks_like_degrees(unit) {
@@ -341,7 +341,9 @@ pub async fn solve_ik(
                     let robot = stored.kinematics.robot().clone();
                     let chain = chain.clone();
                     state
-                        .run_blocking(move || solve_one(&robot, &chain, &target, seed.as_deref(), how))
+                        .pools
+                        .singles
+                        .run(move || solve_one(&robot, &chain, &target, seed.as_deref(), how))
                         .await??
                 }
             };
@@ -381,7 +383,9 @@ pub async fn solve_ik(
             // Past the request's timeout its client has had a 503: stop starting targets.
             let budget = NUMERIC_BATCH_BUDGET.min(state.limits.request_timeout);
             let results = state
-                .run_blocking(move || {
+                .pools
+                .batches
+                .run(move || {
                     let deadline = std::time::Instant::now() + budget;
                     per_item(&targets, |i, value| {
                         let target = read_target(i, value)?;
@@ -396,5 +400,5 @@ pub async fn solve_ik(
             response.results = Some(results);
         }
     }
-    Ok(Json(response))
+    reply(&state, response, batch).await
 }

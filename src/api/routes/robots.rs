@@ -1,5 +1,5 @@
 use axum::extract::rejection::{PathRejection, QueryRejection};
-use axum::extract::{Path, Query, State};
+use axum::extract::{FromRequest, Path, Query, Request, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
@@ -42,22 +42,26 @@ fn robot_id(id: Result<Path<String>, PathRejection>) -> Result<String, ApiError>
         (status = 507, description = "The store is full: its robot or byte quota, or the disk", body = Problem, content_type = "application/problem+json"),
     ),
     security((), ("bearer" = [])))]
-pub async fn create_robot(
-    State(state): State<AppState>,
-    headers: HeaderMap,
-    RawBody(body): RawBody,
-) -> Result<Response, ApiError> {
-    state.tokens.authorize(&headers, Action::Upload)?;
-    let limit = state.limits.max_urdf_bytes;
-    let urdf: Vec<u8> = match media_type(&headers).as_deref() {
-        Some("application/xml" | "text/xml") => body.into(),
-        Some("application/json") => parse_json::<UploadRobot>(&body)?.urdf.into_bytes(),
+pub async fn create_robot(State(state): State<AppState>, request: Request) -> Result<Response, ApiError> {
+    // Who may upload and what was sent are checked before the body is read: a client
+    // without a token hears so at once, not after sending a megabyte.
+    state.tokens.authorize(request.headers(), Action::Upload)?;
+    let json = match media_type(request.headers()).as_deref() {
+        Some("application/xml" | "text/xml") => false,
+        Some("application/json") => true,
         other => {
             return Err(ApiError::UnsupportedMediaType(format!(
                 "send the URDF as application/xml or text/xml, or as application/json {{\"urdf\": \"...\"}} (got {})",
                 other.map_or("no content type".to_string(), |t| format!("'{}'", clip(t, 80)))
             )))
         }
+    };
+    let limit = state.limits.max_urdf_bytes;
+    let RawBody(body) = RawBody::from_request(request, &state).await?;
+    let urdf: Vec<u8> = if json {
+        parse_json::<UploadRobot>(&body)?.urdf.into_bytes()
+    } else {
+        body.into()
     };
     if urdf.iter().all(u8::is_ascii_whitespace) {
         return Err(ApiError::EmptyBody(
@@ -81,7 +85,7 @@ pub async fn create_robot(
         ));
     }
     let store = state.store.clone();
-    let (stored, created) = state.run_blocking(move || store.insert(&urdf)).await??;
+    let (stored, created) = state.pools.uploads.run(move || store.insert(&urdf)).await??;
     let summary = RobotSummary::new(&stored, &state.chains);
     let mut response = Json(summary).into_response();
     if created {
@@ -175,7 +179,7 @@ pub async fn delete_robot(
     let id = robot_id(id)?;
     state.tokens.authorize(&headers, Action::Delete)?;
     let store = state.store.clone();
-    let removed = state.run_blocking(move || store.remove(&id)).await??;
+    let removed = state.pools.uploads.run(move || store.remove(&id)).await??;
     tracing::info!(robot = %removed.id, "robot deleted");
     Ok(StatusCode::NO_CONTENT)
 }
