@@ -171,16 +171,18 @@ async fn a_trajectory_batch_answers_per_sample_with_paths_for_bad_ones() {
         let single = post(&app, "/id", samples[k].clone()).await;
         assert_eq!(results[k]["tau"], single["tau"], "sample {k}");
     }
-    // Bad samples fail alone, named by path.
+    // Samples the endpoint cannot answer (the wrong length, a field it does not read, one it
+    // needs and lacks) fail alone, named by path.
     let answer = post(
         &app,
         "/gravity",
-        json!({"samples": [{"q": [0, 0, 0, 0, 0, 0]}, {"q": [0, 0]}, {"q": [0, 0, 0, 0, 0, "x"]},
-            {"q": [0, 0, 0, 0, 0, 0], "qd": [0, 0, 0, 0, 0, 0]}, {"qq": 1}, 7]}),
+        json!({"samples": [{"q": [0, 0, 0, 0, 0, 0]}, {"q": [0, 0]},
+            {"q": [0, 0, 0, 0, 0, 0], "qd": [0, 0, 0, 0, 0, 0]}, {"q": [0, 0, 0, 0, 0, 0]}]}),
     )
     .await;
     let results = answer["results"].as_array().unwrap();
     assert_eq!(numbers(&results[0]["tau"]).len(), 6);
+    assert_eq!(numbers(&results[3]["tau"]).len(), 6);
     let field = |i: usize| {
         results[i]["error"]["errors"][0]["name"]
             .as_str()
@@ -189,14 +191,42 @@ async fn a_trajectory_batch_answers_per_sample_with_paths_for_bad_ones() {
     };
     assert_eq!(results[1]["error"]["code"], "dimension_mismatch");
     assert_eq!(field(1), "samples[1].q");
-    assert_eq!(field(2), "samples[2].q[5]");
-    assert_eq!(field(3), "samples[3].qd");
-    assert!(results[3]["error"]["detail"]
+    assert_eq!(field(2), "samples[2].qd");
+    assert!(results[2]["error"]["detail"]
         .as_str()
         .unwrap()
         .contains("POST /gravity takes q alone"));
-    assert_eq!(results[4]["index"], 4);
-    assert_eq!(results[5]["error"]["status"], 422);
+    assert_eq!(results[2]["index"], 2);
+    let answer = post(
+        &app,
+        "/id",
+        json!({"samples": [{"q": [0, 0, 0, 0, 0, 0], "qd": [0, 0, 0, 0, 0, 0]}]}),
+    )
+    .await;
+    assert!(
+        answer["results"][0]["error"]["detail"]
+            .as_str()
+            .unwrap()
+            .contains("missing"),
+        "{answer}"
+    );
+    // A sample that cannot be read (a value of the wrong type, an unknown field, not an
+    // object) is a programming error: the request fails, naming it.
+    let ok = json!({"q": [0, 0, 0, 0, 0, 0]});
+    for (bad, name) in [
+        (json!({"q": [0, 0, 0, 0, 0, "x"]}), "samples[1].q[5]"),
+        (json!({"q": [0, 0, 0, 0, 0, 0], "qd": ["x"]}), "samples[1].qd[0]"),
+        (json!({"qq": 1}), "samples[1].qq"),
+        (json!(7), "samples[1]"),
+    ] {
+        let problem = crate::helpers::expect_problem(
+            app.post_json("/gravity", &json!({"samples": [ok, bad]})).await,
+            422,
+            "invalid_request",
+        )
+        .await;
+        assert_eq!(problem["errors"][0]["name"], name, "{problem}");
+    }
     app.stop().await;
 }
 
@@ -508,8 +538,14 @@ async fn messages_name_the_field_at_fault_and_unit_mistakes_are_hinted() {
     let null = post(&app, "/gravity", json!({"q": q, "angle_unit": null})).await;
     assert_eq!(null["angle_unit"], "rad");
     // A sample that is not an object says what one is.
-    let answer = post(&app, "/gravity", json!({"samples": [[0, 0, 0, 0, 0, 0]]})).await;
-    let detail = answer["results"][0]["error"]["detail"].as_str().unwrap();
+    let problem = crate::helpers::expect_problem(
+        app.post_json("/gravity", &json!({"samples": [[0, 0, 0, 0, 0, 0]]}))
+            .await,
+        422,
+        "invalid_request",
+    )
+    .await;
+    let detail = problem["detail"].as_str().unwrap();
     assert!(detail.contains("a sample is an object"), "{detail}");
     app.stop().await;
 }

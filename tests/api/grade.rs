@@ -257,16 +257,18 @@ async fn a_batch_echoes_ids_and_fails_bad_submissions_alone() {
             {"id": "student-2", "q": [0.5, 1.0], "submitted": good},
             {"id": "student-3", "q": COURSE_Q, "submitted": [[1, 0], [0, 1]]},
             {"id": "student-4", "q": COURSE_Q, "submitted": good, "qd": [0]},
-            7,
-            {"id": 1042, "q": COURSE_Q, "submitted": good}
+            {"id": "student-5", "q": COURSE_Q, "submitted": [[false]]},
+            {"id": 1042, "q": COURSE_Q, "submitted": good},
+            {"id": 1043.0, "q": COURSE_Q, "submitted": good}
         ]}),
     )
     .await;
     let results = answer["results"].as_array().unwrap();
-    assert_eq!(results.len(), 6);
-    // A student number as the id is its decimal text.
+    assert_eq!(results.len(), 7);
+    // A student number as the id is its decimal text (written as a float too).
     assert_eq!(results[5]["id"], "1042");
     assert_eq!(results[5]["pass"], true);
+    assert_eq!(results[6]["id"], "1043");
     assert_eq!(results[0]["id"], "student-1");
     assert_eq!(results[0]["pass"], true);
     assert_eq!(results[1]["id"], "student-2");
@@ -274,7 +276,26 @@ async fn a_batch_echoes_ids_and_fails_bad_submissions_alone() {
     assert_eq!(results[2]["error"]["errors"][0]["name"], "submissions[2].submitted");
     assert!(results[2]["error"]["detail"].as_str().unwrap().contains("4×4"));
     assert_eq!(results[3]["error"]["errors"][0]["name"], "submissions[3].qd");
+    // A submission whose fields cannot be read fails alone too: one student's slip does not
+    // fail the class.
     assert_eq!(results[4]["index"], 4);
+    assert_eq!(results[4]["id"], "student-5");
+    assert_eq!(
+        results[4]["error"]["errors"][0]["name"],
+        "submissions[4].submitted[0][0]"
+    );
+    // An entry that is not an object is the grader's programming error: the request fails.
+    let problem = crate::helpers::expect_problem(
+        app.post_json(
+            "/grade",
+            &json!({"kind": "fk", "submissions": [{"q": COURSE_Q, "submitted": good}, 7]}),
+        )
+        .await,
+        422,
+        "invalid_request",
+    )
+    .await;
+    assert_eq!(problem["errors"][0]["name"], "submissions[1]", "{problem}");
     app.stop().await;
 }
 
@@ -503,10 +524,32 @@ async fn exercise_sets_are_reproducible_and_their_answers_check_out() {
             "include[0]",
         ),
         (json!({"kind": "fk", "count": 1, "seed": -1}), "seed"),
+        (json!({"kind": "fk", "count": 2.5, "seed": 1}), "count"),
+        (json!({"kind": "fk", "count": 1, "seed": 1.8446744073709552e19}), "seed"),
     ] {
         let problem = expect_problem(app.post_json("/exercises", &body).await, 422, "invalid_request").await;
         assert_eq!(problem["errors"][0]["name"], field, "{body}");
     }
+    let problem = expect_problem(
+        app.post_json("/exercises", &json!({"kind": "fk", "count": -3, "seed": 1}))
+            .await,
+        422,
+        "invalid_request",
+    )
+    .await;
+    assert!(
+        problem["detail"].as_str().unwrap().contains("from 1 to 1000"),
+        "{problem}"
+    );
+    // Whole numbers as JSON Schema counts them (3.0 is an integer), and every u64 seed.
+    let set = post(
+        &app,
+        "/exercises",
+        json!({"kind": "fk", "count": 3.0, "seed": 18446744073709551615u64}),
+    )
+    .await;
+    assert_eq!(set["exercises"].as_array().map(Vec::len), Some(3), "{set}");
+    assert_eq!(set["seed"], json!(18446744073709551615u64));
     app.stop().await;
 }
 

@@ -32,16 +32,18 @@ async fn wrong_shapes_name_the_field_in_plain_words() {
     let (name, reason) = invalid_field(&app, "/fk", json!({"q": ["0.5", 1, -0.8, 0.2, -0.4, 0.6]})).await;
     assert_eq!(name, "q[0]");
     assert_eq!(reason, "expected a number, got the string \"0.5\"");
-    // Nested arrays: the path goes down to the entry (in a batch, that item's problem).
-    let answer: Value = app
-        .post_json("/fk", &json!({"qs": [COURSE_Q, [0, 0, "x", 0, 0, 0]]}))
-        .await
-        .json()
-        .await
-        .unwrap();
-    let error = &answer["poses"][1]["error"]["errors"][0];
-    assert_eq!(error["name"], "qs[1][2]");
-    assert_eq!(error["reason"], "expected a number, got the string \"x\"");
+    // Nested arrays: the path goes down to the entry (in a batch too: a row that is not
+    // numbers fails the request, naming it).
+    let (name, reason) = invalid_field(&app, "/fk", json!({"qs": [COURSE_Q, [0, 0, "x", 0, 0, 0]]})).await;
+    assert_eq!(name, "qs[1][2]");
+    assert_eq!(reason, "expected a number, got the string \"x\"");
+    let (name, reason) = invalid_field(&app, "/fk", json!({"qs": [COURSE_Q, [0, 0, true, 0, 0, 0]]})).await;
+    assert_eq!(
+        (name.as_str(), reason.as_str()),
+        ("qs[1][2]", "expected a number, got true")
+    );
+    let (name, _) = invalid_field(&app, "/fk", json!({"qs": [false]})).await;
+    assert_eq!(name, "qs[0]");
     let (name, reason) = invalid_field(
         &app,
         "/ik",
@@ -391,53 +393,80 @@ async fn batch_items_answer_their_own_problems() {
         .await
         .unwrap()["pose"]
         .clone();
+    // Targets of the right shape that no pose is, or no arm reaches, answer on their own.
     let targets = json!([
         pose,
-        [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]],
         [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
         {"position": [0.5, 0.2, 0.4], "quaternion": {"w": 0, "x": 0, "y": 0, "z": 0}},
-        {"position": [0.5, 0.2, "x"], "rpy": [0, 0, 0]},
         {"position": [9, 0, 0], "rpy": [0, 0, 0]},
     ]);
     let response = app.post_json("/ik", &json!({"targets": targets})).await;
     assert_eq!(response.status(), 200);
     let answer: Value = response.json().await.unwrap();
     let results = answer["results"].as_array().unwrap();
-    assert_eq!(results.len(), 6);
+    assert_eq!(results.len(), 4);
     assert_eq!(results[0]["solutions"].as_array().unwrap().len(), 8);
     let error = |i: usize| (&results[i]["index"], &results[i]["error"]);
     let (index, e) = error(1);
-    assert_eq!((index, &e["code"]), (&json!(1), &json!("invalid_request")));
-    assert_eq!(e["errors"][0]["name"], "targets[1]");
-    assert!(e["detail"].as_str().unwrap().contains("4 rows, got 3"));
-    let (index, e) = error(2);
-    assert_eq!((index, &e["code"]), (&json!(2), &json!("invalid_target")));
+    assert_eq!((index, &e["code"]), (&json!(1), &json!("invalid_target")));
     assert!(e["detail"].as_str().unwrap().contains("not orthonormal"));
-    let (_, e) = error(3);
+    let (_, e) = error(2);
     assert_eq!(e["code"], "invalid_target");
     assert!(e["detail"].as_str().unwrap().contains("quaternion's norm is 0"));
-    let (_, e) = error(4);
-    assert_eq!(e["errors"][0]["name"], "targets[4].position[2]");
-    // A quaternion as an array is ambiguous (x, y, z, w or w, x, y, z?): refused, saying so.
-    let ambiguous = json!({"targets": [{"position": [0.5, 0.2, 0.4], "quaternion": [0, 0, 0, 1]}]});
-    let answer: Value = app.post_json("/ik", &ambiguous).await.json().await.unwrap();
-    let e = &answer["results"][0]["error"];
-    assert_eq!(e["errors"][0]["name"], "targets[0].quaternion");
-    assert!(e["detail"].as_str().unwrap().contains("ambiguous"), "{e}");
-    // In an FK batch too, a row of the wrong shape (MATLAB's null for NaN) is its own problem.
-    let response = app
-        .post_json("/fk", &json!({"qs": [COURSE_Q, [null, 0, 0, 0, 0, 0], COURSE_Q]}))
+    // A target of the wrong shape is a programming error: the request fails, naming it.
+    for (target, name, words) in [
+        (
+            json!([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]]),
+            "targets[1]",
+            "4 rows, got 3",
+        ),
+        (
+            json!({"position": [0.5, 0.2, "x"], "rpy": [0, 0, 0]}),
+            "targets[1].position[2]",
+            "the string",
+        ),
+        (
+            json!({"position": [0.5, 0.2, 0.4], "x": 1}),
+            "targets[1].x",
+            "unknown field",
+        ),
+        // A quaternion as an array is ambiguous (x, y, z, w or w, x, y, z?): refused, saying so.
+        (
+            json!({"position": [0.5, 0.2, 0.4], "quaternion": [0, 0, 0, 1]}),
+            "targets[1].quaternion",
+            "ambiguous",
+        ),
+    ] {
+        let problem = expect_problem(
+            app.post_json("/ik", &json!({"targets": [pose, target]})).await,
+            422,
+            "invalid_request",
+        )
         .await;
+        assert_eq!(problem["errors"][0]["name"], name, "{problem}");
+        assert!(problem["detail"].as_str().unwrap().contains(words), "{problem}");
+    }
+    // In an FK batch too: a row of the wrong length is its own problem, a row that is not
+    // numbers (MATLAB's null for NaN) fails the request.
+    let response = app.post_json("/fk", &json!({"qs": [COURSE_Q, [0, 0], COURSE_Q]})).await;
     assert_eq!(response.status(), 200);
     let answer: Value = response.json().await.unwrap();
     let poses = answer["poses"].as_array().unwrap();
     assert!(poses[0]["pose"].is_array() && poses[2]["pose"].is_array());
     assert_eq!(poses[1]["index"], 1);
-    assert_eq!(poses[1]["error"]["errors"][0]["name"], "qs[1][0]");
-    assert!(poses[1]["error"]["detail"].as_str().unwrap().contains("MATLAB"));
+    assert_eq!(poses[1]["error"]["code"], "dimension_mismatch");
+    let problem = expect_problem(
+        app.post_json("/fk", &json!({"qs": [COURSE_Q, [null, 0, 0, 0, 0, 0], COURSE_Q]}))
+            .await,
+        422,
+        "invalid_request",
+    )
+    .await;
+    assert_eq!(problem["errors"][0]["name"], "qs[1][0]");
+    assert!(problem["detail"].as_str().unwrap().contains("MATLAB"));
     // Unreachable is an answer, not an error.
-    assert_eq!(results[5]["solutions"], json!([]));
-    assert!(results[5]["reason"].as_str().unwrap().contains("out of reach"));
+    assert_eq!(results[3]["solutions"], json!([]));
+    assert!(results[3]["reason"].as_str().unwrap().contains("out of reach"));
     // A request-level fault still fails the whole request.
     expect_problem(
         app.post_json("/ik", &json!({"robot": "nope", "targets": [pose]})).await,

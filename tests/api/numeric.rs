@@ -499,6 +499,31 @@ async fn implausible_targets_are_refused_naming_the_field() {
         !batch["results"][0]["solutions"].as_array().unwrap().is_empty(),
         "{batch}"
     );
+    // Whole numbers written as floats (to JSON Schema, 2.0 is an integer) are read as such;
+    // a fraction is refused, naming the field and its range.
+    let position = json!({"position": [0.5, 0.2, 0.6]});
+    let response = app
+        .post_json(
+            "/ik",
+            &json!({"target": position, "max_solutions": 2.0,
+                "numeric": {"attempts": 8.0, "max_iterations": 100.0, "time_budget_ms": 50.0}}),
+        )
+        .await;
+    assert_eq!(response.status(), 200);
+    for (body, field) in [
+        (json!({"target": position, "max_solutions": 2.5}), "max_solutions"),
+        (
+            json!({"target": position, "numeric": {"attempts": -1}}),
+            "numeric.attempts",
+        ),
+    ] {
+        let problem = crate::helpers::expect_problem(app.post_json("/ik", &body).await, 422, "invalid_request").await;
+        assert_eq!(problem["errors"][0]["name"], field, "{body}: {problem}");
+        assert!(
+            problem["detail"].as_str().unwrap().contains("a whole number from 1 to"),
+            "{problem}"
+        );
+    }
     app.stop().await;
 }
 

@@ -146,3 +146,145 @@ async fn the_dynamics_examples_in_the_spec_work() {
     assert!(ran >= 6);
     app.stop().await;
 }
+
+/// "Exactly one of" a single input and a batch is `oneOf` in the document, each branch
+/// requiring its field and allowing the other only as `null`; and the server refuses both,
+/// and neither, as the document says.
+#[tokio::test]
+async fn exactly_one_of_is_stated_and_enforced() {
+    let (app, _dir) = spawn_app().await;
+    let spec: Value = app.get("/openapi.json").await.json().await.unwrap();
+    let schemas = &spec["components"]["schemas"];
+    let q = serde_json::json!([0.5, 1.0, -0.8, 0.2, -0.4, 0.6]);
+    let zeros = serde_json::json!([0, 0, 0, 0, 0, 0]);
+    let pose = serde_json::json!([[1, 0, 0, 0.5], [0, 1, 0, 0], [0, 0, 1, 0.5], [0, 0, 0, 1]]);
+    let cases = [
+        (
+            "/fk",
+            "FkRequest",
+            "q",
+            "qs",
+            serde_json::json!({"q": q, "qs": [q]}),
+            serde_json::json!({}),
+        ),
+        (
+            "/ik",
+            "IkRequest",
+            "target",
+            "targets",
+            serde_json::json!({"target": pose, "targets": [pose]}),
+            serde_json::json!({}),
+        ),
+        (
+            "/gravity",
+            "GravityRequest",
+            "q",
+            "samples",
+            serde_json::json!({"q": q, "samples": [{"q": q}]}),
+            serde_json::json!({}),
+        ),
+        (
+            "/fd",
+            "ForwardDynamicsRequest",
+            "tau",
+            "samples",
+            serde_json::json!({"tau": zeros, "samples": [{"q": q}]}),
+            serde_json::json!({"qd": zeros, "tau": zeros}),
+        ),
+        (
+            "/grade",
+            "GradeRequest",
+            "submitted",
+            "submissions",
+            serde_json::json!({"kind": "fk", "q": q, "submitted": pose, "submissions": []}),
+            serde_json::json!({"kind": "fk", "q": q}),
+        ),
+    ];
+    for (path, name, single, batch, both, neither) in cases {
+        let ref_ = &spec["paths"][path]["post"]["requestBody"]["content"]["application/json"]["schema"]["$ref"];
+        assert_eq!(ref_, &format!("#/components/schemas/{name}"), "{path}");
+        let branches = schemas[name]["oneOf"]
+            .as_array()
+            .unwrap_or_else(|| panic!("{name} is not oneOf"));
+        assert_eq!(branches.len(), 2, "{name}");
+        let required = |b: &Value, field: &str| b["required"].as_array().unwrap().contains(&Value::from(field));
+        assert!(
+            required(&branches[0], single) && !required(&branches[0], batch),
+            "{name}"
+        );
+        assert!(
+            required(&branches[1], batch) && !required(&branches[1], single),
+            "{name}"
+        );
+        assert_eq!(branches[0]["properties"][batch]["type"], "null", "{name}");
+        assert_eq!(branches[1]["properties"][single]["type"], "null", "{name}");
+        for body in [both, neither] {
+            let response = app.post_json(path, &body).await;
+            assert_eq!(response.status(), 422, "{path} {body}");
+        }
+    }
+    // Each dynamics endpoint documents only the state fields it reads.
+    let gravity = &schemas["GravityRequest"]["oneOf"][0]["properties"];
+    assert!(gravity["qd"].is_null() && gravity["tau"].is_null(), "{gravity}");
+    let id = &schemas["InverseDynamicsRequest"]["oneOf"][0];
+    assert_eq!(id["required"], serde_json::json!(["q", "qd", "qdd"]));
+    app.stop().await;
+}
+
+/// Every status the server may answer is documented: 408 and 429 (with `Retry-After`) on
+/// every operation that reads a body, 413 wherever a body can be too large, 503 where work
+/// runs on the pools.
+#[tokio::test]
+async fn the_statuses_the_server_answers_are_documented() {
+    let spec: Value = serde_json::to_value(urdfkin::api::openapi::document()).unwrap();
+    let mut with_body = 0;
+    for (path, item) in spec["paths"].as_object().unwrap() {
+        for (method, operation) in item.as_object().unwrap() {
+            let responses = &operation["responses"];
+            if operation["requestBody"].is_null() {
+                continue;
+            }
+            with_body += 1;
+            for status in ["400", "408", "413", "415", "422", "429"] {
+                assert!(
+                    responses[status].is_object(),
+                    "{method} {path} does not document {status}"
+                );
+            }
+            assert!(
+                responses["429"]["headers"]["Retry-After"].is_object(),
+                "{method} {path}: 429 without Retry-After"
+            );
+        }
+    }
+    assert_eq!(with_body, 11);
+    for path in [
+        "/robots",
+        "/fk",
+        "/ik",
+        "/id",
+        "/gravity",
+        "/mass-matrix",
+        "/nle",
+        "/fd",
+        "/grade",
+    ] {
+        let unavailable = &spec["paths"][path]["post"]["responses"]["503"];
+        assert!(
+            unavailable["headers"]["Retry-After"].is_object(),
+            "{path}: {unavailable}"
+        );
+    }
+    // Answers that are numbers or rows of numbers say so.
+    let schemas = &spec["components"]["schemas"];
+    let submitted = serde_json::json!({"$ref": "#/components/schemas/Submitted"});
+    assert_eq!(
+        schemas["Exercise"]["properties"]["answer"]["oneOf"][1]["$ref"],
+        submitted["$ref"]
+    );
+    assert_eq!(
+        schemas["Verdict"]["properties"]["expected"]["oneOf"][1]["$ref"],
+        submitted["$ref"]
+    );
+    assert_eq!(schemas["GradeResponse"]["oneOf"].as_array().map(Vec::len), Some(3));
+}

@@ -6,6 +6,8 @@ use std::fmt;
 use nalgebra::Matrix3;
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
+use utoipa::openapi::schema::Schema;
+use utoipa::openapi::RefOr;
 use utoipa::ToSchema;
 
 use super::batch::ItemError;
@@ -40,48 +42,66 @@ pub struct DynamicsRequest {
     /// joint.
     pub tip: Option<String>,
     /// Joint values, base to tip (see `joints` in the answer).
-    #[schema(value_type = Option<Vec<f64>>, example = json!([0.5, 1.0, -0.8, 0.2, -0.4, 0.6]))]
+    #[schema(example = json!([0.5, 1.0, -0.8, 0.2, -0.4, 0.6]))]
     pub q: Option<JointValues>,
     /// Joint velocities (for `/id`, `/nle`, `/fd`).
-    #[schema(value_type = Option<Vec<f64>>)]
     pub qd: Option<JointValues>,
     /// Joint accelerations (for `/id`).
-    #[schema(value_type = Option<Vec<f64>>)]
     pub qdd: Option<JointValues>,
     /// Joint torques, N·m or N (for `/fd`).
-    #[schema(value_type = Option<Vec<f64>>)]
     pub tau: Option<JointValues>,
     /// A batch of joint states instead of one (a trajectory), each answered on its own in
-    /// `results`.
-    // Kept as raw text: each sample is parsed on its own (a bad one fails alone) straight
-    // into its type, without building a JSON tree first.
+    /// `results`; a sample that cannot be read (not an object, a field of the wrong type, an
+    /// unknown field) fails the request, named by its path.
+    // Kept as raw text: each sample is parsed on its own straight into its type, without
+    // building a JSON tree first.
     #[schema(value_type = Option<Vec<DynamicsSample>>, max_items = 10000)]
     pub samples: Option<Vec<Box<serde_json::value::RawValue>>>,
     /// The acceleration of free fall in the base frame, m/s²; default `[0, 0, -9.81]` (a
     /// robot standing on a Z-up floor).
+    #[schema(schema_with = gravity_schema)]
     pub gravity: Option<[f64; 3]>,
     /// A rigid body carried by the tip (a tool, or the object in the gripper).
     pub payload: Option<PayloadDto>,
     /// `rad` (default) or `deg`, for rotational joints' `q`, `qd`, `qdd` (and `/fd`'s answer).
     #[serde(default)]
+    #[schema(value_type = Option<AngleUnit>)]
     pub angle_unit: AngleUnit,
 }
 
-/// One joint state of a batch; the fields each endpoint reads are those of a single request.
+/// Largest gravity component accepted (m/s²).
+pub const MAX_GRAVITY: f64 = 1e6;
+/// Largest payload mass accepted (kg).
+pub const MAX_PAYLOAD_MASS: f64 = 1e6;
+/// Largest payload centre-of-mass coordinate accepted (m).
+pub const MAX_PAYLOAD_DISTANCE: f64 = 1e3;
+/// Largest payload inertia entry accepted (kg·m²).
+pub const MAX_PAYLOAD_INERTIA: f64 = 1e9;
+
+/// The schema of a request's `gravity`: 3 numbers, each within bounds, or `null`.
+pub fn gravity_schema() -> RefOr<Schema> {
+    let mut schema = super::vec3_json(
+        "The acceleration of free fall in the base frame, m/s², each component within ±1e6; default \
+         `[0, 0, -9.81]` (a robot standing on a Z-up floor).",
+        Some(MAX_GRAVITY),
+    );
+    schema["type"] = serde_json::json!(["array", "null"]);
+    super::json_schema(schema)
+}
+
+/// One joint state of a batch; the fields each endpoint reads are those of a single request
+/// (a field the endpoint does not read, or one it needs and lacks, is that sample's own
+/// problem).
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct DynamicsSample {
     /// Joint values.
-    #[schema(value_type = Vec<f64>)]
     pub q: JointValues,
     /// Joint velocities (for `/id`, `/nle`, `/fd`).
-    #[schema(value_type = Option<Vec<f64>>)]
     pub qd: Option<JointValues>,
     /// Joint accelerations (for `/id`).
-    #[schema(value_type = Option<Vec<f64>>)]
     pub qdd: Option<JointValues>,
     /// Joint torques (for `/fd`).
-    #[schema(value_type = Option<Vec<f64>>)]
     pub tau: Option<JointValues>,
 }
 
@@ -90,16 +110,25 @@ pub struct DynamicsSample {
 #[serde(deny_unknown_fields)]
 #[schema(as = Payload, example = json!({"mass": 1.5, "com": [0.0, 0.0, 0.05]}))]
 pub struct PayloadDto {
-    /// Mass, kg (>= 0).
+    /// Mass, kg (0 to 1e6).
+    #[schema(minimum = 0, maximum = 1e6)]
     pub mass: f64,
-    /// Centre of mass in the tip frame, m.
+    /// Centre of mass in the tip frame, m (each coordinate within ±1e3).
+    #[schema(schema_with = com_schema)]
     pub com: [f64; 3],
     /// Inertia tensor about the centre of mass in the tip frame's axes, kg·m²: 3 rows
     /// `[[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]` or, as URDF writes it,
-    /// `{"ixx", "ixy", "ixz", "iyy", "iyz", "izz"}`; symmetric positive semi-definite; default
-    /// zero (a point mass).
-    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    /// `{"ixx", "ixy", "ixz", "iyy", "iyz", "izz"}`; symmetric positive semi-definite, each
+    /// entry within ±1e9; default zero (a point mass).
     pub inertia: Option<InertiaDto>,
+}
+
+/// The schema of a payload's `com`.
+fn com_schema() -> RefOr<Schema> {
+    super::json_schema(super::vec3_json(
+        "Centre of mass in the tip frame, m (each coordinate within ±1e3).",
+        Some(MAX_PAYLOAD_DISTANCE),
+    ))
 }
 
 /// An inertia tensor as 3 rows of 3 numbers, or URDF's six components.
@@ -155,6 +184,34 @@ impl<'de> Deserialize<'de> for InertiaDto {
     }
 }
 
+impl utoipa::PartialSchema for InertiaDto {
+    fn schema() -> RefOr<Schema> {
+        use serde_json::json;
+        let entry = json!({"type": "number", "format": "double", "minimum": -MAX_PAYLOAD_INERTIA,
+            "maximum": MAX_PAYLOAD_INERTIA});
+        let row = json!({"type": "array", "minItems": 3, "maxItems": 3, "items": entry});
+        let mut components = serde_json::Map::new();
+        for name in ["ixx", "ixy", "ixz", "iyy", "iyz", "izz"] {
+            components.insert(name.into(), entry.clone());
+        }
+        super::json_schema(json!({
+            "description": "An inertia tensor about the centre of mass, kg·m²: 3 rows, or URDF's six components \
+                (`ixy`, `ixz`, `iyz` default 0); symmetric positive semi-definite.",
+            "anyOf": [
+                {"type": "array", "minItems": 3, "maxItems": 3, "items": row},
+                {"type": "object", "required": ["ixx", "iyy", "izz"], "properties": components,
+                    "additionalProperties": false}
+            ]
+        }))
+    }
+}
+
+impl ToSchema for InertiaDto {
+    fn name() -> std::borrow::Cow<'static, str> {
+        "Inertia".into()
+    }
+}
+
 /// One joint state's answer: the field its endpoint computes.
 #[derive(Debug, Clone, Default, Serialize, ToSchema)]
 pub struct DynamicsAnswer {
@@ -189,11 +246,36 @@ impl DynamicsAnswer {
 }
 
 /// One item of `results`: the answer, or the item's own problem.
-#[derive(Debug, Clone, Serialize, ToSchema)]
+#[derive(Debug, Clone, Serialize)]
 #[serde(untagged)]
 pub enum DynamicsItem {
     Answer(DynamicsAnswer),
     Error(ItemError),
+}
+
+/// Two branches that never both match: an answer is the endpoint's one field and nothing
+/// else (its own schema, not [`DynamicsAnswer`]'s, which is flattened into the response and
+/// must allow the response's other fields), an error is `{"index", "error"}`.
+impl utoipa::PartialSchema for DynamicsItem {
+    fn schema() -> RefOr<Schema> {
+        let mut answer =
+            serde_json::to_value(<DynamicsAnswer as utoipa::PartialSchema>::schema()).expect("a schema is JSON");
+        answer["description"] = serde_json::json!("The answer: the endpoint's field.");
+        answer["additionalProperties"] = serde_json::json!(false);
+        answer["minProperties"] = serde_json::json!(1);
+        answer["maxProperties"] = serde_json::json!(1);
+        super::json_schema(serde_json::json!({
+            "description": "One item of `results`: the answer, or the item's own problem.",
+            "oneOf": [answer, {"$ref": "#/components/schemas/ItemError"}]
+        }))
+    }
+}
+
+impl ToSchema for DynamicsItem {
+    fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
+        schemas.push((ItemError::name().into(), <ItemError as utoipa::PartialSchema>::schema()));
+        <ItemError as ToSchema>::schemas(schemas);
+    }
 }
 
 impl crate::api::batch::BatchItem<DynamicsAnswer> for DynamicsItem {

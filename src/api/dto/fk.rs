@@ -5,7 +5,7 @@ use utoipa::ToSchema;
 
 use super::batch::ItemError;
 use super::input::{JointRows, JointValues};
-use super::{chain_names, AngleUnit, Matrix4Rows, Pose, Quaternion};
+use super::{chain_names, AngleUnit, Matrix4Rows, Matrix4Schema, Pose, Quaternion};
 use crate::kinematics::Chain;
 use crate::model::Robot;
 
@@ -18,11 +18,11 @@ pub struct FkRequest {
     pub robot: Option<String>,
     /// One configuration, base to tip (rad, or degrees with `angle_unit: "deg"`; m for
     /// prismatic joints). A single number is accepted for a one-joint chain.
-    #[schema(value_type = Option<Vec<f64>>, example = json!([0.5, 1.0, -0.8, 0.2, -0.4, 0.6]))]
+    #[schema(example = json!([0.5, 1.0, -0.8, 0.2, -0.4, 0.6]))]
     pub q: Option<JointValues>,
-    /// A batch of configurations, each answered on its own (see `poses`). A flat array of
-    /// numbers is one configuration (one per number for a one-joint chain).
-    #[schema(value_type = Option<Vec<Vec<f64>>>, max_items = 10000)]
+    /// A batch of configurations, each answered on its own (see `poses`); a configuration that
+    /// is not an array of numbers fails the request. A flat array of numbers is one
+    /// configuration (one per number for a one-joint chain).
     pub qs: Option<JointRows>,
     /// Base link; default the root link.
     pub base: Option<String>,
@@ -33,6 +33,7 @@ pub struct FkRequest {
     pub frames: bool,
     /// `rad` (default) or `deg`, for `q`, `qs` and the answer's `rpy`.
     #[serde(default)]
+    #[schema(value_type = Option<AngleUnit>)]
     pub angle_unit: AngleUnit,
 }
 
@@ -114,16 +115,18 @@ pub struct FkResponse {
     pub angle_unit: AngleUnit,
     /// For `q`: 4×4 homogeneous transform of the tip in the base frame, row-major.
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    #[schema(value_type = Option<Matrix4Schema>)]
     pub pose: Option<Matrix4Rows>,
     /// For `q`: translation `[x, y, z]` in metres.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(min_items = 3, max_items = 3)]
     pub position: Option<[f64; 3]>,
     /// For `q`: rotation as a unit quaternion with `w >= 0`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub quaternion: Option<Quaternion>,
     /// For `q`: rotation as `[roll, pitch, yaw]`, in `angle_unit`.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(min_items = 3, max_items = 3)]
     pub rpy: Option<[f64; 3]>,
     /// For `q` with `frames: true`: every link's pose in the base frame, document order.
     #[serde(skip_serializing_if = "Option::is_none")]

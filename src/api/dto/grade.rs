@@ -1,13 +1,15 @@
 //! `POST /grade`: a student's answer (or a batch of them) against the service's own.
 
 use serde::{Deserialize, Serialize};
-use utoipa::ToSchema;
+use utoipa::openapi::schema::Schema;
+use utoipa::openapi::RefOr;
+use utoipa::{PartialSchema, ToSchema};
 
 use super::batch::ItemError;
 use super::dynamics::PayloadDto;
 use super::ik::BranchDto;
 use super::input::{JointValues, Target};
-use super::AngleUnit;
+use super::{json_schema, whole, AngleUnit, Matrix4Schema};
 
 /// What is graded.
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, ToSchema, PartialEq, Eq)]
@@ -51,36 +53,53 @@ impl GradeKind {
 #[derive(Debug, Clone, Copy, Default, Deserialize, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ToleranceDto {
-    /// Position error (m), for `fk` and `ik`.
+    /// Position error (m), for `fk` and `ik`; positive.
+    #[schema(exclusive_minimum = 0)]
     pub position_m: Option<f64>,
-    /// Rotation error (rad), for `fk` and `ik`.
+    /// Rotation error (rad), for `fk` and `ik`; positive.
+    #[schema(exclusive_minimum = 0)]
     pub rotation_rad: Option<f64>,
     /// Error per entry (N·m, N, or kg·m² for the mass matrix), for `id`, `gravity`,
-    /// `mass_matrix`; default 1e-3.
+    /// `mass_matrix`; positive, default 1e-3.
+    #[schema(exclusive_minimum = 0)]
     pub torque: Option<f64>,
-    /// Relative error per entry, for `id`, `gravity`, `mass_matrix`: an entry passes when
-    /// `|submitted − expected| ≤ torque + relative·|expected|` (numpy's `isclose`); default
-    /// 1e-3, so 75.8812 N·m written as 75.88 passes. 0 makes `torque` alone decide.
+    /// Relative error per entry, 0 to 1, for `id`, `gravity`, `mass_matrix`: an entry passes
+    /// when `|submitted − expected| ≤ torque + relative·|expected|` (numpy's `isclose`);
+    /// default 1e-3, so 75.8812 N·m written as 75.88 passes. 0 makes `torque` alone decide.
+    #[schema(minimum = 0, maximum = 1)]
     pub relative: Option<f64>,
 }
 
+/// The schema of a submission's `id`: text, or a whole number (schema only).
+pub struct SubmissionId;
+
+impl PartialSchema for SubmissionId {
+    fn schema() -> RefOr<Schema> {
+        json_schema(serde_json::json!({
+            "type": ["string", "integer", "null"],
+            "description": "The grader's name for it (a student id), echoed in the verdict. A whole number is taken \
+                as its decimal text."
+        }))
+    }
+}
+
+impl ToSchema for SubmissionId {}
+
 /// One submission: the question (`q`, `qd`, `qdd` or `target`) and the answer (`submitted`).
-#[derive(Debug, Deserialize, ToSchema)]
+/// Documented as [`SubmissionObject`] (a batch reads each on its own) and as the fields of
+/// [`GradeRequest`].
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Submission {
     /// The grader's name for it (a student id), echoed in the verdict. A whole number is
     /// taken as its decimal text.
     #[serde(default, deserialize_with = "id_text")]
-    #[schema(value_type = Option<String>)]
     pub id: Option<String>,
     /// Joint values (for `fk`, `id`, `gravity`, `mass_matrix`), in `angle_unit`.
-    #[schema(value_type = Option<Vec<f64>>)]
     pub q: Option<JointValues>,
     /// Joint velocities (for `id`).
-    #[schema(value_type = Option<Vec<f64>>)]
     pub qd: Option<JointValues>,
     /// Joint accelerations (for `id`).
-    #[schema(value_type = Option<Vec<f64>>)]
     pub qdd: Option<JointValues>,
     /// The IK target (for `ik`), in any of `POST /ik`'s forms with a full orientation.
     pub target: Option<Target>,
@@ -109,6 +128,17 @@ pub(crate) fn id_text<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Resu
         fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Self::Value, E> {
             Ok(Some(v.to_string()))
         }
+        // A whole number written as a float (`1042.0`, as JavaScript may): its integer's text.
+        fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Self::Value, E> {
+            if v.fract() != 0.0 {
+                return Err(E::invalid_value(serde::de::Unexpected::Float(v), &self));
+            }
+            Ok(Some(if v.abs() < 9.0e15 {
+                (v as i64).to_string()
+            } else {
+                format!("{v:.0}")
+            }))
+        }
         fn visit_unit<E: serde::de::Error>(self) -> Result<Self::Value, E> {
             Ok(None)
         }
@@ -118,14 +148,31 @@ pub(crate) fn id_text<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Resu
 
 /// A submitted answer as sent: numbers, or rows of numbers. Which one a kind needs, and its
 /// size, is checked against the chain.
-#[derive(Debug, Clone, PartialEq, ToSchema)]
-#[serde(untagged)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Submitted {
     /// `[a, b, …]`: a vector (`id`, `gravity`), or one IK solution.
     Vector(Vec<f64>),
     /// `[[a, b, …], …]`: a matrix (`fk`, `mass_matrix`) or IK solutions, as rows.
     Rows(Vec<Vec<f64>>),
 }
+
+/// Two branches that never both match: `[]` is rows (none), a vector has a number.
+impl PartialSchema for Submitted {
+    fn schema() -> RefOr<Schema> {
+        let number = serde_json::json!({"type": "number", "format": "double"});
+        json_schema(serde_json::json!({
+            "description": "Numbers, or rows of numbers.",
+            "oneOf": [
+                {"type": "array", "description": "`[a, b, …]`: a vector (`id`, `gravity`), or one IK solution.",
+                    "minItems": 1, "items": number},
+                {"type": "array", "description": "`[[a, b, …], …]`: a matrix (`fk`, `mass_matrix`) or IK solutions, \
+                    as rows.", "items": {"type": "array", "items": number}}
+            ]
+        }))
+    }
+}
+
+impl ToSchema for Submitted {}
 
 impl Submitted {
     /// Its shape in words, for a message saying it is not the one expected.
@@ -244,6 +291,7 @@ pub struct GradeRequest {
     pub tip: Option<String>,
     /// `rad` (default) or `deg`, for `q`, `qd`, `qdd`, a target's `rpy` and IK rows.
     #[serde(default)]
+    #[schema(value_type = Option<AngleUnit>)]
     pub angle_unit: AngleUnit,
     pub tolerance: Option<ToleranceDto>,
     /// For `ik`: whether every reference solution must be submitted to pass (default true;
@@ -254,27 +302,68 @@ pub struct GradeRequest {
     #[serde(default)]
     pub with_reference: bool,
     /// For `id` and `gravity`: gravity in the base frame, default `[0, 0, -9.81]`.
+    #[schema(schema_with = super::dynamics::gravity_schema)]
     pub gravity: Option<[f64; 3]>,
     /// For `id`, `gravity`, `mass_matrix`: a payload on the tip.
     pub payload: Option<PayloadDto>,
     /// The grader's name for a single submission (text, or a whole number).
     #[serde(default, deserialize_with = "id_text")]
-    #[schema(value_type = Option<String>)]
+    #[schema(schema_with = SubmissionId::schema)]
     pub id: Option<String>,
-    #[schema(value_type = Option<Vec<f64>>)]
+    /// Joint values (for `fk`, `id`, `gravity`, `mass_matrix`), in `angle_unit`.
     pub q: Option<JointValues>,
-    #[schema(value_type = Option<Vec<f64>>)]
+    /// Joint velocities (for `id`).
     pub qd: Option<JointValues>,
-    #[schema(value_type = Option<Vec<f64>>)]
+    /// Joint accelerations (for `id`).
     pub qdd: Option<JointValues>,
+    /// The IK target (for `ik`), in any of `POST /ik`'s forms with a full orientation.
     pub target: Option<Target>,
+    /// The answer: a 4×4 matrix as rows (`fk`), rows of joint values in `angle_unit` (`ik`),
+    /// a vector (`id`, `gravity`) or an n×n matrix as rows (`mass_matrix`).
     pub submitted: Option<Submitted>,
     /// `json` (default), `gradescope` (Gradescope's `results.json`), `junit` (JUnit XML) or
     /// `csv`; without it, an `Accept` of `text/csv` or `application/xml` chooses.
+    #[schema(value_type = Option<GradeFormatDto>)]
     pub format: Option<String>,
-    /// A batch: one verdict per submission, in order, each with its own errors.
-    #[schema(value_type = Option<Vec<Submission>>, max_items = 10000)]
+    /// A batch: one verdict per submission, in order. Each submission is an object with the
+    /// single submission's fields (`id`, `q`, `qd`, `qdd`, `target`, `submitted`), read and
+    /// graded on its own: one that cannot be read or graded answers its own problem; an
+    /// entry that is not an object fails the request.
+    #[schema(value_type = Option<Vec<SubmissionObject>>, max_items = 10000)]
     pub submissions: Option<Vec<Box<serde_json::value::RawValue>>>,
+}
+
+// Schema only: the server also reads these in any case, and `xml` for `junit`.
+/// The output formats of `POST /grade`.
+#[derive(ToSchema)]
+#[schema(as = GradeFormat)]
+#[serde(rename_all = "lowercase")]
+#[allow(dead_code)]
+pub enum GradeFormatDto {
+    Json,
+    Gradescope,
+    Junit,
+    Csv,
+}
+
+/// The schema of one entry of `submissions` (schema only): an object, read and graded on
+/// its own.
+pub struct SubmissionObject;
+
+impl PartialSchema for SubmissionObject {
+    fn schema() -> RefOr<Schema> {
+        json_schema(serde_json::json!({
+            "type": "object",
+            "description": "A submission: the single-submission fields (`id`, `q`, `qd`, `qdd`, `target`, \
+                `submitted`); each is read and graded on its own, and one that cannot be answers its own problem."
+        }))
+    }
+}
+
+impl ToSchema for SubmissionObject {
+    fn name() -> std::borrow::Cow<'static, str> {
+        "SubmissionEntry".into()
+    }
 }
 
 /// One submitted IK row's verdict.
@@ -334,9 +423,10 @@ pub struct Verdict {
     /// `fk`: whether the submitted matrix is a rigid transform.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rigid: Option<bool>,
-    /// `fk`, `id`, `gravity`, `mass_matrix`: the expected answer.
+    /// `fk`, `id`, `gravity`, `mass_matrix`: the expected answer (rows for `fk` and
+    /// `mass_matrix`, a vector for `id` and `gravity`).
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<Object>)]
+    #[schema(value_type = Option<Submitted>)]
     pub expected: Option<serde_json::Value>,
     /// `id`, `gravity`, `mass_matrix`: `|submitted − expected|` per entry (rows for the
     /// mass matrix, flattened).
@@ -399,7 +489,7 @@ pub struct ToleranceUsed {
 
 /// `POST /grade` answer: what was graded against (to reproduce it), and the verdict (for
 /// one submission) or `results` (for `submissions`).
-#[derive(Debug, Clone, Serialize, ToSchema)]
+#[derive(Debug, Clone, Serialize)]
 pub struct GradeResponse {
     pub kind: GradeKind,
     pub robot: String,
@@ -417,6 +507,101 @@ pub struct GradeResponse {
     pub verdict: Option<Verdict>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub results: Option<Vec<GradeItem>>,
+}
+
+// Schema only: the fields of `GradeResponse` but the verdict and `results`.
+/// What every JSON answer of `POST /grade` states, so that a grade can be reproduced.
+#[derive(ToSchema)]
+#[allow(dead_code)]
+pub struct GradeContext {
+    kind: GradeKind,
+    robot: String,
+    base: String,
+    tip: String,
+    joints: Vec<String>,
+    angle_unit: AngleUnit,
+    tolerance: ToleranceUsed,
+    /// The closed-form family the IK reference comes from, if any.
+    family: Option<String>,
+    /// The service's version: the same version grades the same way.
+    service_version: String,
+}
+
+// Schema only.
+/// The answer to a batch: `results`, one per submission.
+#[derive(ToSchema)]
+#[allow(dead_code)]
+pub struct GradeResults {
+    /// One item per submission, in order: its verdict, or its own problem.
+    results: Vec<GradeItem>,
+}
+
+// Schema only: `grade_formats` writes it.
+/// Gradescope's `results.json` (`"format": "gradescope"`).
+#[derive(ToSchema)]
+#[allow(dead_code)]
+pub struct GradescopeResults {
+    /// The sum of the tests' scores.
+    score: f64,
+    /// One test per submission, each worth 1 point.
+    tests: Vec<GradescopeTest>,
+}
+
+// Schema only.
+/// One Gradescope test: a submission.
+#[derive(ToSchema)]
+#[allow(dead_code)]
+pub struct GradescopeTest {
+    name: String,
+    /// 0 to 1.
+    score: f64,
+    max_score: f64,
+    /// The verdict in plain words.
+    output: String,
+    #[schema(value_type = GradescopeVisibility)]
+    visibility: String,
+}
+
+// Schema only.
+/// Who sees a Gradescope test.
+#[derive(ToSchema)]
+#[serde(rename_all = "lowercase")]
+#[allow(dead_code)]
+pub enum GradescopeVisibility {
+    Visible,
+}
+
+/// Three shapes that never overlap: one verdict (with `pass`), a batch (with `results`), and
+/// Gradescope's `results.json` (with `tests`).
+impl PartialSchema for GradeResponse {
+    fn schema() -> RefOr<Schema> {
+        let context = serde_json::json!({"$ref": "#/components/schemas/GradeContext"});
+        json_schema(serde_json::json!({
+            "description": "`POST /grade` answer: what was graded against (to reproduce it), and the verdict (for one \
+                submission) or `results` (for `submissions`); with `\"format\": \"gradescope\"`, Gradescope's \
+                `results.json`.",
+            "oneOf": [
+                {"allOf": [context, {"$ref": "#/components/schemas/Verdict"}],
+                    "description": "One submission: its verdict."},
+                {"allOf": [context, {"$ref": "#/components/schemas/GradeResults"}],
+                    "description": "`submissions`: one verdict or problem each."},
+                {"$ref": "#/components/schemas/GradescopeResults"}
+            ]
+        }))
+    }
+}
+
+impl ToSchema for GradeResponse {
+    fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
+        fn add<T: ToSchema>(schemas: &mut Vec<(String, RefOr<Schema>)>) {
+            schemas.push((T::name().into(), T::schema()));
+            T::schemas(schemas);
+        }
+        add::<GradeContext>(schemas);
+        add::<Verdict>(schemas);
+        add::<GradeResults>(schemas);
+        add::<GradescopeResults>(schemas);
+    }
 }
 
 impl GradeResponse {
@@ -441,20 +626,51 @@ pub struct ExercisesRequest {
     pub base: Option<String>,
     pub tip: Option<String>,
     /// `fk`, `ik` or `id`.
+    #[schema(value_type = ExerciseKind)]
     pub kind: String,
     /// How many, 1 to 1000.
+    #[serde(deserialize_with = "whole::count")]
+    #[schema(minimum = 1, maximum = 1000)]
     pub count: usize,
     /// The seed: the same seed, robot, chain, kind and categories give the same set.
+    #[serde(deserialize_with = "whole::seed")]
+    #[schema(schema_with = whole::seed_schema)]
     pub seed: u64,
     /// Categories, cycled through in order: `generic` (default), `near_singular`,
-    /// `singular`, `unreachable` (IK), `boundary`.
+    /// `singular`, `unreachable` (IK only), `boundary`.
+    #[schema(value_type = Option<Vec<ExerciseCategory>>, min_items = 1)]
     pub include: Option<Vec<String>>,
     /// Also answer each exercise (for the grader).
     #[serde(default)]
     pub with_answers: bool,
     /// `rad` (default) or `deg`, for the questions' joint values and the answers.
     #[serde(default)]
+    #[schema(value_type = Option<AngleUnit>)]
     pub angle_unit: AngleUnit,
+}
+
+// Schema only: `kind` is read as text.
+/// What an exercise set asks.
+#[derive(ToSchema)]
+#[serde(rename_all = "lowercase")]
+#[allow(dead_code)]
+pub enum ExerciseKind {
+    Fk,
+    Ik,
+    Id,
+}
+
+// Schema only: categories are read as text.
+/// A category of exercises; `unreachable` is for `ik` only.
+#[derive(ToSchema)]
+#[serde(rename_all = "snake_case")]
+#[allow(dead_code)]
+pub enum ExerciseCategory {
+    Generic,
+    NearSingular,
+    Singular,
+    Unreachable,
+    Boundary,
 }
 
 /// One exercise.
@@ -473,11 +689,12 @@ pub struct Exercise {
     pub qdd: Option<Vec<f64>>,
     /// `ik`: the target, a 4×4 as rows.
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    #[schema(value_type = Option<Matrix4Schema>)]
     pub target: Option<[[f64; 4]; 4]>,
-    /// With `with_answers`: the 4×4 (`fk`), every solution (`ik`), the torques (`id`).
+    /// With `with_answers`: the 4×4 (`fk`, rows), every solution (`ik`, rows, none for an
+    /// unreachable target), the torques (`id`, a vector).
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[schema(value_type = Option<Object>)]
+    #[schema(value_type = Option<Submitted>)]
     pub answer: Option<serde_json::Value>,
 }
 
@@ -489,6 +706,7 @@ pub struct ExercisesResponse {
     pub tip: String,
     pub joints: Vec<String>,
     pub kind: String,
+    #[schema(schema_with = whole::seed_schema)]
     pub seed: u64,
     pub angle_unit: AngleUnit,
     pub service_version: &'static str,

@@ -1,11 +1,13 @@
 //! `POST /ik`, and the IK part of a chain's summary.
 
 use serde::{Deserialize, Serialize, Serializer};
+use utoipa::openapi::schema::Schema;
+use utoipa::openapi::RefOr;
 use utoipa::ToSchema;
 
 use super::batch::ItemError;
 use super::input::{JointValues, Target};
-use super::{chain_names, AngleUnit};
+use super::{chain_names, whole, AngleUnit};
 use crate::kinematics::ik::{BranchLabels, IkAnswer, IkSolution, OutsideLimits, Solver};
 use crate::kinematics::Chain;
 use crate::model::Robot;
@@ -41,9 +43,9 @@ pub struct IkRequest {
     pub robot: Option<String>,
     /// The tip pose in the base frame.
     pub target: Option<Target>,
-    /// A batch of targets, each answered on its own (see `results`). A single 4×4 matrix is
-    /// accepted as one target.
-    #[schema(value_type = Option<Vec<Target>>, max_items = 10000)]
+    /// A batch of targets, each answered on its own (see `results`); a target of the wrong
+    /// shape fails the request. A single 4×4 matrix is accepted as one target.
+    #[schema(value_type = Option<TargetsSchema>)]
     pub targets: Option<Vec<serde_json::Value>>,
     /// Base link; default the root link.
     pub base: Option<String>,
@@ -52,18 +54,19 @@ pub struct IkRequest {
     /// Joint values to stay near (in `angle_unit`): each angle is moved by multiples of 2π
     /// toward the seed where the limits allow, and joints left free by a singularity take
     /// the seed's value.
-    #[schema(value_type = Option<Vec<f64>>)]
     pub seed: Option<JointValues>,
     /// `flag` (default) or `enforce`.
     #[serde(default)]
     pub limits: LimitsModeDto,
     /// `rad` (default) or `deg`, for `seed`, a target's `rpy` and the returned solutions.
     #[serde(default)]
+    #[schema(value_type = Option<AngleUnit>)]
     pub angle_unit: AngleUnit,
     /// `auto` (default), `analytic` or `numeric`.
     #[serde(default)]
     pub method: MethodDto,
     /// Numeric method: most distinct solutions returned (1 to 64, default 8).
+    #[serde(default, deserialize_with = "whole::max_solutions_opt")]
     #[schema(minimum = 1, maximum = 64)]
     pub max_solutions: Option<usize>,
     /// Numeric method: weights of the position error (per m) and the rotation error (per
@@ -75,6 +78,35 @@ pub struct IkRequest {
     pub numeric: Option<NumericOptionsDto>,
 }
 
+/// The schema of `targets`: a list of targets, or one 4×4 matrix (schema only).
+pub struct TargetsSchema;
+
+impl utoipa::PartialSchema for TargetsSchema {
+    fn schema() -> RefOr<Schema> {
+        let mut matrix = super::matrix4_json();
+        matrix["description"] = serde_json::json!("One 4×4 matrix: one target (MATLAB's shape for a batch of one).");
+        super::json_schema(serde_json::json!({
+            "description": "Targets, each in any of `target`'s forms; or one 4×4 matrix, one target.",
+            "anyOf": [
+                {"type": "array", "maxItems": super::input::MAX_BATCH_DOCUMENTED,
+                    "items": {"$ref": "#/components/schemas/Target"}},
+                matrix
+            ]
+        }))
+    }
+}
+
+impl ToSchema for TargetsSchema {
+    fn name() -> std::borrow::Cow<'static, str> {
+        "Targets".into()
+    }
+
+    fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
+        schemas.push((Target::name().into(), <Target as utoipa::PartialSchema>::schema()));
+        <Target as ToSchema>::schemas(schemas);
+    }
+}
+
 /// Options of the numeric method (defaults in brackets).
 #[derive(Debug, Clone, Copy, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -82,25 +114,35 @@ pub struct IkRequest {
 pub struct NumericOptionsDto {
     /// Convergence: position error (m) and rotation error (rad) both at most this, 1e-12 to
     /// 1e-3 [1e-10].
+    #[schema(minimum = 1e-12, maximum = 1e-3)]
     pub tolerance: Option<f64>,
     /// Steps per attempt, 1 to 1000 [200].
+    #[serde(default, deserialize_with = "whole::max_iterations_opt")]
+    #[schema(minimum = 1, maximum = 1000)]
     pub max_iterations: Option<usize>,
     /// Starts: the seed, then restarts drawn by a generator seeded from the request, 1 to
     /// 256 [64].
+    #[serde(default, deserialize_with = "whole::attempts_opt")]
+    #[schema(minimum = 1, maximum = 256)]
     pub attempts: Option<usize>,
     /// No restart starts after this, in ms: 1 to the server's cap (`--ik-max-time-budget-ms`,
-    /// default 1000) [the server's `--ik-time-budget-ms`, default 20].
+    /// default 1000, the maximum stated here) [the server's `--ik-time-budget-ms`, default 20].
+    #[serde(default, deserialize_with = "whole::milliseconds_opt")]
+    #[schema(minimum = 1, maximum = 1000)]
     pub time_budget_ms: Option<u64>,
 }
 
-/// Weights of the numeric least squares (both positive).
+/// Weights of the numeric least squares (both positive, position over rotation from 1e-6 to
+/// 1e6).
 #[derive(Debug, Clone, Copy, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields, try_from = "serde_json::Map<String, serde_json::Value>")]
 #[schema(example = json!({"position": 10.0, "rotation": 1.0}))]
 pub struct WeightsDto {
     /// Per metre of position error.
+    #[schema(exclusive_minimum = 0)]
     pub position: f64,
     /// Per radian of rotation error.
+    #[schema(exclusive_minimum = 0)]
     pub rotation: f64,
 }
 

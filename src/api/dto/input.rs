@@ -1,6 +1,6 @@
 //! Request inputs that accept the shapes clients actually send: a scalar for a one-joint
 //! `q`, a flat list for a one-row `qs` (MATLAB's `jsonencode` writes both), and a target in
-//! any of its three forms, parsed by serde into one typed enum whose schema is the one the
+//! any of its five forms, parsed by serde into one typed enum whose schema is the one the
 //! OpenAPI document shows.
 
 use std::fmt;
@@ -8,9 +8,11 @@ use std::fmt;
 use nalgebra::{IsometryMatrix3, Matrix4};
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
+use utoipa::openapi::schema::Schema;
+use utoipa::openapi::RefOr;
 use utoipa::ToSchema;
 
-use super::{AngleUnit, Matrix4Rows, Quaternion};
+use super::{json_schema, matrix4_json, vec3_json, AngleUnit, Matrix4Rows, Quaternion};
 use crate::kinematics::ik::numeric::Orientation;
 use crate::kinematics::{ik, KinematicsError};
 
@@ -63,29 +65,22 @@ impl<'de> Deserialize<'de> for Row {
 }
 
 /// A batch of configurations: an array of arrays, or (MATLAB's shape for one row, or for a
-/// one-joint chain) a flat array of numbers. A row of the wrong shape is kept as its own
-/// error, so that one bad row does not fail the batch.
+/// one-joint chain) a flat array of numbers. A row that is not an array of numbers fails the
+/// request, naming its path (`qs[3][2]`); a row of the wrong length is answered on its own.
 #[derive(Debug)]
 pub enum JointRows {
-    Rows(Vec<Result<Vec<f64>, RowError>>),
+    Rows(Vec<Vec<f64>>),
     Flat(Vec<f64>),
-}
-
-/// Why one row of `qs` could not be read: the path inside the row and serde's error.
-#[derive(Debug)]
-pub struct RowError {
-    pub path: String,
-    pub error: serde_json::Error,
 }
 
 impl JointRows {
     /// The rows for a chain of `dof` joints: a flat list is one row, or one row per number
     /// for a one-joint chain.
-    pub fn into_rows(self, dof: usize) -> Vec<Result<Vec<f64>, RowError>> {
+    pub fn into_rows(self, dof: usize) -> Vec<Vec<f64>> {
         match self {
             JointRows::Rows(rows) => rows,
-            JointRows::Flat(values) if dof == 1 => values.into_iter().map(|v| Ok(vec![v])).collect(),
-            JointRows::Flat(values) => vec![Ok(values)],
+            JointRows::Flat(values) if dof == 1 => values.into_iter().map(|v| vec![v]).collect(),
+            JointRows::Flat(values) => vec![values],
         }
     }
 
@@ -103,16 +98,6 @@ impl JointRows {
     }
 }
 
-fn read_row(value: &serde_json::Value) -> Result<Vec<f64>, RowError> {
-    serde_path_to_error::deserialize::<_, Vec<f64>>(value).map_err(|e| {
-        let path = e.path().to_string();
-        RowError {
-            path: if path == "." { String::new() } else { path },
-            error: e.into_inner(),
-        }
-    })
-}
-
 impl<'de> Deserialize<'de> for JointRows {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
         struct RowsVisitor;
@@ -124,10 +109,11 @@ impl<'de> Deserialize<'de> for JointRows {
             fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<JointRows, A::Error> {
                 let mut rows = Vec::new();
                 let mut flat = Vec::new();
-                while let Some(value) = seq.next_element::<serde_json::Value>()? {
-                    match value.as_f64() {
-                        Some(v) if rows.is_empty() => flat.push(v),
-                        None if flat.is_empty() => rows.push(read_row(&value)),
+                // Each entry read in place, so that a wrong one is named by its path.
+                while let Some(entry) = seq.next_element::<Row>()? {
+                    match entry {
+                        Row::Scalar(v) if rows.is_empty() => flat.push(v),
+                        Row::Values(row) if flat.is_empty() => rows.push(row),
                         _ => {
                             return Err(de::Error::custom(
                                 "mixes numbers and arrays: give an array of rows, [[q1, q2, …], …]",
@@ -146,15 +132,47 @@ impl<'de> Deserialize<'de> for JointRows {
     }
 }
 
+/// The schema of joint values: numbers in an array, or a bare number.
+fn joint_values_json() -> serde_json::Value {
+    serde_json::json!({"type": "array", "items": {"type": "number", "format": "double"}})
+}
+
+impl utoipa::PartialSchema for JointValues {
+    fn schema() -> RefOr<Schema> {
+        json_schema(serde_json::json!({
+            "description": "Joint values, base to tip: an array of numbers, or one number for a one-joint chain.",
+            "anyOf": [joint_values_json(), {"type": "number", "format": "double"}]
+        }))
+    }
+}
+
+impl ToSchema for JointValues {}
+
+/// Most entries of a batch the document states (the server's `--max-batch` default).
+pub const MAX_BATCH_DOCUMENTED: usize = 10_000;
+
+impl utoipa::PartialSchema for JointRows {
+    fn schema() -> RefOr<Schema> {
+        json_schema(serde_json::json!({
+            "description": "Configurations, each an array of joint values; or a flat array of numbers: one \
+                configuration, or one per number for a one-joint chain.",
+            "anyOf": [
+                {"type": "array", "maxItems": MAX_BATCH_DOCUMENTED, "items": joint_values_json()},
+                {"type": "array", "maxItems": MAX_BATCH_DOCUMENTED, "items": {"type": "number", "format": "double"}}
+            ]
+        }))
+    }
+}
+
+impl ToSchema for JointRows {}
+
 /// A target pose, in one of five forms (the shape tells which): a 4×4 matrix, or an object
 /// with `position` and a quaternion, an RPY, a tool axis `direction`, or nothing more.
-#[derive(Debug, Clone, Serialize, ToSchema, PartialEq)]
+#[derive(Debug, Clone, Serialize, PartialEq)]
 #[serde(untagged)]
-#[schema(example = json!([[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0.0, 0.0, 0.0, 1.0]]))]
 pub enum Target {
     /// A 4×4 homogeneous transform, row-major; the bottom row must be `[0, 0, 0, 1]` and the
     /// rotation orthonormal within 1e-3 (it is projected onto the nearest rotation).
-    #[schema(value_type = Vec<Vec<f64>>)]
     Matrix(Matrix4Rows),
     /// Position (m) and unit quaternion (norm within 1e-3 of 1; it is normalised).
     PositionQuaternion { position: [f64; 3], quaternion: Quaternion },
@@ -172,6 +190,78 @@ pub enum Target {
     /// Position (m) alone, any orientation: solved by the numeric method (for arms with
     /// fewer than 6 joints, or where only the point matters).
     Position { position: [f64; 3] },
+}
+
+/// The schema of [`Target`]: one branch per form, objects without other fields (the reader
+/// refuses them, and a `null` orientation).
+impl utoipa::PartialSchema for Target {
+    fn schema() -> RefOr<Schema> {
+        use serde_json::json;
+        let position = || {
+            vec3_json(
+                "Position (m) in the base frame, within 1e6 m of the base.",
+                Some(MAX_TARGET_DISTANCE_M),
+            )
+        };
+        let object = |description: &str, fields: serde_json::Value| {
+            let mut properties = json!({"position": position()});
+            let mut required = vec![json!("position")];
+            for (name, schema) in fields.as_object().into_iter().flatten() {
+                properties[name] = schema.clone();
+                if name != "axis" {
+                    required.push(json!(name));
+                }
+            }
+            json!({"type": "object", "description": description, "required": required,
+                "properties": properties, "additionalProperties": false})
+        };
+        let mut matrix = matrix4_json();
+        matrix["description"] = json!(
+            "A 4×4 homogeneous transform, row-major; the bottom row must be `[0, 0, 0, 1]` and the rotation \
+             orthonormal within 1e-3 (it is projected onto the nearest rotation)."
+        );
+        json_schema(json!({
+            "description": "A target pose, in one of five forms (the shape tells which): a 4×4 matrix, or an object \
+                with `position` and a quaternion, an RPY, a tool axis `direction`, or nothing more.",
+            "oneOf": [
+                matrix,
+                object(
+                    "Position (m) and unit quaternion (norm within 1e-3 of 1; it is normalised).",
+                    json!({"quaternion": {"$ref": "#/components/schemas/Quaternion"}}),
+                ),
+                object(
+                    "Position (m) and `[roll, pitch, yaw]` in the request's `angle_unit`.",
+                    json!({"rpy": vec3_json("`[roll, pitch, yaw]`.", None)}),
+                ),
+                object(
+                    "Position (m) and a direction (base frame) for the tool axis `axis` (tip frame, default \
+                     `[0, 0, 1]`), the rotation about it free: solved by the numeric method (5 conditions, so \
+                     5-joint arms can meet it; IKFast's TranslationDirection5D).",
+                    json!({
+                        "direction": vec3_json("Where the tool axis must point (base frame), non-zero.", None),
+                        "axis": vec3_json("The tool axis (tip frame), non-zero; default `[0, 0, 1]`.", None)
+                    }),
+                ),
+                object(
+                    "Position (m) alone, any orientation: solved by the numeric method (for arms with fewer than 6 \
+                     joints, or where only the point matters).",
+                    json!({}),
+                ),
+            ],
+            "example": [[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742],
+                [0.8161, 0.5577, 0.1516, 0.7578], [0.0, 0.0, 0.0, 1.0]]
+        }))
+    }
+}
+
+impl ToSchema for Target {
+    fn schemas(schemas: &mut Vec<(String, RefOr<Schema>)>) {
+        schemas.push((
+            Quaternion::name().into(),
+            <Quaternion as utoipa::PartialSchema>::schema(),
+        ));
+        <Quaternion as ToSchema>::schemas(schemas);
+    }
 }
 
 /// The object forms of [`Target`], as read.

@@ -29,13 +29,13 @@ pub struct JacobianRequest {
     /// Tip link; default the robot's default tip.
     pub tip: Option<String>,
     /// The configuration, base to tip (in `angle_unit`; m for prismatic joints).
-    #[schema(value_type = Vec<f64>)]
     pub q: JointValues,
     /// `base` (default) or `tip`.
     #[serde(default)]
     pub frame: FrameDto,
     /// `rad` (default) or `deg`, for `q`. The Jacobian itself is always per radian.
     #[serde(default)]
+    #[schema(value_type = Option<AngleUnit>)]
     pub angle_unit: AngleUnit,
 }
 

@@ -13,10 +13,13 @@ pub mod ik;
 pub mod input;
 pub mod jacobian;
 pub mod robots;
+pub mod whole;
 
 use nalgebra::{IsometryMatrix3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
-use utoipa::ToSchema;
+use utoipa::openapi::schema::Schema;
+use utoipa::openapi::RefOr;
+use utoipa::{PartialSchema, ToSchema};
 
 use crate::kinematics::Chain;
 use crate::model::Robot;
@@ -24,9 +27,84 @@ use crate::model::Robot;
 /// A 4×4 homogeneous transform, row-major (`pose[0]` is the first row).
 pub type Matrix4Rows = [[f64; 4]; 4];
 
+/// A schema written as JSON, for the shapes the derives cannot say (unions of arrays and
+/// numbers, fixed-size matrices, exactly-one-of). It must be one that utoipa's types hold
+/// whole: every object names its `type` (no `not`, no `const`); debug builds check that it
+/// reads back unchanged.
+pub(crate) fn json_schema(value: serde_json::Value) -> RefOr<Schema> {
+    let schema: RefOr<Schema> = serde_json::from_value(value.clone())
+        .unwrap_or_else(|e| panic!("not an OpenAPI schema utoipa can hold ({e}): {value}"));
+    if cfg!(debug_assertions) {
+        let back = serde_json::to_value(&schema).map(|v| integral(&v)).ok();
+        assert_eq!(
+            back,
+            Some(integral(&value)),
+            "a hand-written schema does not survive utoipa's types"
+        );
+    }
+    schema
+}
+
+/// `value` with integral floats as integers (utoipa writes `1e6` as `1000000`).
+fn integral(value: &serde_json::Value) -> serde_json::Value {
+    use serde_json::Value;
+    match value {
+        Value::Number(n) => match n.as_f64() {
+            Some(f) if n.is_f64() && f.fract() == 0.0 && f.abs() < 9.0e15 => Value::from(f as i64),
+            _ => value.clone(),
+        },
+        Value::Array(items) => Value::Array(items.iter().map(integral).collect()),
+        Value::Object(map) => Value::Object(map.iter().map(|(k, v)| (k.clone(), integral(v))).collect()),
+        other => other.clone(),
+    }
+}
+
+/// A `[x, y, z]` of numbers, each within `bound` when one is given.
+pub(crate) fn vec3_json(description: &str, bound: Option<f64>) -> serde_json::Value {
+    let mut number = serde_json::json!({"type": "number", "format": "double"});
+    if let Some(bound) = bound {
+        number["minimum"] = serde_json::json!(-bound);
+        number["maximum"] = serde_json::json!(bound);
+    }
+    serde_json::json!({"type": "array", "description": description, "minItems": 3, "maxItems": 3, "items": number})
+}
+
+/// 4 rows of 4 numbers, as JSON.
+pub(crate) fn matrix4_json() -> serde_json::Value {
+    serde_json::json!({
+        "type": "array",
+        "description": "A 4×4 homogeneous transform, row-major: 4 rows of 4 numbers.",
+        "minItems": 4,
+        "maxItems": 4,
+        "items": {
+            "type": "array",
+            "minItems": 4,
+            "maxItems": 4,
+            "items": {"type": "number", "format": "double"}
+        }
+    })
+}
+
+/// The schema of a 4×4 row-major matrix: 4 rows of 4 numbers (schema only).
+pub struct Matrix4Schema;
+
+impl PartialSchema for Matrix4Schema {
+    fn schema() -> RefOr<Schema> {
+        json_schema(matrix4_json())
+    }
+}
+
+impl ToSchema for Matrix4Schema {
+    fn name() -> std::borrow::Cow<'static, str> {
+        "Matrix4".into()
+    }
+}
+
 /// A unit quaternion, always written as an object: an array would be ambiguous (ROS and
 /// SciPy order it x, y, z, w; Eigen and nalgebra w, x, y, z).
 #[derive(Debug, Clone, Copy, Serialize, ToSchema, PartialEq)]
+// For the schema (`additionalProperties: false`): the reader below refuses other fields.
+#[serde(deny_unknown_fields)]
 pub struct Quaternion {
     pub w: f64,
     pub x: f64,
@@ -67,7 +145,7 @@ impl<'de> Deserialize<'de> for Quaternion {
 
 /// The unit of angles in a request and its answer: joint values of rotational joints, seeds,
 /// RPY. Prismatic joints stay in metres; residuals stay in radians. Also read: `radian`,
-/// `radians`, `degree`, `degrees`, in any case; `null` is the default.
+/// `radians`, `degree`, `degrees`, in any case; in a request `null` is the default.
 #[derive(Debug, Clone, Copy, Serialize, ToSchema, Default, PartialEq, Eq)]
 pub enum AngleUnit {
     /// Radians (the default).
@@ -157,13 +235,15 @@ impl AngleUnit {
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct Pose {
     /// 4×4 homogeneous transform, row-major.
-    #[schema(value_type = Vec<Vec<f64>>, example = json!([[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0.0, 0.0, 0.0, 1.0]]))]
+    #[schema(value_type = Matrix4Schema, example = json!([[0.2674, -0.597, 0.7563, 1.0555], [0.5123, -0.5767, -0.6363, 0.3742], [0.8161, 0.5577, 0.1516, 0.7578], [0.0, 0.0, 0.0, 1.0]]))]
     pub pose: Matrix4Rows,
     /// Translation `[x, y, z]` in metres.
+    #[schema(min_items = 3, max_items = 3)]
     pub position: [f64; 3],
     /// Rotation as a unit quaternion with `w >= 0`.
     pub quaternion: Quaternion,
     /// Rotation as `[roll, pitch, yaw]` (URDF convention), in the request's `angle_unit`.
+    #[schema(min_items = 3, max_items = 3)]
     pub rpy: [f64; 3],
 }
 

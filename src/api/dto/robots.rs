@@ -343,6 +343,7 @@ pub struct RobotList {
 #[into_params(parameter_in = Query)]
 pub struct RobotPage {
     /// Robots per page, 1 to 1000 (default 100).
+    #[param(minimum = 1, maximum = 1000)]
     pub limit: Option<usize>,
     /// The id of the last robot of the previous page (the `next` link carries it).
     pub after: Option<String>,
@@ -352,7 +353,11 @@ pub struct RobotPage {
 #[derive(Debug, Clone, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct UploadRobot {
-    /// The URDF document as a string.
-    #[schema(example = "<robot name=\"one\"><link name=\"base\"/></robot>")]
+    /// The URDF document as a string (not blank).
+    #[schema(
+        example = "<robot name=\"one\"><link name=\"base\"/></robot>",
+        min_length = 1,
+        pattern = "\\S"
+    )]
     pub urdf: String,
 }

@@ -6,12 +6,16 @@ use axum::extract::State;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
 use crate::api::batch::{check_batch_len, check_response_bytes, per_item, read_item, reply, Reply};
-use crate::api::dto::dynamics::{DynamicsAnswer, DynamicsRequest, DynamicsResponse, DynamicsSample, PayloadDto};
+use crate::api::dto::dynamics::{
+    DynamicsAnswer, DynamicsRequest, DynamicsResponse, DynamicsSample, PayloadDto, MAX_GRAVITY, MAX_PAYLOAD_DISTANCE,
+    MAX_PAYLOAD_INERTIA, MAX_PAYLOAD_MASS,
+};
 use crate::api::dto::input::JointValues;
 use crate::api::dto::AngleUnit;
 use crate::api::error::{clip, ApiError, Problem, SingularCause};
 use crate::api::extract::{ApiJson, RequestHints};
 use crate::api::routes::fk::{limit_warnings, MAX_WARNINGS};
+use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 use crate::dynamics::{self, Data, Dynamics, DynamicsError, JointState, Payload};
 use crate::kinematics::{Chain, PreparedChain};
@@ -459,13 +463,9 @@ fn singular(ctx: &Context, e: DynamicsError) -> ApiError {
     }
 }
 
-/// Largest payload mass accepted (kg), centre-of-mass distance (m) and inertia entry
-/// (kg·m²): far beyond any robot's payload, and small enough that no answer overflows.
-const MAX_PAYLOAD_MASS: f64 = 1e6;
-const MAX_PAYLOAD_DISTANCE: f64 = 1e3;
-const MAX_PAYLOAD_INERTIA: f64 = 1e9;
-/// Largest gravity accepted (m/s²).
-const MAX_GRAVITY: f64 = 1e6;
+// The largest payload mass (kg), centre-of-mass distance (m) and inertia entry (kg·m²), and
+// the largest gravity (m/s²) accepted, are the document's (`dto::dynamics`): far beyond any
+// robot's payload, and small enough that no answer overflows.
 
 /// The payload in core units, checked: mass >= 0, inertia symmetric positive semi-definite,
 /// all of it within bounds no real payload reaches.
@@ -719,20 +719,28 @@ async fn answer(
                 .pools
                 .batches
                 .run(move || {
+                    // A sample that cannot be read is the client's programming error: it fails
+                    // the request, named by its path. What a readable sample lacks or has too
+                    // much of is its own answer.
+                    let samples = samples
+                        .iter()
+                        .enumerate()
+                        .map(|(i, raw)| read_sample(i, raw).map(|sent| std::cell::Cell::new(Some(sent))))
+                        .collect::<Result<Vec<_>, ApiError>>()?;
                     let ctx = context(&robot, &chain, gravity, payload.as_ref(), quantity, unit);
                     let mut warnings = warnings;
                     request_warnings(&ctx, &Vector3::from(gravity), payload.as_ref(), &mut warnings);
                     let mut data = Data::new(&chain);
-                    let results = per_item(&samples, |i, value| {
+                    let results = per_item(&samples, |i, sent| {
                         if std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }
-                        let sent = read_sample(i, value)?;
+                        let sent = sent.take().expect("each sample is evaluated once");
                         evaluate(&ctx, &format!("samples[{i}]."), sent, &mut data, &mut warnings)
                     });
-                    (results, warnings)
+                    Ok::<_, ApiError>((results, warnings))
                 })
-                .await?;
+                .await??;
             (response.results, response.warnings) = (Some(results), warnings);
         }
     }
@@ -782,19 +790,14 @@ enum DynamicsProblems {
     NotJson(Problem),
     #[response(
         status = 422,
-        description = "A field named by its path: missing or unused for this endpoint, of the wrong shape or length, \
-                       non-finite, a negative or impossible payload, gravity beyond bounds; an invalid chain; \
+        description = "A field named by its path: missing or unused for this endpoint, of the wrong shape or length \
+                       (a sample's too, down to its entry), non-finite, a negative or impossible payload, gravity \
+                       beyond bounds; both or neither of one state and `samples`; an invalid chain; \
                        `singular_mass_matrix` (`/fd`); `too_much_work` (the batch size that fits is named); an answer \
                        over the size limit",
         content_type = "application/problem+json"
     )]
     Invalid(Problem),
-    #[response(
-        status = 503,
-        description = "The request took longer than the configured timeout",
-        content_type = "application/problem+json"
-    )]
-    Timeout(Problem),
 }
 
 /// Inverse dynamics: the joint torques that produce the motion `(q, qd, qdd)`.
@@ -804,7 +807,7 @@ enum DynamicsProblems {
 /// gripper's fingers, tools, links beyond the tip) are carried rigidly by the joint they hang
 /// from, with the joints between at zero and mimic joints following their leaders; the base
 /// does not move. Give `samples` for a trajectory (each state answered on its own in
-/// `results`). Torques beyond the URDF's effort limits, and velocities beyond its velocity
+/// `results`; a sample that cannot be read fails the request). Torques beyond the URDF's effort limits, and velocities beyond its velocity
 /// limits, are answered with `warnings`.
 #[utoipa::path(post, path = "/id", operation_id = "inverse_dynamics", tag = "dynamics",
     request_body(content = DynamicsRequest, content_type = "application/json",
@@ -820,6 +823,8 @@ enum DynamicsProblems {
     responses(
         (status = 200, description = "The torques (`tau`), or one result per sample (`results`)", body = DynamicsResponse),
         DynamicsProblems,
+        BodyProblems,
+        BusyProblems,
     ))]
 pub async fn inverse_dynamics(
     State(state): State<AppState>,
@@ -838,6 +843,8 @@ pub async fn inverse_dynamics(
     responses(
         (status = 200, description = "The gravity torques (`tau`), or one result per sample", body = DynamicsResponse),
         DynamicsProblems,
+        BodyProblems,
+        BusyProblems,
     ))]
 pub async fn gravity_torques(
     State(state): State<AppState>,
@@ -856,6 +863,8 @@ pub async fn gravity_torques(
     responses(
         (status = 200, description = "`mass_matrix`, or one result per sample", body = DynamicsResponse),
         DynamicsProblems,
+        BodyProblems,
+        BusyProblems,
     ))]
 pub async fn mass_matrix(
     State(state): State<AppState>,
@@ -873,6 +882,8 @@ pub async fn mass_matrix(
     responses(
         (status = 200, description = "`nle`, or one result per sample", body = DynamicsResponse),
         DynamicsProblems,
+        BodyProblems,
+        BusyProblems,
     ))]
 pub async fn nonlinear_effects(
     State(state): State<AppState>,
@@ -892,6 +903,8 @@ pub async fn nonlinear_effects(
     responses(
         (status = 200, description = "`qdd`, or one result per sample", body = DynamicsResponse),
         DynamicsProblems,
+        BodyProblems,
+        BusyProblems,
     ))]
 pub async fn forward_dynamics(
     State(state): State<AppState>,

@@ -2,10 +2,11 @@ use axum::extract::State;
 
 use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, reply, OneOrBatch, Reply};
 use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
-use crate::api::dto::input::{JointValues, RowError};
+use crate::api::dto::input::JointValues;
 use crate::api::dto::{AngleUnit, Pose};
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{json_error, ApiJson, RequestHints};
+use crate::api::extract::{ApiJson, RequestHints};
+use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 use crate::kinematics::{fk, Chain};
 use crate::model::Robot;
@@ -105,16 +106,13 @@ fn evaluate(
 fn batch_poses(
     robot: &Robot,
     chain: &Chain,
-    rows: &[Result<Vec<f64>, RowError>],
+    rows: &[Vec<f64>],
     frames: bool,
     unit: AngleUnit,
 ) -> (Vec<FkItem>, Vec<String>) {
     let mut warnings = Vec::new();
     let poses = per_item(rows, |i, row| {
-        let mut q = match row {
-            Ok(q) => q.clone(),
-            Err(RowError { path, error }) => return Err(json_error(error, &format!("qs[{i}]{path}"), &[], |_| None)),
-        };
+        let mut q = row.clone();
         unit.q_to_rad(chain, &mut q);
         let field = format!("qs[{i}]");
         let pose = evaluate(robot, chain, (&field, &q), frames, unit)?;
@@ -127,7 +125,8 @@ fn batch_poses(
 /// Forward kinematics: the pose of `tip` in the `base` frame.
 ///
 /// Give `q` for one configuration or `qs` for a batch (each configuration answered on its
-/// own, a bad one with its own problem). `q` lists the chain's moving, non-mimic joints from
+/// own, one of the wrong length with its own problem; a row that is not an array of numbers
+/// fails the request). `q` lists the chain's moving, non-mimic joints from
 /// base to tip (the answer's `joints` names them); mimic joints follow their leaders. With
 /// `frames: true` the answer also has every link's pose in the base frame (joints off the
 /// chain at zero, or at the limit nearest zero). With `angle_unit: "deg"`, joint values and
@@ -146,9 +145,10 @@ fn batch_poses(
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A field of the wrong shape (named by its path), wrong number of joint values, non-finite numbers, a base that is not above the tip, or an answer over the size limit",
+        (status = 422, description = "A field of the wrong shape (named by its path, down to a batch row's entry: `qs[3][2]`), both or neither of `q` and `qs`, wrong number of joint values, non-finite numbers, a base that is not above the tip, or an answer over the size limit",
             body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+        BodyProblems,
+        BusyProblems,
     ))]
 pub async fn compute_fk(
     State(state): State<AppState>,

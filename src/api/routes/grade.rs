@@ -23,6 +23,7 @@ use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{parse_json, ApiJson, JsonBody, RequestHints, INLINE_PARSE_BYTES};
 use crate::api::grade_formats::{self, render, GradeFormat};
 use crate::api::routes::dynamics::overflow_culprit;
+use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 use crate::dynamics::{self, Data, Dynamics, JointState, Payload};
 use crate::grading::ik::ReferenceCache;
@@ -394,9 +395,10 @@ fn read_submission(i: usize, raw: &serde_json::value::RawValue) -> Result<Submis
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A field named by its path: missing, unused by the kind, of the wrong shape or length, non-finite",
+        (status = 422, description = "A field named by its path: missing, unused by the kind, of the wrong shape or length, non-finite; both or neither of one submission and `submissions`; an entry of `submissions` that is not an object",
             body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+        BodyProblems,
+        BusyProblems,
     ))]
 pub async fn grade(
     State(state): State<AppState>,
@@ -633,6 +635,18 @@ pub fn grade_request(
                     "give either one submission (its fields at the top level) or \"submissions\", not both",
                 ));
             }
+            // A submission's fields are read and graded on its own (one student's slip does
+            // not fail the class), but an entry that is not even an object is the grader's
+            // programming error: it fails the request.
+            if let Some(i) = submissions
+                .iter()
+                .position(|raw| !raw.get().trim_start().starts_with('{'))
+            {
+                return Err(ApiError::invalid(
+                    format!("submissions[{i}]"),
+                    "a submission is an object, {\"id\", …, \"submitted\"}",
+                ));
+            }
             // Read here, on the pool thread: the threads spawned below check it too.
             let cancel = crate::api::pools::cancel_flag();
             let grade_from = |first: usize, chunk: &[Box<RawValue>]| -> Vec<GradeItem> {
@@ -690,8 +704,10 @@ const MAX_EXERCISES: usize = 1000;
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
         (status = 401, description = "`with_answers` without a grader or admin token, or with a wrong one", body = Problem, content_type = "application/problem+json"),
         (status = 403, description = "`with_answers` on a server without grader or admin tokens", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "An unknown kind or category, a count out of range", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "An unknown kind or category, `unreachable` for a kind other than `ik`, a count out of range, an invalid chain", body = Problem, content_type = "application/problem+json"),
+        BodyProblems,
     ),
     security((), ("bearer" = [])))]
 pub async fn exercises(

@@ -7,6 +7,7 @@ use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
 use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{json_error, ApiJson, RequestHints};
+use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::{AppState, IkMethod, IkMethodChoice};
 use crate::kinematics::ik::numeric::{self, NumericOptions, Orientation};
 use crate::kinematics::ik::{self, IkOptions, LimitsMode};
@@ -229,7 +230,8 @@ fn solve_one(
 /// Branches that coincide are returned once; `missing` says why each absent branch is
 /// absent. Every solution reproduces the target: its residual is reported. An unreachable
 /// target is a `200` with no solutions and a `reason`. In a batch each target is answered on
-/// its own, a bad one with its own problem.
+/// its own, an invalid pose with its own problem; a target of the wrong shape fails the
+/// request.
 #[utoipa::path(post, path = "/ik", operation_id = "solve_ik", tag = "kinematics",
     request_body(content = IkRequest, content_type = "application/json", examples(
         ("ur_style_course_cobot" = (
@@ -253,9 +255,10 @@ fn solve_one(
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Invalid target (bottom row, orthonormality, non-finite numbers), a field of the wrong shape, seed of the wrong length, or a chain outside every analytic family (the detail names tips that have one)",
+        (status = 422, description = "Invalid target (bottom row, orthonormality, non-finite numbers), a field of the wrong shape (a batch's target too, named by its path), both or neither of `target` and `targets`, seed of the wrong length, an option out of range, or a chain outside every analytic family (the detail names tips that have one)",
             body = Problem, content_type = "application/problem+json"),
-        (status = 503, description = "The request took longer than the configured timeout", body = Problem, content_type = "application/problem+json"),
+        BodyProblems,
+        BusyProblems,
     ))]
 pub async fn solve_ik(
     State(state): State<AppState>,
@@ -387,16 +390,22 @@ pub async fn solve_ik(
                 .batches
                 .run(move || {
                     let deadline = std::time::Instant::now() + budget;
-                    per_item(&targets, |i, value| {
-                        let target = read_target(i, value)?;
-                        let (target, how) = for_target(&target, &format!("targets[{i}]"), request_how, requested)?;
+                    // A target of the wrong shape is the client's programming error: it fails
+                    // the request, named by its path; a pose no arm can take is its own answer.
+                    let targets = targets
+                        .iter()
+                        .enumerate()
+                        .map(|(i, value)| read_target(i, value))
+                        .collect::<Result<Vec<Target>, ApiError>>()?;
+                    Ok::<_, ApiError>(per_item(&targets, |i, target| {
+                        let (target, how) = for_target(target, &format!("targets[{i}]"), request_how, requested)?;
                         if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }
                         solve_one(&robot, &chain, &target, seed.as_deref(), how)
-                    })
+                    }))
                 })
-                .await?;
+                .await??;
             response.results = Some(results);
         }
     }

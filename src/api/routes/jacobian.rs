@@ -6,6 +6,7 @@ use crate::api::dto::input::JointValues;
 use crate::api::dto::jacobian::{FrameDto, JacobianRequest, JacobianResponse};
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{ApiJson, RequestHints};
+use crate::api::routes::BodyProblems;
 use crate::api::AppState;
 use crate::kinematics::jacobian::{geometric_jacobian, manipulability, JacobianFrame};
 
@@ -23,9 +24,11 @@ impl RequestHints for JacobianRequest {}
         (status = 200, description = "The Jacobian and the measures read off it", body = JacobianResponse),
         (status = 400, description = "Malformed JSON or an empty body", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "A field of the wrong shape, wrong number of joint values, or a base that is not above the tip",
             body = Problem, content_type = "application/problem+json"),
+        BodyProblems,
     ))]
 pub async fn compute_jacobian(
     State(state): State<AppState>,

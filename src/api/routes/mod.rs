@@ -7,3 +7,41 @@ pub mod health;
 pub mod ik;
 pub mod jacobian;
 pub mod robots;
+
+use crate::api::error::Problem;
+
+/// What every operation that reads a body may answer besides its own statuses (for the
+/// OpenAPI document; never built).
+#[derive(utoipa::IntoResponses)]
+#[allow(dead_code)]
+pub(crate) enum BodyProblems {
+    #[response(
+        status = 408,
+        description = "`request_timeout`: the body did not arrive within the body timeout of its headers",
+        content_type = "application/problem+json"
+    )]
+    SlowBody(Problem),
+    #[response(
+        status = 429,
+        description = "`rate_limited`: this client sent too many uploads (`POST /robots`) or bodies over 64 KiB \
+                       (batches) this minute; other clients are not affected",
+        content_type = "application/problem+json",
+        headers(("Retry-After" = u64, description = "Seconds to wait before trying again"))
+    )]
+    RateLimited(Problem),
+}
+
+/// The 503 of operations whose work runs on the server's pools (for the OpenAPI document;
+/// never built).
+#[derive(utoipa::IntoResponses)]
+#[allow(dead_code)]
+pub(crate) enum BusyProblems {
+    #[response(
+        status = 503,
+        description = "`busy`: every worker for this kind of work is taken and its queue is full (`Retry-After` says \
+                       when to try again); or `timeout`: the request took longer than the configured timeout",
+        content_type = "application/problem+json",
+        headers(("Retry-After" = u64, description = "With `busy`: seconds to wait before trying again"))
+    )]
+    Unavailable(Problem),
+}

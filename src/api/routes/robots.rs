@@ -7,7 +7,8 @@ use axum::Json;
 use crate::api::auth::Action;
 use crate::api::dto::robots::{RobotList, RobotListItem, RobotPage, RobotSummary, UploadRobot};
 use crate::api::error::{clip, ApiError, Problem};
-use crate::api::extract::{media_type, parse_json, RawBody, RequestHints};
+use crate::api::extract::{media_type, parse_json, BodyLimit, RawBody, RequestHints};
+use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 
 impl RequestHints for UploadRobot {}
@@ -34,15 +35,17 @@ fn robot_id(id: Result<Path<String>, PathRejection>) -> Result<String, ApiError>
         (status = 201, description = "Stored; `Location` names the new robot", body = RobotSummary,
             headers(("location" = String, description = "/robots/{id}"))),
         (status = 200, description = "The same bytes were stored before", body = RobotSummary),
-        (status = 400, description = "Malformed XML or JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Malformed XML or JSON, or a blank body", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Content type other than XML or JSON", body = Problem, content_type = "application/problem+json"),
         (status = 401, description = "The server requires an upload token, and none or a wrong one was sent", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Invalid URDF: the problem names the element", body = Problem, content_type = "application/problem+json"),
         (status = 507, description = "The store is full: its robot or byte quota, or the disk", body = Problem, content_type = "application/problem+json"),
+        BodyProblems,
+        BusyProblems,
     ),
     security((), ("bearer" = [])))]
-pub async fn create_robot(State(state): State<AppState>, request: Request) -> Result<Response, ApiError> {
+pub async fn create_robot(State(state): State<AppState>, mut request: Request) -> Result<Response, ApiError> {
     // Who may upload and what was sent are checked before the body is read: a client
     // without a token hears so at once, not after sending a megabyte.
     state.tokens.authorize(request.headers(), Action::Upload)?;
@@ -57,6 +60,11 @@ pub async fn create_robot(State(state): State<AppState>, request: Request) -> Re
         }
     };
     let limit = state.limits.max_urdf_bytes;
+    if !json {
+        // A URDF sent as XML is held to the URDF limit from its first byte, and the 413
+        // names that limit, not the larger one of JSON bodies.
+        request.extensions_mut().insert(BodyLimit(limit));
+    }
     let RawBody(body) = RawBody::from_request(request, &state).await?;
     let urdf: Vec<u8> = if json {
         parse_json::<UploadRobot>(&body)?.urdf.into_bytes()
@@ -159,7 +167,7 @@ const MAX_PAGE: usize = 1000;
 /// Delete an uploaded robot.
 ///
 /// Needs a grader or admin token. The built-in robot and those the administrator preloaded
-/// cannot be deleted (409). Other replicas drop it when they next look it up in the store.
+/// cannot be deleted (409).
 #[utoipa::path(delete, path = "/robots/{id}", operation_id = "delete_robot", tag = "robots",
     params(("id" = String, Path, description = "Robot id")),
     responses(
