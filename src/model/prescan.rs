@@ -172,6 +172,8 @@ struct Attributes {
     type_attr: Option<String>,
     filename: Option<String>,
     version: Option<String>,
+    /// `link` of a joint's `<parent>` or `<child>`.
+    link: Option<String>,
     /// `quat_xyzw` of an `<origin>` in a URDF element, its four numbers checked.
     quaternion: Option<String>,
 }
@@ -199,8 +201,26 @@ struct OpenRemoval {
 /// `${...}` expressions, malformed numeric attributes, quaternions that are not of unit
 /// norm, and more links or joints than [`ScanLimits::max_links`].
 pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
+    // XML allows neither NUL nor most control characters anywhere; a file full of NULs is
+    // usually UTF-16 read as UTF-8.
+    if let Some((at, c)) = text.char_indices().find(|&(_, c)| !is_xml_char(c)) {
+        let utf16 = c == '\0' && text.bytes().filter(|&b| b == 0).count() * 4 > text.len();
+        return Err(UrdfError::Xml {
+            position: at as u64,
+            message: format!(
+                "the character U+{:04X} is not allowed in XML{}",
+                c as u32,
+                if utf16 {
+                    "; the file looks like UTF-16: save it as UTF-8"
+                } else {
+                    ""
+                }
+            ),
+        });
+    }
     let mut reader = Reader::from_str(text);
     reader.config_mut().check_end_names = true;
+    reader.config_mut().check_comments = true;
     let mut report = ScanReport::default();
     // Names of the open elements; bounded by `max_depth`.
     let mut stack: Vec<String> = Vec::with_capacity(limits.max_depth + 1);
@@ -256,7 +276,7 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
                     if name != "robot" {
                         return Err(UrdfError::Forbidden {
                             what: "a root element other than <robot>",
-                            detail: format!("the root is <{}>", clip(&name, 40)),
+                            detail: format!("the root is <{}>", visible(&clip(&name, 40))),
                         });
                     }
                 }
@@ -302,6 +322,9 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
                 match stack.len() {
                     0 => urdf_version = parse_version(attributes.version.as_deref()),
                     1 => {
+                        if name == "link" && attributes.name.is_none() {
+                            return Err(UrdfError::invalid("link", "a <link> has no name attribute"));
+                        }
                         let decoded = attributes.name.clone().unwrap_or_default();
                         top = Some(element_name(&name, &decoded));
                         if name == "joint" {
@@ -311,6 +334,12 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
                                 has_limit: false,
                             });
                         }
+                    }
+                    2 if stack[1] == "joint" && (name == "parent" || name == "child") && attributes.link.is_none() => {
+                        return Err(UrdfError::invalid(
+                            top.clone().unwrap_or_else(|| "joint".into()),
+                            format!("<{name}> has no link attribute (<{name} link=\"...\"/>)"),
+                        ));
                     }
                     2 if stack[1] == "joint" && name == "limit" => {
                         if let Some(joint) = report.joints.last_mut() {
@@ -434,11 +463,32 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
                 if stack.is_empty() && !raw.trim().is_empty() {
                     return Err(UrdfError::Forbidden {
                         what: "text outside the root element",
-                        detail: format!("\"{}\"", clip(raw.trim(), 40)),
+                        detail: format!("\"{}\"", visible(&clip(raw.trim(), 40))),
                     });
                 }
             }
-            Event::CData(_) | Event::GeneralRef(_) => {
+            Event::GeneralRef(ref reference) => {
+                if stack.is_empty() {
+                    return Err(UrdfError::Forbidden {
+                        what: "content outside the root element",
+                        detail: "a reference".into(),
+                    });
+                }
+                check_reference(reference, position)?;
+            }
+            // Blank lines before the declaration are tolerated, as ROS's parser tolerates them.
+            Event::Decl(_)
+                if !text[..position as usize]
+                    .trim_start_matches('\u{feff}')
+                    .trim()
+                    .is_empty() =>
+            {
+                return Err(UrdfError::Xml {
+                    position,
+                    message: "an XML declaration (<?xml ...?>) may only open the document".into(),
+                });
+            }
+            Event::CData(_) => {
                 if stack.is_empty() {
                     return Err(UrdfError::Forbidden {
                         what: "content outside the root element",
@@ -507,13 +557,68 @@ fn decode_value<'v>(raw: &'v str, key: &str, element: &str, position: u64) -> Re
             ),
         });
     }
-    quick_xml::escape::unescape(raw).map_err(|e| UrdfError::Xml {
+    let value = quick_xml::escape::unescape(raw).map_err(|e| UrdfError::Xml {
         position,
         message: clip(
             &format!("attribute '{}' of <{}>: {e}", clip(key, 40), clip(element, 40)),
             160,
         ),
-    })
+    })?;
+    if let Some(c) = value.chars().find(|&c| !is_xml_char(c)) {
+        return Err(UrdfError::Xml {
+            position,
+            message: format!(
+                "attribute '{}' of <{}> refers to the character U+{:04X}, which XML does not allow",
+                clip(key, 40),
+                clip(element, 40),
+                c as u32
+            ),
+        });
+    }
+    Ok(value)
+}
+
+/// Whether XML 1.0 allows `c` in a document (its `Char` production).
+fn is_xml_char(c: char) -> bool {
+    matches!(c, '\t' | '\n' | '\r' | '\u{20}'..='\u{D7FF}' | '\u{E000}'..='\u{FFFD}' | '\u{10000}'..)
+}
+
+/// `s` with characters a reader cannot see (controls, byte order marks) written as `U+XXXX`.
+fn visible(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_control() || c == '\u{feff}' {
+                format!("U+{:04X}", c as u32)
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
+/// A reference in text: a character XML allows, or one of the five predefined entities (a
+/// DOCTYPE, which could define others, is refused).
+fn check_reference(reference: &quick_xml::events::BytesRef<'_>, position: u64) -> Result<(), UrdfError> {
+    let bad = |message: String| UrdfError::Xml { position, message };
+    match reference.resolve_char_ref() {
+        Ok(Some(c)) if is_xml_char(c) => Ok(()),
+        Ok(Some(c)) => Err(bad(format!(
+            "the character reference to U+{:04X} is not allowed in XML",
+            c as u32
+        ))),
+        Ok(None) => {
+            let name: &str = &reference[..];
+            if matches!(name, "lt" | "gt" | "amp" | "apos" | "quot") {
+                Ok(())
+            } else {
+                Err(bad(format!(
+                    "the entity &{}; is not defined (XML defines &lt; &gt; &amp; &apos; &quot;)",
+                    clip(name, 40)
+                )))
+            }
+        }
+        Err(e) => Err(bad(clip(&e.to_string(), 160))),
+    }
 }
 
 fn check_attributes(
@@ -565,6 +670,7 @@ fn check_attributes(
             "name" => found.name = Some(value.into_owned()),
             "type" => found.type_attr = Some(value.into_owned()),
             "filename" => found.filename = Some(value.into_owned()),
+            "link" => found.link = Some(value.into_owned()),
             "version" if stack.is_empty() => found.version = Some(value.into_owned()),
             _ => {}
         }
@@ -719,9 +825,54 @@ mod tests {
     }
 
     #[test]
+    fn refuses_characters_and_references_xml_does_not_allow() {
+        let xml_error = |text: &str| match scan_default(text) {
+            Err(UrdfError::Xml { message, .. }) => message,
+            other => panic!("{text:?}: {other:?}"),
+        };
+        assert!(xml_error("<robot name='r'>\0<link name='a'/></robot>").contains("U+0000"));
+        let utf16: String = "<robot name='r'/>".chars().flat_map(|c| [c, '\0']).collect();
+        assert!(xml_error(&utf16).contains("UTF-16"));
+        assert!(xml_error("<robot name='r\u{1}'/>").contains("U+0001"));
+        assert!(xml_error("<robot name='r'><link name='a&#1;'/></robot>").contains("U+0001"));
+        assert!(xml_error("<robot name='r'>&#1;</robot>").contains("U+0001"));
+        assert!(xml_error("<robot name='r'>&nbsp;</robot>").contains("&nbsp;"));
+        assert!(
+            xml_error("<robot name='r'><!-- a -- b --></robot>").contains("comment"),
+            "double dash"
+        );
+        assert!(xml_error("<robot name='r'><?xml version='1.0'?></robot>").contains("declaration"));
+        // What XML allows stays allowed.
+        for ok in [
+            "\u{feff}<?xml version='1.0'?><robot name='r'/>",
+            "\n\n<?xml version='1.0'?><robot name='r'/>",
+            "<?xml version='1.0'?>\n<robot name='r'>&lt;&amp;&#233;&#x41;</robot>",
+            "<robot name='r'>\t\r\n<!-- - a - --></robot>",
+        ] {
+            assert!(scan_default(ok).is_ok(), "{ok:?}: {:?}", scan_default(ok));
+        }
+    }
+
+    #[test]
+    fn names_a_link_or_joint_end_without_its_attribute() {
+        let invalid = |text: &str| match scan_default(text) {
+            Err(UrdfError::Invalid { element, message }) => format!("{element}: {message}"),
+            other => panic!("{text:?}: {other:?}"),
+        };
+        assert_eq!(
+            invalid("<robot name='r'><link/></robot>"),
+            "link: a <link> has no name attribute"
+        );
+        assert_eq!(
+            invalid("<robot name='r'><joint name='j' type='fixed'><parent/><child link='b'/></joint></robot>"),
+            "joint 'j': <parent> has no link attribute (<parent link=\"...\"/>)"
+        );
+    }
+
+    #[test]
     fn reports_malformed_xml() {
         assert!(matches!(
-            scan_default("<robot name='r'><link></robot>"),
+            scan_default("<robot name='r'><link name='a'></robot>"),
             Err(UrdfError::Xml { .. })
         ));
         assert!(matches!(

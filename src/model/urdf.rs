@@ -70,7 +70,7 @@ fn check_joint_types(report: &ScanReport) -> Result<(), UrdfError> {
                 return Err(UrdfError::invalid(
                     joint_element(name),
                     format!(
-                        "unknown joint type '{}' (expected fixed, revolute, continuous, prismatic, floating or planar)",
+                        "unknown joint type '{}' (expected fixed, revolute, continuous, prismatic, floating, planar or spherical)",
                         clip(other, 40)
                     ),
                 ))

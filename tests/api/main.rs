@@ -9,6 +9,7 @@ mod grade;
 mod guidance;
 mod helpers;
 mod hostile;
+mod hostile_corpus;
 mod ik;
 mod jacobian;
 mod numeric;
