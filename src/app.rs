@@ -15,8 +15,7 @@ use tokio::net::TcpListener;
 use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::request_id::{MakeRequestId, PropagateRequestIdLayer, RequestId, SetRequestIdLayer};
 use tower_http::timeout::TimeoutLayer;
-use tower_http::trace::{DefaultOnResponse, TraceLayer};
-use tower_http::LatencyUnit;
+use tower_http::trace::TraceLayer;
 use utoipa_swagger_ui::SwaggerUi;
 
 use crate::api::auth::{TokenSources, Tokens};
@@ -273,18 +272,17 @@ impl MakeRequestId for NextRequestId {
 
 static REQUEST_ID: header::HeaderName = header::HeaderName::from_static("x-request-id");
 
-/// The access log's span: method, path, client address and request id (never a header's
-/// value: an `Authorization` token must not reach the logs).
-fn request_span(request: &axum::http::Request<axum::body::Body>) -> tracing::Span {
+/// The access log's span: method, path, client address (the proxy's word for it with
+/// `--trust-proxy`) and request id (never a header's value: an `Authorization` token must
+/// not reach the logs).
+fn request_span(request: &axum::http::Request<axum::body::Body>, trust_proxy: bool) -> tracing::Span {
     let id = request
         .headers()
         .get(&REQUEST_ID)
         .and_then(|v| v.to_str().ok())
         .unwrap_or("-");
-    let client = request
-        .extensions()
-        .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
-        .map(|c| c.0.ip().to_string())
+    let client = crate::api::rate::client_address(request, trust_proxy)
+        .map(|ip| ip.to_string())
         .unwrap_or_else(|| "-".into());
     tracing::info_span!("request", method = %request.method(), path = %request.uri().path(), %client, request_id = %id)
 }
@@ -341,13 +339,19 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
         .layer(axum::middleware::from_fn(crate::api::metrics::track))
         .layer(
             TraceLayer::new_for_http()
-                .make_span_with(request_span)
+                .make_span_with({
+                    let trust_proxy = config.trust_proxy;
+                    move |request: &axum::http::Request<axum::body::Body>| request_span(request, trust_proxy)
+                })
                 .on_request(())
-                .on_response(
-                    DefaultOnResponse::new()
-                        .level(tracing::Level::INFO)
-                        .latency_unit(LatencyUnit::Micros),
-                )
+                // The latency as a number (microseconds), so a log collector can sum it.
+                .on_response(|response: &Response, latency: Duration, _span: &tracing::Span| {
+                    tracing::info!(
+                        status = response.status().as_u16(),
+                        latency_us = latency.as_micros() as u64,
+                        "answered"
+                    );
+                })
                 .on_failure(()),
         )
         .layer(PropagateRequestIdLayer::new(REQUEST_ID.clone()))

@@ -123,7 +123,16 @@ pub async fn serve(
         let connection = graceful.watch(builder.serve_connection(TokioIo::new(stream), service));
         tokio::spawn(async move {
             if let Err(e) = connection.await {
-                tracing::debug!(client = %peer, error = %e, "connection ended with an error");
+                // Requests the HTTP parser refused never reach the access log: say so here.
+                if e.is_parse() || e.is_parse_too_large() {
+                    crate::api::metrics::rejected("malformed_http");
+                    tracing::info!(client = %peer.ip(), error = %e, "request refused by the HTTP parser (400)");
+                } else if e.is_timeout() {
+                    crate::api::metrics::rejected("header_timeout");
+                    tracing::info!(client = %peer.ip(), "connection closed: headers not received in time");
+                } else {
+                    tracing::debug!(client = %peer, error = %e, "connection ended with an error");
+                }
             }
             drop(permit);
             drop(slot);

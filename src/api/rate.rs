@@ -51,19 +51,28 @@ impl RateLimits {
     }
 
     fn client(&self, request: &Request) -> Option<IpAddr> {
-        if self.trust_proxy {
-            let forwarded = request
-                .headers()
-                .get("x-forwarded-for")
-                .and_then(|v| v.to_str().ok())
-                .and_then(|v| v.split(',').next())
-                .and_then(|ip| ip.trim().parse().ok());
-            if forwarded.is_some() {
-                return forwarded;
-            }
-        }
-        request.extensions().get::<ConnectInfo<SocketAddr>>().map(|c| c.0.ip())
+        client_address(request, self.trust_proxy)
     }
+}
+
+/// The address a request came from: the connection's peer, or with `trust_proxy` the last
+/// address in `X-Forwarded-For` (the one the proxy added; earlier ones are the client's own
+/// words, and anyone can write them).
+pub fn client_address(request: &Request, trust_proxy: bool) -> Option<IpAddr> {
+    if trust_proxy {
+        let forwarded = request
+            .headers()
+            .get_all("x-forwarded-for")
+            .iter()
+            .next_back()
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.rsplit(',').next())
+            .and_then(|ip| ip.trim().parse().ok());
+        if forwarded.is_some() {
+            return forwarded;
+        }
+    }
+    request.extensions().get::<ConnectInfo<SocketAddr>>().map(|c| c.0.ip())
 }
 
 /// The middleware: checks the request's bucket, if it has one.
@@ -102,4 +111,34 @@ pub async fn limit(State(limits): State<RateLimits>, request: Request, next: Nex
         }
     }
     next.run(request).await
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn behind_a_proxy_the_client_is_the_address_the_proxy_added() {
+        let request = |forwarded: &[&str]| {
+            let mut builder = axum::http::Request::builder();
+            for f in forwarded {
+                builder = builder.header("x-forwarded-for", *f);
+            }
+            let mut request = builder.body(axum::body::Body::empty()).unwrap();
+            request
+                .extensions_mut()
+                .insert(ConnectInfo(SocketAddr::from(([10, 0, 0, 1], 4000))));
+            request
+        };
+        let ip = |s: &str| Some(s.parse::<IpAddr>().unwrap());
+        // A client's own X-Forwarded-For comes first; the proxy appends the real address.
+        assert_eq!(client_address(&request(&["6.6.6.6, 192.0.2.7"]), true), ip("192.0.2.7"));
+        assert_eq!(
+            client_address(&request(&["6.6.6.6", "192.0.2.7"]), true),
+            ip("192.0.2.7")
+        );
+        assert_eq!(client_address(&request(&["192.0.2.7"]), false), ip("10.0.0.1"));
+        assert_eq!(client_address(&request(&[]), true), ip("10.0.0.1"));
+        assert_eq!(client_address(&request(&["not an address"]), true), ip("10.0.0.1"));
+    }
 }

@@ -8,6 +8,10 @@
 //!
 //! Readers never lock: the map is swapped as a whole on each (rare) upload or deletion.
 //!
+//! The directory belongs to one server process: another pointed at it would not see this
+//! one's uploads until it restarts, and its start-up clean-up could remove a write in
+//! progress.
+//!
 //! Robots preloaded by the administrator from a directory (`NAME.urdf`) are served under
 //! `NAME`, like `cobot`: those names are reserved, never written or deleted through the API.
 //! Uploads are counted against quotas (robots and bytes); a full store or a full disk is
@@ -163,11 +167,13 @@ fn is_content_id(s: &str) -> bool {
 /// Whether `name` may name a preloaded robot: 1 to 64 letters, digits, `-` and `_`, not a
 /// content id (so that it can never be taken by an upload).
 fn is_reserved_name(name: &str) -> bool {
+    // Compared without case too: `COBOT` or an id in capitals would only confuse.
     (1..=64).contains(&name.len())
         && name
             .bytes()
             .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
-        && !is_content_id(name)
+        && !is_content_id(&name.to_ascii_lowercase())
+        && !name.eq_ignore_ascii_case(COBOT_ID)
 }
 
 /// Temporary files of a write that never finished (the process was killed mid-write).
@@ -197,7 +203,9 @@ impl Store {
         let cobot = load(COBOT_ID.to_string(), true, Arc::from(COBOT_URDF.as_bytes()), &limits)?;
         robots.insert(COBOT_ID.to_string(), Arc::new(cobot));
         if let Some(preload) = preload {
-            let files = urdf_files(preload).map_err(|e| StoreError::Preload(format!("{}: {e}", preload.display())))?;
+            // An administrator's `ARM.URDF` is as much a URDF as `arm.urdf`.
+            let files =
+                urdf_files(preload, true).map_err(|e| StoreError::Preload(format!("{}: {e}", preload.display())))?;
             for path in files {
                 let name = path
                     .file_stem()
@@ -226,7 +234,7 @@ impl Store {
         if stale > 0 {
             tracing::warn!(dir = %dir.display(), files = stale, "removed temporary files of unfinished writes");
         }
-        for path in urdf_files(dir)? {
+        for path in urdf_files(dir, false)? {
             let bytes = match fs::read(&path) {
                 Ok(bytes) => bytes,
                 Err(e) => {
@@ -382,9 +390,19 @@ impl Store {
     fn write_atomically(&self, id: &str, bytes: &[u8]) -> io::Result<()> {
         debug_assert!(is_content_id(id));
         let final_path = self.dir.join(format!("{id}.urdf"));
-        let temp_path = self.dir.join(format!(".{id}.urdf.tmp"));
+        // Unique per process: two servers pointed at one directory never write one file.
+        let temp_path = self.dir.join(format!(".{id}.{}.urdf.tmp", std::process::id()));
         let result = (|| {
-            let mut file = fs::File::create(&temp_path)?;
+            let mut file = match fs::File::create(&temp_path) {
+                // The directory was removed under the running server: make it again rather
+                // than fail every upload until a restart.
+                Err(e) if e.kind() == io::ErrorKind::NotFound => {
+                    tracing::warn!(dir = %self.dir.display(), "the data directory was gone; made it again");
+                    fs::create_dir_all(&self.dir)?;
+                    fs::File::create(&temp_path)?
+                }
+                other => other?,
+            };
             file.write_all(bytes)?;
             file.sync_all()?;
             drop(file);
@@ -399,11 +417,15 @@ impl Store {
     }
 }
 
-/// The `*.urdf` files of a directory, sorted.
-fn urdf_files(dir: &Path) -> io::Result<Vec<PathBuf>> {
+/// The `*.urdf` files of a directory (with `any_case`, `*.URDF` too), sorted.
+fn urdf_files(dir: &Path, any_case: bool) -> io::Result<Vec<PathBuf>> {
     let mut files: Vec<PathBuf> = fs::read_dir(dir)?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "urdf"))
+        .filter(|p| {
+            p.extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| e == "urdf" || any_case && e.eq_ignore_ascii_case("urdf"))
+        })
         .collect();
     files.sort();
     Ok(files)
@@ -470,5 +492,40 @@ mod tests {
         assert!(err.to_string().contains("KiB per robot"));
         let reopened = Store::open(dir.path(), tight).unwrap();
         assert_eq!(reopened.len(), 1, "only the built-in robot loads");
+    }
+
+    #[test]
+    fn preloaded_names_are_checked_whatever_their_case() {
+        let text = r#"<robot name="r"><link name="a"/></robot>"#;
+        let refused = |file: &str| {
+            let preload = tempfile::tempdir().unwrap();
+            fs::write(preload.path().join(file), text).unwrap();
+            let data = tempfile::tempdir().unwrap();
+            Store::open_with(data.path(), Some(preload.path()), StoreLimits::default()).is_err()
+        };
+        assert!(refused("COBOT.urdf"));
+        assert!(refused("ABCDEF0123456789.urdf"));
+        assert!(!refused("Arm-2.urdf"));
+        // An upper-case extension is a URDF too.
+        let preload = tempfile::tempdir().unwrap();
+        fs::write(preload.path().join("arm.URDF"), text).unwrap();
+        let data = tempfile::tempdir().unwrap();
+        let store = Store::open_with(data.path(), Some(preload.path()), StoreLimits::default()).unwrap();
+        assert!(store.get("arm").is_some());
+    }
+
+    #[test]
+    fn an_upload_makes_a_vanished_data_directory_again() {
+        let parent = tempfile::tempdir().unwrap();
+        let dir = parent.path().join("data");
+        let store = Store::open(&dir, StoreLimits::default()).unwrap();
+        fs::remove_dir_all(&dir).unwrap();
+        let text = r#"<robot name="r"><link name="a"/></robot>"#;
+        let (robot, created) = store.insert(text.as_bytes()).unwrap();
+        assert!(created);
+        assert_eq!(
+            fs::read(dir.join(format!("{}.urdf", robot.id))).unwrap(),
+            text.as_bytes()
+        );
     }
 }
