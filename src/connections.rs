@@ -126,7 +126,7 @@ pub async fn serve(
                 // Requests the HTTP parser refused never reach the access log: say so here.
                 if e.is_parse() || e.is_parse_too_large() {
                     crate::api::metrics::rejected("malformed_http");
-                    tracing::info!(client = %peer.ip(), error = %e, "request refused by the HTTP parser (400)");
+                    tracing::info!(client = %peer.ip(), error = %e, "request refused by the HTTP parser (a 4xx answered by it)");
                 } else if e.is_timeout() {
                     crate::api::metrics::rejected("header_timeout");
                     tracing::info!(client = %peer.ip(), "connection closed: headers not received in time");

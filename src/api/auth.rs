@@ -105,11 +105,24 @@ fn read_token(what: &str, file: Option<&Path>, env: &str) -> Result<Option<Token
 impl Tokens {
     /// Reads the configured tokens; an unreadable file or a short token is an error.
     pub fn read(sources: &TokenSources) -> Result<Tokens, String> {
-        Ok(Tokens {
+        let tokens = Tokens {
             upload: read_token("upload", sources.upload_file, "URDFKIN_UPLOAD_TOKEN")?,
             grader: read_token("grader", sources.grader_file, "URDFKIN_GRADER_TOKEN")?,
             admin: read_token("admin", sources.admin_file, "URDFKIN_ADMIN_TOKEN")?,
-        })
+        };
+        // The upload token is the one handed out widely: equal to a stronger one, it would
+        // let every uploader delete.
+        if let Some(upload) = &tokens.upload {
+            for (name, other) in [("grader", &tokens.grader), ("admin", &tokens.admin)] {
+                if other.as_ref().is_some_and(|o| o.0 == upload.0) {
+                    return Err(format!(
+                        "the upload token is the same as the {name} token: every uploader could delete robots; give \
+                         them different tokens (a grader or admin token can upload too)"
+                    ));
+                }
+            }
+        }
+        Ok(tokens)
     }
 
     /// Tokens given directly (tests and embedding).
@@ -174,9 +187,10 @@ impl Tokens {
         // The scheme is case-insensitive (RFC 9110).
         let token = (given.len() > 7 && given[..7].eq_ignore_ascii_case(b"bearer ")).then(|| given[7..].trim_ascii());
         let Some(token) = token else {
+            // Not Bearer credentials at all: the challenge carries no error code (RFC 6750).
             return Err(ApiError::Unauthorized {
                 detail: "the Authorization header must be \"Bearer <token>\"".into(),
-                invalid: true,
+                invalid: false,
             });
         };
         // Every accepted token is compared, so the time does not tell which one nearly matched.
@@ -237,7 +251,7 @@ mod tests {
         ));
         assert!(matches!(
             tokens.authorize(&with(Some(&format!("Basic {admin}"))), Action::Delete),
-            Err(ApiError::Unauthorized { invalid: true, .. })
+            Err(ApiError::Unauthorized { invalid: false, .. })
         ));
         assert!(tokens
             .authorize(&with(Some(&format!("BEARER {admin}"))), Action::Delete)
@@ -284,5 +298,22 @@ mod tests {
             ..TokenSources::default()
         };
         assert!(Tokens::read(&sources).unwrap_err().contains("grader token file"));
+    }
+
+    #[test]
+    fn an_upload_token_equal_to_a_stronger_one_stops_the_start() {
+        let dir = tempfile::tempdir().unwrap();
+        let same = "the-same-token-0123456789";
+        let (upload, grader) = (dir.path().join("upload"), dir.path().join("grader"));
+        std::fs::write(&upload, same).unwrap();
+        std::fs::write(&grader, format!("{same}\n")).unwrap();
+        let error = Tokens::read(&TokenSources {
+            upload_file: Some(&upload),
+            grader_file: Some(&grader),
+            admin_file: None,
+        })
+        .unwrap_err();
+        assert!(error.contains("the same as the grader token"), "{error}");
+        assert!(!error.contains(same), "a token must never be echoed: {error}");
     }
 }

@@ -100,7 +100,7 @@ pub enum ApiError {
     NoRoute(String),
     #[error("method {0} is not allowed here")]
     MethodNotAllowed(String),
-    #[error("the request took too long")]
+    #[error("the request took longer than this server allows (--request-timeout-secs); split a large batch into smaller ones")]
     Timeout,
     /// Every permit of a pool is taken and its queue is full.
     #[error("the server's {pool} pool is busy with other requests: try again in a second")]

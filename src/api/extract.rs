@@ -279,6 +279,7 @@ where
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &AppState) -> Result<Self, Self::Rejection> {
+        batch_room(state, req.headers())?;
         let JsonBody(body) = JsonBody::from_request(req, state).await?;
         if body.len() <= INLINE_PARSE_BYTES {
             return parse_json(&body).map(ApiJson);
@@ -287,6 +288,27 @@ where
         // that answer everyone else.
         state.pools.batches.run(move || parse_json(&body)).await?.map(ApiJson)
     }
+}
+
+/// Refuses at once, before its body is read, a large body (a batch: over
+/// [`INLINE_PARSE_BYTES`], or of unknown length) when the batch pool has no room: the client
+/// hears `busy` without sending megabytes first, and bodies held while waiting for the pool
+/// stay bounded by its queue.
+pub fn batch_room(state: &AppState, headers: &HeaderMap) -> Result<(), ApiError> {
+    let declared = headers
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    let large = match declared {
+        Some(length) => length > INLINE_PARSE_BYTES as u64,
+        None => headers.contains_key(header::TRANSFER_ENCODING),
+    };
+    if large && !state.pools.batches.has_room() {
+        return Err(ApiError::Busy {
+            pool: state.pools.batches.kind().name(),
+        });
+    }
+    Ok(())
 }
 
 /// Request bodies up to this size are parsed on the async runtime; larger ones on the batch

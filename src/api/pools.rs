@@ -187,6 +187,12 @@ impl Pool {
         self.queued.load(Ordering::Relaxed)
     }
 
+    /// Whether a request arriving now would run or wait rather than hear `busy` (a hint:
+    /// the answer may change before the request asks).
+    pub fn has_room(&self) -> bool {
+        self.free() > 0 || self.queued() < self.max_queued
+    }
+
     async fn first_permit(&self) -> Result<OwnedSemaphorePermit, ApiError> {
         if let Ok(permit) = self.permits.clone().try_acquire_owned() {
             return Ok(permit);

@@ -1,9 +1,9 @@
 //! Per-client rate limits for the requests that cost the server most: uploads, and large
 //! bodies (batches). Excess gets 429 with `Retry-After`; other clients are unaffected.
 //!
-//! The client is the connection's peer address, or with `--trust-proxy` the first address of
+//! The client is the connection's peer address, or with `--trust-proxy` the last address of
 //! `X-Forwarded-For` (only behind a proxy that sets it: otherwise any client could pick its
-//! own key).
+//! own key). Every upload counts, refused or not: guessing a token is rate-limited too.
 
 use std::net::{IpAddr, SocketAddr};
 use std::num::NonZeroU32;

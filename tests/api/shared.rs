@@ -141,6 +141,11 @@ async fn the_auth_matrix_holds_and_no_refusal_changes_the_registry() {
         .send()
         .await
         .unwrap();
+    // Not Bearer credentials: the challenge names no error (RFC 6750).
+    assert_eq!(
+        basic.headers().get(WWW_AUTHENTICATE).unwrap(),
+        "Bearer realm=\"urdfkin\""
+    );
     let problem = expect_problem(basic, 401, "unauthorized").await;
     assert!(problem["detail"].as_str().unwrap().contains("Bearer"), "{problem}");
     app.stop().await;
@@ -635,6 +640,75 @@ async fn a_batch_whose_request_timed_out_stops_computing() {
             "the timed-out batch still holds the pool: {free} of {threads} permits free"
         );
         tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_batch_finding_the_pool_full_is_refused_before_its_body_is_sent() {
+    use tokio::io::AsyncWriteExt;
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::with_data_dir(dir.path());
+    config.max_queued = 0;
+    config.batches_per_minute = 0;
+    config.max_batch = 100_000;
+    config.max_json_bytes = 64 << 20;
+    config.max_response_bytes = 1 << 30;
+    let app = spawn_app_with(config).await;
+    let gauge = |text: &str, name: &str| -> f64 {
+        text.lines()
+            .find(|l| l.starts_with(name) && l.contains("pool=\"batches\""))
+            .and_then(|l| l.rsplit(' ').next()?.parse().ok())
+            .expect("the pool gauge")
+    };
+    let metrics = app.get("/metrics").await.text().await.unwrap();
+    let threads = gauge(&metrics, "urdfkin_pool_threads") as usize;
+    // As many long batches as the pool has threads (seconds each in a debug build).
+    let qs: Vec<[f64; 6]> = (0..100_000)
+        .map(|i| [i as f64 * 1e-5, 0.5, -0.8, 0.2, -0.4, 0.6])
+        .collect();
+    let body = json!({"qs": qs, "frames": true}).to_string();
+    let mut running = Vec::new();
+    for _ in 0..threads {
+        let request = app
+            .client
+            .post(app.url("/fk"))
+            .header("content-type", "application/json")
+            .body(body.clone());
+        running.push(tokio::spawn(request.send()));
+    }
+    let started = std::time::Instant::now();
+    while gauge(
+        &app.get("/metrics").await.text().await.unwrap(),
+        "urdfkin_pool_permits_free",
+    ) > 0.0
+    {
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(30),
+            "the batches never filled the pool"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    }
+    // Headers announcing a batch, and no body: 503 at once, not a 408 twenty seconds on.
+    let mut stream = tokio::net::TcpStream::connect(app.base.trim_start_matches("http://"))
+        .await
+        .unwrap();
+    stream
+        .write_all(b"POST /fk HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 900000\r\n\r\n")
+        .await
+        .unwrap();
+    let head = answer_head(&mut stream, std::time::Duration::from_secs(3)).await;
+    assert!(head.starts_with("HTTP/1.1 503"), "{head}");
+    assert!(head.to_ascii_lowercase().contains("retry-after: 1"), "{head}");
+    // A small request is not a batch, and is answered.
+    assert_eq!(
+        app.post_json("/fk", &json!({"q": [0.5, 1, -0.8, 0.2, -0.4, 0.6]}))
+            .await
+            .status(),
+        200
+    );
+    for request in running {
+        request.abort();
     }
     app.stop().await;
 }

@@ -1,6 +1,6 @@
 //! `POST /grade`: verdicts on students' FK, IK and dynamics answers.
 
-use axum::extract::State;
+use axum::extract::{FromRequest, State};
 use axum::http::{header, HeaderMap};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
@@ -20,7 +20,7 @@ use crate::api::dto::ik::BranchDto;
 use crate::api::dto::input::JointValues;
 use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{parse_json, ApiJson, JsonBody, RequestHints, INLINE_PARSE_BYTES};
+use crate::api::extract::{batch_room, parse_json, ApiJson, JsonBody, RequestHints, INLINE_PARSE_BYTES};
 use crate::api::grade_formats::{self, render, GradeFormat};
 use crate::api::routes::dynamics::overflow_culprit;
 use crate::api::routes::{BodyProblems, BusyProblems};
@@ -400,11 +400,10 @@ fn read_submission(i: usize, raw: &serde_json::value::RawValue) -> Result<Submis
         BodyProblems,
         BusyProblems,
     ))]
-pub async fn grade(
-    State(state): State<AppState>,
-    headers: HeaderMap,
-    JsonBody(body): JsonBody,
-) -> Result<Response, ApiError> {
+pub async fn grade(State(state): State<AppState>, request: axum::extract::Request) -> Result<Response, ApiError> {
+    batch_room(&state, request.headers())?;
+    let headers = request.headers().clone();
+    let JsonBody(body) = JsonBody::from_request(request, &state).await?;
     let deadline = std::time::Instant::now() + state.limits.request_timeout;
     let accept = headers
         .get(header::ACCEPT)
@@ -708,6 +707,7 @@ const MAX_EXERCISES: usize = 1000;
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An unknown kind or category, `unreachable` for a kind other than `ik`, a count out of range, an invalid chain", body = Problem, content_type = "application/problem+json"),
         BodyProblems,
+        BusyProblems,
     ),
     security((), ("bearer" = [])))]
 pub async fn exercises(

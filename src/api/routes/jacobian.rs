@@ -6,7 +6,7 @@ use crate::api::dto::input::JointValues;
 use crate::api::dto::jacobian::{FrameDto, JacobianRequest, JacobianResponse};
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{ApiJson, RequestHints};
-use crate::api::routes::BodyProblems;
+use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 use crate::kinematics::jacobian::{geometric_jacobian, manipulability, JacobianFrame};
 
@@ -29,6 +29,7 @@ impl RequestHints for JacobianRequest {}
         (status = 422, description = "A field of the wrong shape, wrong number of joint values, or a base that is not above the tip",
             body = Problem, content_type = "application/problem+json"),
         BodyProblems,
+        BusyProblems,
     ))]
 pub async fn compute_jacobian(
     State(state): State<AppState>,

@@ -173,10 +173,11 @@ const MAX_PAGE: usize = 1000;
     responses(
         (status = 204, description = "Deleted"),
         (status = 401, description = "No token, or a wrong one", body = Problem, content_type = "application/problem+json"),
-        (status = 403, description = "This server has no grader or admin token: deleting is off", body = Problem, content_type = "application/problem+json"),
+        (status = 403, description = "`forbidden`: this server has no grader or admin token, deleting is off; or `insufficient_scope`: the upload token does not allow deleting", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
         (status = 409, description = "A built-in or preloaded robot", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An id that is not UTF-8", body = Problem, content_type = "application/problem+json"),
+        BusyProblems,
     ),
     security(("bearer" = [])))]
 pub async fn delete_robot(
