@@ -331,7 +331,9 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
         // Outside everything that may answer before reading the body.
         .layer(axum::middleware::from_fn_with_state(
             crate::api::linger::Linger {
-                max_bytes: config.max_json_bytes.max(config.max_urdf_bytes),
+                // A body somewhat over the limit is read to its end, so its client sees the
+                // 413; one far over it is cut off.
+                max_bytes: config.max_json_bytes.max(config.max_urdf_bytes).saturating_mul(4),
                 within: Duration::from_secs(config.body_timeout_secs.clamp(1, 5)),
             },
             crate::api::linger::linger,
