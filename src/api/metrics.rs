@@ -31,6 +31,16 @@ pub fn handle() -> &'static PrometheusHandle {
         let handle = recorder.handle();
         // Another recorder already installed (an embedding program's) keeps its place.
         let _ = metrics::set_global_recorder(recorder);
+        // Histogram samples are kept raw until folded into their buckets, which a scrape
+        // does; without scrapes they would pile up (about 15 bytes a request). Fold them
+        // every few seconds whoever scrapes.
+        let upkeep = handle.clone();
+        let _ = std::thread::Builder::new()
+            .name("urdfkin-metrics-upkeep".into())
+            .spawn(move || loop {
+                std::thread::sleep(std::time::Duration::from_secs(5));
+                upkeep.run_upkeep();
+            });
         handle
     })
 }

@@ -52,6 +52,13 @@ impl ChainCache {
         }
     }
 
+    /// Drops every chain of the robot whose [`super::RobotKinematics::key`] is `robot` (once
+    /// it is deleted: nothing would ask for them, and they would hold the budget until
+    /// evicted). Linear in the cache's size; deletions are rare.
+    pub fn forget(&self, robot: u64) {
+        self.cache.retain(|key, _| key.0 != robot);
+    }
+
     /// The cached chain for `key`, or the one `build` makes (then cached).
     pub fn get_or_build(
         &self,
@@ -59,5 +66,35 @@ impl ChainCache {
         build: impl FnOnce() -> Result<PreparedChain, KinematicsError>,
     ) -> Result<Arc<PreparedChain>, KinematicsError> {
         self.cache.get_or_insert_with(&key, || build().map(Arc::new))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::RobotKinematics;
+    use crate::model::{urdf, ScanLimits};
+
+    fn robot(name: &str) -> RobotKinematics {
+        let text = format!(
+            r#"<robot name="{name}"><link name="a"/><link name="b"/><link name="c"/>
+            <joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+            <joint name="j2" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#
+        );
+        RobotKinematics::new(urdf::parse(text.as_bytes(), &ScanLimits::default()).unwrap())
+    }
+
+    #[test]
+    fn forgetting_a_robot_drops_its_chains_and_only_them() {
+        let cache = ChainCache::new(1 << 20);
+        let (one, two) = (robot("one"), robot("two"));
+        for r in [&one, &two] {
+            r.chain_in(&cache, Some("b"), Some("c")).unwrap();
+            r.chain_in(&cache, Some("a"), Some("b")).unwrap();
+        }
+        assert_eq!(cache.cache.len(), 4);
+        cache.forget(one.key());
+        assert_eq!(cache.cache.len(), 2);
+        assert!(cache.cache.iter().all(|(key, _)| key.0 == two.key()));
     }
 }

@@ -476,7 +476,6 @@ pub async fn run(binary: &str, scenario: Scenario, warm_up: Duration, duration: 
     let mut server = Server::start(binary, args);
     let base = server.base.clone();
     let recorder = Recorder::default();
-    let until = Instant::now() + warm_up + duration;
     let q = json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6]});
     let target = json!({"target": {"position": [1.0555, 0.3742, 0.7578], "rpy": [1.3053, -0.9546, 1.0897]}});
     let probes = [
@@ -484,74 +483,86 @@ pub async fn run(binary: &str, scenario: Scenario, warm_up: Duration, duration: 
         Call::json("POST /fk (one q)", "/fk", &q, &[200]),
         Call::json("POST /ik (one target)", "/ik", &target, &[200]),
     ];
-    let mut tasks = Vec::new();
-    let mut slowloris = Vec::new();
-    let spawn_loop = |calls: Vec<Call>, pause: Duration| {
-        tokio::spawn(client_loop(base.clone(), calls, pause, until, recorder.clone()))
+    let (ik_batch, fk_batch) = match scenario {
+        Scenario::Batches => (json!({ "targets": targets(&base, 10_000, 1).await }), Value::Null),
+        Scenario::Mixed => (
+            json!({ "targets": targets(&base, 1_000, 2).await }),
+            json!({ "qs": Draws(3).configurations(1_000) }),
+        ),
     };
-    match scenario {
-        Scenario::Batches => {
-            let batch = json!({ "targets": targets(&base, 10_000, 1).await });
-            for _ in 0..8 {
-                tasks.push(spawn_loop(
-                    vec![Call::json("POST /ik (10,000 targets)", "/ik", &batch, &[200, 503])],
-                    Duration::ZERO,
-                ));
-            }
-            for probe in probes {
-                tasks.push(spawn_loop(vec![probe], Duration::from_millis(5)));
-            }
-        }
-        Scenario::Mixed => {
-            let ik_batch = json!({ "targets": targets(&base, 1_000, 2).await });
-            let fk_batch = json!({ "qs": Draws(3).configurations(1_000) });
-            for probe in probes {
-                for _ in 0..3 {
-                    tasks.push(spawn_loop(vec![probe.clone()], Duration::from_millis(2)));
+    // Two phases, the warm-up then the measured run, each ending once every client has had
+    // its last answer: memory is compared at those two quiet moments, not while batches
+    // happen to be in flight.
+    let mut rss_after_warm_up_kib = 0;
+    let mut slowloris_closed = 0;
+    for (phase, length) in [warm_up, duration].into_iter().enumerate() {
+        let until = Instant::now() + length;
+        let mut tasks = Vec::new();
+        let mut slowloris = Vec::new();
+        let spawn_loop = |calls: Vec<Call>, pause: Duration| {
+            tokio::spawn(client_loop(base.clone(), calls, pause, until, recorder.clone()))
+        };
+        match scenario {
+            Scenario::Batches => {
+                for _ in 0..8 {
+                    tasks.push(spawn_loop(
+                        vec![Call::json("POST /ik (10,000 targets)", "/ik", &ik_batch, &[200, 503])],
+                        Duration::ZERO,
+                    ));
+                }
+                for probe in &probes {
+                    tasks.push(spawn_loop(vec![probe.clone()], Duration::from_millis(5)));
                 }
             }
-            for _ in 0..2 {
+            Scenario::Mixed => {
+                for probe in &probes {
+                    for _ in 0..3 {
+                        tasks.push(spawn_loop(vec![probe.clone()], Duration::from_millis(2)));
+                    }
+                }
+                for _ in 0..2 {
+                    tasks.push(spawn_loop(
+                        vec![Call::json("POST /fk (1,000 qs)", "/fk", &fk_batch, &[200, 503])],
+                        Duration::ZERO,
+                    ));
+                    tasks.push(spawn_loop(
+                        vec![Call::json("POST /ik (1,000 targets)", "/ik", &ik_batch, &[200, 503])],
+                        Duration::ZERO,
+                    ));
+                    tasks.push(spawn_loop(bad_requests(), Duration::from_millis(5)));
+                }
                 tasks.push(spawn_loop(
-                    vec![Call::json("POST /fk (1,000 qs)", "/fk", &fk_batch, &[200, 503])],
-                    Duration::ZERO,
+                    vec![Call::get("GET /robots", "/robots?limit=100")],
+                    Duration::from_millis(20),
                 ));
-                tasks.push(spawn_loop(
-                    vec![Call::json("POST /ik (1,000 targets)", "/ik", &ik_batch, &[200, 503])],
-                    Duration::ZERO,
-                ));
-                tasks.push(spawn_loop(bad_requests(), Duration::from_millis(5)));
-            }
-            tasks.push(spawn_loop(
-                vec![Call::get("GET /robots", "/robots?limit=100")],
-                Duration::from_millis(20),
-            ));
-            for salt in 1..=2 {
-                tasks.push(tokio::spawn(upload_delete_loop(
-                    base.clone(),
-                    Duration::from_millis(10),
-                    until,
-                    recorder.clone(),
-                    salt,
-                )));
-            }
-            for _ in 0..16 {
-                slowloris.push(tokio::spawn(slowloris_loop(
-                    server.addr.clone(),
-                    Duration::from_millis(500),
-                    until,
-                )));
+                for salt in 1..=2 {
+                    tasks.push(tokio::spawn(upload_delete_loop(
+                        base.clone(),
+                        Duration::from_millis(10),
+                        until,
+                        recorder.clone(),
+                        salt + 2 * phase as u64,
+                    )));
+                }
+                for _ in 0..16 {
+                    slowloris.push(tokio::spawn(slowloris_loop(
+                        server.addr.clone(),
+                        Duration::from_millis(500),
+                        until,
+                    )));
+                }
             }
         }
-    }
-    tokio::time::sleep(warm_up).await;
-    recorder.reset_latencies();
-    let rss_after_warm_up_kib = server.rss_kib();
-    for task in tasks {
-        let _ = task.await;
-    }
-    let mut slowloris_closed = 0;
-    for task in slowloris {
-        slowloris_closed += task.await.unwrap_or(0);
+        for task in tasks {
+            let _ = task.await;
+        }
+        for task in slowloris {
+            slowloris_closed += task.await.unwrap_or(0);
+        }
+        if phase == 0 {
+            recorder.reset_latencies();
+            rss_after_warm_up_kib = server.rss_kib();
+        }
     }
     let rss_at_end_kib = server.rss_kib();
     // The server must still answer once the load is gone.

@@ -4,7 +4,7 @@
 //! server must survive, slowloris connections must be closed, and its resident memory at the
 //! end must be within 10% of what it was after the warm-up. p99 per route is printed.
 //!
-//! Ignored by a plain `cargo test` (it takes 70 s); CI runs it with `--include-ignored`.
+//! Ignored by a plain `cargo test` (it takes 80 s); CI runs it with `--include-ignored`.
 //! `cargo bench --bench load` runs the same generator on a release build.
 
 mod generator;
@@ -21,7 +21,8 @@ async fn a_minute_of_mixed_load_gets_only_expected_answers_and_memory_stays_flat
     let outcome = generator::run(
         env!("CARGO_BIN_EXE_urdfkin"),
         generator::Scenario::Mixed,
-        Duration::from_secs(10),
+        // Long enough for the allocator to reach the size this load needs.
+        Duration::from_secs(20),
         Duration::from_secs(seconds),
     )
     .await;

@@ -189,6 +189,7 @@ pub async fn delete_robot(
     state.tokens.authorize(&headers, Action::Delete)?;
     let store = state.store.clone();
     let removed = state.pools.uploads.run(move || store.remove(&id)).await??;
+    state.chains.forget(removed.kinematics.key());
     tracing::info!(robot = %removed.id, "robot deleted");
     Ok(StatusCode::NO_CONTENT)
 }
