@@ -646,6 +646,17 @@ fn check_attributes(
             message: clip(&e.to_string(), 160),
         })?;
         let key = attribute.key.0;
+        // XML reserves these prefixes: `xmlns` may not be declared, `xml` only as itself.
+        if key == "xmlns:xmlns" || key == "xmlns:xml" {
+            return Err(UrdfError::Xml {
+                position,
+                message: format!(
+                    "<{}> declares the reserved namespace prefix '{}'",
+                    clip(name, 40),
+                    &key[6..]
+                ),
+            });
+        }
         let value = decode_value(&attribute.value, key, name, position)?;
         if value.contains("${") {
             return Err(UrdfError::Forbidden {
@@ -842,6 +853,8 @@ mod tests {
             "double dash"
         );
         assert!(xml_error("<robot name='r'><?xml version='1.0'?></robot>").contains("declaration"));
+        // Found by fuzzing: this one made the XML parser behind urdf-rs panic.
+        assert!(xml_error("<robot xmlns:xmlns=\"x\"/>").contains("reserved namespace prefix"));
         // What XML allows stays allowed.
         for ok in [
             "\u{feff}<?xml version='1.0'?><robot name='r'/>",

@@ -37,7 +37,15 @@ pub fn parse(bytes: &[u8], limits: &ScanLimits) -> Result<Robot, UrdfError> {
     })?;
     let report = prescan::scan(text, limits)?;
     check_joint_types(&report)?;
-    let raw = urdf_rs::read_from_string(&report.kept_text(text)).map_err(|e| {
+    let kept = report.kept_text(text);
+    // urdf-rs re-reads the text with another XML parser that panics on a few inputs the
+    // pre-scan lets through (a namespace declaration it cannot print back): a refusal, not
+    // a crash.
+    let read = std::panic::catch_unwind(|| urdf_rs::read_from_string(&kept)).map_err(|_| UrdfError::Xml {
+        position: 0,
+        message: "the XML parser could not read this document (check its namespace declarations)".into(),
+    })?;
+    let raw = read.map_err(|e| {
         UrdfError::invalid(
             "robot",
             format!(
@@ -559,6 +567,18 @@ mod tests {
         match parse_str(text) {
             Err(UrdfError::Invalid { element, message }) => (element, message),
             other => panic!("expected a validation error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_document_the_xml_parser_behind_urdf_rs_cannot_read_is_refused_not_a_panic() {
+        // The pre-scan refuses the reserved prefix that made RustyXML panic when urdf-rs
+        // prints an element back; were another such input to pass it, the panic is caught.
+        for text in [
+            r#"<robot name="r" xmlns:xmlns="x"><link name="a"/></robot>"#,
+            r#"<robot name="r"><link name="a" xmlns:xmlns="t"></link></robot>"#,
+        ] {
+            assert!(matches!(parse_str(text), Err(UrdfError::Xml { .. })), "{text}");
         }
     }
 

@@ -1,0 +1,1 @@
+<robot name="one"><link name="base"/></robot>
