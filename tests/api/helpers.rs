@@ -157,3 +157,44 @@ impl Lcg {
         lo + (hi - lo) * self.next_f64()
     }
 }
+
+/// The server binary in its own process (so that a crash shows as one), killed when dropped.
+pub struct BinaryServer {
+    pub child: std::process::Child,
+    pub base: String,
+}
+
+impl Drop for BinaryServer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Starts `command` (the binary with its flags, `--addr 127.0.0.1:0` among them) and waits
+/// until its log says where it listens.
+pub fn start_binary_with(mut command: std::process::Command) -> BinaryServer {
+    use std::io::{BufRead, BufReader};
+    let mut child = command
+        .env("RUST_LOG", "info")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start the server binary");
+    let stdout = child.stdout.take().unwrap();
+    let mut lines = BufReader::new(stdout).lines();
+    let addr = loop {
+        let line = lines.next().expect("server exited before listening").unwrap();
+        if let Some(rest) = line.split("addr=").nth(1) {
+            if line.contains("listening") {
+                break rest.split_whitespace().next().unwrap().to_string();
+            }
+        }
+    };
+    // Keep draining the log so the server never blocks on a full pipe.
+    std::thread::spawn(move || for _ in lines {});
+    BinaryServer {
+        child,
+        base: format!("http://{addr}"),
+    }
+}

@@ -1,49 +1,17 @@
 //! Hostile uploads against the real binary in its own process: the process must survive
 //! (same pid, still answering) and every upload must get a 4xx problem document.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::Instant;
 
 use reqwest::Client;
 
-struct Server {
-    child: Child,
-    base: String,
-}
+use crate::helpers::{start_binary_with, BinaryServer};
 
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn start_binary(data_dir: &std::path::Path) -> Server {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_urdfkin"))
-        .args(["--addr", "127.0.0.1:0", "--data-dir"])
-        .arg(data_dir)
-        .env("RUST_LOG", "info")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("start the server binary");
-    let stdout = child.stdout.take().unwrap();
-    let mut lines = BufReader::new(stdout).lines();
-    let addr = loop {
-        let line = lines.next().expect("server exited before listening").unwrap();
-        if let Some(rest) = line.split("addr=").nth(1) {
-            if line.contains("listening") {
-                break rest.split_whitespace().next().unwrap().to_string();
-            }
-        }
-    };
-    // Keep draining the log so the server never blocks on a full pipe.
-    std::thread::spawn(move || for _ in lines {});
-    Server {
-        child,
-        base: format!("http://{addr}"),
-    }
+fn start_binary(data_dir: &std::path::Path) -> BinaryServer {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_urdfkin"));
+    command.args(["--addr", "127.0.0.1:0", "--data-dir"]).arg(data_dir);
+    start_binary_with(command)
 }
 
 fn nested(depth: usize, closed: bool) -> String {

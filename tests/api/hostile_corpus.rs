@@ -14,25 +14,14 @@
 //! against another binary (a release build, to measure those durations).
 
 use std::collections::BTreeSet;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use reqwest::Client;
+
+use crate::helpers::{start_binary_with, BinaryServer};
 use serde_json::Value;
-
-struct Server {
-    child: Child,
-    base: String,
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
 
 fn binary() -> PathBuf {
     std::env::var_os("URDFKIN_HOSTILE_BIN")
@@ -42,8 +31,9 @@ fn binary() -> PathBuf {
 
 /// The binary on an ephemeral port with its default limits, but no upload rate limit (the
 /// corpus is uploaded by one client as fast as it is answered).
-fn start_binary(data_dir: &Path) -> Server {
-    let mut child = Command::new(binary())
+fn start_binary(data_dir: &Path) -> BinaryServer {
+    let mut command = Command::new(binary());
+    command
         .args([
             "--addr",
             "127.0.0.1:0",
@@ -54,30 +44,10 @@ fn start_binary(data_dir: &Path) -> Server {
         ])
         .arg("--data-dir")
         .arg(data_dir)
-        .env("RUST_LOG", "info")
         .env_remove("URDFKIN_UPLOAD_TOKEN")
         .env_remove("URDFKIN_GRADER_TOKEN")
-        .env_remove("URDFKIN_ADMIN_TOKEN")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("start the server binary");
-    let stdout = child.stdout.take().unwrap();
-    let mut lines = BufReader::new(stdout).lines();
-    let addr = loop {
-        let line = lines.next().expect("server exited before listening").unwrap();
-        if let Some(rest) = line.split("addr=").nth(1) {
-            if line.contains("listening") {
-                break rest.split_whitespace().next().unwrap().to_string();
-            }
-        }
-    };
-    // Keep draining the log so the server never blocks on a full pipe.
-    std::thread::spawn(move || for _ in lines {});
-    Server {
-        child,
-        base: format!("http://{addr}"),
-    }
+        .env_remove("URDFKIN_ADMIN_TOKEN");
+    start_binary_with(command)
 }
 
 fn corpus_dir() -> PathBuf {
@@ -367,7 +337,7 @@ async fn upload(client: &Client, base: &str, body: Vec<u8>) -> Result<Answer, St
 /// Uploads `body`; no answer is recorded as a failure, and a server that died ends the test.
 async fn upload_case(
     client: &Client,
-    server: &mut Server,
+    server: &mut BinaryServer,
     name: &str,
     body: Vec<u8>,
     failures: &mut Vec<String>,
