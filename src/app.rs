@@ -44,9 +44,23 @@ pub struct Config {
     /// Address to listen on.
     #[arg(long, env = "URDFKIN_ADDR", default_value = "127.0.0.1:8080")]
     pub addr: SocketAddr,
-    /// Directory where uploaded robots are stored.
+    /// Directory where uploaded robots are stored (unused with `--database-url`).
     #[arg(long, env = "URDFKIN_DATA_DIR", default_value = "./data")]
     pub data_dir: PathBuf,
+    /// PostgreSQL database holding uploaded robots instead of the data directory, shared by
+    /// every replica: `postgres://USER:PASSWORD@HOST:PORT/DATABASE` (no TLS: keep it on
+    /// loopback or a private network). Prefer the environment variable, which `ps` does not
+    /// show.
+    #[arg(long, env = "URDFKIN_DATABASE_URL", hide_env_values = true)]
+    pub database_url: Option<String>,
+    /// Milliseconds between polls of the database for other replicas' uploads and deletions:
+    /// a robot deleted through one replica is gone from the others within about this long.
+    #[arg(long, env = "URDFKIN_SYNC_INTERVAL_MS", default_value_t = 1000)]
+    pub sync_interval_ms: u64,
+    /// Memory for parsed uploaded robots, in bytes; the least used are evicted and parsed
+    /// again when asked for (at least twice `--max-robot-bytes`).
+    #[arg(long, env = "URDFKIN_ROBOT_CACHE_BYTES", default_value_t = 256 << 20)]
+    pub robot_cache_bytes: u64,
     /// Largest URDF accepted, in bytes.
     #[arg(long, env = "URDFKIN_MAX_URDF_BYTES", default_value_t = 1 << 20)]
     pub max_urdf_bytes: usize,
@@ -209,6 +223,7 @@ impl Config {
             max_robot_bytes: self.max_robot_bytes,
             max_robots: self.max_robots,
             max_total_bytes: self.max_store_bytes,
+            cache_bytes: self.robot_cache_bytes.max(2 * self.max_robot_bytes as u64),
         }
     }
 }
@@ -393,10 +408,14 @@ pub fn build_state(config: &Config) -> Result<AppState, StartError> {
     })
     .map_err(StartError::Config)?;
     tracing::info!(access = %tokens.summary(), "tokens");
-    let store = Store::open_with(&config.data_dir, config.robots_dir.as_deref(), config.store_limits())?;
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let store = Arc::new(open_store(config, cores)?);
+    let chains = Arc::new(ChainCache::new(config.chain_cache_bytes));
+    if store.shared() {
+        follow_other_replicas(&store, &chains, Duration::from_millis(config.sync_interval_ms.max(50)));
+    }
     Ok(AppState {
-        store: Arc::new(store),
+        store,
         limits: ApiLimits {
             max_urdf_bytes: config.max_urdf_bytes,
             max_json_bytes: config.max_json_bytes,
@@ -407,10 +426,60 @@ pub fn build_state(config: &Config) -> Result<AppState, StartError> {
             request_timeout: Duration::from_secs(config.request_timeout_secs),
             max_queued: config.max_queued,
         },
-        chains: Arc::new(ChainCache::new(config.chain_cache_bytes)),
+        chains,
         pools: Arc::new(Pools::new(cores, config.max_queued)),
         tokens: Arc::new(tokens),
     })
+}
+
+/// The store the configuration names: the database, or else the data directory.
+fn open_store(config: &Config, cores: usize) -> Result<Store, StoreError> {
+    let preload = config.robots_dir.as_deref();
+    let Some(url) = config.database_url.as_deref() else {
+        return Store::open_with(&config.data_dir, preload, config.store_limits());
+    };
+    // The database client blocks, and may not run inside the async runtime that calls this.
+    let connections = (cores + 4) as u32;
+    std::thread::scope(|scope| {
+        scope
+            .spawn(|| Store::open_database(url, connections, preload, config.store_limits()))
+            .join()
+            .unwrap_or_else(|_| Err(StoreError::Unavailable("opening the database panicked".into())))
+    })
+}
+
+/// Polls the shared store for other replicas' changes every `interval`, on a thread of its
+/// own, for as long as the store is in use; what a deletion drops from memory goes from the
+/// chain cache too. A database that cannot be reached is logged once per outage, and the
+/// replica goes on serving the robots it has.
+fn follow_other_replicas(store: &Arc<Store>, chains: &Arc<ChainCache>, interval: Duration) {
+    let (store, chains) = (Arc::downgrade(store), chains.clone());
+    let spawned = std::thread::Builder::new().name("store-sync".into()).spawn(move || {
+        let mut failing = false;
+        loop {
+            std::thread::sleep(interval);
+            let Some(store) = store.upgrade() else { return };
+            match store.sync() {
+                Ok(dropped) => {
+                    if failing {
+                        tracing::info!("store reachable again; following other replicas' changes");
+                        failing = false;
+                    }
+                    for robot in dropped {
+                        chains.forget(robot.kinematics.key());
+                    }
+                }
+                Err(e) if !failing => {
+                    tracing::warn!(error = %e, "cannot follow other replicas' changes; retrying");
+                    failing = true;
+                }
+                Err(_) => {}
+            }
+        }
+    });
+    if let Err(e) = spawned {
+        tracing::error!(error = %e, "cannot start the store's sync thread; other replicas' deletions will not be seen");
+    }
 }
 
 /// Serves on an already-bound listener until `shutdown` completes, then drains open

@@ -1,5 +1,10 @@
-//! Crash test of the directory store: `kill -9` of the real binary while uploads are being
-//! written must never lose an acknowledged robot, nor leave a half-written one behind.
+//! Crash test of the stores: `kill -9` of the real binary while uploads are being written
+//! must never lose an acknowledged robot, nor leave a half-written one behind. The directory
+//! store is tested below step by step; the PostgreSQL store
+//! (`uploads_to_postgres_survive_kill_9`, which needs PostgreSQL) goes through the same
+//! procedure with the database in place of the directory: what is checked on disk is checked
+//! through the API instead (every robot listed is served with bytes some client sent, under
+//! their content id).
 //!
 //! Procedure (`uploads_survive_kill_9_at_random_moments`):
 //!
@@ -31,7 +36,7 @@
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::io::{BufRead, BufReader};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
@@ -154,11 +159,31 @@ impl Drop for Server {
     }
 }
 
-/// Starts the binary on `data_dir` and waits until it listens (blocking).
-fn start(data_dir: &Path) -> Server {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_urdfkin"))
-        .args(["--addr", "127.0.0.1:0", "--uploads-per-minute", "0", "--data-dir"])
-        .arg(data_dir)
+/// Where the server under test keeps its robots.
+#[derive(Clone)]
+enum Storage {
+    Directory(PathBuf),
+    Database(String),
+}
+
+impl Storage {
+    fn dir(&self) -> Option<&Path> {
+        match self {
+            Storage::Directory(dir) => Some(dir),
+            Storage::Database(_) => None,
+        }
+    }
+}
+
+/// Starts the binary on `storage` and waits until it listens (blocking).
+fn start(storage: &Storage) -> Server {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_urdfkin"));
+    command.args(["--addr", "127.0.0.1:0", "--uploads-per-minute", "0"]);
+    match storage {
+        Storage::Directory(dir) => command.arg("--data-dir").arg(dir),
+        Storage::Database(url) => command.env("URDFKIN_DATABASE_URL", url),
+    };
+    let mut child = command
         .env("RUST_LOG", "info")
         .env("URDFKIN_LOG_FORMAT", "text")
         .stdout(Stdio::piped())
@@ -199,9 +224,9 @@ fn start(data_dir: &Path) -> Server {
     }
 }
 
-async fn start_async(data_dir: &Path) -> Server {
-    let dir = data_dir.to_path_buf();
-    tokio::task::spawn_blocking(move || start(&dir)).await.unwrap()
+async fn start_async(storage: &Storage) -> Server {
+    let storage = storage.clone();
+    tokio::task::spawn_blocking(move || start(&storage)).await.unwrap()
 }
 
 /// An upload answered 2xx.
@@ -382,6 +407,22 @@ async fn list_all(client: &Client, base: &str) -> BTreeMap<String, (bool, usize)
     }
 }
 
+/// The source every listed upload is served with (`GET /robots/{id}/urdf`), by id.
+async fn served_sources(
+    http: &Client,
+    base: &str,
+    listed: &BTreeMap<String, (bool, usize)>,
+) -> BTreeMap<String, Vec<u8>> {
+    let mut sources = BTreeMap::new();
+    for (id, _) in listed.iter().filter(|(_, (builtin, _))| !builtin) {
+        let response = http.get(format!("{base}/robots/{id}/urdf")).send().await.unwrap();
+        if response.status() == 200 {
+            sources.insert(id.clone(), response.bytes().await.unwrap().to_vec());
+        }
+    }
+    sources
+}
+
 /// Why an acknowledged robot is missing: what the directory holds for it.
 fn describe_on_disk(dir: &Path, ack: &Ack) -> String {
     let file = dir.join(format!("{}.urdf", ack.id));
@@ -411,14 +452,70 @@ fn describe_on_disk(dir: &Path, ack: &Ack) -> String {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn uploads_survive_kill_9_at_random_moments() {
+    let temp = tempfile::tempdir().unwrap();
+    let dir = temp.path().join("data");
+    println!("crash test: data dir {}", dir.display());
+    crash_test(Storage::Directory(dir), temp).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+#[ignore = "needs PostgreSQL (apt-get install postgresql); .ci/run installs it"]
+async fn uploads_to_postgres_survive_kill_9() {
+    let temp = tempfile::tempdir().unwrap();
+    let database = Database::start(temp.path());
+    println!("crash test: PostgreSQL store");
+    crash_test(Storage::Database(database.url.clone()), temp).await;
+}
+
+/// A throwaway PostgreSQL cluster from `deploy/local.sh db-up`, stopped when dropped.
+struct Database {
+    dir: PathBuf,
+    url: String,
+}
+
+impl Database {
+    fn script() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/local.sh")
+    }
+
+    fn start(dir: &Path) -> Database {
+        let dir = dir.join("deploy");
+        let port = (20_000..60_000)
+            .step_by(7)
+            .skip(std::process::id() as usize % 5000)
+            .find(|&p| std::net::TcpListener::bind(("127.0.0.1", p as u16)).is_ok())
+            .unwrap();
+        let output = Command::new(Self::script())
+            .arg("db-up")
+            .arg(&dir)
+            .env("URDFKIN_BIN", env!("CARGO_BIN_EXE_urdfkin"))
+            .env("URDFKIN_PG_PORT", port.to_string())
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "deploy/local.sh db-up: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let url = String::from_utf8(output.stdout).unwrap().trim().to_string();
+        Database { dir, url }
+    }
+}
+
+impl Drop for Database {
+    fn drop(&mut self) {
+        let _ = Command::new(Self::script()).arg("down").arg(&self.dir).output();
+    }
+}
+
+/// The procedure of the module's doc on `storage`; `temp` holds it (kept on failure).
+async fn crash_test(storage: Storage, temp: tempfile::TempDir) {
     let seed = std::env::var("CRASH_SEED")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(DEFAULT_SEED);
+    println!("crash test: seed {seed}");
     let started = Instant::now();
-    let temp = tempfile::tempdir().unwrap();
-    let dir = temp.path().join("data");
-    println!("crash test: seed {seed}, data dir {}", dir.display());
     let shared = Arc::new(Shared::default());
     let clients: Vec<_> = (0..CLIENTS)
         .map(|i| tokio::spawn(client_loop(i, seed, shared.clone())))
@@ -435,18 +532,18 @@ async fn uploads_survive_kill_9_at_random_moments() {
 
     for kill in 0..=KILLS {
         // Before this start: what the killed server left behind.
-        if dir.exists() {
-            let (_, stray) = scan_names(&dir);
+        if let Some(dir) = storage.dir().filter(|dir| dir.exists()) {
+            let (_, stray) = scan_names(dir);
             temp_seen_before_start += stray.iter().filter(|n| n.ends_with(".tmp")).count();
         }
         let t = Instant::now();
-        let mut server = start_async(&dir).await;
+        let mut server = start_async(&storage).await;
         start_times.push(t.elapsed());
         let t = Instant::now();
         // Nothing has reached this server yet: the directory must be clean. (Files already
         // found whole at an earlier start, with the same size, are not hashed again here;
         // the final checks read every file.)
-        let (names, stray) = scan_names(&dir);
+        let (names, stray) = storage.dir().map(scan_names).unwrap_or_default();
         if !stray.is_empty() {
             failures.push(format!("after start {kill}: stray files in the data dir: {stray:?}"));
         }
@@ -454,6 +551,7 @@ async fn uploads_survive_kill_9_at_random_moments() {
             if whole.get(id) == Some(len) {
                 continue;
             }
+            let dir = storage.dir().unwrap();
             let bytes = std::fs::read(dir.join(format!("{id}.urdf"))).unwrap();
             if content_id(&bytes) == *id {
                 whole.insert(id.clone(), *len);
@@ -488,7 +586,7 @@ async fn uploads_survive_kill_9_at_random_moments() {
                 c.await.unwrap();
             }
             notes.extend(server.notes.lock().unwrap().drain(..));
-            failures.extend(final_checks(&http, &server, &dir, &shared, &listed).await);
+            failures.extend(final_checks(&http, &server, &storage, &shared, &listed).await);
             break;
         }
         *shared.base.write().unwrap() = Some(server.base.clone());
@@ -565,13 +663,25 @@ async fn uploads_survive_kill_9_at_random_moments() {
 async fn final_checks(
     http: &Client,
     server: &Server,
-    dir: &Path,
+    storage: &Storage,
     shared: &Shared,
     listed: &BTreeMap<String, (bool, usize)>,
 ) -> Vec<String> {
     let base = &server.base;
     let mut failures = Vec::new();
-    let (files, stray) = scan_dir(dir);
+    // What the store holds: the directory's files, or what the database serves for every
+    // robot listed.
+    let (files, stray) = match storage {
+        Storage::Directory(dir) => scan_dir(dir),
+        Storage::Database(_) => (served_sources(http, base, listed).await, Vec::new()),
+    };
+    let describe = |ack: &Ack| match storage {
+        Storage::Directory(dir) => describe_on_disk(dir, ack),
+        Storage::Database(_) => format!(
+            "robot {} ('{}', answered {}, sent after kill {}) is not served from the database",
+            ack.id, ack.name, ack.status, ack.epoch
+        ),
+    };
     if !stray.is_empty() {
         failures.push(format!("after the final start: stray files in the data dir: {stray:?}"));
     }
@@ -615,7 +725,7 @@ async fn final_checks(
                 "GET /robots/{} answered {}: {}",
                 ack.id,
                 response.status(),
-                describe_on_disk(dir, ack)
+                describe(ack)
             ));
             continue;
         }
@@ -639,7 +749,7 @@ async fn final_checks(
         }
         match files.get(&ack.id) {
             Some(b) if *b == *ack.bytes => {}
-            _ => failures.push(format!("on disk: {}", describe_on_disk(dir, ack))),
+            _ => failures.push(format!("in the store: {}", describe(ack))),
         }
         if failures.len() == before {
             verified += 1;

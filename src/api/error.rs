@@ -127,6 +127,9 @@ pub enum ApiError {
     /// The store is full (a quota, or the disk).
     #[error("{0}")]
     InsufficientStorage(String),
+    /// The store's database cannot be reached; the cause is logged, never sent.
+    #[error("the robot store cannot be reached right now, and nothing was changed: try again in a few seconds")]
+    StorageUnavailable(String),
     /// The server is not ready (its store cannot be written).
     #[error("{0}")]
     NotReady(String),
@@ -241,6 +244,7 @@ impl ApiError {
             ApiError::Reserved(_) => (S::CONFLICT, "reserved_robot", "Reserved robot"),
             ApiError::InsufficientStorage(_) => (S::INSUFFICIENT_STORAGE, "insufficient_storage", "Store full"),
             ApiError::NotReady(_) => (S::SERVICE_UNAVAILABLE, "not_ready", "Not ready"),
+            ApiError::StorageUnavailable(_) => (S::SERVICE_UNAVAILABLE, "storage_unavailable", "Storage unavailable"),
             ApiError::SingularMassMatrix { .. } => {
                 (S::UNPROCESSABLE_ENTITY, "singular_mass_matrix", "Singular mass matrix")
             }
@@ -356,6 +360,7 @@ impl From<StoreError> for ApiError {
             e @ StoreError::Reserved(_) => ApiError::Reserved(e.to_string()),
             StoreError::NotFound(id) => ApiError::RobotNotFound { id, named: Vec::new() },
             StoreError::Preload(detail) => ApiError::Internal(detail),
+            StoreError::Unavailable(cause) => ApiError::StorageUnavailable(cause),
         }
     }
 }
@@ -404,6 +409,9 @@ impl IntoResponse for ApiError {
         if let ApiError::Internal(cause) = &self {
             tracing::error!(%cause, "internal error");
         }
+        if let ApiError::StorageUnavailable(cause) = &self {
+            tracing::warn!(%cause, "store unavailable");
+        }
         let reason = match &self {
             ApiError::Busy { .. } => Some("busy"),
             ApiError::RateLimited(_) => Some("rate_limited"),
@@ -414,6 +422,7 @@ impl IntoResponse for ApiError {
             ApiError::BodyTooLarge { .. } => Some("body_too_large"),
             ApiError::BodyTimeout(_) => Some("body_timeout"),
             ApiError::Timeout => Some("timeout"),
+            ApiError::StorageUnavailable(_) => Some("storage_unavailable"),
             ApiError::TooMuchWork { .. } | ApiError::ResponseTooLarge { .. } => Some("too_much_work"),
             _ => None,
         };
@@ -424,10 +433,15 @@ impl IntoResponse for ApiError {
         let status = StatusCode::from_u16(problem.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
         let body = serde_json::to_vec(&problem).unwrap_or_else(|_| b"{\"title\":\"Internal error\"}".to_vec());
         let mut response = (status, [(header::CONTENT_TYPE, PROBLEM_JSON)], body).into_response();
-        if let ApiError::Busy { .. } = &self {
+        let retry_after = match &self {
+            ApiError::Busy { .. } => Some("1"),
+            ApiError::StorageUnavailable(_) => Some("2"),
+            _ => None,
+        };
+        if let Some(seconds) = retry_after {
             response
                 .headers_mut()
-                .insert(header::RETRY_AFTER, header::HeaderValue::from_static("1"));
+                .insert(header::RETRY_AFTER, header::HeaderValue::from_static(seconds));
         }
         // RFC 6750: the scheme, and why a token that was sent is refused.
         let challenge = match &self {

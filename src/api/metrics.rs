@@ -106,6 +106,9 @@ pub async fn track(request: Request, next: Next) -> Response {
     responses((status = 200, description = "Prometheus text exposition", body = String, content_type = "text/plain")))]
 pub async fn get_metrics(State(state): State<AppState>) -> Response {
     metrics::gauge!("urdfkin_robots_stored").set(state.store.len() as f64);
+    let (cached_bytes, cached) = state.store.cached_bytes();
+    metrics::gauge!("urdfkin_robots_parsed").set(cached as f64);
+    metrics::gauge!("urdfkin_robots_parsed_bytes").set(cached_bytes as f64);
     for kind in crate::api::pools::PoolKind::ALL {
         let pool = state.pools.get(kind);
         metrics::gauge!("urdfkin_pool_threads", "pool" => kind.name()).set(pool.threads() as f64);

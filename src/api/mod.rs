@@ -90,22 +90,42 @@ pub struct AppState {
 
 impl AppState {
     /// The robot with this id, or a 404 that suggests ids when `id` is a robot's name.
-    pub fn robot(&self, id: &str) -> Result<Arc<StoredRobot>, ApiError> {
-        self.store.get(id).ok_or_else(|| ApiError::RobotNotFound {
+    ///
+    /// A robot in memory is answered at once; one that must be read from the backend and
+    /// parsed (evicted, or stored through another replica) is fetched on the uploads pool.
+    pub async fn robot(&self, id: &str) -> Result<Arc<StoredRobot>, ApiError> {
+        let found = match self.store.cached(id) {
+            Some(robot) => Some(robot),
+            None if self.store.might_hold(id) => {
+                let (store, key) = (self.store.clone(), id.to_string());
+                self.pools.uploads.run(move || store.get(&key)).await??
+            }
+            None => None,
+        };
+        found.ok_or_else(|| self.not_found(id))
+    }
+
+    /// [`AppState::robot`] on a pool thread, where blocking is allowed.
+    pub fn robot_blocking(&self, id: &str) -> Result<Arc<StoredRobot>, ApiError> {
+        self.store.get(id)?.ok_or_else(|| self.not_found(id))
+    }
+
+    fn not_found(&self, id: &str) -> ApiError {
+        ApiError::RobotNotFound {
             id: id.to_string(),
             named: self.store.ids_named(id),
-        })
+        }
     }
 
     /// The robot named by a request (default `cobot`) and its chain between `base` and `tip`
     /// (defaults: the root and the default tip).
-    pub fn robot_chain(
+    pub async fn robot_chain(
         &self,
         robot: Option<&str>,
         base: Option<&str>,
         tip: Option<&str>,
     ) -> Result<(Arc<StoredRobot>, Arc<PreparedChain>), ApiError> {
-        let stored = self.robot(robot.unwrap_or(COBOT_ID))?;
+        let stored = self.robot(robot.unwrap_or(COBOT_ID)).await?;
         let chain = stored.kinematics.chain_in(&self.chains, base, tip)?;
         Ok((stored, chain))
     }

@@ -1,31 +1,39 @@
-//! Robots on disk and in memory.
+//! Robots: where their bytes live, and the parsed ones in memory.
 //!
-//! Each uploaded URDF is kept as `<id>.urdf` in the data directory, where the id is the
-//! first 16 hex digits of the SHA-256 of its bytes. Files are written atomically
-//! (temporary file, fsync, rename, fsync of the directory) and reloaded at start; a file
-//! that no longer loads is logged and skipped. The built-in course robot is always
-//! present as `cobot` and is never written to disk.
+//! An uploaded URDF is kept under its content id, the first 16 hex digits of the SHA-256 of
+//! its bytes, by a [`Backend`]: a local data directory ([`DirectoryBackend`], the default)
+//! or a PostgreSQL database that several replicas share ([`PostgresBackend`]). Content
+//! never changes, so a parsed robot never goes stale: each process keeps the ones in use in
+//! a byte-bounded cache, and parses a robot again when it was evicted or stored by another
+//! replica.
 //!
-//! Readers never lock: the map is swapped as a whole on each (rare) upload or deletion.
+//! The built-in course robot (`cobot`) and the administrator's preloaded robots (each
+//! `NAME.urdf` of a directory, served as `NAME`) are always in memory, never written to a
+//! backend: those names are reserved, never stored or deleted through the API.
 //!
-//! The directory belongs to one server process: another pointed at it would not see this
-//! one's uploads until it restarts, and its start-up clean-up could remove a write in
-//! progress.
-//!
-//! Robots preloaded by the administrator from a directory (`NAME.urdf`) are served under
-//! `NAME`, like `cobot`: those names are reserved, never written or deleted through the API.
-//! Uploads are counted against quotas (robots and bytes); a full store or a full disk is
-//! [`StoreError::Full`].
+//! Readers lock nothing on a hit: the index is swapped as a whole on each (rare) change, and
+//! the cache is sharded. Uploads are counted against quotas (robots and bytes) by the
+//! backend, atomically with the write; a full store or a full disk is [`StoreError::Full`].
+
+mod backend;
+mod directory;
+mod postgres;
 
 use std::collections::HashMap;
 use std::fs;
-use std::io::{self, Write};
-use std::path::{Path, PathBuf};
+use std::io;
+use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 use arc_swap::ArcSwap;
+use quick_cache::sync::{Cache, DefaultLifecycle};
+use quick_cache::{DefaultHashBuilder, OptionsBuilder, Weighter};
 use sha2::{Digest, Sha256};
 use thiserror::Error;
+
+pub use backend::{Backend, Change, Entry, Quota, SyncCursor};
+pub use directory::DirectoryBackend;
+pub use postgres::PostgresBackend;
 
 use crate::kinematics::RobotKinematics;
 use crate::model::{urdf, ScanLimits, UrdfError};
@@ -63,11 +71,14 @@ pub enum StoreError {
     /// The data directory could not be read or written.
     #[error("storage I/O failed: {0}")]
     Io(#[from] io::Error),
+    /// The database is unreachable or refused the operation; nothing was changed.
+    #[error("{0}")]
+    Unavailable(String),
 }
 
 impl StoreError {
     /// An I/O error, or [`StoreError::Full`] when the disk is full.
-    fn from_io(e: io::Error) -> Self {
+    pub(crate) fn from_io(e: io::Error) -> Self {
         if e.kind() == io::ErrorKind::StorageFull || e.kind() == io::ErrorKind::QuotaExceeded {
             StoreError::Full(format!("the server's disk is full ({e}); nothing was stored"))
         } else {
@@ -87,6 +98,9 @@ pub struct StoreLimits {
     pub max_robots: usize,
     /// Most bytes of uploaded URDFs stored, all together.
     pub max_total_bytes: u64,
+    /// Memory for parsed uploaded robots, in bytes (least used ones are evicted, and parsed
+    /// again when asked for).
+    pub cache_bytes: u64,
 }
 
 impl Default for StoreLimits {
@@ -96,6 +110,7 @@ impl Default for StoreLimits {
             max_robot_bytes: 16 << 20,
             max_robots: 10_000,
             max_total_bytes: 1 << 30,
+            cache_bytes: 256 << 20,
         }
     }
 }
@@ -144,14 +159,39 @@ fn load(id: String, builtin: bool, bytes: Arc<[u8]>, limits: &StoreLimits) -> Re
     Ok(stored)
 }
 
-/// The robot store.
-#[derive(Debug)]
+/// Parsed robots, weighed by the memory they hold.
+#[derive(Debug, Clone, Copy)]
+struct ByBytes;
+
+impl Weighter<String, Arc<StoredRobot>> for ByBytes {
+    fn weight(&self, _id: &String, robot: &Arc<StoredRobot>) -> u64 {
+        robot.size_bytes() as u64
+    }
+}
+
+/// The robot store: reserved robots, an index of every stored one, a cache of parsed ones,
+/// and the backend behind them.
 pub struct Store {
-    dir: PathBuf,
+    backend: Box<dyn Backend>,
     limits: StoreLimits,
-    robots: ArcSwap<HashMap<String, Arc<StoredRobot>>>,
-    /// Serialises uploads so two writers never race on the map or a file.
-    write: Mutex<()>,
+    /// The built-in and preloaded robots, always in memory.
+    reserved: HashMap<String, Arc<StoredRobot>>,
+    /// Every robot known here (reserved ones too), for listings, names and counts.
+    index: ArcSwap<HashMap<String, Arc<Entry>>>,
+    /// Parsed uploaded robots, bounded by bytes.
+    cache: Cache<String, Arc<StoredRobot>, ByBytes>,
+    /// Where this process is in the backend's changes (shared backends only).
+    cursor: Mutex<SyncCursor>,
+}
+
+impl std::fmt::Debug for Store {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Store")
+            .field("backend", &self.backend)
+            .field("robots", &self.index.load().len())
+            .field("cached_bytes", &self.cache.weight())
+            .finish()
+    }
 }
 
 /// The content id of URDF bytes: the first 16 hex digits of their SHA-256.
@@ -160,7 +200,8 @@ pub fn content_id(bytes: &[u8]) -> String {
     hex::encode(&digest[..8])
 }
 
-fn is_content_id(s: &str) -> bool {
+/// Whether `s` has the form of a content id (16 lower-case hex digits).
+pub fn is_content_id(s: &str) -> bool {
     s.len() == 16 && s.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
 }
 
@@ -176,16 +217,24 @@ fn is_reserved_name(name: &str) -> bool {
         && !name.eq_ignore_ascii_case(COBOT_ID)
 }
 
-/// Temporary files of a write that never finished (the process was killed mid-write).
-fn is_temp_file(name: &str) -> bool {
-    name.starts_with('.') && name.ends_with(".tmp")
+/// What a listing shows of a loaded robot.
+fn entry_of(robot: &StoredRobot) -> Entry {
+    let model = robot.kinematics.robot();
+    Entry {
+        id: robot.id.clone(),
+        name: model.name.clone(),
+        builtin: robot.builtin,
+        links: model.links.len(),
+        joints: model.joints.len(),
+        dof: robot.kinematics.default_chain().map_or(0, |c| c.dof()),
+        bytes: robot.urdf.len() as u64,
+    }
 }
 
-/// The usage counted against the quotas: uploaded robots and their bytes.
-#[derive(Debug, Clone, Copy, Default)]
-struct Usage {
-    robots: usize,
-    bytes: u64,
+/// Why a cache miss found nothing.
+enum Miss {
+    Absent,
+    Failed(StoreError),
 }
 
 impl Store {
@@ -197,86 +246,129 @@ impl Store {
     /// [`Store::open`], with the administrator's robots from `preload` (each `NAME.urdf`
     /// served as `NAME`). A preloaded file that does not load, or a name that is not usable,
     /// stops the start: the administrator should hear of it at once.
+    ///
+    /// Every stored robot is parsed at open (a file that no longer loads is logged and
+    /// skipped); the cache keeps as many as fit.
     pub fn open_with(dir: &Path, preload: Option<&Path>, limits: StoreLimits) -> Result<Store, StoreError> {
-        fs::create_dir_all(dir)?;
-        let mut robots = HashMap::new();
-        let cobot = load(COBOT_ID.to_string(), true, Arc::from(COBOT_URDF.as_bytes()), &limits)?;
-        robots.insert(COBOT_ID.to_string(), Arc::new(cobot));
-        if let Some(preload) = preload {
-            // An administrator's `ARM.URDF` is as much a URDF as `arm.urdf`.
-            let files =
-                urdf_files(preload, true).map_err(|e| StoreError::Preload(format!("{}: {e}", preload.display())))?;
-            for path in files {
-                let name = path
-                    .file_stem()
-                    .and_then(|s| s.to_str())
-                    .unwrap_or_default()
-                    .to_string();
-                if !is_reserved_name(&name) || robots.contains_key(&name) {
-                    return Err(StoreError::Preload(format!(
-                        "{}: a preloaded robot's file name must be 1 to 64 letters, digits, '-' or '_', not 16 hex \
-                         digits (an upload's id), and not '{COBOT_ID}'",
-                        path.display()
-                    )));
-                }
-                let bytes = fs::read(&path).map_err(|e| StoreError::Preload(format!("{}: {e}", path.display())))?;
-                let robot = load(name.clone(), true, Arc::from(bytes), &limits)
-                    .map_err(|e| StoreError::Preload(format!("{}: {e}", path.display())))?;
-                robots.insert(name, Arc::new(robot));
+        let reserved = reserved_robots(preload, &limits)?;
+        let cache = robot_cache(&limits);
+        let backend = DirectoryBackend::open(dir, |id, bytes| match load(id.to_string(), false, bytes, &limits) {
+            Ok(robot) => {
+                let entry = entry_of(&robot);
+                cache.insert(id.to_string(), Arc::new(robot));
+                Some(entry)
+            }
+            Err(e) => {
+                tracing::warn!(dir = %dir.display(), %id, error = %e, "skipping stored robot that no longer loads");
+                None
+            }
+        })?;
+        tracing::info!(dir = %dir.display(), "data directory opened");
+        Store::assemble(Box::new(backend), reserved, cache, limits)
+    }
+
+    /// A store on a PostgreSQL database (`url`) shared with other replicas, with at most
+    /// `connections` connections and the administrator's robots from `preload`. Robots are
+    /// parsed when first asked for. Blocks: call it from a plain thread, not an async task.
+    pub fn open_database(
+        url: &str,
+        connections: u32,
+        preload: Option<&Path>,
+        limits: StoreLimits,
+    ) -> Result<Store, StoreError> {
+        let reserved = reserved_robots(preload, &limits)?;
+        let backend = PostgresBackend::open(url, connections)?;
+        Store::assemble(Box::new(backend), reserved, robot_cache(&limits), limits)
+    }
+
+    fn assemble(
+        backend: Box<dyn Backend>,
+        reserved: HashMap<String, Arc<StoredRobot>>,
+        cache: Cache<String, Arc<StoredRobot>, ByBytes>,
+        limits: StoreLimits,
+    ) -> Result<Store, StoreError> {
+        let (entries, cursor) = backend.entries()?;
+        let mut index: HashMap<String, Arc<Entry>> = reserved
+            .values()
+            .map(|r| (r.id.clone(), Arc::new(entry_of(r))))
+            .collect();
+        for entry in entries {
+            if !reserved.contains_key(&entry.id) {
+                index.insert(entry.id.clone(), Arc::new(entry));
             }
         }
-        let mut stale = 0;
-        for entry in fs::read_dir(dir)?.filter_map(Result::ok) {
-            if entry.file_name().to_str().is_some_and(is_temp_file) && fs::remove_file(entry.path()).is_ok() {
-                stale += 1;
-            }
-        }
-        if stale > 0 {
-            tracing::warn!(dir = %dir.display(), files = stale, "removed temporary files of unfinished writes");
-        }
-        for path in urdf_files(dir, false)? {
-            let bytes = match fs::read(&path) {
-                Ok(bytes) => bytes,
-                Err(e) => {
-                    tracing::warn!(path = %path.display(), error = %e, "skipping unreadable stored robot");
-                    continue;
-                }
-            };
-            let id = content_id(&bytes);
-            if path.file_stem().and_then(|s| s.to_str()) != Some(id.as_str()) {
-                tracing::warn!(path = %path.display(), %id, "stored robot's name does not match its content; loading it under its content id");
-            }
-            match load(id.clone(), false, Arc::from(bytes), &limits) {
-                Ok(robot) => {
-                    robots.insert(id, Arc::new(robot));
-                }
-                Err(e) => {
-                    tracing::warn!(path = %path.display(), error = %e, "skipping stored robot that no longer loads")
-                }
-            }
-        }
-        tracing::info!(dir = %dir.display(), robots = robots.len(), "robot store opened");
+        tracing::info!(robots = index.len(), parsed = cache.len(), "robot store opened");
         Ok(Store {
-            dir: dir.to_path_buf(),
+            backend,
             limits,
-            robots: ArcSwap::from_pointee(robots),
-            write: Mutex::new(()),
+            reserved,
+            index: ArcSwap::from_pointee(index),
+            cache,
+            cursor: Mutex::new(cursor),
         })
     }
 
-    /// The robot with this id.
-    pub fn get(&self, id: &str) -> Option<Arc<StoredRobot>> {
-        self.robots.load().get(id).cloned()
+    /// The robot with this id if it is in memory: a reserved one, or a cached upload. Never
+    /// blocks; on `None`, [`Store::get`] (off the async runtime) may still find it.
+    pub fn cached(&self, id: &str) -> Option<Arc<StoredRobot>> {
+        self.reserved.get(id).cloned().or_else(|| self.cache.get(id))
+    }
+
+    /// Whether [`Store::get`] could find a robot [`Store::cached`] did not have: the id has
+    /// the form of a content id, and the index knows it or another replica may have stored it.
+    pub fn might_hold(&self, id: &str) -> bool {
+        is_content_id(id) && (self.backend.shared() || self.index.load().contains_key(id))
+    }
+
+    /// The robot with this id, from memory or else read from the backend and parsed (then
+    /// cached). Blocks on a miss: call it off the async runtime.
+    pub fn get(&self, id: &str) -> Result<Option<Arc<StoredRobot>>, StoreError> {
+        if let Some(robot) = self.cached(id) {
+            return Ok(Some(robot));
+        }
+        if !self.might_hold(id) {
+            return Ok(None);
+        }
+        // Concurrent misses on one id wait for one read and one parse.
+        let fetched = self.cache.get_or_insert_with(id, || {
+            let bytes = match self.backend.get(id) {
+                Ok(Some(bytes)) => bytes,
+                Ok(None) => return Err(Miss::Absent),
+                Err(e) => return Err(Miss::Failed(e)),
+            };
+            if content_id(&bytes) != id {
+                tracing::warn!(%id, "stored robot's bytes do not match its id; not serving it");
+                return Err(Miss::Absent);
+            }
+            match load(id.to_string(), false, bytes, &self.limits) {
+                Ok(robot) => Ok(Arc::new(robot)),
+                Err(e) => {
+                    tracing::warn!(%id, error = %e, "stored robot no longer loads; not serving it");
+                    Err(Miss::Absent)
+                }
+            }
+        });
+        match fetched {
+            Ok(robot) => {
+                // Stored through another replica since this one last synced: list it now.
+                if !self.index.load().contains_key(id) {
+                    self.index_insert(entry_of(&robot));
+                }
+                Ok(Some(robot))
+            }
+            Err(Miss::Absent) => Ok(None),
+            Err(Miss::Failed(e)) => Err(e),
+        }
     }
 
     /// Ids of the robots whose `<robot name>` is `name` (ignoring case), at most 8.
     pub fn ids_named(&self, name: &str) -> Vec<String> {
         let mut ids: Vec<String> = self
-            .robots
+            .index
             .load()
             .values()
-            .filter(|r| r.kinematics.robot().name.eq_ignore_ascii_case(name))
-            .map(|r| r.id.clone())
+            .filter(|e| e.name.eq_ignore_ascii_case(name))
+            .map(|e| e.id.clone())
             .collect();
         ids.sort();
         ids.truncate(8);
@@ -285,21 +377,24 @@ impl Store {
 
     /// Number of robots, the built-in one included.
     pub fn len(&self) -> usize {
-        self.robots.load().len()
+        self.index.load().len()
     }
 
     /// Never true: the built-in robot is always there.
     pub fn is_empty(&self) -> bool {
-        self.robots.load().is_empty()
+        self.index.load().is_empty()
     }
 
-    /// All robots: the built-in one first, then by name and id.
-    pub fn list(&self) -> Vec<Arc<StoredRobot>> {
-        let mut all: Vec<_> = self.robots.load().values().cloned().collect();
-        all.sort_by(|a, b| {
-            (!a.builtin, &a.kinematics.robot().name, &a.id).cmp(&(!b.builtin, &b.kinematics.robot().name, &b.id))
-        });
+    /// Every robot's entry: the built-in and preloaded ones first, then by name and id.
+    pub fn entries(&self) -> Vec<Arc<Entry>> {
+        let mut all: Vec<_> = self.index.load().values().cloned().collect();
+        all.sort_by(|a, b| (!a.builtin, &a.name, &a.id).cmp(&(!b.builtin, &b.name, &b.id)));
         all
+    }
+
+    /// Memory held by parsed uploaded robots, in bytes, and how many there are.
+    pub fn cached_bytes(&self) -> (u64, usize) {
+        (self.cache.weight(), self.cache.len())
     }
 
     /// Validates and stores URDF bytes. Returns the robot and whether it is new (`false`
@@ -307,128 +402,142 @@ impl Store {
     /// runtime.
     pub fn insert(&self, bytes: &[u8]) -> Result<(Arc<StoredRobot>, bool), StoreError> {
         let id = content_id(bytes);
-        if let Some(existing) = self.get(&id) {
+        if let Some(existing) = self.cache.get(&id) {
             return Ok((existing, false));
         }
-        let stored = Arc::new(load(id.clone(), false, Arc::from(bytes), &self.limits)?);
-        let _guard = self.write.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-        if let Some(existing) = self.get(&id) {
-            return Ok((existing, false));
-        }
-        let usage = self.usage();
-        if usage.robots >= self.limits.max_robots {
-            return Err(StoreError::Full(format!(
-                "the store holds {} uploaded robots, its limit: nothing was stored (an administrator can delete \
-                 robots, or raise --max-robots)",
-                usage.robots
-            )));
-        }
-        if usage.bytes + bytes.len() as u64 > self.limits.max_total_bytes {
-            return Err(StoreError::Full(format!(
-                "the store holds {} bytes of URDFs and this one ({} bytes) would pass its limit of {} bytes: nothing \
-                 was stored (an administrator can delete robots, or raise --max-store-bytes)",
-                usage.bytes,
-                bytes.len(),
-                self.limits.max_total_bytes
-            )));
-        }
-        self.write_atomically(&id, bytes).map_err(StoreError::from_io)?;
-        self.robots.rcu(|current| {
-            let mut next = HashMap::clone(current);
-            next.insert(id.clone(), stored.clone());
-            next
-        });
-        Ok((stored, true))
+        let robot = Arc::new(load(id.clone(), false, Arc::from(bytes), &self.limits)?);
+        let entry = entry_of(&robot);
+        let quota = Quota {
+            max_robots: self.limits.max_robots,
+            max_total_bytes: self.limits.max_total_bytes,
+        };
+        let created = self.backend.put(&entry, bytes, &quota)?;
+        self.cache.insert(id, robot.clone());
+        self.index_insert(entry);
+        Ok((robot, created))
     }
 
-    /// Deletes an uploaded robot (its file, then its entry). Built-in and preloaded robots
-    /// are refused. CPU- and I/O-bound: call it off the async runtime.
-    pub fn remove(&self, id: &str) -> Result<Arc<StoredRobot>, StoreError> {
-        let _guard = self.write.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-        let stored = self.get(id).ok_or_else(|| StoreError::NotFound(id.to_string()))?;
-        if stored.builtin {
+    /// Deletes an uploaded robot. Returns its parsed copy if this process had one (so that
+    /// what was built from it can be dropped too). Built-in and preloaded robots are refused.
+    /// I/O-bound: call it off the async runtime.
+    pub fn remove(&self, id: &str) -> Result<Option<Arc<StoredRobot>>, StoreError> {
+        if self.reserved.contains_key(id) {
             return Err(StoreError::Reserved(id.to_string()));
         }
-        match fs::remove_file(self.dir.join(format!("{}.urdf", stored.id))) {
-            Ok(()) => fs::File::open(&self.dir)?.sync_all()?,
-            Err(e) if e.kind() == io::ErrorKind::NotFound => {}
-            Err(e) => return Err(e.into()),
+        let deleted = is_content_id(id) && self.backend.delete(id)?;
+        let cached = self.forget(id);
+        if deleted {
+            Ok(cached)
+        } else {
+            Err(StoreError::NotFound(id.to_string()))
         }
-        self.robots.rcu(|current| {
+    }
+
+    /// Whether the backend takes a write now: what `/readyz` reports.
+    pub fn check_writable(&self) -> Result<(), StoreError> {
+        self.backend.check_writable()
+    }
+
+    /// Whether other replicas write to this store's backend (then call [`Store::sync`]
+    /// every so often).
+    pub fn shared(&self) -> bool {
+        self.backend.shared()
+    }
+
+    /// Applies the changes other replicas made since the last call: their uploads join the
+    /// index, their deletions leave it and the cache. Returns the parsed robots dropped.
+    /// Blocks: call it off the async runtime.
+    pub fn sync(&self) -> Result<Vec<Arc<StoredRobot>>, StoreError> {
+        let mut cursor = self.cursor.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let mut dropped = Vec::new();
+        for change in self.backend.changes(&mut cursor)? {
+            match change {
+                Change::Stored(entry) if !self.reserved.contains_key(&entry.id) => self.index_insert(entry),
+                Change::Stored(_) => {}
+                Change::Deleted(id) => dropped.extend(self.forget(&id)),
+            }
+        }
+        Ok(dropped)
+    }
+
+    fn index_insert(&self, entry: Entry) {
+        let entry = Arc::new(entry);
+        self.index.rcu(|current| {
             let mut next = HashMap::clone(current);
-            next.remove(&stored.id);
+            next.insert(entry.id.clone(), entry.clone());
             next
         });
-        Ok(stored)
     }
 
-    /// Whether the data directory takes a write now (a probe file, written, synced and
-    /// removed): what `/readyz` reports.
-    pub fn check_writable(&self) -> Result<(), StoreError> {
-        let probe = self.dir.join(".readyz.tmp");
-        let result = (|| {
-            let mut file = fs::File::create(&probe)?;
-            file.write_all(b"ok")?;
-            file.sync_all()
-        })();
-        let _ = fs::remove_file(&probe);
-        result.map_err(StoreError::from_io)
-    }
-
-    /// Uploaded robots and their bytes, for the quotas.
-    fn usage(&self) -> Usage {
-        self.robots
-            .load()
-            .values()
-            .filter(|r| !r.builtin)
-            .fold(Usage::default(), |u, r| Usage {
-                robots: u.robots + 1,
-                bytes: u.bytes + r.urdf.len() as u64,
-            })
-    }
-
-    fn write_atomically(&self, id: &str, bytes: &[u8]) -> io::Result<()> {
-        debug_assert!(is_content_id(id));
-        let final_path = self.dir.join(format!("{id}.urdf"));
-        // Unique per process: two servers pointed at one directory never write one file.
-        let temp_path = self.dir.join(format!(".{id}.{}.urdf.tmp", std::process::id()));
-        let result = (|| {
-            let mut file = match fs::File::create(&temp_path) {
-                // The directory was removed under the running server: make it again rather
-                // than fail every upload until a restart.
-                Err(e) if e.kind() == io::ErrorKind::NotFound => {
-                    tracing::warn!(dir = %self.dir.display(), "the data directory was gone; made it again");
-                    fs::create_dir_all(&self.dir)?;
-                    fs::File::create(&temp_path)?
-                }
-                other => other?,
-            };
-            file.write_all(bytes)?;
-            file.sync_all()?;
-            drop(file);
-            fs::rename(&temp_path, &final_path)?;
-            // Persist the rename itself.
-            fs::File::open(&self.dir)?.sync_all()
-        })();
-        if result.is_err() {
-            let _ = fs::remove_file(&temp_path);
+    /// Drops `id` from the index and the cache; returns the parsed copy if there was one.
+    fn forget(&self, id: &str) -> Option<Arc<StoredRobot>> {
+        if self.index.load().contains_key(id) {
+            self.index.rcu(|current| {
+                let mut next = HashMap::clone(current);
+                next.remove(id);
+                next
+            });
         }
-        result
+        self.cache.remove(id).map(|(_, robot)| robot)
     }
 }
 
-/// The `*.urdf` files of a directory (with `any_case`, `*.URDF` too), sorted.
-fn urdf_files(dir: &Path, any_case: bool) -> io::Result<Vec<PathBuf>> {
-    let mut files: Vec<PathBuf> = fs::read_dir(dir)?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension()
-                .and_then(|e| e.to_str())
-                .is_some_and(|e| e == "urdf" || any_case && e.eq_ignore_ascii_case("urdf"))
-        })
-        .collect();
-    files.sort();
-    Ok(files)
+/// The built-in robot, and the administrator's from `preload`.
+fn reserved_robots(
+    preload: Option<&Path>,
+    limits: &StoreLimits,
+) -> Result<HashMap<String, Arc<StoredRobot>>, StoreError> {
+    let mut robots = HashMap::new();
+    let cobot = load(COBOT_ID.to_string(), true, Arc::from(COBOT_URDF.as_bytes()), limits)?;
+    robots.insert(COBOT_ID.to_string(), Arc::new(cobot));
+    let Some(preload) = preload else {
+        return Ok(robots);
+    };
+    // An administrator's `ARM.URDF` is as much a URDF as `arm.urdf`.
+    let files =
+        directory::urdf_files(preload, true).map_err(|e| StoreError::Preload(format!("{}: {e}", preload.display())))?;
+    for path in files {
+        let name = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or_default()
+            .to_string();
+        if !is_reserved_name(&name) || robots.contains_key(&name) {
+            return Err(StoreError::Preload(format!(
+                "{}: a preloaded robot's file name must be 1 to 64 letters, digits, '-' or '_', not 16 hex \
+                 digits (an upload's id), and not '{COBOT_ID}'",
+                path.display()
+            )));
+        }
+        let bytes = fs::read(&path).map_err(|e| StoreError::Preload(format!("{}: {e}", path.display())))?;
+        let robot = load(name.clone(), true, Arc::from(bytes), limits)
+            .map_err(|e| StoreError::Preload(format!("{}: {e}", path.display())))?;
+        robots.insert(name, Arc::new(robot));
+    }
+    Ok(robots)
+}
+
+/// Robots of about 64 KiB in memory are typical; the index is sized for those.
+const TYPICAL_ROBOT_BYTES: u64 = 64 << 10;
+
+fn robot_cache(limits: &StoreLimits) -> Cache<String, Arc<StoredRobot>, ByBytes> {
+    let items = (limits.cache_bytes / TYPICAL_ROBOT_BYTES).clamp(16, 1 << 16) as usize;
+    // Each shard holds its share of the budget, and admits no robot over that share: keep
+    // shards big enough for the largest robot allowed.
+    let largest = (limits.max_robot_bytes as u64).max(1);
+    let shards = (limits.cache_bytes / largest / 2).clamp(1, 16);
+    let options = OptionsBuilder::new()
+        .estimated_items_capacity(items)
+        .weight_capacity(limits.cache_bytes)
+        .shards(1 << shards.ilog2())
+        .build()
+        .unwrap_or_else(|_| unreachable!("capacities and shards are set"));
+    Cache::with_options(
+        options,
+        ByBytes,
+        DefaultHashBuilder::default(),
+        DefaultLifecycle::default(),
+    )
 }
 
 #[cfg(test)]
@@ -446,7 +555,7 @@ mod tests {
     fn stores_reloads_and_skips_broken_files() {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(dir.path(), StoreLimits::default()).unwrap();
-        assert_eq!(store.list().len(), 1);
+        assert_eq!(store.entries().len(), 1);
         let text = r#"<robot name="r"><link name="a"/></robot>"#;
         let (robot, created) = store.insert(text.as_bytes()).unwrap();
         assert!(created);
@@ -456,8 +565,8 @@ mod tests {
         assert!(store.insert(b"<robot/>").is_err());
         fs::write(dir.path().join("0000000000000000.urdf"), "not xml").unwrap();
         let reopened = Store::open(dir.path(), StoreLimits::default()).unwrap();
-        assert_eq!(reopened.list().len(), 2);
-        assert_eq!(&*reopened.get(&robot.id).unwrap().urdf, text.as_bytes());
+        assert_eq!(reopened.entries().len(), 2);
+        assert_eq!(&*reopened.get(&robot.id).unwrap().unwrap().urdf, text.as_bytes());
         // No temporary file is left behind.
         let names: Vec<_> = fs::read_dir(dir.path())
             .unwrap()
@@ -511,7 +620,7 @@ mod tests {
         fs::write(preload.path().join("arm.URDF"), text).unwrap();
         let data = tempfile::tempdir().unwrap();
         let store = Store::open_with(data.path(), Some(preload.path()), StoreLimits::default()).unwrap();
-        assert!(store.get("arm").is_some());
+        assert!(store.cached("arm").is_some());
     }
 
     #[test]
@@ -527,5 +636,75 @@ mod tests {
             fs::read(dir.join(format!("{}.urdf", robot.id))).unwrap(),
             text.as_bytes()
         );
+    }
+
+    #[test]
+    fn an_evicted_robot_is_parsed_again_and_a_deleted_one_is_gone() {
+        let dir = tempfile::tempdir().unwrap();
+        // Room for two or three small robots in memory (about 2.5 KB each); the course
+        // robot, reserved, is always in memory and needs more.
+        let limits = StoreLimits {
+            cache_bytes: 6_000,
+            max_robot_bytes: 25_000,
+            ..StoreLimits::default()
+        };
+        let store = Store::open(dir.path(), limits).unwrap();
+        let ids: Vec<String> = (0..20)
+            .map(|i| {
+                let text = format!(r#"<robot name="r{i}"><link name="a"/></robot>"#);
+                store.insert(text.as_bytes()).unwrap().0.id.clone()
+            })
+            .collect();
+        let (bytes, parsed) = store.cached_bytes();
+        assert!(
+            bytes <= 6_000 && parsed < 20,
+            "{bytes} bytes, {parsed} robots in memory"
+        );
+        assert_eq!(store.len(), 21, "every robot stays listed");
+        let evicted = ids
+            .iter()
+            .find(|id| store.cached(id).is_none())
+            .expect("one was evicted");
+        assert!(store.might_hold(evicted));
+        let again = store.get(evicted).unwrap().expect("read from disk and parsed");
+        assert_eq!(&again.id, evicted);
+        // Deleting drops it from disk, index and cache, evicted or not.
+        store.remove(evicted).unwrap();
+        assert!(store.get(evicted).unwrap().is_none());
+        assert!(!store.might_hold(evicted));
+        assert!(matches!(store.remove(evicted), Err(StoreError::NotFound(_))));
+        assert!(matches!(store.remove(COBOT_ID), Err(StoreError::Reserved(_))));
+        assert_eq!(store.len(), 20);
+    }
+
+    #[test]
+    fn quotas_count_robots_and_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let limits = StoreLimits {
+            max_robots: 2,
+            ..StoreLimits::default()
+        };
+        let store = Store::open(dir.path(), limits).unwrap();
+        let robot = |i: usize| format!(r#"<robot name="r{i}"><link name="a"/></robot>"#);
+        store.insert(robot(1).as_bytes()).unwrap();
+        store.insert(robot(2).as_bytes()).unwrap();
+        let err = store.insert(robot(3).as_bytes()).unwrap_err();
+        assert!(
+            matches!(err, StoreError::Full(_)) && err.to_string().contains("--max-robots"),
+            "{err}"
+        );
+        // The same bytes again are no new robot, and pass.
+        assert!(!store.insert(robot(2).as_bytes()).unwrap().1);
+        let quota = Quota {
+            max_robots: 10,
+            max_total_bytes: 100,
+        };
+        assert!(quota.check(9, 60, 40).is_ok());
+        assert!(quota
+            .check(9, 61, 40)
+            .unwrap_err()
+            .to_string()
+            .contains("--max-store-bytes"));
+        assert!(quota.check(10, 0, 1).is_err());
     }
 }

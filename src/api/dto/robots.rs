@@ -7,7 +7,7 @@ use super::chain_names;
 use super::ik::IkSummary;
 use crate::kinematics::{ChainCache, PreparedChain, RobotKinematics};
 use crate::model::{Geometry, JointKind, Robot};
-use crate::store::StoredRobot;
+use crate::store::{Entry, StoredRobot};
 
 /// URDF joint type.
 #[derive(Debug, Clone, Copy, Serialize, ToSchema)]
@@ -314,16 +314,15 @@ pub struct RobotListItem {
     pub dof: usize,
 }
 
-impl From<&StoredRobot> for RobotListItem {
-    fn from(stored: &StoredRobot) -> Self {
-        let robot = stored.kinematics.robot();
+impl From<&Entry> for RobotListItem {
+    fn from(entry: &Entry) -> Self {
         RobotListItem {
-            id: stored.id.clone(),
-            name: robot.name.clone(),
-            builtin: stored.builtin,
-            links: robot.links.len(),
-            joints: robot.joints.len(),
-            dof: stored.kinematics.default_chain().map_or(0, |c| c.dof()),
+            id: entry.id.clone(),
+            name: entry.name.clone(),
+            builtin: entry.builtin,
+            links: entry.links,
+            joints: entry.joints,
+            dof: entry.dof,
         }
     }
 }

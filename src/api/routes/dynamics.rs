@@ -656,11 +656,13 @@ async fn answer(
     // Past the request's timeout its client has had a 503: work stops starting then, counted
     // from the request's arrival, not from when a CPU permit freed up.
     let deadline = std::time::Instant::now() + state.limits.request_timeout;
-    let (stored, chain) = state.robot_chain(
-        request.robot.as_deref(),
-        request.base.as_deref(),
-        request.tip.as_deref(),
-    )?;
+    let (stored, chain) = state
+        .robot_chain(
+            request.robot.as_deref(),
+            request.base.as_deref(),
+            request.tip.as_deref(),
+        )
+        .await?;
     let robot = stored.kinematics.robot().clone();
     let gravity = gravity_of(request.gravity)?;
     let payload = request.payload.as_ref().map(payload).transpose()?;

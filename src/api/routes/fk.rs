@@ -154,11 +154,13 @@ pub async fn compute_fk(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<FkRequest>,
 ) -> Result<Reply<FkResponse>, ApiError> {
-    let (stored, chain) = state.robot_chain(
-        request.robot.as_deref(),
-        request.base.as_deref(),
-        request.tip.as_deref(),
-    )?;
+    let (stored, chain) = state
+        .robot_chain(
+            request.robot.as_deref(),
+            request.base.as_deref(),
+            request.tip.as_deref(),
+        )
+        .await?;
     let robot = stored.kinematics.robot().clone();
     let (unit, frames) = (request.angle_unit, request.frames);
     let mut response = FkResponse::new(&stored.id, &robot, &chain, unit);

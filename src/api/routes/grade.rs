@@ -31,6 +31,7 @@ use crate::grading::{self, Tolerance};
 use crate::kinematics::ik::numeric::Orientation;
 use crate::kinematics::PreparedChain;
 use crate::model::Robot;
+use crate::store::COBOT_ID;
 
 impl RequestHints for GradeRequest {
     fn unknown_field_hint(field: &str) -> Option<&'static str> {
@@ -411,7 +412,9 @@ pub async fn grade(State(state): State<AppState>, request: axum::extract::Reques
         .map(str::to_string);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let (content_type, answer) = if body.len() <= INLINE_PARSE_BYTES {
-        let job = Job::new(&state, parse_json(&body)?, accept.as_deref())?;
+        let request: GradeRequest = parse_json(&body)?;
+        let stored = state.robot(request.robot.as_deref().unwrap_or(COBOT_ID)).await?;
+        let job = Job::new(&state, stored, request, accept.as_deref())?;
         if job.request.submissions.is_none() {
             job.run(None, 1)?
         } else {
@@ -430,8 +433,9 @@ pub async fn grade(State(state): State<AppState>, request: axum::extract::Reques
             .pools
             .batches
             .run_wide(cores, move |width| {
-                let request = parse_json(&body)?;
-                Job::new(&pool_state, request, accept.as_deref())?.run(Some(deadline), width)
+                let request: GradeRequest = parse_json(&body)?;
+                let stored = pool_state.robot_blocking(request.robot.as_deref().unwrap_or(COBOT_ID))?;
+                Job::new(&pool_state, stored, request, accept.as_deref())?.run(Some(deadline), width)
             })
             .await??
     };
@@ -448,14 +452,18 @@ struct Job {
 }
 
 impl Job {
-    fn new(state: &AppState, request: GradeRequest, accept: Option<&str>) -> Result<Job, ApiError> {
+    /// `stored` is the robot `request.robot` names, already found.
+    fn new(
+        state: &AppState,
+        stored: std::sync::Arc<crate::store::StoredRobot>,
+        request: GradeRequest,
+        accept: Option<&str>,
+    ) -> Result<Job, ApiError> {
         let format =
             GradeFormat::choose(request.format.as_deref(), accept).map_err(|e| ApiError::invalid("format", e))?;
-        let (stored, chain) = state.robot_chain(
-            request.robot.as_deref(),
-            request.base.as_deref(),
-            request.tip.as_deref(),
-        )?;
+        let chain = stored
+            .kinematics
+            .chain_in(&state.chains, request.base.as_deref(), request.tip.as_deref())?;
         if let Some(submissions) = &request.submissions {
             check_batch_len(state, "submissions", submissions.len())?;
             check_response_bytes(
@@ -759,11 +767,13 @@ pub async fn exercises(
     if categories.is_empty() {
         return Err(ApiError::invalid("include", "give at least one category"));
     }
-    let (stored, chain) = state.robot_chain(
-        request.robot.as_deref(),
-        request.base.as_deref(),
-        request.tip.as_deref(),
-    )?;
+    let (stored, chain) = state
+        .robot_chain(
+            request.robot.as_deref(),
+            request.base.as_deref(),
+            request.tip.as_deref(),
+        )
+        .await?;
     let robot = stored.kinematics.robot().clone();
     let (base, tip, joints) = chain_names(&robot, &chain);
     let unit = request.angle_unit;

@@ -16,9 +16,9 @@ pub async fn get_health(State(state): State<AppState>) -> Json<Health> {
     })
 }
 
-/// Readiness: the store is loaded (the server binds only after it is) and its directory
-/// takes a write now. A full or read-only disk answers 503, so a load balancer sends
-/// uploads elsewhere.
+/// Readiness: the store is loaded (the server binds only after it is) and its directory, or
+/// its database, takes a write now. A full or read-only disk, or a database that cannot be
+/// reached or is read-only, answers 503, so a load balancer sends uploads elsewhere.
 #[utoipa::path(get, path = "/readyz", operation_id = "get_ready", tag = "service",
     responses(
         (status = 200, description = "Ready: robots loaded, the store writable", body = Ready),

@@ -264,11 +264,13 @@ pub async fn solve_ik(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<IkRequest>,
 ) -> Result<Reply<IkResponse>, ApiError> {
-    let (stored, chain) = state.robot_chain(
-        request.robot.as_deref(),
-        request.base.as_deref(),
-        request.tip.as_deref(),
-    )?;
+    let (stored, chain) = state
+        .robot_chain(
+            request.robot.as_deref(),
+            request.base.as_deref(),
+            request.tip.as_deref(),
+        )
+        .await?;
     // An explicit `analytic` on a chain outside every family is refused before any target is read.
     let requested = match request.method {
         MethodDto::Auto => IkMethod::Auto,

@@ -35,11 +35,13 @@ pub async fn compute_jacobian(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<JacobianRequest>,
 ) -> Result<Json<JacobianResponse>, ApiError> {
-    let (stored, chain) = state.robot_chain(
-        request.robot.as_deref(),
-        request.base.as_deref(),
-        request.tip.as_deref(),
-    )?;
+    let (stored, chain) = state
+        .robot_chain(
+            request.robot.as_deref(),
+            request.base.as_deref(),
+            request.tip.as_deref(),
+        )
+        .await?;
     let robot = stored.kinematics.robot();
     let JointValues(mut q) = request.q;
     request.angle_unit.q_to_rad(&chain, &mut q);

@@ -39,9 +39,11 @@ pub(crate) enum BusyProblems {
     #[response(
         status = 503,
         description = "`busy`: every worker for this kind of work is taken and its queue is full (`Retry-After` says \
-                       when to try again); or `timeout`: the request took longer than the configured timeout",
+                       when to try again); `timeout`: the request took longer than the configured timeout; or \
+                       `storage_unavailable`: the robot had to be read from a database that cannot be reached now \
+                       (`Retry-After` too)",
         content_type = "application/problem+json",
-        headers(("Retry-After" = u64, description = "With `busy`: seconds to wait before trying again"))
+        headers(("Retry-After" = u64, description = "With `busy` or `storage_unavailable`: seconds to wait before trying again"))
     )]
     Unavailable(Problem),
 }

@@ -124,7 +124,7 @@ pub async fn list_robots(
             format!("from 1 to {MAX_PAGE} robots per page, got {limit}"),
         ));
     }
-    let all = state.store.list();
+    let all = state.store.entries();
     let start = match page.after.as_deref() {
         None => 0,
         Some(after) => match all.iter().position(|r| r.id == after) {
@@ -144,7 +144,7 @@ pub async fn list_robots(
         .iter()
         .skip(start)
         .take(limit)
-        .map(|r| RobotListItem::from(&**r))
+        .map(|e| RobotListItem::from(&**e))
         .collect();
     let next = (start + robots.len() < all.len())
         .then(|| {
@@ -187,10 +187,12 @@ pub async fn delete_robot(
 ) -> Result<StatusCode, ApiError> {
     let id = robot_id(id)?;
     state.tokens.authorize(&headers, Action::Delete)?;
-    let store = state.store.clone();
-    let removed = state.pools.uploads.run(move || store.remove(&id)).await??;
-    state.chains.forget(removed.kinematics.key());
-    tracing::info!(robot = %removed.id, "robot deleted");
+    let (store, key) = (state.store.clone(), id.clone());
+    // Its parsed copy, if this replica had one: the chains built from it go too.
+    if let Some(robot) = state.pools.uploads.run(move || store.remove(&key)).await?? {
+        state.chains.forget(robot.kinematics.key());
+    }
+    tracing::info!(robot = %id, "robot deleted");
     Ok(StatusCode::NO_CONTENT)
 }
 
@@ -204,13 +206,14 @@ pub async fn delete_robot(
         (status = 200, description = "The robot", body = RobotSummary),
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An id that is not UTF-8", body = Problem, content_type = "application/problem+json"),
+        BusyProblems,
     ))]
 pub async fn get_robot(
     State(state): State<AppState>,
     id: Result<Path<String>, PathRejection>,
 ) -> Result<Json<RobotSummary>, ApiError> {
     let id = robot_id(id)?;
-    let stored = state.robot(&id)?;
+    let stored = state.robot(&id).await?;
     Ok(Json(RobotSummary::new(&stored, &state.chains)))
 }
 
@@ -224,13 +227,14 @@ pub async fn get_robot(
         (status = 200, description = "The URDF bytes", body = String, content_type = "text/plain"),
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An id that is not UTF-8", body = Problem, content_type = "application/problem+json"),
+        BusyProblems,
     ))]
 pub async fn get_robot_urdf(
     State(state): State<AppState>,
     id: Result<Path<String>, PathRejection>,
 ) -> Result<Response, ApiError> {
     let id = robot_id(id)?;
-    let stored = state.robot(&id)?;
+    let stored = state.robot(&id).await?;
     let disposition = format!("inline; filename=\"{}.urdf\"", stored.id);
     let mut response = (
         [(header::CONTENT_TYPE, "text/plain; charset=utf-8")],
