@@ -163,6 +163,27 @@ async fn until_status(client: &Client, url: &str, status: u16, within: Duration)
     }
 }
 
+/// Polls `GET /robots` of `base` until it lists `id` (within three sync intervals); the
+/// time it took.
+async fn until_listed(client: &Client, base: &str, id: &str) -> Duration {
+    let started = Instant::now();
+    loop {
+        let list: Value = client
+            .get(format!("{base}/robots"))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        if list["robots"].as_array().unwrap().iter().any(|r| r["id"] == id) {
+            return started.elapsed();
+        }
+        assert!(started.elapsed() < 3 * SYNC_INTERVAL, "{base} does not list {id}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
 fn fixture(name: &str) -> Vec<u8> {
     std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)).unwrap()
 }
@@ -222,32 +243,7 @@ async fn three_replicas_on_one_database_serve_as_one() {
     let other = upload(&client, &r1, &small_robot(0)).await;
     assert_eq!(other.status(), 201);
     let other_id = other.json::<Value>().await.unwrap()["id"].as_str().unwrap().to_string();
-    let listed_after = {
-        let started = Instant::now();
-        loop {
-            let list: Value = client
-                .get(format!("{r2}/robots"))
-                .send()
-                .await
-                .unwrap()
-                .json()
-                .await
-                .unwrap();
-            if list["robots"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .any(|r| r["id"] == other_id.as_str())
-            {
-                break started.elapsed();
-            }
-            assert!(
-                started.elapsed() < 3 * SYNC_INTERVAL,
-                "replica 2 never listed {other_id}"
-            );
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
-    };
+    let listed_after = until_listed(&client, &r2, &other_id).await;
     // Deleted through replica 3: gone from 1 (which parsed it at upload) and 2 (which
     // fetched it) within the sync interval and a poll's time.
     let deleted = client
@@ -267,6 +263,10 @@ async fn three_replicas_on_one_database_serve_as_one() {
     // 2. Kill replica 2 under load through haproxy, then start it again.
     let response = upload(&client, &deployment.lb, &ur5).await;
     assert_eq!(response.status(), 201, "uploaded again after its deletion");
+    // Every replica lists it again (its deletion and new upload are applied in order).
+    for replica in &deployment.replicas {
+        until_listed(&client, replica, &id).await;
+    }
     let load = Load::start(&deployment.lb, &id, 8);
     tokio::time::sleep(Duration::from_secs(2)).await;
     deployment.run(&["kill-replica", "2"]);

@@ -707,4 +707,135 @@ mod tests {
             .contains("--max-store-bytes"));
         assert!(quota.check(10, 0, 1).is_err());
     }
+
+    /// A shared backend in memory, numbered like the PostgreSQL one: two stores on it are
+    /// two replicas.
+    #[derive(Debug, Default)]
+    struct SharedMemory {
+        state: Mutex<SharedState>,
+    }
+
+    #[derive(Debug, Default)]
+    struct SharedState {
+        seq: u64,
+        robots: HashMap<String, (u64, Entry, Arc<[u8]>)>,
+        deletions: Vec<(u64, String)>,
+    }
+
+    #[derive(Debug, Clone)]
+    struct Replica(Arc<SharedMemory>);
+
+    impl Backend for Replica {
+        fn entries(&self) -> Result<(Vec<Entry>, SyncCursor), StoreError> {
+            let state = self.0.state.lock().unwrap();
+            let entries = state.robots.values().map(|(_, e, _)| e.clone()).collect();
+            Ok((entries, SyncCursor(state.seq)))
+        }
+        fn put(&self, entry: &Entry, bytes: &[u8], quota: &Quota) -> Result<bool, StoreError> {
+            let mut state = self.0.state.lock().unwrap();
+            if state.robots.contains_key(&entry.id) {
+                return Ok(false);
+            }
+            let used = state.robots.values().map(|(_, e, _)| e.bytes).sum();
+            quota.check(state.robots.len(), used, bytes.len() as u64)?;
+            state.seq += 1;
+            let seq = state.seq;
+            state
+                .robots
+                .insert(entry.id.clone(), (seq, entry.clone(), Arc::from(bytes)));
+            Ok(true)
+        }
+        fn get(&self, id: &str) -> Result<Option<Arc<[u8]>>, StoreError> {
+            Ok(self.0.state.lock().unwrap().robots.get(id).map(|(_, _, b)| b.clone()))
+        }
+        fn delete(&self, id: &str) -> Result<bool, StoreError> {
+            let mut state = self.0.state.lock().unwrap();
+            if state.robots.remove(id).is_none() {
+                return Ok(false);
+            }
+            state.seq += 1;
+            let seq = state.seq;
+            state.deletions.push((seq, id.to_string()));
+            Ok(true)
+        }
+        fn check_writable(&self) -> Result<(), StoreError> {
+            Ok(())
+        }
+        fn shared(&self) -> bool {
+            true
+        }
+        fn changes(&self, cursor: &mut SyncCursor) -> Result<Vec<Change>, StoreError> {
+            let state = self.0.state.lock().unwrap();
+            let mut changes: Vec<(u64, Change)> = state
+                .robots
+                .values()
+                .filter(|(seq, _, _)| *seq > cursor.0)
+                .map(|(seq, e, _)| (*seq, Change::Stored(e.clone())))
+                .chain(
+                    state
+                        .deletions
+                        .iter()
+                        .filter(|(seq, _)| *seq > cursor.0)
+                        .map(|(seq, id)| (*seq, Change::Deleted(id.clone()))),
+                )
+                .collect();
+            changes.sort_by_key(|(seq, _)| *seq);
+            cursor.0 = state.seq;
+            Ok(changes.into_iter().map(|(_, c)| c).collect())
+        }
+    }
+
+    fn replica(shared: &Arc<SharedMemory>) -> Store {
+        let limits = StoreLimits::default();
+        let reserved = reserved_robots(None, &limits).unwrap();
+        Store::assemble(
+            Box::new(Replica(shared.clone())),
+            reserved,
+            robot_cache(&limits),
+            limits,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn replicas_serve_each_others_uploads_and_follow_deletions_in_order() {
+        let shared = Arc::new(SharedMemory::default());
+        let (a, b) = (replica(&shared), replica(&shared));
+        let text = r#"<robot name="shared"><link name="a"/></robot>"#;
+        let (robot, created) = a.insert(text.as_bytes()).unwrap();
+        assert!(created);
+        // B has never seen it: not in memory, but found in the backend and parsed.
+        assert!(b.cached(&robot.id).is_none() && b.might_hold(&robot.id));
+        assert_eq!(b.get(&robot.id).unwrap().unwrap().kinematics.robot().name, "shared");
+        assert!(
+            !b.insert(text.as_bytes()).unwrap().1,
+            "the same bytes through B are no new robot"
+        );
+        // A robot B never asked for is listed once B syncs.
+        let (other, _) = a.insert(br#"<robot name="other"><link name="a"/></robot>"#).unwrap();
+        assert!(b.entries().iter().all(|e| e.id != other.id));
+        b.sync().unwrap();
+        assert!(b.entries().iter().any(|e| e.id == other.id && e.name == "other"));
+        // Deleted through A: B drops its parsed copy at its next sync.
+        a.remove(&robot.id).unwrap();
+        assert!(b.cached(&robot.id).is_some());
+        let dropped = b.sync().unwrap();
+        assert_eq!(dropped.len(), 1);
+        assert!(b.cached(&robot.id).is_none() && b.get(&robot.id).unwrap().is_none());
+        // Deleted and uploaded again between two syncs: applied in order, so it stays.
+        a.remove(&other.id).unwrap();
+        a.insert(br#"<robot name="other"><link name="a"/></robot>"#).unwrap();
+        b.sync().unwrap();
+        assert!(b.entries().iter().any(|e| e.id == other.id));
+        // Uploaded and deleted between two syncs: gone.
+        let (brief, _) = a.insert(br#"<robot name="brief"><link name="a"/></robot>"#).unwrap();
+        a.remove(&brief.id).unwrap();
+        b.sync().unwrap();
+        assert!(b.entries().iter().all(|e| e.id != brief.id));
+        // Deleting through B what A stored: refused nowhere, gone everywhere.
+        b.remove(&other.id).unwrap();
+        a.sync().unwrap();
+        assert_eq!(a.len(), 1);
+        assert_eq!(b.len(), 1);
+    }
 }
