@@ -16,8 +16,14 @@
 #   URDFKIN_LB_PORT        haproxy's port (8180); the replicas take the next three
 #   URDFKIN_PG_PORT        PostgreSQL's port (8190)
 #   URDFKIN_REPLICA_ARGS   more flags for every replica
-# The database is a throwaway cluster in DIR/pg with a random password (DIR/pg/password),
-# listening on 127.0.0.1 only.
+# The database is a throwaway cluster in DIR/pg, listening on 127.0.0.1 only; the servers
+# log in as `urdfkin`, a role that owns its database and nothing else, with a random
+# password (DIR/pg/password, readable by its owner only).
+#
+# This is one machine's demonstration: its users can reach the replicas' loopback ports
+# directly, past haproxy and its limits. In production, put the replicas where only the
+# balancer reaches them (a private network, or a firewall), since they trust the
+# X-Forwarded-For it sends (--trust-proxy).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
@@ -82,21 +88,29 @@ db_up() {
   local bin pg=$dir/pg
   bin=$(pg_bin)
   [ -n "$bin" ] || { echo "PostgreSQL is not installed (apt-get install postgresql)" >&2; exit 1; }
+  local fresh=""
   if [ ! -f "$pg/data/PG_VERSION" ]; then
+    fresh=1
     mkdir -p "$pg"
-    # The cluster's owner must reach its files.
-    if [ "$(id -u)" = 0 ]; then chmod a+x "$dir"; chown postgres: "$pg"; fi
-    head -c 18 /dev/urandom | base64 | tr -d '/+=' > "$pg/password"
-    chmod 644 "$pg/password"
-    as_pg "$bin/initdb" -D "$pg/data" -U urdfkin --pwfile="$pg/password" \
-      --auth-local=scram-sha-256 --auth-host=scram-sha-256 >"$pg/initdb.log"
+    chmod 700 "$pg"
+    # The cluster's owner must reach its directory (others may only pass through DIR).
+    if [ "$(id -u)" = 0 ]; then chmod o+x "$dir"; chown postgres: "$pg"; fi
+    # The superuser `postgres` logs in only through the socket, as the `postgres` system
+    # user; TCP clients need a password.
+    as_pg "$bin/initdb" -D "$pg/data" -U postgres --auth-local=peer --auth-host=scram-sha-256 >"$pg/initdb.log"
   fi
   as_pg "$bin/pg_ctl" -D "$pg/data" -l "$pg/log" -w -t 30 \
     -o "-p $PG_PORT -k $pg -c listen_addresses=127.0.0.1" start >/dev/null
+  if [ -n "$fresh" ]; then
+    # The servers' role owns its database and nothing else: no superuser rights.
+    local password
+    password=$(head -c 18 /dev/urandom | base64 | tr -d '/+=')
+    as_pg "$bin/psql" -h "$pg" -p "$PG_PORT" -U postgres -d postgres -qv ON_ERROR_STOP=1 \
+      -c "CREATE ROLE urdfkin LOGIN NOSUPERUSER NOCREATEDB NOCREATEROLE PASSWORD '$password'" \
+      -c "CREATE DATABASE urdfkin OWNER urdfkin" >/dev/null
+    (umask 077 && printf '%s\n' "$password" >"$pg/password")
+  fi
   load_env
-  PGPASSWORD=$(cat "$pg/password") "$bin/psql" -h 127.0.0.1 -p "$PG_PORT" -U urdfkin -d postgres -qtAc \
-    "SELECT 1 FROM pg_database WHERE datname = 'urdfkin'" | grep -q 1 ||
-    PGPASSWORD=$(cat "$pg/password") "$bin/createdb" -h 127.0.0.1 -p "$PG_PORT" -U urdfkin urdfkin
   echo "$DATABASE_URL"
 }
 

@@ -342,6 +342,28 @@ async fn three_replicas_on_one_database_serve_as_one() {
         .unwrap();
     assert_eq!(deleted.status(), 204);
     until_status(&client, &format!("{r1}/robots/{small_id}"), 404, 3 * SYNC_INTERVAL).await;
+
+    // 4. haproxy counts one client's uploads across the replicas (each replica alone would
+    // allow its own quota): at most 60 a minute get through.
+    let (mut accepted, mut refused) = (0, None);
+    for n in 100..170 {
+        let response = upload(&client, &deployment.lb, &small_robot(n)).await;
+        match response.status().as_u16() {
+            200 | 201 => accepted += 1,
+            429 => {
+                let retry = response.headers().get("retry-after").cloned();
+                let problem: Value = response.json().await.unwrap();
+                refused = Some((retry, problem));
+                break;
+            }
+            other => panic!("upload through haproxy answered {other}"),
+        }
+    }
+    let (retry, problem) = refused.expect("haproxy limits uploads");
+    assert!(accepted <= 60, "{accepted} uploads accepted in a minute");
+    assert_eq!(problem["code"], "rate_limited", "{problem}");
+    assert_eq!(retry.unwrap(), "60");
+    println!("replicas: haproxy refused an upload after {accepted} in the minute");
     println!("replicas: logged warnings and errors:\n{}", deployment.logs());
 }
 

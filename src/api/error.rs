@@ -128,7 +128,10 @@ pub enum ApiError {
     #[error("{0}")]
     InsufficientStorage(String),
     /// The store's database cannot be reached; the cause is logged, never sent.
-    #[error("the robot store cannot be reached right now, and nothing was changed: try again in a few seconds")]
+    #[error(
+        "the robot store cannot be reached right now: try again in a few seconds (repeating an upload or a \
+         deletion is safe: the same bytes are the same robot)"
+    )]
     StorageUnavailable(String),
     /// The server is not ready (its store cannot be written).
     #[error("{0}")]

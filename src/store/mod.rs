@@ -23,6 +23,7 @@ use std::collections::HashMap;
 use std::fs;
 use std::io;
 use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use arc_swap::ArcSwap;
@@ -182,6 +183,9 @@ pub struct Store {
     cache: Cache<String, Arc<StoredRobot>, ByBytes>,
     /// Where this process is in the backend's changes (shared backends only).
     cursor: Mutex<SyncCursor>,
+    /// Deletions applied here so far (this process's and other replicas'), so that a read
+    /// or write that raced one can tell.
+    deletions: AtomicU64,
 }
 
 impl std::fmt::Debug for Store {
@@ -305,6 +309,7 @@ impl Store {
             index: ArcSwap::from_pointee(index),
             cache,
             cursor: Mutex::new(cursor),
+            deletions: AtomicU64::new(0),
         })
     }
 
@@ -329,6 +334,7 @@ impl Store {
         if !self.might_hold(id) {
             return Ok(None);
         }
+        let epoch = self.deletions.load(Ordering::SeqCst);
         // Concurrent misses on one id wait for one read and one parse.
         let fetched = self.cache.get_or_insert_with(id, || {
             let bytes = match self.backend.get(id) {
@@ -348,14 +354,10 @@ impl Store {
                 }
             }
         });
+        // (Listed once this replica syncs: the index follows the backend's order of changes.)
         match fetched {
-            Ok(robot) => {
-                // Stored through another replica since this one last synced: list it now.
-                if !self.index.load().contains_key(id) {
-                    self.index_insert(entry_of(&robot));
-                }
-                Ok(Some(robot))
-            }
+            Ok(robot) if self.still_stored(id, epoch)? => Ok(Some(robot)),
+            Ok(_) => Ok(None),
             Err(Miss::Absent) => Ok(None),
             Err(Miss::Failed(e)) => Err(e),
         }
@@ -402,18 +404,24 @@ impl Store {
     /// runtime.
     pub fn insert(&self, bytes: &[u8]) -> Result<(Arc<StoredRobot>, bool), StoreError> {
         let id = content_id(bytes);
-        if let Some(existing) = self.cache.get(&id) {
-            return Ok((existing, false));
-        }
-        let robot = Arc::new(load(id.clone(), false, Arc::from(bytes), &self.limits)?);
+        // In memory is not stored: another replica may have deleted it since. The backend
+        // is always asked, and parsing is skipped.
+        let robot = match self.cache.get(&id) {
+            Some(cached) => cached,
+            None => Arc::new(load(id.clone(), false, Arc::from(bytes), &self.limits)?),
+        };
         let entry = entry_of(&robot);
         let quota = Quota {
             max_robots: self.limits.max_robots,
             max_total_bytes: self.limits.max_total_bytes,
         };
+        let epoch = self.deletions.load(Ordering::SeqCst);
         let created = self.backend.put(&entry, bytes, &quota)?;
-        self.cache.insert(id, robot.clone());
+        self.cache.insert(id.clone(), robot.clone());
         self.index_insert(entry);
+        // Deleted through another replica right after the write: an answer that it was
+        // stored is still true, but this replica must not keep it.
+        self.still_stored(&id, epoch)?;
         Ok((robot, created))
     }
 
@@ -469,8 +477,21 @@ impl Store {
         });
     }
 
+    /// Whether `id`, just put in memory, is still stored: when a deletion was applied here
+    /// since `epoch` (while it was read or written), the backend is asked again, and a robot
+    /// deleted meanwhile leaves memory again. Without this, a deletion applied between a
+    /// read and its insertion into the cache would leave a deleted robot served here.
+    fn still_stored(&self, id: &str, epoch: u64) -> Result<bool, StoreError> {
+        if self.deletions.load(Ordering::SeqCst) == epoch || self.backend.get(id)?.is_some() {
+            return Ok(true);
+        }
+        self.forget(id);
+        Ok(false)
+    }
+
     /// Drops `id` from the index and the cache; returns the parsed copy if there was one.
     fn forget(&self, id: &str) -> Option<Arc<StoredRobot>> {
+        self.deletions.fetch_add(1, Ordering::SeqCst);
         if self.index.load().contains_key(id) {
             self.index.rcu(|current| {
                 let mut next = HashMap::clone(current);
@@ -710,9 +731,18 @@ mod tests {
 
     /// A shared backend in memory, numbered like the PostgreSQL one: two stores on it are
     /// two replicas.
-    #[derive(Debug, Default)]
+    #[derive(Default)]
     struct SharedMemory {
         state: Mutex<SharedState>,
+        /// Run inside the next read, after the bytes are taken: another replica's deletion
+        /// landing while this one reads.
+        during_next_get: Mutex<Option<Box<dyn FnOnce() + Send>>>,
+    }
+
+    impl std::fmt::Debug for SharedMemory {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.debug_struct("SharedMemory").finish_non_exhaustive()
+        }
     }
 
     #[derive(Debug, Default)]
@@ -746,7 +776,12 @@ mod tests {
             Ok(true)
         }
         fn get(&self, id: &str) -> Result<Option<Arc<[u8]>>, StoreError> {
-            Ok(self.0.state.lock().unwrap().robots.get(id).map(|(_, _, b)| b.clone()))
+            let bytes = self.0.state.lock().unwrap().robots.get(id).map(|(_, _, b)| b.clone());
+            let hook = self.0.during_next_get.lock().unwrap().take();
+            if let Some(hook) = hook {
+                hook();
+            }
+            Ok(bytes)
         }
         fn delete(&self, id: &str) -> Result<bool, StoreError> {
             let mut state = self.0.state.lock().unwrap();
@@ -837,5 +872,30 @@ mod tests {
         a.sync().unwrap();
         assert_eq!(a.len(), 1);
         assert_eq!(b.len(), 1);
+    }
+
+    #[test]
+    fn a_robot_in_memory_but_deleted_elsewhere_is_stored_again_and_a_racing_read_is_dropped() {
+        let shared = Arc::new(SharedMemory::default());
+        let (a, b) = (replica(&shared), Arc::new(replica(&shared)));
+        let text = br#"<robot name="raced"><link name="a"/></robot>"#;
+        let (robot, _) = a.insert(text).unwrap();
+        // Deleted through B; A has not synced and still holds it. Uploading it again
+        // through A stores it again: answering from memory would lose it.
+        b.remove(&robot.id).unwrap();
+        assert!(a.cached(&robot.id).is_some());
+        assert!(a.insert(text).unwrap().1, "stored again, not answered from memory");
+        assert!(Replica(shared.clone()).get(&robot.id).unwrap().is_some());
+        // B reads it while A deletes it and B applies that deletion: B must not keep the
+        // copy it was parsing.
+        let (late, id) = (Arc::downgrade(&b), robot.id.clone());
+        let deleter = Replica(shared.clone());
+        *shared.during_next_get.lock().unwrap() = Some(Box::new(move || {
+            deleter.delete(&id).unwrap();
+            late.upgrade().unwrap().sync().unwrap();
+        }));
+        assert!(b.get(&robot.id).unwrap().is_none(), "deleted while read");
+        assert!(b.cached(&robot.id).is_none(), "not kept in memory");
+        assert!(b.entries().iter().all(|e| e.id != robot.id), "not listed");
     }
 }

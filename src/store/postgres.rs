@@ -9,8 +9,9 @@
 //!
 //! The schema is migrated at open, under a lock, so replicas may start together.
 
-use std::sync::Arc;
-use std::time::Duration;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use postgres::{Client, NoTls, Transaction};
 use r2d2::{Pool, PooledConnection};
@@ -46,9 +47,29 @@ const WRITE_LOCK: i64 = 0x75_72_64_66_6b_69_6e;
 
 /// A pool of connections to one database.
 pub struct PostgresBackend {
-    pool: Pool<PostgresConnectionManager<NoTls>>,
+    /// Always `Some` but in `drop`, which moves it to a plain thread.
+    pool: Option<Pool<PostgresConnectionManager<NoTls>>>,
     /// Host and database, never the password: what logs and errors may show.
     target: String,
+    /// While the database is known to be unreachable: until when (milliseconds since
+    /// `opened`, 0 when it is reachable). Requests then fail at once, and one caller at a
+    /// time tries again, rather than every request holding a pool thread while it waits
+    /// for a connection that will not come.
+    unreachable_until: AtomicU64,
+    opened: Instant,
+}
+
+/// How long a failed connection attempt stands for the next callers.
+const UNREACHABLE_MS: u64 = 1000;
+
+impl Drop for PostgresBackend {
+    fn drop(&mut self) {
+        // Dropping a blocking client inside an async runtime panics, and the server drops
+        // its store there at shutdown: the connections are closed on a thread of their own.
+        if let Some(pool) = self.pool.take() {
+            let _ = std::thread::spawn(move || drop(pool)).join();
+        }
+    }
 }
 
 impl std::fmt::Debug for PostgresBackend {
@@ -64,9 +85,19 @@ impl PostgresBackend {
     /// Uses the blocking `postgres` client: call it from a plain thread, not from inside an
     /// async runtime.
     pub fn open(url: &str, connections: u32) -> Result<PostgresBackend, StoreError> {
-        let mut config: postgres::Config = url
-            .parse()
-            .map_err(|e| StoreError::Preload(format!("--database-url is not a PostgreSQL URL: {e}")))?;
+        let mut config: postgres::Config = url.parse().map_err(|e| {
+            StoreError::Preload(format!(
+                "--database-url is not a PostgreSQL URL ({e}): expected postgres://USER:PASSWORD@HOST:PORT/DATABASE, \
+                 with @, : and / in the password written %40, %3A and %2F"
+            ))
+        })?;
+        let has_at = |host: &postgres::config::Host| matches!(host, postgres::config::Host::Tcp(h) if h.contains('@'));
+        if config.get_hosts().iter().any(has_at) {
+            // Part of the password would be taken for the host, and logged as such.
+            return Err(StoreError::Preload(
+                "--database-url has more than one '@': write an @ in the password as %40".into(),
+            ));
+        }
         let target = describe(&config);
         if config.get_connect_timeout().is_none() {
             config.connect_timeout(Duration::from_secs(3));
@@ -81,23 +112,66 @@ impl PostgresBackend {
         // A database host that vanished is noticed within seconds, not at TCP's leisure.
         config.keepalives_idle(Duration::from_secs(10));
         config.tcp_user_timeout(Duration::from_secs(10));
+        let probe = config.clone();
         let pool = Pool::builder()
-            .error_handler(Box::new(LogConnectionErrors))
+            .error_handler(Box::new(LogConnectionErrors::default()))
             .max_size(connections.max(2))
             .min_idle(Some(1))
-            .connection_timeout(Duration::from_secs(3))
+            .connection_timeout(Duration::from_secs(1))
             .build(PostgresConnectionManager::new(config, NoTls))
-            .map_err(|e| StoreError::Unavailable(format!("cannot connect to PostgreSQL at {target}: {e}")))?;
-        let backend = PostgresBackend { pool, target };
+            .map_err(|e| {
+                // The pool says only that it timed out: one more attempt says why.
+                let cause = match probe.connect(NoTls) {
+                    Err(e) => explain(&e),
+                    Ok(_) => e.to_string(),
+                };
+                StoreError::Unavailable(format!("cannot connect to PostgreSQL at {target}: {cause}"))
+            })?;
+        let backend = PostgresBackend {
+            pool: Some(pool),
+            target,
+            unreachable_until: AtomicU64::new(0),
+            opened: Instant::now(),
+        };
         backend.migrate()?;
         tracing::info!(database = %backend.target, "PostgreSQL store opened");
         Ok(backend)
     }
 
     fn client(&self) -> Result<PooledConnection<PostgresConnectionManager<NoTls>>, StoreError> {
-        self.pool
-            .get()
-            .map_err(|e| StoreError::Unavailable(format!("no connection to PostgreSQL at {}: {e}", self.target)))
+        let now = self.opened.elapsed().as_millis() as u64 + 1;
+        let until = self.unreachable_until.load(Ordering::SeqCst);
+        let unreachable = || {
+            StoreError::Unavailable(format!(
+                "PostgreSQL at {} could not be reached within the last second",
+                self.target
+            ))
+        };
+        // Known unreachable: fail at once, but for the one caller that claims the next try.
+        if until != 0
+            && (now < until
+                || self
+                    .unreachable_until
+                    .compare_exchange(until, now + UNREACHABLE_MS, Ordering::SeqCst, Ordering::SeqCst)
+                    .is_err())
+        {
+            return Err(unreachable());
+        }
+        let pool = self.pool.as_ref().ok_or_else(unreachable)?;
+        match pool.get() {
+            Ok(client) => {
+                self.unreachable_until.store(0, Ordering::SeqCst);
+                Ok(client)
+            }
+            Err(e) => {
+                let now = self.opened.elapsed().as_millis() as u64 + 1;
+                self.unreachable_until.store(now + UNREACHABLE_MS, Ordering::SeqCst);
+                Err(StoreError::Unavailable(format!(
+                    "no connection to PostgreSQL at {}: {e}",
+                    self.target
+                )))
+            }
+        }
     }
 
     fn failed(&self, e: postgres::Error) -> StoreError {
@@ -156,14 +230,29 @@ fn explain(e: &postgres::Error) -> String {
     text
 }
 
-/// Logs the pool's failures to (re)connect, with their causes, as warnings: the requests
-/// that needed a connection answer 503 themselves.
-#[derive(Debug)]
-struct LogConnectionErrors;
+/// Logs the pool's failures to (re)connect, with their causes, as warnings, at most one
+/// every 30 s (the pool retries several times a second while the database is down); the
+/// requests that needed a connection answer 503 themselves.
+#[derive(Debug, Default)]
+struct LogConnectionErrors {
+    last: Mutex<Option<Instant>>,
+    unlogged: AtomicU64,
+}
 
 impl r2d2::HandleError<postgres::Error> for LogConnectionErrors {
     fn handle_error(&self, error: postgres::Error) {
-        tracing::warn!(error = %explain(&error), "cannot connect to PostgreSQL; retrying");
+        let mut last = self.last.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        if last.is_some_and(|at| at.elapsed() < Duration::from_secs(30)) {
+            self.unlogged.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        *last = Some(Instant::now());
+        let since_last = self.unlogged.swap(0, Ordering::Relaxed);
+        tracing::warn!(
+            error = %explain(&error),
+            failures_since_last_logged = since_last,
+            "cannot connect to PostgreSQL; retrying (logged at most every 30 s)"
+        );
     }
 }
 
@@ -177,7 +266,7 @@ fn describe(config: &postgres::Config) -> String {
     let host = match config.get_hosts().first() {
         Some(postgres::config::Host::Tcp(host)) => host.clone(),
         Some(postgres::config::Host::Unix(path)) => path.display().to_string(),
-        None => "localhost".to_string(),
+        None => "(no host)".to_string(),
     };
     let port = config.get_ports().first().copied().unwrap_or(5432);
     format!("{host}:{port}/{}", config.get_dbname().unwrap_or("(default database)"))
