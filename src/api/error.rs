@@ -412,8 +412,10 @@ impl IntoResponse for ApiError {
         if let ApiError::Internal(cause) = &self {
             tracing::error!(%cause, "internal error");
         }
+        // Each such answer is in the access log and counted; the cause (a database that
+        // cannot be reached) is logged as a warning where it is met, at most every 30 s.
         if let ApiError::StorageUnavailable(cause) = &self {
-            tracing::warn!(%cause, "store unavailable");
+            tracing::debug!(%cause, "store unavailable");
         }
         let reason = match &self {
             ApiError::Busy { .. } => Some("busy"),

@@ -476,6 +476,19 @@ pub async fn run(binary: &str, scenario: Scenario, warm_up: Duration, duration: 
     let mut server = Server::start(binary, args);
     let base = server.base.clone();
     let recorder = Recorder::default();
+    // The batch clients stand for other machines: they run on a thread of their own, at a
+    // lower priority, so that reading their megabytes of answers does not delay the probes
+    // in this process (a probe's latency is then the server's, not this generator's).
+    let heavy_clients = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("batch-clients")
+        .on_thread_start(|| {
+            #[cfg(target_os = "linux")]
+            let _ = rustix::process::nice(10);
+        })
+        .enable_all()
+        .build()
+        .expect("a runtime for the batch clients");
     let q = json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6]});
     let target = json!({"target": {"position": [1.0555, 0.3742, 0.7578], "rpy": [1.3053, -0.9546, 1.0897]}});
     let probes = [
@@ -502,13 +515,24 @@ pub async fn run(binary: &str, scenario: Scenario, warm_up: Duration, duration: 
         let spawn_loop = |calls: Vec<Call>, pause: Duration| {
             tokio::spawn(client_loop(base.clone(), calls, pause, until, recorder.clone()))
         };
+        let spawn_heavy = |calls: Vec<Call>| {
+            heavy_clients.spawn(client_loop(
+                base.clone(),
+                calls,
+                Duration::ZERO,
+                until,
+                recorder.clone(),
+            ))
+        };
         match scenario {
             Scenario::Batches => {
                 for _ in 0..8 {
-                    tasks.push(spawn_loop(
-                        vec![Call::json("POST /ik (10,000 targets)", "/ik", &ik_batch, &[200, 503])],
-                        Duration::ZERO,
-                    ));
+                    tasks.push(spawn_heavy(vec![Call::json(
+                        "POST /ik (10,000 targets)",
+                        "/ik",
+                        &ik_batch,
+                        &[200, 503],
+                    )]));
                 }
                 for probe in &probes {
                     tasks.push(spawn_loop(vec![probe.clone()], Duration::from_millis(5)));
@@ -521,14 +545,18 @@ pub async fn run(binary: &str, scenario: Scenario, warm_up: Duration, duration: 
                     }
                 }
                 for _ in 0..2 {
-                    tasks.push(spawn_loop(
-                        vec![Call::json("POST /fk (1,000 qs)", "/fk", &fk_batch, &[200, 503])],
-                        Duration::ZERO,
-                    ));
-                    tasks.push(spawn_loop(
-                        vec![Call::json("POST /ik (1,000 targets)", "/ik", &ik_batch, &[200, 503])],
-                        Duration::ZERO,
-                    ));
+                    tasks.push(spawn_heavy(vec![Call::json(
+                        "POST /fk (1,000 qs)",
+                        "/fk",
+                        &fk_batch,
+                        &[200, 503],
+                    )]));
+                    tasks.push(spawn_heavy(vec![Call::json(
+                        "POST /ik (1,000 targets)",
+                        "/ik",
+                        &ik_batch,
+                        &[200, 503],
+                    )]));
                     tasks.push(spawn_loop(bad_requests(), Duration::from_millis(5)));
                 }
                 tasks.push(spawn_loop(
@@ -573,6 +601,8 @@ pub async fn run(binary: &str, scenario: Scenario, warm_up: Duration, duration: 
     if healthz != 200 {
         recorder.failed("GET /healthz (after)", format!("answered {healthz}"));
     }
+    // (A runtime may not be dropped inside another; its clients have all finished.)
+    heavy_clients.shutdown_background();
     Outcome {
         report: recorder.report(duration.as_secs_f64()),
         unexpected: recorder.unexpected(),
