@@ -259,7 +259,14 @@ pub async fn send(client: &reqwest::Client, base: &str, call: &Call, recorder: &
             }
         }
         Err(e) => {
-            recorder.failed(call.route, format!("sending: {e}"));
+            // With its causes: "error sending request" alone does not say what happened.
+            let mut text = format!("sending: {e}");
+            let mut source = std::error::Error::source(&e);
+            while let Some(cause) = source {
+                text.push_str(&format!(": {cause}"));
+                source = cause.source();
+            }
+            recorder.failed(call.route, text);
             None
         }
     }
@@ -269,6 +276,10 @@ pub async fn send(client: &reqwest::Client, base: &str, call: &Call, recorder: &
 pub async fn client_loop(base: String, calls: Vec<Call>, pause: Duration, until: Instant, recorder: Recorder) {
     let client = reqwest::Client::builder()
         .timeout(Duration::from_secs(60))
+        // Closed well before the server's idle timeout (2 s in the mixed scenario): a
+        // connection the server is closing as it is reused fails the request, which would
+        // be this client's race, not the server's error.
+        .pool_idle_timeout(Duration::from_millis(1000))
         .build()
         .unwrap();
     let mut i = 0;
