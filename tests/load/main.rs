@@ -22,7 +22,7 @@ async fn a_minute_of_mixed_load_gets_only_expected_answers_and_memory_stays_flat
         env!("CARGO_BIN_EXE_urdfkin"),
         generator::Scenario::Mixed,
         // Long enough for the allocator to reach the size this load needs.
-        Duration::from_secs(20),
+        Duration::from_secs(40),
         Duration::from_secs(seconds),
     )
     .await;
