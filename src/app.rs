@@ -22,7 +22,7 @@ use crate::api::auth::{TokenSources, Tokens};
 use crate::api::extract::{BodyLimit, BodyTimeout};
 use crate::api::pools::Pools;
 use crate::api::rate::RateLimits;
-use crate::api::{openapi, ApiError, ApiLimits, AppState};
+use crate::api::{openapi, ApiError, ApiLimits, AppState, Shared};
 use crate::kinematics::ChainCache;
 use crate::model::ScanLimits;
 use crate::store::{Store, StoreError, StoreLimits};
@@ -414,7 +414,7 @@ pub fn build_state(config: &Config) -> Result<AppState, StartError> {
     if store.shared() {
         follow_other_replicas(&store, &chains, Duration::from_millis(config.sync_interval_ms.max(50)));
     }
-    Ok(AppState {
+    Ok(AppState::new(Shared {
         store,
         limits: ApiLimits {
             max_urdf_bytes: config.max_urdf_bytes,
@@ -429,7 +429,7 @@ pub fn build_state(config: &Config) -> Result<AppState, StartError> {
         chains,
         pools: Arc::new(Pools::new(cores, config.max_queued)),
         tokens: Arc::new(tokens),
-    })
+    }))
 }
 
 /// The store the configuration names: the database, or else the data directory.

@@ -294,6 +294,16 @@ fn main() -> ExitCode {
 
 async fn serve(config: Config) -> ExitCode {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    // Log lines are written by a thread of their own: a request's line costs a copy into a
+    // queue, not a write(2) under stdout's lock on the runtime's threads. Nothing is dropped
+    // (the queue holds 64k lines; a writer that far behind slows the server down instead),
+    // and the guard flushes what is queued when `serve` returns.
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stdout());
+    let (writer, _flush_on_exit) = tracing_appender::non_blocking::NonBlockingBuilder::default()
+        .lossy(false)
+        .buffered_lines_limit(64 * 1024)
+        .thread_name("log-writer")
+        .finish(std::io::stdout());
     match config.log_format {
         app::LogFormat::Json => tracing_subscriber::fmt()
             .json()
@@ -301,10 +311,12 @@ async fn serve(config: Config) -> ExitCode {
             .with_current_span(true)
             .with_span_list(false)
             .with_env_filter(filter)
+            .with_writer(writer)
             .init(),
         app::LogFormat::Text => tracing_subscriber::fmt()
-            .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stdout()))
+            .with_ansi(ansi)
             .with_env_filter(filter)
+            .with_writer(writer)
             .init(),
     }
     // The store loads before the port is bound: a client never waits on a server that is

@@ -75,9 +75,30 @@ impl IkMethodChoice {
     }
 }
 
-/// What every handler shares. Cloning is cheap (reference counts).
+/// What every handler shares, behind one reference count: extractors and layers clone the
+/// state for every request, and one atomic increment is all a clone costs. Its fields are
+/// [`Shared`]'s, reached through `Deref`.
 #[derive(Debug, Clone)]
-pub struct AppState {
+pub struct AppState(Arc<Shared>);
+
+impl AppState {
+    /// The state around `shared`.
+    pub fn new(shared: Shared) -> Self {
+        AppState(Arc::new(shared))
+    }
+}
+
+impl std::ops::Deref for AppState {
+    type Target = Shared;
+
+    fn deref(&self) -> &Shared {
+        &self.0
+    }
+}
+
+/// The contents of [`AppState`].
+#[derive(Debug)]
+pub struct Shared {
     pub store: Arc<Store>,
     /// Chains other than robots' default ones, for all robots, bounded by bytes.
     pub chains: Arc<ChainCache>,

@@ -1,0 +1,93 @@
+#!/usr/bin/env bash
+# HTTP throughput and latency of the release server with every production layer on (tokens,
+# metrics, the access log written to a file, limits), driven by wrk on loopback.
+#
+#   scripts/load.sh [SECONDS] [ROUNDS]      (default 10 s per endpoint, 3 rounds)
+#
+# Needs wrk (apt-get install wrk). Prints, per round, requests/s, p50 and p99 of GET /healthz,
+# POST /fk and POST /ik (single requests, 16 connections, one wrk thread), each with its ratio
+# to /healthz in the same round; then the end-to-end time of a 10,000-configuration FK batch
+# and a 10,000-target IK batch (median of 5, curl). Bounded: SECONDS × 3 × ROUNDS plus the
+# batches.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+SECONDS_EACH="${1:-10}"
+ROUNDS="${2:-3}"
+command -v wrk >/dev/null || { echo "error: wrk is not installed (apt-get install wrk)" >&2; exit 1; }
+URDFKIN_BIN="${URDFKIN_BIN:-target/release/urdfkin}"
+[ -x "$URDFKIN_BIN" ] || cargo build --release --bin urdfkin
+DIR=target/load-http
+rm -rf "$DIR" && mkdir -p "$DIR/data" && : >"$DIR/server.log"
+
+# The production layers: an upload token (every request passes the auth check), the access
+# log at info into a file, metrics, the default limits (batches unlimited per client, so the
+# batch timings measure the server rather than its rate limiter).
+URDFKIN_UPLOAD_TOKEN="load-test-upload-token-$(od -An -N8 -tx1 /dev/urandom | tr -d ' \n')" \
+  "$URDFKIN_BIN" --addr 127.0.0.1:0 --data-dir "$DIR/data" --batches-per-minute 0 \
+  --log-format json >"$DIR/server.log" 2>&1 &
+PID=$!
+trap 'kill "$PID" 2>/dev/null || true; wait "$PID" 2>/dev/null || true' EXIT
+ADDR=""
+for _ in $(seq 1 200); do
+  ADDR=$(sed -n 's/.*"addr":"\([0-9.:]*\)".*listening.*/\1/p; s/.*listening.*"addr":"\([0-9.:]*\)".*/\1/p' "$DIR/server.log" | head -1)
+  [ -n "$ADDR" ] && break
+  sleep 0.05
+done
+[ -n "$ADDR" ] || { cat "$DIR/server.log" >&2; echo "error: the server did not start" >&2; exit 1; }
+BASE="http://$ADDR"
+
+printf '%s' '{"q":[0.5,1,-0.8,0.2,-0.4,0.6]}' >"$DIR/fk.json"
+printf '%s' '{"target":{"position":[1.0555,0.3742,0.7578],"rpy":[1.3053,-0.9546,1.0897]}}' >"$DIR/ik.json"
+python3 - "$DIR" <<'PY'
+import json, math, random, sys
+d = sys.argv[1]
+rng = random.Random(12)
+qs = [[round(rng.uniform(-3, 3), 6) for _ in range(6)] for _ in range(10_000)]
+json.dump({"qs": qs}, open(f"{d}/fk_batch.json", "w"))
+PY
+# The IK batch: the poses of those configurations, asked of the server itself.
+curl -fsS "$BASE/fk" -H 'content-type: application/json' --data-binary @"$DIR/fk_batch.json" |
+  python3 -c 'import json,sys; a=json.load(sys.stdin); json.dump({"targets":[p["pose"] for p in a["poses"]]}, open(sys.argv[1],"w"))' "$DIR/ik_batch.json"
+
+# wrk's summary → "requests/s p50_ms p99_ms"
+run_wrk() {
+  local path=$1 body=${2:-}
+  local out
+  if [ -n "$body" ]; then
+    out=$(BODY="$body" wrk -t1 -c16 -d"${SECONDS_EACH}s" --latency -s scripts/load/post.lua "$BASE$path")
+  else
+    out=$(wrk -t1 -c16 -d"${SECONDS_EACH}s" --latency "$BASE$path")
+  fi
+  if echo "$out" | grep -q "Non-2xx"; then
+    echo "error: $path answered non-2xx under load:" >&2
+    echo "$out" >&2
+    exit 1
+  fi
+  echo "$out" | awk '
+    function ms(v) { if (v ~ /us$/) return v / 1000; if (v ~ /ms$/) return v + 0; if (v ~ /s$/) return v * 1000; return v }
+    /^ +50%/ { p50 = ms($2) } /^ +99%/ { p99 = ms($2) } /^Requests\/sec/ { rps = $2 }
+    END { printf "%.0f %.3f %.3f\n", rps, p50, p99 }'
+}
+
+batch_ms() {
+  local path=$1 body=$2
+  for _ in 1 2 3 4 5; do
+    curl -fsS -o /dev/null -w '%{time_total}\n' "$BASE$path" -H 'content-type: application/json' --data-binary @"$body"
+  done | sort -n | sed -n 3p | awk '{ printf "%.1f", $1 * 1000 }'
+}
+
+echo "server $URDFKIN_BIN on $ADDR; $SECONDS_EACH s per endpoint, $ROUNDS rounds; wrk -t1 -c16"
+printf '%-6s %-14s %10s %9s %9s %9s\n' round endpoint "req/s" "p50 ms" "p99 ms" "vs healthz"
+for round in $(seq 1 "$ROUNDS"); do
+  read -r h_rps h_p50 h_p99 < <(run_wrk /healthz)
+  read -r f_rps f_p50 f_p99 < <(run_wrk /fk "$DIR/fk.json")
+  read -r i_rps i_p50 i_p99 < <(run_wrk /ik "$DIR/ik.json")
+  for row in "GET_/healthz $h_rps $h_p50 $h_p99" "POST_/fk $f_rps $f_p50 $f_p99" "POST_/ik $i_rps $i_p50 $i_p99"; do
+    set -- $row
+    printf '%-6s %-14s %10s %9s %9s %9.2f\n' "$round" "${1/_/ }" "$2" "$3" "$4" "$(echo "$2 / $h_rps" | bc -l)"
+  done
+done
+echo "batches (median of 5, end to end with JSON in and out):"
+echo "  POST /fk, 10,000 configurations: $(batch_ms /fk "$DIR/fk_batch.json") ms"
+echo "  POST /ik, 10,000 targets:        $(batch_ms /ik "$DIR/ik_batch.json") ms"
