@@ -7,7 +7,7 @@
 # Needs wrk (apt-get install wrk). Prints, per round, requests/s, p50 and p99 of GET /healthz,
 # POST /fk and POST /ik (single requests, 16 connections, one wrk thread), each with its ratio
 # to /healthz in the same round; then the end-to-end time of a 10,000-configuration FK batch
-# and a 10,000-target IK batch (median of 5, curl). Bounded: SECONDS × 3 × ROUNDS plus the
+# and a 10,000-target IK batch, with and without details (median of 5, curl). Bounded: SECONDS × 3 × ROUNDS plus the
 # batches.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -48,7 +48,11 @@ json.dump({"qs": qs}, open(f"{d}/fk_batch.json", "w"))
 PY
 # The IK batch: the poses of those configurations, asked of the server itself.
 curl -fsS "$BASE/fk" -H 'content-type: application/json' --data-binary @"$DIR/fk_batch.json" |
-  python3 -c 'import json,sys; a=json.load(sys.stdin); json.dump({"targets":[p["pose"] for p in a["poses"]]}, open(sys.argv[1],"w"))' "$DIR/ik_batch.json"
+  python3 -c '
+import json, sys
+targets = [p["pose"] for p in json.load(sys.stdin)["poses"]]
+json.dump({"targets": targets}, open(sys.argv[1] + "/ik_batch.json", "w"))
+json.dump({"targets": targets, "details": False}, open(sys.argv[1] + "/ik_batch_lean.json", "w"))' "$DIR"
 
 # wrk's summary → "requests/s p50_ms p99_ms"
 run_wrk() {
@@ -91,3 +95,4 @@ done
 echo "batches (median of 5, end to end with JSON in and out):"
 echo "  POST /fk, 10,000 configurations: $(batch_ms /fk "$DIR/fk_batch.json") ms"
 echo "  POST /ik, 10,000 targets:        $(batch_ms /ik "$DIR/ik_batch.json") ms"
+echo "  the same, \"details\": false:     $(batch_ms /ik "$DIR/ik_batch_lean.json") ms"

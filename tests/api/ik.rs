@@ -370,3 +370,54 @@ async fn ik_errors_are_problem_documents() {
     assert!(far["reason"].is_string());
     app.stop().await;
 }
+
+#[tokio::test]
+async fn a_batch_without_details_has_the_same_solutions_and_is_smaller() {
+    let (app, _dir) = spawn_app().await;
+    let mut rng = Lcg(7);
+    let qs: Vec<Vec<f64>> = (0..20)
+        .map(|_| (0..6).map(|_| rng.uniform(-2.5, 2.5)).collect())
+        .collect();
+    let poses = fk(&app, json!({"qs": qs})).await;
+    let targets: Vec<Value> = poses["poses"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["pose"].clone())
+        .collect();
+    let full = app.post_json("/ik", &json!({"targets": targets})).await;
+    let full_bytes = full.bytes().await.unwrap();
+    let full: Value = serde_json::from_slice(&full_bytes).unwrap();
+    let lean = app
+        .post_json("/ik", &json!({"targets": targets, "details": false}))
+        .await;
+    assert_eq!(lean.status(), 200);
+    let lean_bytes = lean.bytes().await.unwrap();
+    let lean: Value = serde_json::from_slice(&lean_bytes).unwrap();
+    for (i, (a, b)) in full["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(lean["results"].as_array().unwrap())
+        .enumerate()
+    {
+        assert_eq!(a["solutions"], b["solutions"], "target {i}");
+        assert!(a["details"].is_array() && b.get("details").is_none(), "target {i}: {b}");
+        // Every solution of the lean answer reproduces its target.
+        let target = matrix(&targets[i]);
+        let solved = fk(&app, json!({"qs": b["solutions"]})).await;
+        for pose in solved["poses"].as_array().unwrap() {
+            assert!(max_abs_diff(&matrix(&pose["pose"]), &target) < 1e-9);
+        }
+    }
+    assert!(
+        lean_bytes.len() * 2 < full_bytes.len(),
+        "{} bytes without details, {} with",
+        lean_bytes.len(),
+        full_bytes.len()
+    );
+    // A single target too; the default stays `true`.
+    let single = ik(&app, json!({"target": targets[0], "details": false})).await;
+    assert!(single.get("details").is_none() && single["solutions"].is_array());
+    assert!(ik(&app, json!({"target": targets[0]})).await["details"].is_array());
+}

@@ -76,6 +76,16 @@ pub struct IkRequest {
     pub weights: Option<WeightsDto>,
     /// Numeric method: tolerances and budgets, each optional.
     pub numeric: Option<NumericOptionsDto>,
+    /// Whether each solution comes with its `details` (branch, limits, singularity, FK
+    /// residual). Default `true`; `false` leaves them out, and a batch's answer is then about
+    /// 40% of the size. Every solution is checked by FK either way.
+    #[serde(default = "yes")]
+    #[schema(default = true)]
+    pub details: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// The schema of `targets`: a list of targets, or one 4×4 matrix (schema only).
@@ -256,8 +266,9 @@ pub struct IkResult {
     pub budget_exhausted: Option<bool>,
     /// Joint vectors (in `angle_unit`; m for prismatic joints), base to tip, in branch order.
     pub solutions: Vec<Vec<f64>>,
-    /// One entry per solution.
-    pub details: Vec<IkDetail>,
+    /// One entry per solution (absent with `"details": false`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub details: Option<Vec<IkDetail>>,
     /// Why there is no solution (only when `solutions` is empty).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
@@ -282,32 +293,35 @@ impl IkResult {
         self
     }
 
-    /// The wire form of `answer`, angles in `unit`, joints named from `robot`.
-    pub fn new(answer: IkAnswer, robot: &Robot, chain: &Chain, unit: AngleUnit) -> Self {
-        let details = answer
-            .solutions
-            .iter()
-            .map(|s| IkDetail {
-                branch: s.branch.map(BranchDto),
-                within_limits: s.within_limits,
-                outside_limits: if s.within_limits {
-                    Vec::new()
-                } else {
-                    crate::kinematics::ik::joints_outside_limits(chain, &s.q)
-                        .into_iter()
-                        .map(|i| crate::api::error::clip(&robot.joints[chain.joints[i]].name, 80))
-                        .collect()
-                },
-                singular: s.singular,
-                residual: s.residual.map_or(
-                    ResidualDto {
-                        position_m: 0.0,
-                        rotation_rad: 0.0,
+    /// The wire form of `answer`, angles in `unit`, joints named from `robot`; with each
+    /// solution's details when `with_details`.
+    pub fn new(answer: IkAnswer, robot: &Robot, chain: &Chain, unit: AngleUnit, with_details: bool) -> Self {
+        let details = with_details.then(|| {
+            answer
+                .solutions
+                .iter()
+                .map(|s| IkDetail {
+                    branch: s.branch.map(BranchDto),
+                    within_limits: s.within_limits,
+                    outside_limits: if s.within_limits {
+                        Vec::new()
+                    } else {
+                        crate::kinematics::ik::joints_outside_limits(chain, &s.q)
+                            .into_iter()
+                            .map(|i| crate::api::error::clip(&robot.joints[chain.joints[i]].name, 80))
+                            .collect()
                     },
-                    ResidualDto::from,
-                ),
-            })
-            .collect();
+                    singular: s.singular,
+                    residual: s.residual.map_or(
+                        ResidualDto {
+                            position_m: 0.0,
+                            rotation_rad: 0.0,
+                        },
+                        ResidualDto::from,
+                    ),
+                })
+                .collect()
+        });
         let solutions = answer
             .solutions
             .into_iter()
@@ -455,7 +469,7 @@ impl IkResponse {
     /// Sets the single target's answer.
     pub fn set_single(&mut self, result: IkResult) {
         self.solutions = Some(result.solutions);
-        self.details = Some(result.details);
+        self.details = result.details;
         self.reason = result.reason;
         self.missing = Some(result.missing);
         self.least_squares = result.least_squares;

@@ -173,6 +173,8 @@ struct Solve {
     limits: LimitsMode,
     unit: AngleUnit,
     numeric: NumericOptions,
+    /// Whether answers carry each solution's details.
+    details: bool,
 }
 
 /// Wall-clock budget of a whole numeric batch: targets not started by then answer a
@@ -191,14 +193,14 @@ fn solve_one(
     let result = match how.method {
         IkMethodChoice::Analytic { .. } => {
             let answer = chain.solve_ik(target, seed, how.limits, &IkOptions::default())?;
-            IkResult::new(answer, robot, chain, how.unit)
+            IkResult::new(answer, robot, chain, how.unit, how.details)
         }
         IkMethodChoice::Numeric => {
             let n = numeric::solve(chain, target, seed, &how.numeric);
             IkResult {
                 attempts: Some(n.attempts),
                 budget_exhausted: Some(n.budget_exhausted),
-                ..IkResult::new(n.answer, robot, chain, how.unit).with_closest(n.closest, chain, how.unit)
+                ..IkResult::new(n.answer, robot, chain, how.unit, how.details).with_closest(n.closest, chain, how.unit)
             }
         }
     };
@@ -327,6 +329,7 @@ pub async fn solve_ik(
         limits,
         unit,
         numeric,
+        details: request.details,
     };
     let batch = request.targets.is_some();
     match one_or_batch(request.target, request.targets, ("target", "targets"), TARGET_SHAPES)? {
@@ -364,7 +367,12 @@ pub async fn solve_ik(
         OneOrBatch::Batch(values) => {
             let targets = batch_targets(values);
             check_batch_len(&state, "targets", targets.len())?;
-            let estimate = targets.len().saturating_mul(ANSWER_JSON_BYTES);
+            let per_target = if request_how.details {
+                ANSWER_JSON_BYTES
+            } else {
+                ANSWER_JSON_BYTES / 2
+            };
+            let estimate = targets.len().saturating_mul(per_target);
             check_response_bytes(&state, "targets", estimate, "this batch")?;
             if unit == AngleUnit::Rad {
                 let beyond_a_turn = |t: &Value| {
