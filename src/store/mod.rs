@@ -406,9 +406,9 @@ impl Store {
         let id = content_id(bytes);
         // In memory is not stored: another replica may have deleted it since. The backend
         // is always asked, and parsing is skipped.
-        let robot = match self.cache.get(&id) {
-            Some(cached) => cached,
-            None => Arc::new(load(id.clone(), false, Arc::from(bytes), &self.limits)?),
+        let (robot, parsed) = match self.cache.get(&id) {
+            Some(cached) => (cached, false),
+            None => (Arc::new(load(id.clone(), false, Arc::from(bytes), &self.limits)?), true),
         };
         let entry = entry_of(&robot);
         let quota = Quota {
@@ -417,7 +417,9 @@ impl Store {
         };
         let epoch = self.deletions.load(Ordering::SeqCst);
         let created = self.backend.put(&entry, bytes, &quota)?;
-        self.cache.insert(id.clone(), robot.clone());
+        if parsed {
+            self.cache.insert(id.clone(), robot.clone());
+        }
         self.index_insert(entry);
         // Deleted through another replica right after the write: an answer that it was
         // stored is still true, but this replica must not keep it.
@@ -468,7 +470,13 @@ impl Store {
         Ok(dropped)
     }
 
+    /// Lists `entry`, unless it is listed already (the common case: a robot uploaded again,
+    /// or this replica's own upload coming back through [`Store::sync`]): the index is
+    /// copied whole on each change.
     fn index_insert(&self, entry: Entry) {
+        if self.index.load().get(&entry.id).is_some_and(|known| **known == entry) {
+            return;
+        }
         let entry = Arc::new(entry);
         self.index.rcu(|current| {
             let mut next = HashMap::clone(current);
