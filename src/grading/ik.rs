@@ -115,7 +115,7 @@ fn closed_form(
                 .solutions
                 .into_iter()
                 .map(|s| Reference {
-                    q: s.q,
+                    q: s.q.into_vec(),
                     branch: s.branch,
                 })
                 .collect()

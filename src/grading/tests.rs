@@ -188,7 +188,7 @@ fn at_a_wrist_singularity_any_free_angle_passes() {
         .unwrap()
         .solutions
         .into_iter()
-        .map(|s| s.q)
+        .map(|s| s.q.into_vec())
         .collect();
     assert_eq!(other.len(), reference.len());
     // The singular rows (q5 = 0) took the other free angle; the others are the reference's.
@@ -321,7 +321,7 @@ fn a_rounded_target_near_a_wrist_singularity_takes_the_singular_answers() {
             .unwrap()
             .solutions
             .into_iter()
-            .map(|s| s.q)
+            .map(|s| s.q.into_vec())
             .collect()
     };
     let singular_answers = solve(&exact);

@@ -286,7 +286,7 @@ impl IkResult {
     pub fn with_closest(mut self, closest: Option<IkSolution>, chain: &Chain, unit: AngleUnit) -> Self {
         self.least_squares = closest.and_then(|c| {
             let residual = c.residual?.into();
-            let mut q = c.q;
+            let mut q = c.q.into_vec();
             unit.q_from_rad(chain, &mut q);
             Some(LeastSquaresDto { q, residual })
         });
@@ -326,7 +326,7 @@ impl IkResult {
             .solutions
             .into_iter()
             .map(|s| {
-                let mut q = s.q;
+                let mut q = s.q.into_vec();
                 unit.q_from_rad(chain, &mut q);
                 q
             })

@@ -20,6 +20,7 @@ pub mod three_parallel;
 use std::f64::consts::TAU;
 
 use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
+pub use smallvec::SmallVec;
 
 use super::chain::{Chain, Motion};
 use super::geometry::{rotation_distance, wrap};
@@ -204,11 +205,15 @@ pub struct Residual {
     pub rotation_rad: f64,
 }
 
+/// Joint values of one solution: inline up to eight joints (every closed-form family and
+/// most arms), so that an answer of those costs no allocation.
+pub type JointVector = SmallVec<[f64; 8]>;
+
 /// One IK solution.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IkSolution {
     /// Joint values, base to tip (rad).
-    pub q: Vec<f64>,
+    pub q: JointVector,
     /// The branch, for families that have branches.
     pub branch: Option<BranchLabels>,
     /// Whether `q` (up to multiples of 2π per joint) is within the URDF's position limits.
@@ -244,7 +249,8 @@ pub struct OutsideLimits {
 /// absent branch is absent.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IkAnswer {
-    pub solutions: Vec<IkSolution>,
+    /// Inline up to the eight of a closed-form family.
+    pub solutions: SmallVec<[IkSolution; 8]>,
     pub reason: Option<String>,
     pub missing: Vec<MissingBranch>,
 }
@@ -431,10 +437,10 @@ fn finish<A: Copy + std::fmt::Display>(
     limits: LimitsMode,
     options: &IkOptions,
 ) -> IkAnswer {
-    let mut solutions = Vec::with_capacity(raw.as_slice().len());
+    let mut solutions = SmallVec::new();
     let mut missing: Vec<(usize, MissingBranch)> = Vec::new();
     for s in raw.as_slice() {
-        let mut q = s.q.to_vec();
+        let mut q = JointVector::from_slice(&s.q);
         let mut within_limits = true;
         let mut outside = None;
         for (i, value) in q.iter_mut().enumerate() {

@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 
 use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 
-use super::{IkAnswer, IkSolution, Residual};
+use super::{IkAnswer, IkSolution, Residual, SmallVec};
 use crate::kinematics::chain::Chain;
 use crate::kinematics::geometry::{rotation_distance, wrap};
 use crate::kinematics::jacobian::tip_pose_and_jacobian;
@@ -727,12 +727,12 @@ pub fn solve(
     };
     let as_solution = |q: Vec<f64>| IkSolution {
         residual: Some(residual_of(&q)),
-        q,
+        q: q.into(),
         branch: None,
         within_limits: true,
         singular: None,
     };
-    let mut solutions: Vec<IkSolution> = found.into_iter().map(as_solution).collect();
+    let mut solutions: SmallVec<[IkSolution; 8]> = found.into_iter().map(as_solution).collect();
     // No solution: descend from the closest end without giving up, to the least-squares
     // minimum near it (which may yet be a solution, when the descent had only slowed down).
     let closest = match closest {

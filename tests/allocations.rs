@@ -1,0 +1,139 @@
+//! The per-call paths allocate nothing once their inputs exist: a counting global allocator
+//! (the `allocation-counter` crate, linked into this test alone) sees no allocation during
+//! forward kinematics and the Jacobian, closed-form IK with every solution checked by FK
+//! (the whole answer, not only the raw solver), and the dynamics algorithms (RNEA, gravity,
+//! nonlinear effects, CRBA, forward dynamics and the energies) on the cobot and on Panda's
+//! finger chain (with its mimic branch), payload included.
+
+use nalgebra::{Matrix3, Vector3};
+use urdfkin::dynamics::{self, Data, Dynamics, JointState, Payload};
+use urdfkin::kinematics::ik::{IkOptions, LimitsMode};
+use urdfkin::kinematics::jacobian::tip_pose_and_jacobian;
+use urdfkin::kinematics::RobotKinematics;
+use urdfkin::model::{urdf, ScanLimits};
+
+fn fixture(name: &str) -> String {
+    std::fs::read_to_string(format!("{}/tests/fixtures/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap()
+}
+
+fn load(text: &str) -> RobotKinematics {
+    RobotKinematics::new(urdf::parse(text.as_bytes(), &ScanLimits::default()).unwrap())
+}
+
+#[test]
+fn forward_kinematics_and_the_jacobian_allocate_nothing() {
+    let cases = [
+        (urdfkin::store::COBOT_URDF.to_string(), "base_link", "link_6"),
+        (fixture("ur5_robot.urdf"), "base_link", "tool0"),
+        (fixture("panda.urdf"), "panda_link0", "panda_hand_tcp"),
+    ];
+    for (text, base, tip) in cases {
+        let kin = load(&text);
+        let chain = kin.chain(Some(base), Some(tip)).unwrap();
+        let q: Vec<f64> = (0..chain.dof()).map(|i| 0.2 + 0.3 * i as f64).collect();
+        let mut columns = vec![[0.0; 6]; chain.dof()];
+        let mut sum = 0.0;
+        let counted = allocation_counter::measure(|| {
+            for _ in 0..100 {
+                sum += chain.tip_pose(std::hint::black_box(&q)).translation.x;
+                sum += tip_pose_and_jacobian(&chain, &q, &mut columns).translation.y;
+            }
+        });
+        assert_eq!(
+            counted.count_total, 0,
+            "{tip}: {} allocations in 100 rounds",
+            counted.count_total
+        );
+        assert!(sum.is_finite());
+    }
+}
+
+#[test]
+fn closed_form_ik_allocates_nothing_and_every_solution_reproduces_its_target() {
+    let cases = [
+        (urdfkin::store::COBOT_URDF.to_string(), "base_link", "link_6", 8),
+        (fixture("ur5_robot.urdf"), "base_link", "tool0", 8),
+        (fixture("irb120.urdf"), "base_link", "link_6", 8),
+    ];
+    for (text, base, tip, expected) in cases {
+        let kin = load(&text);
+        let chain = kin.chain(Some(base), Some(tip)).unwrap();
+        let q = [0.3, -1.2, 1.0, -0.5, 1.1, 0.4];
+        let target = chain.tip_pose(&q);
+        let seed = [0.1; 6];
+        let options = IkOptions::default();
+        assert!(options.residual, "the default checks every solution by FK");
+        // The first call detects the chain's family (once per chain, at load in the service).
+        let first = chain
+            .solve_ik(&target, Some(&seed), LimitsMode::Flag, &options)
+            .unwrap();
+        let mut found = 0;
+        let counted = allocation_counter::measure(|| {
+            for _ in 0..100 {
+                let answer = chain
+                    .solve_ik(std::hint::black_box(&target), Some(&seed), LimitsMode::Flag, &options)
+                    .unwrap();
+                found = answer.solutions.len();
+            }
+        });
+        assert_eq!(
+            counted.count_total, 0,
+            "{tip}: {} allocations in 100 solves",
+            counted.count_total
+        );
+        assert_eq!(found, expected, "{tip}");
+        for s in &first.solutions {
+            let pose = chain.tip_pose(&s.q);
+            let d = (pose.to_homogeneous() - target.to_homogeneous()).abs().max();
+            assert!(d < 1e-9, "{tip}: {:?} misses the target by {d:e}", s.q);
+            assert!(s.residual.unwrap().position_m < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn no_algorithm_allocates_per_call() {
+    let panda = std::fs::read_to_string(format!("{}/tests/fixtures/panda.urdf", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let cases = [
+        (urdfkin::store::COBOT_URDF.to_string(), "link_6"),
+        (panda, "panda_leftfinger"),
+    ];
+    for (text, tip) in cases {
+        let kin = RobotKinematics::new(urdf::parse(text.as_bytes(), &ScanLimits::default()).unwrap());
+        let chain = kin.chain(None, Some(tip)).unwrap();
+        let n = chain.dof();
+        let payload = Payload {
+            mass: 1.0,
+            com: Vector3::new(0.0, 0.0, 0.1),
+            inertia: Matrix3::identity() * 1e-3,
+        };
+        let d = Dynamics::new(&chain, Vector3::new(0.0, 0.0, -9.81), Some(&payload));
+        let mut data = Data::new(&chain);
+        let q: Vec<f64> = (0..n).map(|i| 0.01 + 0.1 * i as f64).collect();
+        let (qd, qdd) = (vec![0.3; n], vec![-0.2; n]);
+        let (mut out, mut tau) = (vec![0.0; n], vec![0.0; n]);
+        let counted = allocation_counter::measure(|| {
+            for _ in 0..100 {
+                let state = JointState {
+                    q: &q,
+                    qd: Some(&qd),
+                    qdd: Some(&qdd),
+                };
+                dynamics::rnea(&d, &mut data, state, &mut tau);
+                dynamics::gravity_torques(&d, &mut data, &q, &mut out);
+                dynamics::nonlinear_effects(&d, &mut data, &q, &qd, &mut out);
+                dynamics::crba(&d, &mut data, &q);
+                dynamics::forward_dynamics(&d, &mut data, &q, &qd, &tau, &mut out).unwrap();
+                std::hint::black_box(dynamics::kinetic_energy(&d, &mut data, &q, &qd));
+                std::hint::black_box(dynamics::potential_energy(&d, &mut data, &q));
+            }
+        });
+        assert_eq!(
+            counted.count_total, 0,
+            "{tip}: {} allocations in 100 rounds",
+            counted.count_total
+        );
+        // And the answer is the one asked for: fd(rnea) = qdd.
+        assert!(out.iter().zip(&qdd).all(|(a, b)| (a - b).abs() < 1e-9), "{out:?}");
+    }
+}
