@@ -1,4 +1,12 @@
-//! urdfkin against peers, all solutions of one pose, no residual checks on either side:
+//! urdfkin against peers, in one run.
+//!
+//! Forward kinematics, q → tip pose (each setup checks that the peer's pose equals urdfkin's):
+//!
+//! - UR5 (`base_link` → `tool0`) and Panda (`panda_link0` → `panda_hand_tcp`): openrr's `k`
+//!   (`SerialChain::set_joint_positions_unchecked` and `end_transform`, from the same URDF);
+//! - UR5: ik-geo's `Robot::fk` (product of exponentials on the same axes and points).
+//!
+//! Closed-form IK, all solutions of one pose, no residual checks on either side:
 //!
 //! - UR5 (`base_link` → `tool0`): ik-geo's `three_parallel_two_intersecting`;
 //! - ABB IRB 120 (`base_link` → `link_6`): ik-geo's `spherical_two_parallel` and
@@ -46,10 +54,16 @@ fn ik_geo_form(chain: &PreparedChain) -> (na32::Matrix3x6<f64>, Matrix3x7<f64>, 
     (h, p, m.rotation)
 }
 
-fn ik_geo_target(target: &IsometryMatrix3<f64>, zero_rotation: &Rotation3<f64>) -> (na32::Matrix3<f64>, na32::Vector3<f64>) {
+fn ik_geo_target(
+    target: &IsometryMatrix3<f64>,
+    zero_rotation: &Rotation3<f64>,
+) -> (na32::Matrix3<f64>, na32::Vector3<f64>) {
     let r = target.rotation.matrix() * zero_rotation.matrix().transpose();
     let t = target.translation.vector;
-    (na32::Matrix3::from_iterator(r.iter().copied()), na32::Vector3::new(t.x, t.y, t.z))
+    (
+        na32::Matrix3::from_iterator(r.iter().copied()),
+        na32::Vector3::new(t.x, t.y, t.z),
+    )
 }
 
 fn to_glam(pose: &IsometryMatrix3<f64>) -> Pose {
@@ -71,21 +85,38 @@ fn pose_distance(a: &IsometryMatrix3<f64>, b: &IsometryMatrix3<f64>) -> f64 {
 fn bench_ur5(c: &mut Criterion) {
     let kin = load("ur5_robot.urdf");
     let chain = kin.chain(Some("base_link"), Some("tool0")).expect("chain");
-    let Solver::ThreeParallel(solver) = chain.ik() else { panic!("UR5: not in the family") };
-    let options = IkOptions { residual: false, ..IkOptions::default() };
+    let Solver::ThreeParallel(solver) = chain.ik() else {
+        panic!("UR5: not in the family")
+    };
+    let options = IkOptions {
+        residual: false,
+        ..IkOptions::default()
+    };
     let target = chain.tip_pose(&[0.3, -1.2, 1.0, -0.5, 1.1, 0.4]);
     let (h, p, zero_rotation) = ik_geo_form(&chain);
     let peer = ik_geo::robot::three_parallel_two_intersecting(h, p);
     let (rot, translation) = ik_geo_target(&target, &zero_rotation);
-    let ours = chain.solve_ik(&target, None, LimitsMode::Flag, &options).expect("solvable");
+    let ours = chain
+        .solve_ik(&target, None, LimitsMode::Flag, &options)
+        .expect("solvable");
     let theirs = peer.ik(rot, translation);
     let exact = theirs.iter().filter(|(_, least_squares)| !least_squares).count();
-    println!("UR5 pose: urdfkin {} solutions, ik-geo {} ({exact} exact)", ours.solutions.len(), theirs.len());
+    println!(
+        "UR5 pose: urdfkin {} solutions, ik-geo {} ({exact} exact)",
+        ours.solutions.len(),
+        theirs.len()
+    );
 
     let mut group = c.benchmark_group("peers_ur5_all_solutions");
-    group.bench_function("urdfkin_raw", |b| b.iter(|| solver.solve(black_box(&target), 0.0, 0.0, &options.tolerances)));
+    group.bench_function("urdfkin_raw", |b| {
+        b.iter(|| solver.solve(black_box(&target), 0.0, 0.0, &options.tolerances))
+    });
     group.bench_function("urdfkin_solve", |b| {
-        b.iter(|| chain.solve_ik(black_box(&target), None, LimitsMode::Flag, &options).expect("solvable"))
+        b.iter(|| {
+            chain
+                .solve_ik(black_box(&target), None, LimitsMode::Flag, &options)
+                .expect("solvable")
+        })
     });
     group.bench_function("ik_geo", |b| b.iter(|| peer.ik(black_box(rot), black_box(translation))));
     group.finish();
@@ -112,8 +143,13 @@ fn irb120_opw() -> Parameters {
 fn bench_irb120(c: &mut Criterion) {
     let kin = load("irb120.urdf");
     let chain = kin.chain(Some("base_link"), Some("link_6")).expect("chain");
-    let Solver::SphericalWrist(solver) = chain.ik() else { panic!("IRB 120: not a spherical wrist") };
-    let options = IkOptions { residual: false, ..IkOptions::default() };
+    let Solver::SphericalWrist(solver) = chain.ik() else {
+        panic!("IRB 120: not a spherical wrist")
+    };
+    let options = IkOptions {
+        residual: false,
+        ..IkOptions::default()
+    };
     let q = [0.3, 0.2, -0.4, 0.5, 0.7, 0.6];
     let target = chain.tip_pose(&q);
 
@@ -123,11 +159,16 @@ fn bench_irb120(c: &mut Criterion) {
     let flange = from_glam(&opw.forward(&[0.0; 6])).inverse() * chain.tip_pose(&[0.0; 6]);
     for q in [q, [-1.0, 0.4, 0.3, -2.0, 1.2, 2.5], [2.0, -0.5, 0.9, 1.0, -0.3, -1.5]] {
         let d = pose_distance(&(from_glam(&opw.forward(&q)) * flange), &chain.tip_pose(&q));
-        assert!(d < 1e-9, "rs-opw-kinematics' IRB 120 differs from the URDF by {d:e} at {q:?}");
+        assert!(
+            d < 1e-9,
+            "rs-opw-kinematics' IRB 120 differs from the URDF by {d:e} at {q:?}"
+        );
     }
     let opw_target = to_glam(&(target * flange.inverse()));
     let theirs = opw.inverse(&opw_target);
-    let ours = chain.solve_ik(&target, None, LimitsMode::Flag, &options).expect("solvable");
+    let ours = chain
+        .solve_ik(&target, None, LimitsMode::Flag, &options)
+        .expect("solvable");
     let (h, p, zero_rotation) = ik_geo_form(&chain);
     let geo = ik_geo::robot::spherical_two_parallel(h, p);
     let (rot, translation) = ik_geo_target(&target, &zero_rotation);
@@ -140,14 +181,91 @@ fn bench_irb120(c: &mut Criterion) {
     );
 
     let mut group = c.benchmark_group("peers_irb120_all_solutions");
-    group.bench_function("urdfkin_raw", |b| b.iter(|| solver.solve(black_box(&target), None, &options.tolerances)));
+    group.bench_function("urdfkin_raw", |b| {
+        b.iter(|| solver.solve(black_box(&target), None, &options.tolerances))
+    });
     group.bench_function("urdfkin_solve", |b| {
-        b.iter(|| chain.solve_ik(black_box(&target), None, LimitsMode::Flag, &options).expect("solvable"))
+        b.iter(|| {
+            chain
+                .solve_ik(black_box(&target), None, LimitsMode::Flag, &options)
+                .expect("solvable")
+        })
     });
     group.bench_function("rs_opw_kinematics", |b| b.iter(|| opw.inverse(black_box(&opw_target))));
     group.bench_function("ik_geo", |b| b.iter(|| geo.ik(black_box(rot), black_box(translation))));
     group.finish();
 }
 
-criterion_group!(benches, bench_ur5, bench_irb120);
+fn k_chain(file: &str, base_joint: &str, tip_link: &str) -> k::SerialChain<f64> {
+    let path = format!("{}/../../tests/fixtures/{file}", env!("CARGO_MANIFEST_DIR"));
+    let tree = k::Chain::<f64>::from_urdf_file(path).expect("k loads the URDF");
+    let end = tree.find_link(tip_link).expect("tip link");
+    let root = tree.find(base_joint).expect("first joint");
+    k::SerialChain::new_unchecked(k::Chain::from_end_to_root(end, root))
+}
+
+fn k_pose(chain: &k::SerialChain<f64>) -> [[f64; 4]; 4] {
+    let m = chain.end_transform().to_homogeneous();
+    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
+}
+
+fn assert_same_pose(who: &str, theirs: [[f64; 4]; 4], ours: &IsometryMatrix3<f64>) {
+    let ours = ours.to_homogeneous();
+    let d = (0..16)
+        .map(|i| (theirs[i / 4][i % 4] - ours[(i / 4, i % 4)]).abs())
+        .fold(0.0, f64::max);
+    assert!(d < 1e-12, "{who}'s pose differs from urdfkin's by {d:e}");
+}
+
+fn bench_fk(c: &mut Criterion) {
+    let mut group = c.benchmark_group("peers_fk");
+    let cases = [
+        (
+            "ur5",
+            "ur5_robot.urdf",
+            ("base_link", "shoulder_pan_joint", "tool0"),
+            vec![0.3, -1.2, 1.0, -0.5, 1.1, 0.4],
+        ),
+        (
+            "panda",
+            "panda.urdf",
+            ("panda_link0", "panda_joint1", "panda_hand_tcp"),
+            vec![0.1, -0.2, 0.3, -1.5, 0.2, 1.8, 0.4],
+        ),
+    ];
+    for (name, file, (base, first_joint, tip), q) in cases {
+        let kin = load(file);
+        let chain = kin.chain(Some(base), Some(tip)).expect("chain");
+        let peer = k_chain(file, first_joint, tip);
+        assert_eq!(peer.dof(), q.len(), "{name}: k's chain has the same joints");
+        peer.set_joint_positions_unchecked(&q);
+        assert_same_pose("k", k_pose(&peer), &chain.tip_pose(&q));
+        group.bench_function(format!("{name}/urdfkin"), |b| b.iter(|| chain.tip_pose(black_box(&q))));
+        group.bench_function(format!("{name}/k"), |b| {
+            b.iter(|| {
+                peer.set_joint_positions_unchecked(black_box(&q));
+                peer.end_transform()
+            })
+        });
+        if name == "ur5" {
+            let (h, p, zero_rotation) = ik_geo_form(&chain);
+            let geo = ik_geo::robot::three_parallel_two_intersecting(h, p);
+            let q6: [f64; 6] = q.clone().try_into().expect("six joints");
+            let (r, t) = geo.fk(&q6);
+            let r = nalgebra::Matrix3::from_iterator(r.iter().copied()) * zero_rotation.matrix();
+            assert_same_pose(
+                "ik-geo",
+                std::array::from_fn(|i| match i {
+                    3 => [0.0, 0.0, 0.0, 1.0],
+                    _ => [r[(i, 0)], r[(i, 1)], r[(i, 2)], t[i]],
+                }),
+                &chain.tip_pose(&q),
+            );
+            group.bench_function(format!("{name}/ik_geo"), |b| b.iter(|| geo.fk(black_box(&q6))));
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_fk, bench_ur5, bench_irb120);
 criterion_main!(benches);

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Pinocchio (C++) against urdfkin on the course cobot's dynamics, one run each, in turn:
 # installs Pinocchio's PyPI wheels (which ship its headers and libraries) and Eigen's into a
-# virtual environment under target/, builds dynamics.cpp with [ "$bin" -nt "$here/dynamics.cpp" ] || g++ -O3 (no -march=native: the prebuilt libraries fix the ABI), runs it,
+# virtual environment under target/, builds dynamics.cpp with g++ -O3 (no -march=native: the
+# prebuilt libraries fix the ABI) when the source is newer than the binary, runs it,
 # then runs `cargo bench --bench dynamics` for the same chain and state.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
