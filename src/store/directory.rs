@@ -26,10 +26,11 @@ pub struct DirectoryBackend {
 impl DirectoryBackend {
     /// Opens (creating if needed) `dir`, removes stale temporary files, and reads every
     /// stored robot through `summarize`, which validates it (`None`: skip the file, logged
-    /// by the caller).
+    /// by the caller). Files are read and summarised on every core: start-up time is
+    /// parsing time, and a thousand robots should not keep a restarted server down.
     pub fn open(
         dir: &Path,
-        mut summarize: impl FnMut(&str, Arc<[u8]>) -> Option<Entry>,
+        summarize: impl Fn(&str, Arc<[u8]>) -> Option<Entry> + Sync,
     ) -> Result<DirectoryBackend, StoreError> {
         fs::create_dir_all(dir)?;
         let mut stale = 0;
@@ -41,23 +42,44 @@ impl DirectoryBackend {
         if stale > 0 {
             tracing::warn!(dir = %dir.display(), files = stale, "removed temporary files of unfinished writes");
         }
-        let mut entries = HashMap::new();
-        for path in urdf_files(dir, false)? {
-            let bytes = match fs::read(&path) {
+        let paths = urdf_files(dir, false)?;
+        let read_one = |path: &PathBuf| -> Option<(String, Entry)> {
+            let bytes = match fs::read(path) {
                 Ok(bytes) => bytes,
                 Err(e) => {
                     tracing::warn!(path = %path.display(), error = %e, "skipping unreadable stored robot");
-                    continue;
+                    return None;
                 }
             };
             let id = content_id(&bytes);
             if path.file_stem().and_then(|s| s.to_str()) != Some(id.as_str()) {
                 tracing::warn!(path = %path.display(), %id, "stored robot's name does not match its content; loading it under its content id");
             }
-            if let Some(entry) = summarize(&id, Arc::from(bytes)) {
-                entries.insert(id, entry);
-            }
-        }
+            summarize(&id, Arc::from(bytes)).map(|entry| (id, entry))
+        };
+        let workers = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(paths.len().div_ceil(16))
+            .max(1);
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let entries: HashMap<String, Entry> = std::thread::scope(|scope| {
+            let handles: Vec<_> = (0..workers)
+                .map(|_| {
+                    scope.spawn(|| {
+                        let mut found = Vec::new();
+                        loop {
+                            let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            let Some(path) = paths.get(i) else { break found };
+                            found.extend(read_one(path));
+                        }
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+                .collect()
+        });
         Ok(DirectoryBackend {
             dir: dir.to_path_buf(),
             entries: Mutex::new(entries),
