@@ -66,6 +66,46 @@ pub fn per_item<I, T, O: BatchItem<T>>(
     out
 }
 
+/// Items per thread below which a batch part is not worth a thread of its own.
+const ITEMS_PER_THREAD: usize = 256;
+
+/// [`per_item`] on up to `width` threads (as many as the batch pool's permits the work
+/// holds, see [`pools::Pool::run_wide`]): each answers one contiguous part, and the answers
+/// come back in item order.
+pub fn per_item_wide<I: Sync, T, O: BatchItem<T> + Send>(
+    items: &[I],
+    width: usize,
+    answer: impl Fn(usize, &I) -> Result<T, ApiError> + Sync,
+) -> Vec<O> {
+    let threads = width.min(items.len().div_ceil(ITEMS_PER_THREAD)).max(1);
+    if threads == 1 {
+        return per_item(items, answer);
+    }
+    let size = items.len().div_ceil(threads);
+    let cancel = pools::cancel_flag();
+    std::thread::scope(|scope| {
+        let answer = &answer;
+        let handles: Vec<_> = items
+            .chunks(size)
+            .enumerate()
+            .map(|(k, part)| {
+                let cancel = cancel.clone();
+                scope.spawn(move || {
+                    pools::with_cancel_flag(cancel, || per_item(part, |i, item| answer(k * size + i, item)))
+                })
+            })
+            .collect();
+        let mut out = Vec::with_capacity(items.len());
+        for handle in handles {
+            match handle.join() {
+                Ok(part) => out.extend(part),
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        }
+        out
+    })
+}
+
 /// A JSON answer: a single one serialised on the async runtime, a batch's already
 /// serialised on the batch pool (megabytes of numbers take milliseconds to write, which would
 /// hold up the threads that answer everyone else).
@@ -81,6 +121,14 @@ impl<T: Serialize> IntoResponse for Reply<T> {
             Reply::Serialized(bytes) => ([(header::CONTENT_TYPE, "application/json")], bytes).into_response(),
         }
     }
+}
+
+/// A batch's answer, serialised where it was computed (on the batch pool) into a buffer of
+/// `capacity` bytes: the size estimate, so that megabytes are not copied as a buffer grows.
+pub fn serialized<T: Serialize>(value: &T, capacity: usize) -> Result<Reply<T>, ApiError> {
+    let mut bytes = Vec::with_capacity(capacity);
+    serde_json::to_writer(&mut bytes, value).map_err(|e| ApiError::Internal(format!("serialising the answer: {e}")))?;
+    Ok(Reply::Serialized(bytes))
 }
 
 /// The answer `value`, serialised on the batch pool when it answers a batch.

@@ -128,6 +128,15 @@ pub fn cancel_flag() -> Option<Arc<AtomicBool>> {
     CURRENT.with(|c| c.borrow().clone())
 }
 
+/// Runs `work` on this thread with `flag` (from [`cancel_flag`]) as its cancellation flag:
+/// for the threads a pool task spawns, so that [`cancelled`] answers there too.
+pub fn with_cancel_flag<T>(flag: Option<Arc<AtomicBool>>, work: impl FnOnce() -> T) -> T {
+    let previous = CURRENT.with(|c| c.replace(flag));
+    let out = work();
+    CURRENT.with(|c| *c.borrow_mut() = previous);
+    out
+}
+
 impl Pool {
     fn new(kind: PoolKind, threads: usize, max_queued: usize) -> Pool {
         let threads = threads.max(1);

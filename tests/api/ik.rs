@@ -421,3 +421,67 @@ async fn a_batch_without_details_has_the_same_solutions_and_is_smaller() {
     assert!(single.get("details").is_none() && single["solutions"].is_array());
     assert!(ik(&app, json!({"target": targets[0]})).await["details"].is_array());
 }
+
+/// Batches long enough to be answered on several threads keep every item in its place: each
+/// FK row's pose is the one of that row, a bad row's problem and a limit warning name their
+/// own index, and each IK result solves its own target (every solution reproduces it).
+#[tokio::test]
+async fn a_long_batch_is_answered_in_item_order_on_several_threads() {
+    let (app, _dir) = spawn_app().await;
+    let mut rng = Lcg(11);
+    let mut qs: Vec<Vec<f64>> = (0..1200)
+        .map(|_| (0..6).map(|_| rng.uniform(-2.5, 2.5)).collect())
+        .collect();
+    qs[700].pop();
+    qs[950][0] = 7.0;
+    let poses = fk(&app, json!({"qs": qs})).await;
+    let items = poses["poses"].as_array().unwrap();
+    assert_eq!(items.len(), qs.len());
+    let problem = &items[700]["error"];
+    assert!(problem.to_string().contains("qs[700]"), "{problem}");
+    let warnings = poses["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(
+        warnings[0].as_str().unwrap().starts_with("qs[950][0] = 7.000000 rad"),
+        "{warnings:?}"
+    );
+    // Each pose against the same configuration asked alone.
+    for i in [0, 299, 300, 599, 600, 899, 900, 1199] {
+        let alone = fk(&app, json!({"q": qs[i]})).await;
+        assert_eq!(items[i]["pose"], alone["pose"], "row {i}");
+    }
+
+    let targets: Vec<Value> = items
+        .iter()
+        .filter(|p| p.get("pose").is_some())
+        .map(|p| p["pose"].clone())
+        .collect();
+    let answer = app
+        .post_json("/ik", &json!({"targets": targets, "details": false}))
+        .await;
+    assert_eq!(answer.status(), 200);
+    let answer: Value = answer.json().await.unwrap();
+    let results = answer["results"].as_array().unwrap();
+    assert_eq!(results.len(), targets.len());
+    let every: Vec<Value> = results
+        .iter()
+        .flat_map(|r| r["solutions"].as_array().unwrap().clone())
+        .collect();
+    let owners: Vec<usize> = results
+        .iter()
+        .enumerate()
+        .flat_map(|(i, r)| std::iter::repeat_n(i, r["solutions"].as_array().unwrap().len()))
+        .collect();
+    assert!(
+        every.len() >= targets.len(),
+        "{} solutions for {} targets",
+        every.len(),
+        targets.len()
+    );
+    let solved = app.post_json("/fk", &json!({"qs": every})).await;
+    let solved: Value = solved.json().await.unwrap();
+    for (pose, &i) in solved["poses"].as_array().unwrap().iter().zip(&owners) {
+        let d = max_abs_diff(&matrix(&pose["pose"]), &matrix(&targets[i]));
+        assert!(d < 1e-9, "target {i}: a solution misses it by {d:e}");
+    }
+}

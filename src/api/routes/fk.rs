@@ -1,6 +1,8 @@
 use axum::extract::State;
 
-use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, reply, OneOrBatch, Reply};
+use crate::api::batch::{
+    check_batch_len, check_response_bytes, one_or_batch, per_item_wide, serialized, OneOrBatch, Reply,
+};
 use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
 use crate::api::dto::input::JointValues;
 use crate::api::dto::{AngleUnit, Pose};
@@ -102,23 +104,32 @@ fn evaluate(
     Ok(FkPose { pose, frames })
 }
 
-/// Every configuration's pose or problem, and the limit warnings of all of them.
+/// Every configuration's pose or problem (on up to `width` threads), and the limit warnings
+/// of all of them (in row order, after the poses: a cheap pass, and one list to cap).
 fn batch_poses(
     robot: &Robot,
     chain: &Chain,
     rows: &[Vec<f64>],
     frames: bool,
     unit: AngleUnit,
+    width: usize,
 ) -> (Vec<FkItem>, Vec<String>) {
-    let mut warnings = Vec::new();
-    let poses = per_item(rows, |i, row| {
+    let poses: Vec<FkItem> = per_item_wide(rows, width, |i, row| {
         let mut q = row.clone();
         unit.q_to_rad(chain, &mut q);
-        let field = format!("qs[{i}]");
-        let pose = evaluate(robot, chain, (&field, &q), frames, unit)?;
-        limit_warnings(robot, chain, &q, unit, &field, &mut warnings);
-        Ok(pose)
+        evaluate(robot, chain, (&format!("qs[{i}]"), &q), frames, unit)
     });
+    let mut warnings = Vec::new();
+    for (i, (row, pose)) in rows.iter().zip(&poses).enumerate() {
+        if warnings.len() > MAX_WARNINGS {
+            break;
+        }
+        if matches!(pose, FkItem::Pose(_)) {
+            let mut q = row.clone();
+            unit.q_to_rad(chain, &mut q);
+            limit_warnings(robot, chain, &q, unit, &format!("qs[{i}]"), &mut warnings);
+        }
+    }
     (poses, warnings)
 }
 
@@ -164,7 +175,6 @@ pub async fn compute_fk(
     let robot = stored.kinematics.robot().clone();
     let (unit, frames) = (request.angle_unit, request.frames);
     let mut response = FkResponse::new(&stored.id, &robot, &chain, unit);
-    let batch = request.qs.is_some();
     match one_or_batch(request.q, request.qs, ("q", "qs"), "an array of joint values")? {
         OneOrBatch::One(JointValues(mut q)) => {
             unit.q_to_rad(&chain, &mut q);
@@ -181,14 +191,21 @@ pub async fn compute_fk(
                     0
                 };
             let what = if frames { "this batch with frames" } else { "this batch" };
-            check_response_bytes(&state, "qs", rows.len().saturating_mul(per_pose), what)?;
-            let (poses, warnings) = state
+            let estimate = rows.len().saturating_mul(per_pose);
+            check_response_bytes(&state, "qs", estimate, what)?;
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            // Computed and serialised in one task on the pool, on as many of its threads as
+            // are free.
+            return state
                 .pools
                 .batches
-                .run(move || batch_poses(&robot, &chain, &rows, frames, unit))
+                .run_wide(cores, move |width| {
+                    let (poses, warnings) = batch_poses(&robot, &chain, &rows, frames, unit, width);
+                    (response.poses, response.warnings) = (Some(poses), warnings);
+                    serialized(&response, estimate)
+                })
                 .await?;
-            (response.poses, response.warnings) = (Some(poses), warnings);
         }
     }
-    reply(&state, response, batch).await
+    Ok(Reply::Inline(response))
 }

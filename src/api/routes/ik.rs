@@ -1,7 +1,9 @@
 use axum::extract::State;
 use serde_json::Value;
 
-use crate::api::batch::{check_batch_len, check_response_bytes, one_or_batch, per_item, reply, OneOrBatch, Reply};
+use crate::api::batch::{
+    check_batch_len, check_response_bytes, one_or_batch, per_item_wide, serialized, OneOrBatch, Reply,
+};
 use crate::api::dto::ik::{IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
 use crate::api::dto::AngleUnit;
@@ -331,7 +333,6 @@ pub async fn solve_ik(
         numeric,
         details: request.details,
     };
-    let batch = request.targets.is_some();
     match one_or_batch(request.target, request.targets, ("target", "targets"), TARGET_SHAPES)? {
         OneOrBatch::One(target) => {
             if target.rpy_looks_like_degrees(unit) {
@@ -395,10 +396,13 @@ pub async fn solve_ik(
             let robot = stored.kinematics.robot().clone();
             // Past the request's timeout its client has had a 503: stop starting targets.
             let budget = NUMERIC_BATCH_BUDGET.min(state.limits.request_timeout);
-            let results = state
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            // Solved and serialised in one task on the pool, on as many of its threads as
+            // are free.
+            return state
                 .pools
                 .batches
-                .run(move || {
+                .run_wide(cores, move |width| {
                     let deadline = std::time::Instant::now() + budget;
                     // A target of the wrong shape is the client's programming error: it fails
                     // the request, named by its path; a pose no arm can take is its own answer.
@@ -407,17 +411,17 @@ pub async fn solve_ik(
                         .enumerate()
                         .map(|(i, value)| read_target(i, value))
                         .collect::<Result<Vec<Target>, ApiError>>()?;
-                    Ok::<_, ApiError>(per_item(&targets, |i, target| {
+                    response.results = Some(per_item_wide(&targets, width, |i, target| {
                         let (target, how) = for_target(target, &format!("targets[{i}]"), request_how, requested)?;
                         if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }
                         solve_one(&robot, &chain, &target, seed.as_deref(), how)
-                    }))
+                    }));
+                    serialized(&response, estimate)
                 })
-                .await??;
-            response.results = Some(results);
+                .await?;
         }
     }
-    reply(&state, response, batch).await
+    Ok(Reply::Inline(response))
 }
