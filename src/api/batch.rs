@@ -78,21 +78,32 @@ pub fn per_item_wide<I: Sync, T, O: BatchItem<T> + Send>(
     answer: impl Fn(usize, &I) -> Result<T, ApiError> + Sync,
 ) -> Vec<O> {
     let threads = width.min(items.len().div_ceil(ITEMS_PER_THREAD)).max(1);
-    if threads == 1 {
-        return per_item(items, answer);
+    in_parts(items, threads, |first, part| {
+        per_item(part, |i, item| answer(first + i, item))
+    })
+}
+
+/// `answer_part(index of its first item, part)` on `threads` contiguous parts of `items`,
+/// each on a thread of its own with the pool task's cancellation flag, joined back in item
+/// order. One part is answered on this thread.
+pub fn in_parts<I: Sync, O: Send>(
+    items: &[I],
+    threads: usize,
+    answer_part: impl Fn(usize, &[I]) -> Vec<O> + Sync,
+) -> Vec<O> {
+    if threads <= 1 {
+        return answer_part(0, items);
     }
-    let size = items.len().div_ceil(threads);
+    let size = items.len().div_ceil(threads).max(1);
     let cancel = pools::cancel_flag();
     std::thread::scope(|scope| {
-        let answer = &answer;
+        let answer_part = &answer_part;
         let handles: Vec<_> = items
             .chunks(size)
             .enumerate()
             .map(|(k, part)| {
                 let cancel = cancel.clone();
-                scope.spawn(move || {
-                    pools::with_cancel_flag(cancel, || per_item(part, |i, item| answer(k * size + i, item)))
-                })
+                scope.spawn(move || pools::with_cancel_flag(cancel, || answer_part(k * size, part)))
             })
             .collect();
         let mut out = Vec::with_capacity(items.len());

@@ -9,7 +9,7 @@ use serde_json::value::RawValue;
 use serde_json::Value;
 
 use crate::api::auth::Action;
-use crate::api::batch::{check_batch_len, check_response_bytes, read_item};
+use crate::api::batch::{check_batch_len, check_response_bytes, in_parts, read_item};
 use crate::api::dto::batch::ItemError;
 use crate::api::dto::chain_names;
 use crate::api::dto::grade::{
@@ -665,28 +665,8 @@ pub fn grade_request(
                     .collect()
             };
             let threads = workers.clamp(1, submissions.len().div_ceil(SUBMISSIONS_PER_THREAD).max(1));
-            let results = if threads == 1 {
-                grade_from(0, &submissions)
-            } else {
-                // Contiguous chunks, one per thread, joined back in order.
-                let size = submissions.len().div_ceil(threads);
-                std::thread::scope(|scope| {
-                    let grade_from = &grade_from;
-                    let handles: Vec<_> = submissions
-                        .chunks(size)
-                        .enumerate()
-                        .map(|(k, chunk)| scope.spawn(move || grade_from(k * size, chunk)))
-                        .collect();
-                    let mut results = Vec::with_capacity(submissions.len());
-                    for handle in handles {
-                        match handle.join() {
-                            Ok(items) => results.extend(items),
-                            Err(panic) => std::panic::resume_unwind(panic),
-                        }
-                    }
-                    results
-                })
-            };
+            // Contiguous chunks, one per thread, joined back in order.
+            let results = in_parts(&submissions, threads, grade_from);
             response.results = Some(results);
         }
     }
