@@ -24,9 +24,10 @@ use urdfkin::api::dto::ik::IkRequest;
 use urdfkin::api::dto::input::Target;
 use urdfkin::api::dto::jacobian::JacobianRequest;
 use urdfkin::api::dto::robots::{RobotSummary, UploadRobot};
-use urdfkin::api::extract::{json_error, parse_json, RequestHints};
+use urdfkin::api::extract::{parse_json, RequestHints};
 use urdfkin::api::grade_formats::{self, GradeFormat};
 use urdfkin::api::routes::grade::grade_request;
+use urdfkin::api::routes::ik as ik_route;
 use urdfkin::api::ApiError;
 use urdfkin::kinematics::{ChainCache, RobotKinematics};
 use urdfkin::model::{urdf, Geometry, JointKind, Robot};
@@ -90,10 +91,16 @@ fn skipped(data: &[u8]) -> bool {
     static SKIP: OnceLock<Vec<Vec<u8>>> = OnceLock::new();
     let skip = SKIP.get_or_init(|| {
         std::env::var("URDFKIN_FUZZ_SKIP")
-            .map(|v| v.split('|').filter(|s| !s.is_empty()).map(|s| s.as_bytes().to_vec()).collect())
+            .map(|v| {
+                v.split('|')
+                    .filter(|s| !s.is_empty())
+                    .map(|s| s.as_bytes().to_vec())
+                    .collect()
+            })
             .unwrap_or_default()
     });
-    skip.iter().any(|needle| data.windows(needle.len()).any(|w| w == needle.as_slice()))
+    skip.iter()
+        .any(|needle| data.windows(needle.len()).any(|w| w == needle.as_slice()))
 }
 
 /// The answer a handler sends for `e`: its problem document, serialised.
@@ -160,7 +167,12 @@ pub fn check_robot(robot: &Robot) {
     assert!(!robot.links.is_empty(), "no links");
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
     for (i, link) in robot.links.iter().enumerate() {
-        assert_eq!(robot.link_id(&link.name), Some(i), "link names unique and indexed: {:?}", link.name);
+        assert_eq!(
+            robot.link_id(&link.name),
+            Some(i),
+            "link names unique and indexed: {:?}",
+            link.name
+        );
         match link.parent_joint {
             None => assert_eq!(i, robot.root, "link {:?} has no parent but is not the root", link.name),
             Some(j) => {
@@ -172,7 +184,11 @@ pub fn check_robot(robot: &Robot) {
             assert_eq!(robot.joints[j].parent, i, "link {:?}: child joint's parent", link.name);
         }
         if let Some(inertial) = &link.inertial {
-            assert!(inertial.mass.is_finite() && inertial.mass >= 0.0, "mass {}", inertial.mass);
+            assert!(
+                inertial.mass.is_finite() && inertial.mass >= 0.0,
+                "mass {}",
+                inertial.mass
+            );
             assert!(finite(&inertial.origin.xyz) && finite(&inertial.origin.rpy));
             let m = &inertial.inertia;
             assert!(m.iter().all(|x| x.is_finite()), "inertia not finite: {m}");
@@ -195,7 +211,10 @@ pub fn check_robot(robot: &Robot) {
             match &visual.geometry {
                 Geometry::Box { size } => assert!(size.iter().all(|&s| positive(s)), "box {size:?}"),
                 Geometry::Cylinder { radius, length } | Geometry::Capsule { radius, length } => {
-                    assert!(positive(*radius) && positive(*length), "radius {radius}, length {length}")
+                    assert!(
+                        positive(*radius) && positive(*length),
+                        "radius {radius}, length {length}"
+                    )
                 }
                 Geometry::Sphere { radius } => assert!(positive(*radius), "sphere {radius}"),
                 Geometry::Mesh { scale, .. } => assert!(finite(scale), "mesh scale {scale:?}"),
@@ -216,10 +235,24 @@ pub fn check_robot(robot: &Robot) {
     }
     assert!(seen.iter().all(|&s| s), "joints_top_down misses joints");
     for (j, joint) in robot.joints.iter().enumerate() {
-        assert_eq!(robot.joint_id(&joint.name), Some(j), "joint names unique and indexed: {:?}", joint.name);
+        assert_eq!(
+            robot.joint_id(&joint.name),
+            Some(j),
+            "joint names unique and indexed: {:?}",
+            joint.name
+        );
         assert!(joint.parent < robot.links.len() && joint.child < robot.links.len());
-        assert_eq!(robot.links[joint.child].parent_joint, Some(j), "joint {:?}: child's parent", joint.name);
-        assert!(finite(&joint.origin.xyz) && finite(&joint.origin.rpy), "joint {:?} origin", joint.name);
+        assert_eq!(
+            robot.links[joint.child].parent_joint,
+            Some(j),
+            "joint {:?}: child's parent",
+            joint.name
+        );
+        assert!(
+            finite(&joint.origin.xyz) && finite(&joint.origin.rpy),
+            "joint {:?} origin",
+            joint.name
+        );
         assert!(
             joint.origin.transform.to_homogeneous().iter().all(|x| x.is_finite()),
             "joint {:?} transform",
@@ -232,12 +265,25 @@ pub fn check_robot(robot: &Robot) {
             joint.name
         );
         if !joint.kind.is_single_dof() {
-            assert!(joint.limits.is_none(), "joint {:?}: limits on a {:?} joint", joint.name, joint.kind);
+            assert!(
+                joint.limits.is_none(),
+                "joint {:?}: limits on a {:?} joint",
+                joint.name,
+                joint.kind
+            );
         }
         if let Some(limits) = joint.limits {
             if let Some((lower, upper)) = limits.position {
-                assert!(lower.is_finite() && upper.is_finite() && lower <= upper, "joint {:?}: {lower} > {upper}", joint.name);
-                assert!(joint.kind != JointKind::Continuous, "continuous joint {:?} with position limits", joint.name);
+                assert!(
+                    lower.is_finite() && upper.is_finite() && lower <= upper,
+                    "joint {:?}: {lower} > {upper}",
+                    joint.name
+                );
+                assert!(
+                    joint.kind != JointKind::Continuous,
+                    "continuous joint {:?} with position limits",
+                    joint.name
+                );
             }
             for v in [limits.effort, limits.velocity].into_iter().flatten() {
                 assert!(v >= 0.0 && !v.is_nan(), "joint {:?}: effort/velocity {v}", joint.name);
@@ -245,8 +291,16 @@ pub fn check_robot(robot: &Robot) {
         }
         if let Some(mimic) = joint.mimic {
             assert!(joint.kind != JointKind::Fixed, "mimic on fixed joint {:?}", joint.name);
-            assert!(mimic.leader < robot.joints.len() && mimic.leader != j, "joint {:?}: mimic leader", joint.name);
-            assert!(robot.joints[mimic.leader].kind != JointKind::Fixed, "joint {:?} mimics a fixed joint", joint.name);
+            assert!(
+                mimic.leader < robot.joints.len() && mimic.leader != j,
+                "joint {:?}: mimic leader",
+                joint.name
+            );
+            assert!(
+                robot.joints[mimic.leader].kind != JointKind::Fixed,
+                "joint {:?} mimics a fixed joint",
+                joint.name
+            );
             assert!(mimic.multiplier.is_finite() && mimic.offset.is_finite());
         }
     }
@@ -325,29 +379,6 @@ fn fk(request: FkRequest) {
     }
 }
 
-/// `POST /ik`'s private `batch_targets`, re-created: a bare 4×4 matrix is one target.
-fn batch_targets(values: Vec<Value>) -> Vec<Value> {
-    let is_row = |v: &Value| v.as_array().is_some_and(|r| r.len() == 4 && r.iter().all(Value::is_number));
-    if values.len() == 4 && values.iter().all(is_row) {
-        vec![Value::Array(values)]
-    } else {
-        values
-    }
-}
-
-/// `POST /ik`'s private `read_target`, re-created.
-fn read_target(index: usize, value: &Value) -> Result<Target, ApiError> {
-    serde_path_to_error::deserialize(value).map_err(|e| {
-        let path = e.path().to_string();
-        let field = match path.as_str() {
-            "" | "." => format!("targets[{index}]"),
-            p if p.starts_with('[') => format!("targets[{index}]{p}"),
-            p => format!("targets[{index}].{p}"),
-        };
-        json_error(e.inner(), &field, &[], |_| None)
-    })
-}
-
 fn target(target: &Target, unit: urdfkin::api::dto::AngleUnit) {
     let _ = target.rpy_looks_like_degrees(unit);
     let _ = target.orientation();
@@ -358,8 +389,8 @@ fn ik(request: IkRequest) {
     match urdfkin::api::batch::one_or_batch(request.target, request.targets, ("target", "targets"), "a pose") {
         Ok(urdfkin::api::batch::OneOrBatch::One(t)) => target(&t, request.angle_unit),
         Ok(urdfkin::api::batch::OneOrBatch::Batch(values)) => {
-            for (i, value) in batch_targets(values).iter().enumerate() {
-                match read_target(i, value) {
+            for (i, value) in ik_route::batch_targets(values).iter().enumerate() {
+                match ik_route::read_target(i, value) {
                     Ok(t) => target(&t, request.angle_unit),
                     Err(e) => respond(e),
                 }

@@ -219,6 +219,16 @@ impl Pool {
             .map_err(|e| ApiError::Internal(e.to_string()))
     }
 
+    /// [`Pool::run_wide`] as wide as the pool (one thread per core): a batch on an idle
+    /// server uses every core.
+    pub async fn run_on_free_threads<T, F>(&self, work: F) -> Result<T, ApiError>
+    where
+        F: FnOnce(usize) -> T + Send + 'static,
+        T: Send + 'static,
+    {
+        self.run_wide(self.threads, work).await
+    }
+
     /// Runs `work(width)` on this pool once a permit is free, with up to `max_width - 1` more
     /// permits taken if they are free now (never waited for): `width` threads `work` may use
     /// (spawning the others itself), so an idle server spreads a batch over its cores and a

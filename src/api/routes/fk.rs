@@ -193,13 +193,12 @@ pub async fn compute_fk(
             let what = if frames { "this batch with frames" } else { "this batch" };
             let estimate = rows.len().saturating_mul(per_pose);
             check_response_bytes(&state, "qs", estimate, what)?;
-            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
             // Computed and serialised in one task on the pool, on as many of its threads as
             // are free.
             return state
                 .pools
                 .batches
-                .run_wide(cores, move |width| {
+                .run_on_free_threads(move |width| {
                     let (poses, warnings) = batch_poses(&robot, &chain, &rows, frames, unit, width);
                     (response.poses, response.warnings) = (Some(poses), warnings);
                     serialized(&response, estimate)

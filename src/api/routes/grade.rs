@@ -410,7 +410,6 @@ pub async fn grade(State(state): State<AppState>, request: axum::extract::Reques
         .get(header::ACCEPT)
         .and_then(|v| v.to_str().ok())
         .map(str::to_string);
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let (content_type, answer) = if body.len() <= INLINE_PARSE_BYTES {
         let request: GradeRequest = parse_json(&body)?;
         let stored = state.robot(request.robot.as_deref().unwrap_or(COBOT_ID)).await?;
@@ -422,7 +421,7 @@ pub async fn grade(State(state): State<AppState>, request: axum::extract::Reques
             state
                 .pools
                 .batches
-                .run_wide(cores, move |width| job.run(Some(deadline), width))
+                .run_on_free_threads(move |width| job.run(Some(deadline), width))
                 .await??
         }
     } else {
@@ -432,7 +431,7 @@ pub async fn grade(State(state): State<AppState>, request: axum::extract::Reques
         state
             .pools
             .batches
-            .run_wide(cores, move |width| {
+            .run_on_free_threads(move |width| {
                 let request: GradeRequest = parse_json(&body)?;
                 let stored = pool_state.robot_blocking(request.robot.as_deref().unwrap_or(COBOT_ID))?;
                 Job::new(&pool_state, stored, request, accept.as_deref())?.run(Some(deadline), width)

@@ -27,7 +27,7 @@ impl RequestHints for IkRequest {
 const ANSWER_JSON_BYTES: usize = 6 << 10;
 
 /// The targets of a batch: one per entry, or one for a bare 4×4 matrix (MATLAB's shape).
-fn batch_targets(values: Vec<Value>) -> Vec<Value> {
+pub fn batch_targets(values: Vec<Value>) -> Vec<Value> {
     let is_row = |v: &Value| {
         v.as_array()
             .is_some_and(|r| r.len() == 4 && r.iter().all(Value::is_number))
@@ -43,7 +43,7 @@ fn batch_targets(values: Vec<Value>) -> Vec<Value> {
 const DEGREES_HINT: &str = "{field} has an angle beyond 2π rad: is it in degrees? send \"angle_unit\": \"deg\"";
 
 /// Reads `targets[index]`, naming the field path of any defect.
-fn read_target(index: usize, value: &Value) -> Result<Target, ApiError> {
+pub fn read_target(index: usize, value: &Value) -> Result<Target, ApiError> {
     let target: Target = serde_path_to_error::deserialize(value).map_err(|e| {
         let path = e.path().to_string();
         let field = match path.as_str() {
@@ -396,13 +396,12 @@ pub async fn solve_ik(
             let robot = stored.kinematics.robot().clone();
             // Past the request's timeout its client has had a 503: stop starting targets.
             let budget = NUMERIC_BATCH_BUDGET.min(state.limits.request_timeout);
-            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
             // Solved and serialised in one task on the pool, on as many of its threads as
             // are free.
             return state
                 .pools
                 .batches
-                .run_wide(cores, move |width| {
+                .run_on_free_threads(move |width| {
                     let deadline = std::time::Instant::now() + budget;
                     // A target of the wrong shape is the client's programming error: it fails
                     // the request, named by its path; a pose no arm can take is its own answer.
