@@ -2,8 +2,15 @@
 //! (`q`, `target`) and a list (`qs`, `targets`); a batch runs off the async runtime and
 //! answers per item.
 
+use std::collections::VecDeque;
+use std::convert::Infallible;
+use std::pin::Pin;
+use std::task::{Context, Poll};
+
+use axum::body::{Body, Bytes};
 use axum::http::header;
 use axum::response::{IntoResponse, Json, Response};
+use http_body::{Frame, SizeHint};
 use serde::Serialize;
 
 use super::dto::batch::ItemError;
@@ -55,32 +62,97 @@ pub fn per_item<I, T, O: BatchItem<T>>(
         if pools::cancelled() {
             break;
         }
-        out.push(match answer(index, item) {
-            Ok(result) => O::ok(result),
-            Err(e) => O::failed(ItemError {
-                index,
-                error: e.problem(),
-            }),
-        });
+        out.push(item_answer(index, answer(index, item)));
     }
     out
+}
+
+/// Item `index`'s answer: its result, or its problem.
+fn item_answer<T, O: BatchItem<T>>(index: usize, result: Result<T, ApiError>) -> O {
+    match result {
+        Ok(result) => O::ok(result),
+        Err(e) => O::failed(ItemError {
+            index,
+            error: e.problem(),
+        }),
+    }
 }
 
 /// Items per thread below which a batch part is not worth a thread of its own.
 const ITEMS_PER_THREAD: usize = 256;
 
-/// [`per_item`] on up to `width` threads (as many as the batch pool's permits the work
-/// holds, see [`pools::Pool::run_wide`]): each answers one contiguous part, and the answers
-/// come back in item order.
-pub fn per_item_wide<I: Sync, T, O: BatchItem<T> + Send>(
+/// A batch's answers written as JSON, part by part as its threads wrote them (each part its
+/// items separated by commas), and whether each answered item succeeded.
+pub struct SerializedItems {
+    parts: Vec<Vec<u8>>,
+    /// Per answered item (every item, unless the request went away), in item order.
+    pub succeeded: Vec<bool>,
+}
+
+/// Every item's answer or problem, as [`per_item`] gives them, each written as JSON as soon
+/// as it is computed, on up to `width` threads (the batch pool's permits the work holds, see
+/// [`pools::Pool::run_wide`]): each thread answers and writes one contiguous part, so that
+/// the writing, often the larger cost, is spread too. `bytes_per_item` sizes the buffers.
+pub fn per_item_serialized<I: Sync, T, O: BatchItem<T> + Serialize>(
     items: &[I],
     width: usize,
+    bytes_per_item: usize,
     answer: impl Fn(usize, &I) -> Result<T, ApiError> + Sync,
-) -> Vec<O> {
+) -> Result<SerializedItems, ApiError> {
     let threads = width.min(items.len().div_ceil(ITEMS_PER_THREAD)).max(1);
-    in_parts(items, threads, |first, part| {
-        per_item(part, |i, item| answer(first + i, item))
-    })
+    let parts = in_parts(items, threads, |first, part| {
+        let mut bytes = Vec::with_capacity(part.len().saturating_mul(bytes_per_item));
+        let mut succeeded = Vec::with_capacity(part.len());
+        for (offset, item) in part.iter().enumerate() {
+            if pools::cancelled() {
+                break;
+            }
+            let result = answer(first + offset, item);
+            succeeded.push(result.is_ok());
+            if offset > 0 {
+                bytes.push(b',');
+            }
+            if let Err(e) = serde_json::to_writer(&mut bytes, &item_answer::<T, O>(first + offset, result)) {
+                return vec![Err(e)];
+            }
+        }
+        vec![Ok((bytes, succeeded))]
+    });
+    let mut out = SerializedItems {
+        parts: Vec::with_capacity(parts.len()),
+        succeeded: Vec::with_capacity(items.len()),
+    };
+    for part in parts {
+        let (bytes, succeeded) = part.map_err(|e| ApiError::Internal(format!("serialising the answer: {e}")))?;
+        out.parts.push(bytes);
+        out.succeeded.extend(succeeded);
+    }
+    Ok(out)
+}
+
+/// The answer `head` (a JSON object without the field `field`) with `items` as its array
+/// `field`, sent as the parts were written (no copy into one buffer).
+pub fn serialized_with<H: Serialize>(head: &H, field: &str, items: SerializedItems) -> Result<Reply<H>, ApiError> {
+    let internal = |e: serde_json::Error| ApiError::Internal(format!("serialising the answer: {e}"));
+    let mut opening = serde_json::to_vec(head).map_err(internal)?;
+    // Reopen the object for one more field.
+    if opening.pop() != Some(b'}') {
+        return Err(ApiError::Internal("a batch answer's head is not a JSON object".into()));
+    }
+    if opening.len() > 1 {
+        opening.push(b',');
+    }
+    serde_json::to_writer(&mut opening, field).map_err(internal)?;
+    opening.extend_from_slice(b":[");
+    let mut chunks = vec![Bytes::from(opening)];
+    for part in items.parts.into_iter().filter(|p| !p.is_empty()) {
+        if chunks.len() > 1 {
+            chunks.push(Bytes::from_static(b","));
+        }
+        chunks.push(Bytes::from(part));
+    }
+    chunks.push(Bytes::from_static(b"]}"));
+    Ok(Reply::Chunks(chunks))
 }
 
 /// `answer_part(index of its first item, part)` on `threads` contiguous parts of `items`,
@@ -123,6 +195,35 @@ pub fn in_parts<I: Sync, O: Send>(
 pub enum Reply<T> {
     Inline(T),
     Serialized(Vec<u8>),
+    /// A batch's answer in the parts its threads wrote.
+    Chunks(Vec<Bytes>),
+}
+
+/// A body already in memory, in parts, sent one after the other with its exact length.
+struct ChunksBody {
+    chunks: VecDeque<Bytes>,
+    remaining: u64,
+}
+
+impl http_body::Body for ChunksBody {
+    type Data = Bytes;
+    type Error = Infallible;
+
+    fn poll_frame(self: Pin<&mut Self>, _: &mut Context<'_>) -> Poll<Option<Result<Frame<Bytes>, Infallible>>> {
+        let this = self.get_mut();
+        Poll::Ready(this.chunks.pop_front().map(|chunk| {
+            this.remaining -= chunk.len() as u64;
+            Ok(Frame::data(chunk))
+        }))
+    }
+
+    fn is_end_stream(&self) -> bool {
+        self.chunks.is_empty()
+    }
+
+    fn size_hint(&self) -> SizeHint {
+        SizeHint::with_exact(self.remaining)
+    }
 }
 
 impl<T: Serialize> IntoResponse for Reply<T> {
@@ -130,16 +231,16 @@ impl<T: Serialize> IntoResponse for Reply<T> {
         match self {
             Reply::Inline(value) => Json(value).into_response(),
             Reply::Serialized(bytes) => ([(header::CONTENT_TYPE, "application/json")], bytes).into_response(),
+            Reply::Chunks(chunks) => {
+                let remaining = chunks.iter().map(|c| c.len() as u64).sum();
+                let body = Body::new(ChunksBody {
+                    chunks: chunks.into(),
+                    remaining,
+                });
+                ([(header::CONTENT_TYPE, "application/json")], body).into_response()
+            }
         }
     }
-}
-
-/// A batch's answer, serialised where it was computed (on the batch pool) into a buffer of
-/// `capacity` bytes: the size estimate, so that megabytes are not copied as a buffer grows.
-pub fn serialized<T: Serialize>(value: &T, capacity: usize) -> Result<Reply<T>, ApiError> {
-    let mut bytes = Vec::with_capacity(capacity);
-    serde_json::to_writer(&mut bytes, value).map_err(|e| ApiError::Internal(format!("serialising the answer: {e}")))?;
-    Ok(Reply::Serialized(bytes))
 }
 
 /// The answer `value`, serialised on the batch pool when it answers a batch.
@@ -215,4 +316,46 @@ pub fn read_item<T: serde::de::DeserializeOwned>(
         let path = if path == "." { String::new() } else { format!(".{path}") };
         super::extract::json_error(e.inner(), &format!("{list}[{i}]{path}"), raw.get().as_bytes(), hint)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn body(reply: Reply<serde_json::Value>) -> String {
+        let Reply::Chunks(chunks) = reply else {
+            panic!("not in parts")
+        };
+        String::from_utf8(chunks.concat()).unwrap()
+    }
+
+    #[test]
+    fn parts_are_joined_into_one_array_of_the_head_object() {
+        let items = SerializedItems {
+            parts: vec![b"1,2".to_vec(), Vec::new(), b"3".to_vec(), Vec::new()],
+            succeeded: vec![true; 3],
+        };
+        let head = serde_json::json!({"robot": "cobot"});
+        assert_eq!(
+            body(serialized_with(&head, "poses", items).unwrap()),
+            r#"{"robot":"cobot","poses":[1,2,3]}"#
+        );
+        let none = SerializedItems {
+            parts: vec![Vec::new(), Vec::new()],
+            succeeded: Vec::new(),
+        };
+        assert_eq!(
+            body(serialized_with(&serde_json::json!({}), "results", none).unwrap()),
+            r#"{"results":[]}"#
+        );
+        assert!(serialized_with(
+            &serde_json::json!([1]),
+            "results",
+            SerializedItems {
+                parts: Vec::new(),
+                succeeded: Vec::new()
+            }
+        )
+        .is_err());
+    }
 }

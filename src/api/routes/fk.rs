@@ -1,7 +1,8 @@
 use axum::extract::State;
 
 use crate::api::batch::{
-    check_batch_len, check_response_bytes, one_or_batch, per_item_wide, serialized, OneOrBatch, Reply,
+    check_batch_len, check_response_bytes, one_or_batch, per_item_serialized, serialized_with, OneOrBatch, Reply,
+    SerializedItems,
 };
 use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
 use crate::api::dto::input::JointValues;
@@ -104,33 +105,34 @@ fn evaluate(
     Ok(FkPose { pose, frames })
 }
 
-/// Every configuration's pose or problem (on up to `width` threads), and the limit warnings
-/// of all of them (in row order, after the poses: a cheap pass, and one list to cap).
+/// Every configuration's pose or problem, written as JSON on up to `width` threads (each
+/// pose takes about `bytes_per_pose`), and the limit warnings of all of them (in row order,
+/// after the poses: a cheap pass, and one list to cap).
 fn batch_poses(
     robot: &Robot,
     chain: &Chain,
     rows: &[Vec<f64>],
-    frames: bool,
-    unit: AngleUnit,
+    (frames, unit): (bool, AngleUnit),
     width: usize,
-) -> (Vec<FkItem>, Vec<String>) {
-    let poses: Vec<FkItem> = per_item_wide(rows, width, |i, row| {
+    bytes_per_pose: usize,
+) -> Result<(SerializedItems, Vec<String>), ApiError> {
+    let poses = per_item_serialized::<_, _, FkItem>(rows, width, bytes_per_pose, |i, row| {
         let mut q = row.clone();
         unit.q_to_rad(chain, &mut q);
         evaluate(robot, chain, (&format!("qs[{i}]"), &q), frames, unit)
-    });
+    })?;
     let mut warnings = Vec::new();
-    for (i, (row, pose)) in rows.iter().zip(&poses).enumerate() {
+    for (i, (row, &succeeded)) in rows.iter().zip(&poses.succeeded).enumerate() {
         if warnings.len() > MAX_WARNINGS {
             break;
         }
-        if matches!(pose, FkItem::Pose(_)) {
+        if succeeded {
             let mut q = row.clone();
             unit.q_to_rad(chain, &mut q);
             limit_warnings(robot, chain, &q, unit, &format!("qs[{i}]"), &mut warnings);
         }
     }
-    (poses, warnings)
+    Ok((poses, warnings))
 }
 
 /// Forward kinematics: the pose of `tip` in the `base` frame.
@@ -199,9 +201,9 @@ pub async fn compute_fk(
                 .pools
                 .batches
                 .run_on_free_threads(move |width| {
-                    let (poses, warnings) = batch_poses(&robot, &chain, &rows, frames, unit, width);
-                    (response.poses, response.warnings) = (Some(poses), warnings);
-                    serialized(&response, estimate)
+                    let (poses, warnings) = batch_poses(&robot, &chain, &rows, (frames, unit), width, per_pose)?;
+                    response.warnings = warnings;
+                    serialized_with(&response, "poses", poses)
                 })
                 .await?;
         }

@@ -2,9 +2,9 @@ use axum::extract::State;
 use serde_json::Value;
 
 use crate::api::batch::{
-    check_batch_len, check_response_bytes, one_or_batch, per_item_wide, serialized, OneOrBatch, Reply,
+    check_batch_len, check_response_bytes, one_or_batch, per_item_serialized, serialized_with, OneOrBatch, Reply,
 };
-use crate::api::dto::ik::{IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
+use crate::api::dto::ik::{IkItem, IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
 use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
@@ -410,14 +410,14 @@ pub async fn solve_ik(
                         .enumerate()
                         .map(|(i, value)| read_target(i, value))
                         .collect::<Result<Vec<Target>, ApiError>>()?;
-                    response.results = Some(per_item_wide(&targets, width, |i, target| {
+                    let results = per_item_serialized::<_, _, IkItem>(&targets, width, per_target, |i, target| {
                         let (target, how) = for_target(target, &format!("targets[{i}]"), request_how, requested)?;
                         if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }
                         solve_one(&robot, &chain, &target, seed.as_deref(), how)
-                    }));
-                    serialized(&response, estimate)
+                    })?;
+                    serialized_with(&response, "results", results)
                 })
                 .await?;
         }
