@@ -29,9 +29,9 @@ use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 
 pub use super::branches::Singularity;
 use super::branches::{self, index_of_labels, label_table, Choices, LabelTable, RawSolution};
-use super::subproblems::{sp1, sp3, sp4, sp4_unit, RootTolerances, Roots};
+use super::subproblems::{sp1, sp1_angle, sp3_angle, sp4_angle, sp4_unit_angle, Angle, AngleRoots, RootTolerances};
 use super::BranchLabels;
-use crate::kinematics::geometry::{closest_points, line_angle, perpendicular_part, rodrigues as rotation};
+use crate::kinematics::geometry::{closest_points, line_angle, perpendicular_part};
 
 /// The branch of a solution of a UR-style arm, as the course defines it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -155,9 +155,10 @@ pub struct ThreeParallel {
     front: Vector3<f64>,
     /// A unit vector normal to `h`, for reading angles about `h`.
     normal: Vector3<f64>,
-    /// q3 at full stretch and q5 at the wrist singularity: the branch boundaries.
-    q3_straight: f64,
-    q5_singular: f64,
+    /// q3 at full stretch and q5 at the wrist singularity: the branch boundaries (with
+    /// their cosines and sines, for the branch signs).
+    q3_straight: Angle,
+    q5_singular: Angle,
     /// Least and greatest distance between axes 2 and 4 the elbow can make, normal to them (m).
     reach: (f64, f64),
     /// How close the URDF is to the ideal geometry.
@@ -332,8 +333,8 @@ impl ThreeParallel {
             d: h.dot(&(c - p1)),
             front,
             normal,
-            q3_straight,
-            q5_singular,
+            q3_straight: Angle::new(q3_straight),
+            q5_singular: Angle::new(q5_singular),
             checks: FamilyChecks {
                 parallel_2_3_rad: parallel_2_3,
                 parallel_2_4_rad: parallel_2_4,
@@ -345,17 +346,17 @@ impl ThreeParallel {
 
     /// The q5 of the wrist singularity (axes 4 and 6 aligned) nearest to zero.
     pub fn wrist_singular_q5(&self) -> f64 {
-        self.q5_singular
+        self.q5_singular.theta
     }
 
     /// The q3 at which the arm is fully stretched.
     pub fn elbow_straight_q3(&self) -> f64 {
-        self.q3_straight
+        self.q3_straight.theta
     }
 
     /// The wrist angles: every q5 with `rot(h5, q5)·h6` at the angle from `h` that `y` has.
-    fn wrist_roots(&self, y: &Vector3<f64>, tol: &SolveTolerances) -> Roots {
-        sp4_unit(&self.h, &self.h5, &self.h6, y, tol.roots.clamp, tol.wrist_snap)
+    fn wrist_roots(&self, y: &Vector3<f64>, tol: &SolveTolerances) -> AngleRoots {
+        sp4_unit_angle(&self.h, &self.h5, &self.h6, y, tol.roots.clamp, tol.wrist_snap)
     }
 
     /// Every solution for the tip pose `target` (base frame), in branch order: shoulder
@@ -366,11 +367,13 @@ impl ThreeParallel {
         let r06 = target.rotation.matrix() * self.m_rotation_t;
         let w = target.translation.vector - self.p1 - r06 * self.pc_t;
 
-        let (q1_roots, shoulder_singular) = match sp4(&w, &self.h1, &self.h, self.d, &tol.roots) {
-            Roots::Two(a, b) => ([a, b], 2),
-            Roots::Double(a) => ([a, a], 1),
-            Roots::Any => ([free_q1, free_q1], 1),
-            Roots::None => {
+        // Angles carry their cosines and sines from the subproblems: each rotation below is
+        // built from them, not from a sine and cosine computed again.
+        let (q1_roots, shoulder_singular) = match sp4_angle(&w, &self.h1, &self.h, self.d, &tol.roots) {
+            AngleRoots::Two(a, b) => ([a, b], 2),
+            AngleRoots::Double(a) => ([a, a], 1),
+            AngleRoots::Any => ([Angle::new(free_q1); 2], 1),
+            AngleRoots::None => {
                 let h_off_axis1 = perpendicular_part(&self.h, &self.h1).norm();
                 let along = self.h.dot(&self.h1) * self.h1.dot(&w);
                 let why = Absence::ShoulderOutOfReach {
@@ -382,43 +385,44 @@ impl ThreeParallel {
             }
         };
         let mut fronts_seen = [false; 2];
-        for &q1 in &q1_roots[..shoulder_singular] {
-            let r1 = rotation(&self.h1, q1);
+        for q1 in &q1_roots[..shoulder_singular] {
+            let r1 = q1.rotation(&self.h1);
             let r1t_w = r1.transpose() * w;
             let front = self.front.dot(&r1t_w) >= 0.0;
             fronts_seen[usize::from(front)] = true;
             let r1t_r06 = r1.transpose() * r06;
             let (q5_roots, n5) = match self.wrist_roots(&(r1t_r06 * self.h6), tol) {
-                Roots::Two(a, b) => ([a, b], 2),
-                Roots::Double(a) => ([a, a], 1),
-                Roots::Any | Roots::None => {
+                AngleRoots::Two(a, b) => ([a, b], 2),
+                AngleRoots::Double(a) => ([a, a], 1),
+                AngleRoots::Any | AngleRoots::None => {
                     out.mark_absent([Some(front), None, None], Absence::WristUnreachable);
                     continue;
                 }
             };
             let r06t_r1_h = r1t_r06.transpose() * self.h;
-            for &q5 in &q5_roots[..n5] {
-                let wrist_positive = (q5 - self.q5_singular).sin() >= 0.0;
+            for q5 in &q5_roots[..n5] {
+                let wrist_positive = q5.sin_minus(&self.q5_singular) >= 0.0;
                 if n5 == 1 {
                     out.mark_absent([Some(front), Some(!wrist_positive), None], Absence::WristCoincides);
                 }
-                let r5 = rotation(&self.h5, q5);
+                let r5 = q5.rotation(&self.h5);
                 let r5t_h = r5.transpose() * self.h;
                 // Flagged singular within `tol.singular` of alignment, but q6 is read from the
                 // geometry down to rounding (a near-singular pose keeps its exact solution).
                 let off_axis = (r5t_h - self.h6 * self.h6.dot(&r5t_h)).norm();
-                let (q6, wrist_singular) = match sp1(&self.h6, &r06t_r1_h, &r5t_h, super::spherical_wrist::FREE_ANGLE) {
-                    Some(q6) => (q6, off_axis < tol.singular),
-                    None => (free_q6, true),
-                };
-                let r6 = rotation(&self.h6, q6);
+                let (q6, wrist_singular) =
+                    match sp1_angle(&self.h6, &r06t_r1_h, &r5t_h, super::spherical_wrist::FREE_ANGLE) {
+                        Some(q6) => (q6, off_axis < tol.singular),
+                        None => (Angle::new(free_q6), true),
+                    };
+                let r6 = q6.rotation(&self.h6);
                 let r234 = r1t_r06 * r6.transpose() * r5.transpose();
                 let theta234 = sp1(&self.h, &self.normal, &(r234 * self.normal), 1e-12).unwrap_or(0.0);
                 let v = r1t_w - self.p12 - r234 * self.p4c;
-                let (q3_roots, n3) = match sp3(&self.h3, &self.p34, &(-self.p23), v.norm_squared(), &tol.roots) {
-                    Roots::Two(a, b) => ([a, b], 2),
-                    Roots::Double(a) => ([a, a], 1),
-                    Roots::Any | Roots::None => {
+                let (q3_roots, n3) = match sp3_angle(&self.h3, &self.p34, &(-self.p23), v.norm_squared(), &tol.roots) {
+                    AngleRoots::Two(a, b) => ([a, b], 2),
+                    AngleRoots::Double(a) => ([a, a], 1),
+                    AngleRoots::Any | AngleRoots::None => {
                         let why = Absence::ElbowOutOfReach {
                             distance_m: perpendicular_part(&v, &self.h).norm(),
                             min_m: self.reach.0,
@@ -428,17 +432,17 @@ impl ThreeParallel {
                         continue;
                     }
                 };
-                for &q3 in &q3_roots[..n3] {
-                    let elbow_positive = (q3 - self.q3_straight).sin() >= 0.0;
+                for q3 in &q3_roots[..n3] {
+                    let elbow_positive = q3.sin_minus(&self.q3_straight) >= 0.0;
                     if n3 == 1 {
                         out.mark_absent(
                             [Some(front), Some(wrist_positive), Some(!elbow_positive)],
                             Absence::ElbowCoincides,
                         );
                     }
-                    let arm = self.p23 + rotation(&self.h3, q3) * self.p34;
+                    let arm = self.p23 + q3.rotate(&self.h3, &self.p34);
                     let q2 = sp1(&self.h, &arm, &v, 1e-12).unwrap_or(0.0);
-                    let q4 = self.s4 * (theta234 - q2 - self.s3 * q3);
+                    let q4 = self.s4 * (theta234 - q2 - self.s3 * q3.theta);
                     let singular = if shoulder_singular == 1 {
                         Some(Singularity::Shoulder)
                     } else if wrist_singular || n5 == 1 {
@@ -448,7 +452,14 @@ impl ThreeParallel {
                     } else {
                         None
                     };
-                    let q = [wrap(q1), wrap(q2), wrap(q3), wrap(q4), wrap(q5), wrap(q6)];
+                    let q = [
+                        wrap(q1.theta),
+                        wrap(q2),
+                        wrap(q3.theta),
+                        wrap(q4),
+                        wrap(q5.theta),
+                        wrap(q6.theta),
+                    ];
                     let branch = Branch {
                         shoulder_front: front,
                         wrist_positive,
