@@ -7,7 +7,7 @@
 # Needs wrk (apt-get install wrk). Prints, per round, requests/s, p50 and p99 of GET /healthz,
 # POST /fk and POST /ik (single requests, 16 connections, one wrk thread), each with its ratio
 # to /healthz in the same round; then the end-to-end time of a 10,000-configuration FK batch
-# and a 10,000-target IK batch, with and without details (median of 5, curl). Bounded: SECONDS × 3 × ROUNDS plus the
+# and a 10,000-target IK batch, with and without details (median of 15, curl). Bounded: SECONDS × 3 × ROUNDS plus the
 # batches.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -74,11 +74,15 @@ run_wrk() {
     END { printf "%.0f %.3f %.3f\n", rps, p50, p99 }'
 }
 
+# Median of 15 requests after 3 untimed ones (the first answers of a size touch fresh memory).
 batch_ms() {
   local path=$1 body=$2
-  for _ in 1 2 3 4 5; do
+  for _ in 1 2 3; do
+    curl -fsS -o /dev/null "$BASE$path" -H 'content-type: application/json' --data-binary @"$body"
+  done
+  for _ in $(seq 15); do
     curl -fsS -o /dev/null -w '%{time_total}\n' "$BASE$path" -H 'content-type: application/json' --data-binary @"$body"
-  done | sort -n | sed -n 3p | awk '{ printf "%.1f", $1 * 1000 }'
+  done | sort -n | sed -n 8p | awk '{ printf "%.1f", $1 * 1000 }'
 }
 
 echo "server $URDFKIN_BIN on $ADDR; $SECONDS_EACH s per endpoint, $ROUNDS rounds; wrk -t1 -c16"
@@ -92,7 +96,7 @@ for round in $(seq 1 "$ROUNDS"); do
     printf '%-6s %-14s %10s %9s %9s %9.2f\n' "$round" "${1/_/ }" "$2" "$3" "$4" "$(echo "$2 / $h_rps" | bc -l)"
   done
 done
-echo "batches (median of 5, end to end with JSON in and out):"
+echo "batches (median of 15 after 3 untimed, end to end with JSON in and out):"
 echo "  POST /fk, 10,000 configurations: $(batch_ms /fk "$DIR/fk_batch.json") ms"
 echo "  POST /ik, 10,000 targets:        $(batch_ms /ik "$DIR/ik_batch.json") ms"
 echo "  the same, \"details\": false:     $(batch_ms /ik "$DIR/ik_batch_lean.json") ms"
