@@ -374,6 +374,56 @@ fn wrist_singularity_returns_q6_from_the_seed() {
     assert_reproduces(chain, &target, &answer, 1e-9);
 }
 
+/// At the exact wrist singularity q6 also turns the wrist centre's offset about axis 4, so a
+/// q6 of 0 (no seed) can leave the elbow out of reach of a pose the arm takes: q6 is then
+/// moved until the elbow reaches. Every configuration with the wrist exactly singular is
+/// solved on its own shoulder branch, by solutions that reproduce it, on the cobot and UR5.
+#[test]
+fn at_the_wrist_singularity_q6_is_chosen_so_that_the_elbow_reaches() {
+    let cobot = load(COBOT);
+    let ur5 = load_cached_ur5();
+    let chains = [
+        cobot.default_chain().unwrap().clone(),
+        ur5.chain(Some("base_link"), Some("tool0")).unwrap(),
+    ];
+    for chain in &chains {
+        let Solver::ThreeParallel(solver) = &chain.ik() else {
+            unreachable!()
+        };
+        let q5 = solver.wrist_singular_q5();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 * PI - PI
+        };
+        for _ in 0..300 {
+            let q = [next(), next(), next(), next(), q5, next()];
+            let target = chain.tip_pose(&q);
+            let answer = chain
+                .solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default())
+                .unwrap();
+            assert_reproduces(chain, &target, &answer, 1e-9);
+            assert!(
+                answer.solutions.iter().any(|s| angle_diff(s.q[0], q[0]) < 1e-9),
+                "{q:?}: no solution on its own shoulder branch ({} solutions, {:?})",
+                answer.solutions.len(),
+                answer.reason
+            );
+        }
+    }
+    // The case first found, on the cobot: before, "out of reach" and no solution.
+    let chain = cobot.default_chain().unwrap();
+    let q = [2.8229, 0.3745, 0.1966, 1.7067, 0.0, 1.8137];
+    let target = chain.tip_pose(&q);
+    let answer = chain
+        .solve_ik(&target, None, LimitsMode::Flag, &IkOptions::default())
+        .unwrap();
+    assert!(!answer.solutions.is_empty(), "{:?}", answer.reason);
+    assert_reproduces(chain, &target, &answer, 1e-9);
+}
+
 #[test]
 fn full_stretch_merges_the_elbow_branches() {
     let kin = load(COBOT);

@@ -359,6 +359,57 @@ impl ThreeParallel {
         sp4_unit_angle(&self.h, &self.h5, &self.h6, y, tol.roots.clamp, tol.wrist_snap)
     }
 
+    /// q6 at the exact wrist singularity, where the rotation fixes only `q2 + q3 + q4 ± q6`.
+    /// q6 still turns the wrist centre's offset `p4c` about axis 4, and so changes the distance
+    /// the elbow must span: `free_q6` when the elbow reaches with it; otherwise the q6 nearest
+    /// `free_q6` that puts the elbow mid-way in its reach (both elbow branches), when some q6
+    /// reaches. `a = R1ᵀ·w − p12` and `r1t_r06 = R1ᵀ·R06`.
+    fn free_wrist_q6(
+        &self,
+        r1t_r06: &Matrix3<f64>,
+        r5: &Matrix3<f64>,
+        a: &Vector3<f64>,
+        free_q6: f64,
+        tol: &SolveTolerances,
+    ) -> Angle {
+        let free = Angle::new(free_q6);
+        // v = a − R1ᵀ·R06·rot(h6, −q6)·u with u = R5ᵀ·p4c, so
+        // ‖v‖² = ‖a‖² + ‖u‖² − 2·gᵀ·rot(h6, −q6)·u with g = (R1ᵀ·R06)ᵀ·a.
+        let u = r5.transpose() * self.p4c;
+        let g = r1t_r06.transpose() * a;
+        let base = a.norm_squared() + u.norm_squared();
+        // The elbow spans ‖p23 + rot(h3, q3)·p34‖² ∈ c ± 2·s.
+        let c =
+            self.p23.norm_squared() + self.p34.norm_squared() + 2.0 * self.p23.dot(&self.h3) * self.p34.dot(&self.h3);
+        let s = perpendicular_part(&self.p23, &self.h3).norm() * perpendicular_part(&self.p34, &self.h3).norm();
+        let reaches = |v_squared: f64| (v_squared - c).abs() <= 2.0 * s;
+        let v_squared = |q6: &Angle| (a - r1t_r06 * (-*q6).rotate(&self.h6, &u)).norm_squared();
+        if reaches(v_squared(&free)) {
+            return free;
+        }
+        // gᵀ·rot(h6, θ)·u spans centre ± radius over θ; ‖v‖² spans base − 2·(centre ± radius).
+        let centre = g.dot(&self.h6) * self.h6.dot(&u);
+        let radius = perpendicular_part(&g, &self.h6).norm() * perpendicular_part(&u, &self.h6).norm();
+        let wanted = c.clamp(base - 2.0 * (centre + radius), base - 2.0 * (centre - radius));
+        if !reaches(wanted) {
+            return free;
+        }
+        // The roots are θ = −q6.
+        let distance = |q6: &Angle| wrap(q6.theta - free_q6).abs();
+        match sp4_angle(&g, &self.h6, &u, 0.5 * (base - wanted), &tol.roots) {
+            AngleRoots::Two(x, y) => {
+                let (x, y) = (-x, -y);
+                if distance(&x) <= distance(&y) {
+                    x
+                } else {
+                    y
+                }
+            }
+            AngleRoots::Double(x) => -x,
+            AngleRoots::Any | AngleRoots::None => free,
+        }
+    }
+
     /// Every solution for the tip pose `target` (base frame), in branch order: shoulder
     /// front before back, then wrist positive before negative, then elbow positive before
     /// negative. Free joints at a singularity take `free_q1` and `free_q6`.
@@ -413,7 +464,10 @@ impl ThreeParallel {
                 let (q6, wrist_singular) =
                     match sp1_angle(&self.h6, &r06t_r1_h, &r5t_h, super::spherical_wrist::FREE_ANGLE) {
                         Some(q6) => (q6, off_axis < tol.singular),
-                        None => (Angle::new(free_q6), true),
+                        None => (
+                            self.free_wrist_q6(&r1t_r06, &r5, &(r1t_w - self.p12), free_q6, tol),
+                            true,
+                        ),
                     };
                 let r6 = q6.rotation(&self.h6);
                 let r234 = r1t_r06 * r6.transpose() * r5.transpose();
