@@ -399,7 +399,10 @@ impl Target {
     /// The rigid transform, with RPY read in `unit`; the error names the defect.
     pub fn to_isometry(&self, unit: AngleUnit) -> Result<IsometryMatrix3<f64>, KinematicsError> {
         let pose = self.to_isometry_unchecked(unit)?;
-        let distance = pose.translation.vector.norm();
+        // Scaled, so that a position near f64::MAX is named by its size, not as inf.
+        let v = pose.translation.vector;
+        let scale = v.amax();
+        let distance = if scale > 0.0 { scale * (v / scale).norm() } else { 0.0 };
         if distance > MAX_TARGET_DISTANCE_M {
             return Err(KinematicsError::InvalidTarget(format!(
                 "the position is {distance:.3e} m from the base; positions beyond {MAX_TARGET_DISTANCE_M:.0e} m are refused \
