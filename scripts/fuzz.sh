@@ -77,7 +77,7 @@ fi
 TARGETS=("$@")
 [[ ${#TARGETS[@]} -eq 0 ]] && TARGETS=("${ALL[@]}")
 for t in "${TARGETS[@]}"; do
-    if ! printf '%s\n' "${ALL[@]}" | grep -qx -- "$t"; then
+    if ! printf '%s\n' "${ALL[@]}" | grep -x -- "$t" >/dev/null; then
         echo "fuzz.sh: unknown target '$t'; the targets are: ${ALL[*]}" >&2
         exit 2
     fi

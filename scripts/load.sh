@@ -30,7 +30,7 @@ PID=$!
 trap 'kill "$PID" 2>/dev/null || true; wait "$PID" 2>/dev/null || true' EXIT
 ADDR=""
 for _ in $(seq 1 200); do
-  ADDR=$(sed -n 's/.*"addr":"\([0-9.:]*\)".*listening.*/\1/p; s/.*listening.*"addr":"\([0-9.:]*\)".*/\1/p' "$DIR/server.log" | head -1)
+  ADDR=$(sed -n 's/.*"addr":"\([0-9.:]*\)".*listening.*/\1/p; s/.*listening.*"addr":"\([0-9.:]*\)".*/\1/p' "$DIR/server.log" | sed -n 1p)
   [ -n "$ADDR" ] && break
   sleep 0.05
 done
@@ -63,7 +63,7 @@ run_wrk() {
   else
     out=$(wrk -t1 -c16 -d"${SECONDS_EACH}s" --latency "$BASE$path")
   fi
-  if echo "$out" | grep -q "Non-2xx"; then
+  if echo "$out" | grep "Non-2xx" >/dev/null; then
     echo "error: $path answered non-2xx under load:" >&2
     echo "$out" >&2
     exit 1

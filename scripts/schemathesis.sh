@@ -14,7 +14,7 @@ cd "$(dirname "$0")/.."
 MAX_EXAMPLES="${1:-50}"
 ST_VERSION=4.32.5
 ST_VENV=target/schemathesis-venv
-if ! "$ST_VENV/bin/schemathesis" --version 2>/dev/null | grep -qF "$ST_VERSION"; then
+if ! "$ST_VENV/bin/schemathesis" --version 2>/dev/null | grep -F "$ST_VERSION" >/dev/null; then
   rm -rf "$ST_VENV"
   python3 -m venv "$ST_VENV"
   "$ST_VENV/bin/pip" install --quiet --disable-pip-version-check "schemathesis==$ST_VERSION"
@@ -32,7 +32,7 @@ trap 'kill "$ST_PID" 2>/dev/null || true; wait "$ST_PID" 2>/dev/null || true' EX
 ST_ADDR=""
 for _ in $(seq 1 200); do
   kill -0 "$ST_PID" 2>/dev/null || { cat "$ST_DIR/server.log" >&2; echo "error: the server did not start" >&2; exit 1; }
-  ST_ADDR=$(sed -n 's/.*listening.*addr=\([0-9.:]*\).*/\1/p' "$ST_DIR/server.log" | head -1)
+  ST_ADDR=$(sed -n 's/.*listening.*addr=\([0-9.:]*\).*/\1/p' "$ST_DIR/server.log" | sed -n 1p)
   [ -n "$ST_ADDR" ] && curl -fsS -o /dev/null "http://$ST_ADDR/readyz" && break
   sleep 0.1
 done

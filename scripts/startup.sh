@@ -41,7 +41,7 @@ start_once() {
   "$URDFKIN_BIN" --addr 127.0.0.1:0 --data-dir "$data" --max-robots 100000 >"$log" 2>&1 &
   pid=$!
   for _ in $(seq 1 2000); do
-    addr=$(sed -n 's/.*listening.*addr[=":]*\([0-9.]*:[0-9]*\).*/\1/p' "$log" | head -1)
+    addr=$(sed -n 's/.*listening.*addr[=":]*\([0-9.]*:[0-9]*\).*/\1/p' "$log" | sed -n 1p)
     if [ -n "$addr" ] && curl -fsS -o /dev/null "http://$addr/healthz" 2>/dev/null; then break; fi
     addr=""
     sleep 0.005
