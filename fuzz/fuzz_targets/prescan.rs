@@ -1,5 +1,5 @@
 //! The streaming pre-scan alone (`model::prescan::scan` with the default limits, then
-//! `ScanReport::kept_text`), the guard in front of urdf-rs: it must never panic and must
+//! `ScanReport::kept_text`), the guard in front of the element reader: it must never panic and must
 //! stay linear in its input. Faster per input than `upload_urdf`, so it goes deeper.
 #![no_main]
 

@@ -1,5 +1,5 @@
-//! `POST /robots` with an XML body: the handler's checks, `urdf::parse` (pre-scan, urdf-rs,
-//! semantic checks) with the default limits, `RobotKinematics::new`, the memory budget and
+//! `POST /robots` with an XML body: the handler's checks, `urdf::parse` (pre-scan, element
+//! reader, semantic checks) with the default limits, `RobotKinematics::new`, the memory budget and
 //! the summary it answers; the model's documented invariants are asserted on every robot
 //! that parses. Runs on a thread with the server's 2 MiB stack.
 #![no_main]

@@ -20,6 +20,7 @@
 //! of the joint frame in the parent link frame, `T = Trans(xyz)·Rz(yaw)·Ry(pitch)·Rx(roll)`,
 //! and the child link frame coincides with the joint frame at zero joint value.
 
+mod elements;
 mod error;
 pub mod inertia;
 pub mod prescan;

@@ -1,15 +1,14 @@
-//! A linear-time streaming check of URDF text before the tree parser sees it.
+//! A linear-time streaming check of URDF text before its elements are read.
 //!
-//! The tree parser (urdf-rs) recurses once per nesting level and is quadratic in depth, so
-//! a small hostile document can exhaust the stack or the CPU. This pass reads the document
-//! once, with a bounded element stack, and refuses what a plain URDF never contains. It
-//! also records per-joint facts the tree parser loses (whether `<limit>` was written),
-//! and checks that numeric attributes hold exactly the expected count of finite numbers,
-//! since urdf-rs silently skips unparsable tokens.
+//! This pass reads the document once, with a bounded element stack, and refuses what a
+//! plain URDF never contains (so the element reader after it, [`super::elements`], only
+//! meets documents of bounded depth and size). It also records per-joint facts the
+//! element types lose (whether `<limit>` was written), and checks that numeric attributes
+//! hold exactly the expected count of finite numbers.
 //!
 //! Attribute values are read as XML defines them: a raw `<` is malformed, and the
 //! predefined entities and character references (`&amp;`, `&#38;`) are decoded, as the
-//! tree parser decodes them, before any check or comparison.
+//! element reader decodes them, before any check or comparison.
 //!
 //! Some elements that real URDFs contain make the tree parser fail the whole document
 //! although they carry nothing a kinematic model needs: a `<visual>` or `<collision>`

@@ -1,13 +1,13 @@
-//! URDF text → [`Robot`]: the only user of `urdf_rs`.
+//! URDF text → [`Robot`].
 //!
-//! [`parse`] runs the streaming [`super::prescan`] first, then urdf-rs, then checks
-//! every semantic rule once. It never panics and never touches the file system: mesh
+//! [`parse`] runs the streaming [`super::prescan`] first, then reads the elements into
+//! urdf-rs's types ([`super::elements`]), then checks every semantic rule once. It never panics and never touches the file system: mesh
 //! paths are kept as strings and never resolved.
 //!
 //! Lenient where real files are wrong but harmless, each time with a warning naming the
 //! element: a mimic of a missing or non-moving joint, or on a fixed joint, is ignored (the
 //! joint is independent); a `<visual>` or `<collision>` without usable geometry and a
-//! `<texture>` without filename are dropped before urdf-rs reads the text; an inertia whose
+//! `<texture>` without filename are dropped before the elements are read; an inertia whose
 //! moments are valid but whose products make it indefinite has its negative principal
 //! moments set to zero. Strict where the text is meaningless or unsafe: malformed XML
 //! (a raw `<` in an attribute, an unknown entity), a DOCTYPE, xacro, a quaternion whose
@@ -37,23 +37,7 @@ pub fn parse(bytes: &[u8], limits: &ScanLimits) -> Result<Robot, UrdfError> {
     })?;
     let report = prescan::scan(text, limits)?;
     check_joint_types(&report)?;
-    let kept = report.kept_text(text);
-    // urdf-rs re-reads the text with another XML parser that panics on a few inputs the
-    // pre-scan lets through (a namespace declaration it cannot print back): a refusal, not
-    // a crash.
-    let read = std::panic::catch_unwind(|| urdf_rs::read_from_string(&kept)).map_err(|_| UrdfError::Xml {
-        position: 0,
-        message: "the XML parser could not read this document (check its namespace declarations)".into(),
-    })?;
-    let raw = read.map_err(|e| {
-        UrdfError::invalid(
-            "robot",
-            format!(
-                "the document does not follow the URDF schema: {}",
-                clip(&e.to_string(), 200)
-            ),
-        )
-    })?;
+    let raw = super::elements::read(&report.kept_text(text))?;
     convert(raw, &report)
 }
 
@@ -571,9 +555,8 @@ mod tests {
     }
 
     #[test]
-    fn a_document_the_xml_parser_behind_urdf_rs_cannot_read_is_refused_not_a_panic() {
-        // The pre-scan refuses the reserved prefix that made RustyXML panic when urdf-rs
-        // prints an element back; were another such input to pass it, the panic is caught.
+    fn a_document_declaring_a_reserved_namespace_prefix_is_refused() {
+        // The pre-scan refuses the reserved prefix (it once made urdf-rs's XML parser panic).
         for text in [
             r#"<robot name="r" xmlns:xmlns="x"><link name="a"/></robot>"#,
             r#"<robot name="r"><link name="a" xmlns:xmlns="t"></link></robot>"#,
@@ -748,7 +731,7 @@ mod tests {
     }
 
     #[test]
-    fn rejects_non_finite_numbers_before_urdf_rs_sees_them() {
+    fn rejects_non_finite_numbers_before_the_elements_are_read() {
         for bad in ["nan", "inf", "-inf", "1e400", "NaN"] {
             let text = one_joint(
                 "revolute",
