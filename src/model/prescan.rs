@@ -175,6 +175,49 @@ struct Attributes {
     link: Option<String>,
     /// `quat_xyzw` of an `<origin>` in a URDF element, its four numbers checked.
     quaternion: Option<String>,
+    /// Namespace prefixes this element declares (`xmlns:p="…"`).
+    declared: Vec<String>,
+    /// Prefixes of its attributes' names (other than `xmlns:`), to be bound in scope.
+    prefixes: Vec<String>,
+}
+
+/// Whether `c` may start an XML name (the `NameStartChar` production, without ':').
+fn is_name_start_char(c: char) -> bool {
+    matches!(c,
+        'A'..='Z' | '_' | 'a'..='z' | '\u{C0}'..='\u{D6}' | '\u{D8}'..='\u{F6}' | '\u{F8}'..='\u{2FF}'
+        | '\u{370}'..='\u{37D}' | '\u{37F}'..='\u{1FFF}' | '\u{200C}'..='\u{200D}' | '\u{2070}'..='\u{218F}'
+        | '\u{2C00}'..='\u{2FEF}' | '\u{3001}'..='\u{D7FF}' | '\u{F900}'..='\u{FDCF}' | '\u{FDF0}'..='\u{FFFD}'
+        | '\u{10000}'..='\u{EFFFF}')
+}
+
+/// Whether `c` may continue an XML name (`NameChar`, without ':').
+fn is_name_char(c: char) -> bool {
+    is_name_start_char(c)
+        || matches!(c, '-' | '.' | '0'..='9' | '\u{B7}' | '\u{300}'..='\u{36F}' | '\u{203F}'..='\u{2040}')
+}
+
+fn is_nc_name(s: &str) -> bool {
+    let mut chars = s.chars();
+    chars.next().is_some_and(is_name_start_char) && chars.all(is_name_char)
+}
+
+/// Checks that `name` (of an element or attribute, as `what` says) is a qualified XML name,
+/// `local` or `prefix:local`, and returns its prefix.
+fn check_qname<'n>(name: &'n str, what: &str, position: u64) -> Result<Option<&'n str>, UrdfError> {
+    let (prefix, local) = match name.split_once(':') {
+        Some((p, l)) => (Some(p), l),
+        None => (None, name),
+    };
+    if prefix.is_none_or(is_nc_name) && is_nc_name(local) {
+        return Ok(prefix);
+    }
+    Err(UrdfError::Xml {
+        position,
+        message: format!(
+            "{what} name '{}' is not an XML name (letters, digits, '_', '-', '.', one ':' after a prefix; not starting with a digit, '-' or '.')",
+            visible(&clip(name, 40))
+        ),
+    })
 }
 
 /// A `<visual>` or `<collision>` of a link, kept only if it has usable geometry.
@@ -196,8 +239,9 @@ struct OpenRemoval {
 }
 
 /// Scans `text` once and refuses documents outside the limits or outside plain URDF:
-/// a DOCTYPE, a root other than one `<robot>`, content after the root, xacro elements or
-/// `${...}` expressions, malformed numeric attributes, quaternions that are not of unit
+/// a DOCTYPE, a root other than one `<robot>`, content after the root, names that are not
+/// XML names or whose namespace prefix is not declared, xacro elements or `${...}`
+/// expressions, malformed numeric attributes, quaternions that are not of unit
 /// norm, and more links or joints than [`ScanLimits::max_links`].
 pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
     // XML allows neither NUL nor most control characters anywhere; a file full of NULs is
@@ -232,6 +276,8 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
     let mut top: Option<String> = None;
     let mut candidate: Option<Candidate> = None;
     let mut open_removal: Option<OpenRemoval> = None;
+    // Namespace prefixes in scope, with the depth of the element declaring each.
+    let mut namespaces: Vec<(usize, String)> = Vec::new();
 
     loop {
         let position = reader.buffer_position();
@@ -265,6 +311,7 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
                     });
                 }
                 let name = start.name().0.to_string();
+                let element_prefix = check_qname(&name, "element", position)?.map(str::to_string);
                 if stack.is_empty() {
                     if root_done {
                         return Err(UrdfError::Forbidden {
@@ -305,6 +352,27 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
                     _ => "robot".to_string(),
                 };
                 let attributes = check_attributes(start, &name, &stack, limits, position)?;
+                // Every prefix used must be declared here or on an enclosing element.
+                namespaces.extend(attributes.declared.iter().map(|p| (stack.len(), p.clone())));
+                let used = element_prefix
+                    .iter()
+                    .map(|p| (p, "element"))
+                    .chain(attributes.prefixes.iter().map(|p| (p, "attribute")));
+                for (prefix, what) in used {
+                    if prefix != "xml" && !namespaces.iter().any(|(_, declared)| declared == prefix) {
+                        return Err(UrdfError::Xml {
+                            position,
+                            message: format!(
+                                "<{}>: the namespace prefix '{}' of an {what} name is not declared (xmlns:{0}=\"...\")",
+                                clip(&name, 40),
+                                clip(prefix, 40)
+                            ),
+                        });
+                    }
+                }
+                if is_empty {
+                    namespaces.retain(|(depth, _)| *depth < stack.len());
+                }
                 if let Some(quaternion) = &attributes.quaternion {
                     check_quaternion(&owner, quaternion)?;
                     if urdf_version < (1, 1) {
@@ -409,6 +477,7 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
             }
             Event::End(_) => {
                 stack.pop();
+                namespaces.retain(|(depth, _)| *depth < stack.len());
                 let end = reader.buffer_position() as usize;
                 if open_removal.as_ref().is_some_and(|r| r.depth == stack.len()) {
                     if let Some(r) = open_removal.take() {
@@ -645,6 +714,11 @@ fn check_attributes(
             message: clip(&e.to_string(), 160),
         })?;
         let key = attribute.key.0;
+        match check_qname(key, "attribute", position)? {
+            Some("xmlns") => found.declared.push(key[6..].to_string()),
+            Some(prefix) => found.prefixes.push(prefix.to_string()),
+            None => {}
+        }
         // XML reserves these prefixes: `xmlns` may not be declared, `xml` only as itself.
         if key == "xmlns:xmlns" || key == "xmlns:xml" {
             return Err(UrdfError::Xml {
@@ -895,6 +969,45 @@ mod tests {
             scan_default("<robot name='r' name='s'/>"),
             Err(UrdfError::Xml { .. })
         ));
+    }
+
+    /// Found by comparing with urdf-rs's XML parsers on a fuzzed corpus: quick-xml reads
+    /// these tags, XML and its namespaces do not allow them.
+    #[test]
+    fn refuses_names_xml_does_not_allow_and_undeclared_prefixes() {
+        let link = |tag: &str| format!(r#"<robot name="r"><link name="a">{tag}</link></robot>"#);
+        for (text, says) in [
+            (
+                r#"<robot ```nape="one"><link name="a"/></robot>"#.to_string(),
+                "attribute name '```nape'",
+            ),
+            (link(r#"<child link="c"/="x"/>"#), "attribute name '/'"),
+            (link(r#"<visual 2d="1"/>"#), "attribute name '2d'"),
+            (link("<@x/>"), "element name '@x'"),
+            (link("<a:b:c/>"), "element name 'a:b:c'"),
+            (
+                link(r#"<origin xxmlns:xyz="1 2 3"/>"#),
+                "prefix 'xxmlns' of an attribute name is not declared",
+            ),
+            (link("<gz:plugin/>"), "prefix 'gz' of an element name is not declared"),
+            (
+                r#"<robot name="r"><link name="a"><x:a xmlns:x="urn:x"/><x:b/></link></robot>"#.to_string(),
+                "prefix 'x' of an element name",
+            ),
+        ] {
+            match scan_default(&text) {
+                Err(UrdfError::Xml { message, .. }) => assert!(message.contains(says), "{text}: {message}"),
+                other => panic!("{text}: {other:?}"),
+            }
+        }
+        // Declared on the element itself or an ancestor, or the built-in `xml`.
+        for text in [
+            r#"<robot name="r" xmlns:gz="urn:gz"><link name="a"/><gazebo><gz:plugin gz:name="p"/></gazebo></robot>"#,
+            r#"<robot name="r"><link name="a"><x:a xmlns:x="urn:x" x:k="1"/></link></robot>"#,
+            r#"<robot name="r" xml:lang="en"><link name="é-1.b_c"/></robot>"#,
+        ] {
+            assert!(scan_default(text).is_ok(), "{text}");
+        }
     }
 
     #[test]
