@@ -29,7 +29,8 @@ use nalgebra::{IsometryMatrix3, Matrix2, Matrix3, Vector2, Vector3};
 
 use super::branches::{self, index_of_labels, label_table, Choices, LabelTable, RawSolution, Singularity};
 use super::subproblems::{
-    sp1, sp1_angle, sp2, sp3_angle, sp4_angle, sp4_unit_angle, Angle, AngleRoots, Sp2Roots, TrigQuadratic,
+    sp1, sp1_angle, sp2, sp3_angle, sp4_angle, sp4_unit_cos_sin, Angle, AngleRoots, CosSinRoots, Sp2Roots,
+    TrigQuadratic,
 };
 use super::three_parallel::{DetectTolerances, SolveTolerances};
 use super::{BranchLabels, ZeroAxes};
@@ -131,6 +132,10 @@ pub struct SphericalWrist {
     /// The sign of `sin(q3 − q3_straight)` on the elbow-up branch.
     elbow_sign: f64,
     q5_singular: Angle,
+    /// Axis 5 is normal to axis 4 and axis 6 lies along it at q = 0 (exactly, to 1e-12), so
+    /// the other wrist solution of an arm is `(q4 + π, −q5, q6 + π)`: R4(π)·R5(−q5) =
+    /// R5(q5)·R4(π), and R4(π)·R6(π) = I.
+    wrist_half_turn: bool,
     /// Least and greatest `‖x(q3)‖`: the distance from the point on axis 2 to the wrist centre.
     reach: (f64, f64),
     /// How close the URDF is to a spherical wrist.
@@ -224,12 +229,10 @@ pub const FREE_ANGLE: f64 = 1e-14;
 /// Up to eight solutions in branch order, and why the others are absent.
 pub type Solutions = branches::Solutions<Absence>;
 
-/// One position solution: joints 1–3, their rotation `R_1·R_2·R_3`, and the shoulder and
-/// elbow choices.
+/// One position solution: joints 1–3 and the shoulder and elbow choices.
 #[derive(Debug, Clone, Copy)]
 struct Arm {
-    q: [f64; 3],
-    r03: Matrix3<f64>,
+    q: [Angle; 3],
     shoulder_front: bool,
     elbow_up: bool,
     singular: Option<Singularity>,
@@ -341,6 +344,7 @@ impl SphericalWrist {
             .try_normalize(1e-9)
             .or_else(|| perpendicular_part(&Vector3::x(), &h6).try_normalize(1e-9))
             .unwrap_or_else(|| perpendicular_part(&Vector3::y(), &h6).normalize());
+        let wrist_half_turn = h4.dot(&h5).abs() < 1e-12 && h4.cross(&h6).norm() < 1e-12;
         Ok(SphericalWrist {
             position,
             h: [h1, h2, h3, h4, h5, h6],
@@ -355,6 +359,7 @@ impl SphericalWrist {
             q3_straight: Angle::new(q3_straight),
             elbow_sign,
             q5_singular: Angle::new(q5_singular),
+            wrist_half_turn,
             reach,
             checks: WristChecks {
                 distance_4_5_m: distance_4_5,
@@ -382,10 +387,9 @@ impl SphericalWrist {
         self.q3_straight.theta
     }
 
-    /// `x(q3) = p_23 + R_3·p_3c` and `R_3`.
-    fn x(&self, q3: &Angle) -> (Vector3<f64>, Matrix3<f64>) {
-        let r3 = q3.rotation(&self.h[2]);
-        (self.p23 + r3 * self.p3c, r3)
+    /// `x(q3) = p_23 + R_3·p_3c`.
+    fn x(&self, q3: &Angle) -> Vector3<f64> {
+        self.p23 + q3.rotate(&self.h[2], &self.p3c)
     }
 
     fn elbow_up(&self, q3: &Angle) -> bool {
@@ -405,18 +409,10 @@ impl SphericalWrist {
         }
     }
 
-    /// The arm of `(q1, q2, q3)`, with `R_1` and `R_3` given.
-    fn arm(
-        &self,
-        (q1, r1): (Angle, Matrix3<f64>),
-        q2: Angle,
-        (q3, r3): (Angle, Matrix3<f64>),
-        front: bool,
-        singular: Option<Singularity>,
-    ) -> Arm {
+    /// The arm of `(q1, q2, q3)`.
+    fn arm(&self, q1: Angle, q2: Angle, q3: Angle, front: bool, singular: Option<Singularity>) -> Arm {
         Arm {
-            q: [q1.theta, q2.theta, q3.theta],
-            r03: r1 * q2.rotation(&self.h[1]) * r3,
+            q: [q1, q2, q3],
             shoulder_front: front,
             elbow_up: self.elbow_up(&q3),
             singular,
@@ -426,8 +422,7 @@ impl SphericalWrist {
     /// The position solutions (joints 1–3) that put the wrist centre at `p_1 + w`.
     fn arms(&self, w: &Vector3<f64>, free_q1: f64, tol: &SolveTolerances, out: &mut Solutions) -> ([Arm; 4], usize) {
         let mut arms = [Arm {
-            q: [0.0; 3],
-            r03: Matrix3::identity(),
+            q: [Angle::new(0.0); 3],
             shoulder_front: true,
             elbow_up: true,
             singular: None,
@@ -462,8 +457,7 @@ impl SphericalWrist {
                 };
                 let mut fronts = [false; 2];
                 for &q1 in &q1_roots[..count] {
-                    let r1 = q1.rotation(h1);
-                    let r1t_w = r1.transpose() * w;
+                    let r1t_w = (-q1).rotate(h1, w);
                     let front = self.shoulder_front(&r1t_w);
                     fronts[usize::from(front)] = true;
                     let u = r1t_w - self.p12;
@@ -479,14 +473,13 @@ impl SphericalWrist {
                         if n3 == 1 {
                             out.mark_absent([Some(front), Some(!self.elbow_up(&q3)), None], Absence::ElbowCoincides);
                         }
-                        let (x, r3) = self.x(&q3);
-                        let q2 = sp1_angle(h2, &x, &u, 1e-12).unwrap_or(zero);
+                        let q2 = sp1_angle(h2, &self.x(&q3), &u, 1e-12).unwrap_or(zero);
                         let singular = if count == 1 {
                             Some(Singularity::Shoulder)
                         } else {
                             (n3 == 1).then_some(Singularity::Elbow)
                         };
-                        push(self.arm((q1, r1), q2, (q3, r3), front, singular));
+                        push(self.arm(q1, q2, q3, front, singular));
                     }
                 }
                 if count == 1 {
@@ -511,7 +504,7 @@ impl SphericalWrist {
                     if n3 == 1 {
                         out.mark_absent([None, Some(!up), None], Absence::ElbowCoincides);
                     }
-                    let (x, r3) = self.x(&q3);
+                    let x = self.x(&q3);
                     // rot(h2, q2)·x = rot(h1, −q1)·w.
                     let (pairs, count) = match sp2(h1, w, h2, &x, &tol.roots) {
                         Sp2Roots::Two(a, b) => ([a, b], 2),
@@ -524,15 +517,14 @@ impl SphericalWrist {
                     let mut fronts = [false; 2];
                     for &(minus_q1, q2) in &pairs[..count] {
                         let q1 = minus_q1.map_or(Angle::new(free_q1), |a| -a);
-                        let r1 = q1.rotation(h1);
-                        let front = self.shoulder_front(&(r1.transpose() * w));
+                        let front = self.shoulder_front(&(-q1).rotate(h1, w));
                         fronts[usize::from(front)] = true;
                         let singular = if count == 1 || minus_q1.is_none() {
                             Some(Singularity::Shoulder)
                         } else {
                             (n3 == 1).then_some(Singularity::Elbow)
                         };
-                        push(self.arm((q1, r1), q2.unwrap_or(zero), (q3, r3), front, singular));
+                        push(self.arm(q1, q2.unwrap_or(zero), q3, front, singular));
                     }
                     if count == 1 {
                         for front in [true, false] {
@@ -568,12 +560,10 @@ impl SphericalWrist {
                     let q1 = Angle::new(q1);
                     let unit = a + b * q1.cos + c * q1.sin;
                     let q3 = Angle::from_cos_sin(unit.x, unit.y);
-                    let r1 = q1.rotation(h1);
-                    let r1t_w = r1.transpose() * w;
+                    let r1t_w = (-q1).rotate(h1, w);
                     let u = r1t_w - self.p12;
-                    let (x, r3) = self.x(&q3);
-                    let q2 = sp1_angle(h2, &x, &u, 1e-12).unwrap_or(zero);
-                    push(self.arm((q1, r1), q2, (q3, r3), self.shoulder_front(&r1t_w), None));
+                    let q2 = sp1_angle(h2, &self.x(&q3), &u, 1e-12).unwrap_or(zero);
+                    push(self.arm(q1, q2, q3, self.shoulder_front(&r1t_w), None));
                 }
                 if count < 4 {
                     out.mark_absent([None; 3], Absence::PositionRoots { found: count });
@@ -593,17 +583,22 @@ impl SphericalWrist {
         let w = target.translation.vector - self.p1 - r06 * self.pc_t;
         let free_q1 = seed.map_or(0.0, |s| wrap(s[0]));
         let (arms, count) = self.arms(&w, free_q1, tol, &mut out);
+        // The wrist's rotation W = R_3ᵀ·R_2ᵀ·R_1ᵀ·R_06 is needed only on h6 and n6.
+        let (r06_h6, r06_n6) = (r06 * h6, r06 * self.n6);
         for arm in &arms[..count] {
             let [q1, q2, q3] = arm.q;
-            let wrist = arm.r03.transpose() * r06;
-            let y = wrist * h6;
-            let wn6 = wrist * self.n6;
-            let (q5_roots, n5) = match sp4_unit_angle(h4, h5, h6, &y, tol.roots.clamp, tol.wrist_snap) {
-                AngleRoots::Two(a, b) => ([a, b], 2),
-                AngleRoots::Double(a) => ([a, a], 1),
+            let to_wrist = |v: &Vector3<f64>| {
+                let v = (-q1).rotate(&self.h[0], v);
+                let v = (-q2).rotate(&self.h[1], &v);
+                (-q3).rotate(&self.h[2], &v)
+            };
+            let (y, wn6) = (to_wrist(&r06_h6), to_wrist(&r06_n6));
+            let (q5_roots, n5) = match sp4_unit_cos_sin(h4, h5, h6, &y, tol.roots.clamp, tol.wrist_snap) {
+                CosSinRoots::Two(a, b) => ([a, b], 2),
+                CosSinRoots::Double(a) => ([a, a], 1),
                 // A wrist whose axes 4 and 6 are at different angles from axis 5 cannot reach
                 // every orientation.
-                AngleRoots::Any | AngleRoots::None => {
+                CosSinRoots::None => {
                     out.mark_absent(
                         [Some(arm.shoulder_front), Some(arm.elbow_up), None],
                         Absence::WristUnreachable,
@@ -611,7 +606,32 @@ impl SphericalWrist {
                     continue;
                 }
             };
-            for &q5 in &q5_roots[..n5] {
+            // The first root's wrist, when its q4 was read from the geometry.
+            let mut first: Option<(Angle, Wrist)> = None;
+            for &root in &q5_roots[..n5] {
+                let (q5, wrist) = match first {
+                    Some((q5, w)) if self.wrist_half_turn => (
+                        -q5,
+                        Wrist {
+                            q4: half_turn(w.q4),
+                            q6: half_turn(w.q6),
+                            ..w
+                        },
+                    ),
+                    _ => {
+                        let q5 = root.angle();
+                        (q5, self.wrist(&q5, &y, &wn6, seed, tol))
+                    }
+                };
+                if first.is_none() && wrist.from_geometry {
+                    first = Some((q5, wrist));
+                }
+                let Wrist {
+                    q4,
+                    q6,
+                    singular: wrist_singular,
+                    ..
+                } = wrist;
                 let no_flip = q5.sin_minus(&self.q5_singular) >= 0.0;
                 if n5 == 1 {
                     out.mark_absent(
@@ -619,33 +639,6 @@ impl SphericalWrist {
                         Absence::WristCoincides,
                     );
                 }
-                let r5t = q5.rotation(h5).transpose();
-                let v5 = q5.rotate(h5, h6);
-                // R_6·n6 = R_5ᵀ·R_4ᵀ·W·n6.
-                let q6_for = |q4: &Angle| {
-                    let turned = r5t * (-*q4).rotate(h4, &wn6);
-                    sp1_angle(h6, &self.n6, &turned, 1e-12).map_or(0.0, |a| a.theta)
-                };
-                // Flagged singular within `tol.singular` of alignment, but q4 is read from the
-                // geometry down to rounding (a near-singular pose keeps its exact solution).
-                let off_axis = (v5 - h4 * h4.dot(&v5)).norm();
-                let (q4, q6, wrist_singular) = match sp1_angle(h4, &v5, &y, FREE_ANGLE) {
-                    Some(q4) => (q4.theta, q6_for(&q4), off_axis < tol.singular),
-                    None => {
-                        // Axes 4 and 6 aligned: only q4 + σ·q6 is fixed (σ = ±1 as they point
-                        // the same way or not); move both equally toward the seed.
-                        let q4_seed = seed.map_or(0.0, |s| s[3]);
-                        let q6 = q6_for(&Angle::new(q4_seed));
-                        match seed {
-                            Some(s) => {
-                                let sigma = h4.dot(&v5).signum();
-                                let e = wrap(q6 - s[5]);
-                                (q4_seed + sigma * e * 0.5, q6 - e * 0.5, true)
-                            }
-                            None => (q4_seed, q6, true),
-                        }
-                    }
-                };
                 let singular = arm
                     .singular
                     .or((wrist_singular || n5 == 1).then_some(Singularity::Wrist));
@@ -655,7 +648,14 @@ impl SphericalWrist {
                     wrist_no_flip: no_flip,
                 };
                 out.push(RawSolution {
-                    q: [wrap(q1), wrap(q2), wrap(q3), wrap(q4), wrap(q5.theta), wrap(q6)],
+                    q: [
+                        wrap(q1.theta),
+                        wrap(q2.theta),
+                        wrap(q3.theta),
+                        wrap(q4),
+                        wrap(q5.theta),
+                        wrap(q6),
+                    ],
                     branch: branch.choices(),
                     singular,
                 });
@@ -663,6 +663,73 @@ impl SphericalWrist {
         }
         out.sort();
         out
+    }
+
+    /// q4 and q6 for one q5 root, given `y = W·h6` and `W·n6`. Free joints at the wrist
+    /// singularity take their values from `seed` (q4 = 0 without one).
+    fn wrist(
+        &self,
+        q5: &Angle,
+        y: &Vector3<f64>,
+        wn6: &Vector3<f64>,
+        seed: Option<&[f64]>,
+        tol: &SolveTolerances,
+    ) -> Wrist {
+        let [_, _, _, h4, h5, h6] = &self.h;
+        let v5 = q5.rotate(h5, h6);
+        // R_6·n6 = R_5ᵀ·R_4ᵀ·W·n6.
+        let q6_for = |q4: &Angle| {
+            let turned = (-*q5).rotate(h5, &(-*q4).rotate(h4, wn6));
+            sp1_angle(h6, &self.n6, &turned, 1e-12).map_or(0.0, |a| a.theta)
+        };
+        // Flagged singular within `tol.singular` of alignment, but q4 is read from the
+        // geometry down to rounding (a near-singular pose keeps its exact solution).
+        let off_axis = (v5 - h4 * h4.dot(&v5)).norm();
+        if let Some(q4) = sp1_angle(h4, &v5, y, FREE_ANGLE) {
+            return Wrist {
+                q4: q4.theta,
+                q6: q6_for(&q4),
+                singular: off_axis < tol.singular,
+                from_geometry: true,
+            };
+        }
+        // Axes 4 and 6 aligned: only q4 + σ·q6 is fixed (σ = ±1 as they point the same way
+        // or not); move both equally toward the seed.
+        let q4_seed = seed.map_or(0.0, |s| s[3]);
+        let q6 = q6_for(&Angle::new(q4_seed));
+        let (q4, q6) = match seed {
+            Some(s) => {
+                let sigma = h4.dot(&v5).signum();
+                let e = wrap(q6 - s[5]);
+                (q4_seed + sigma * e * 0.5, q6 - e * 0.5)
+            }
+            None => (q4_seed, q6),
+        };
+        Wrist {
+            q4,
+            q6,
+            singular: true,
+            from_geometry: false,
+        }
+    }
+}
+
+/// q4 and q6 of one wrist solution, whether it is singular, and whether q4 was read from the
+/// geometry (rather than chosen, at the singularity).
+#[derive(Debug, Clone, Copy)]
+struct Wrist {
+    q4: f64,
+    q6: f64,
+    singular: bool,
+    from_geometry: bool,
+}
+
+/// `x + π` in (−π, π], for `x` in [−π, π].
+fn half_turn(x: f64) -> f64 {
+    if x > 0.0 {
+        x - std::f64::consts::PI
+    } else {
+        x + std::f64::consts::PI
     }
 }
 

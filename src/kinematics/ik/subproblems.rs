@@ -134,6 +134,41 @@ impl std::ops::Neg for Angle {
     }
 }
 
+/// An angle given by a cosine and sine up to a common positive factor, before its value is
+/// computed (the `atan2` a root costs is paid only for the roots that are used).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CosSin {
+    pub c: f64,
+    pub s: f64,
+}
+
+impl CosSin {
+    /// The angle, with its cosine and sine normalised.
+    #[inline]
+    pub fn angle(self) -> Angle {
+        Angle::from_cos_sin(self.c, self.s)
+    }
+}
+
+/// Roots of a subproblem with up to two solutions, as [`CosSin`]s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CosSinRoots {
+    None,
+    /// In the order `φ + α`, `φ − α`.
+    Two(CosSin, CosSin),
+    Double(CosSin),
+}
+
+impl From<CosSinRoots> for AngleRoots {
+    fn from(roots: CosSinRoots) -> AngleRoots {
+        match roots {
+            CosSinRoots::None => AngleRoots::None,
+            CosSinRoots::Two(a, b) => AngleRoots::Two(a.angle(), b.angle()),
+            CosSinRoots::Double(a) => AngleRoots::Double(a.angle()),
+        }
+    }
+}
+
 /// Roots of a subproblem with up to two solutions, as [`Angle`]s.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum AngleRoots {
@@ -169,11 +204,23 @@ pub fn sp1_angle(k: &Vector3<f64>, p1: &Vector3<f64>, p2: &Vector3<f64>, degener
 /// `φ ± α` from `r·(cos φ, sin φ) = (b, a)` and `r·(cos α, sin α) = (c, √(r² − c²))`.
 #[inline]
 fn plus_minus(a: f64, b: f64, c: f64, sin_alpha_r: f64, r: f64) -> (Angle, Angle) {
+    let (plus, minus) = plus_minus_cos_sin(a, b, c, sin_alpha_r, r);
+    (plus.angle(), minus.angle())
+}
+
+#[inline]
+fn plus_minus_cos_sin(a: f64, b: f64, c: f64, sin_alpha_r: f64, r: f64) -> (CosSin, CosSin) {
     let (cp, sp) = (b / r, a / r);
     let (ca, sa) = (c / r, sin_alpha_r / r);
     (
-        Angle::from_cos_sin(cp * ca - sp * sa, sp * ca + cp * sa),
-        Angle::from_cos_sin(cp * ca + sp * sa, sp * ca - cp * sa),
+        CosSin {
+            c: cp * ca - sp * sa,
+            s: sp * ca + cp * sa,
+        },
+        CosSin {
+            c: cp * ca + sp * sa,
+            s: sp * ca - cp * sa,
+        },
     )
 }
 
@@ -219,6 +266,7 @@ pub fn sp3_angle(
 }
 
 /// [`sp4_unit`] with the roots' cosines and sines.
+#[inline]
 pub fn sp4_unit_angle(
     h: &Vector3<f64>,
     k: &Vector3<f64>,
@@ -227,13 +275,25 @@ pub fn sp4_unit_angle(
     clamp: f64,
     snap: f64,
 ) -> AngleRoots {
+    sp4_unit_cos_sin(h, k, p, y, clamp, snap).into()
+}
+
+/// [`sp4_unit`] before the roots' angles are computed.
+pub fn sp4_unit_cos_sin(
+    h: &Vector3<f64>,
+    k: &Vector3<f64>,
+    p: &Vector3<f64>,
+    y: &Vector3<f64>,
+    clamp: f64,
+    snap: f64,
+) -> CosSinRoots {
     let o = k * k.dot(p);
     let p_perp = p - o;
     let rho = p_perp.norm();
     let h_perp = h - k * k.dot(h);
     let eta = h_perp.norm();
     if rho * eta < 1e-12 {
-        return AngleRoots::None;
+        return CosSinRoots::None;
     }
     let e1 = h_perp / eta;
     // r·(cos φ, sin φ) = (b, a) with r = ρ.
@@ -241,7 +301,7 @@ pub fn sp4_unit_angle(
     let r = rho * eta;
     let cos_alpha = (h.dot(y) - h.dot(&o)) / r;
     if cos_alpha.abs() > 1.0 + clamp {
-        return AngleRoots::None;
+        return CosSinRoots::None;
     }
     let cos_alpha = cos_alpha.clamp(-1.0, 1.0);
     let g = o + e1 * (rho * cos_alpha);
@@ -253,13 +313,13 @@ pub fn sp4_unit_angle(
     // α within `snap` of 0 or π (tan α ≈ α there), without computing α.
     let merged = sin_alpha <= snap * cos_alpha.abs();
     if merged && cos_alpha > 0.0 {
-        AngleRoots::Double(Angle::from_cos_sin(b, a))
+        CosSinRoots::Double(CosSin { c: b, s: a })
     } else if merged {
-        AngleRoots::Double(Angle::from_cos_sin(-b, -a))
+        CosSinRoots::Double(CosSin { c: -b, s: -a })
     } else {
         // Here ρ·(cos φ, sin φ) = (b, a): scale α's cosine and sine by ρ alike.
-        let (plus, minus) = plus_minus(a, b, cos_alpha * rho, sin_alpha * rho, rho);
-        AngleRoots::Two(plus, minus)
+        let (plus, minus) = plus_minus_cos_sin(a, b, cos_alpha * rho, sin_alpha * rho, rho);
+        CosSinRoots::Two(plus, minus)
     }
 }
 

@@ -414,3 +414,52 @@ fn nearly_singular_wrists_keep_their_exact_solutions() {
         }
     }
 }
+
+/// Where axis 5 is normal to axis 4 and axis 6 lies along it, the other wrist solution is
+/// taken as `(q4 + π, −q5, q6 + π)`; it must be the one the geometry gives, to rounding,
+/// with the same branch and singularity, at random and at near-singular wrists (where q4
+/// and q6 alone are ill-conditioned: rounding grows as 1/sin q5, and only the residual is
+/// exact).
+#[test]
+fn the_half_turn_wrist_solution_is_the_one_read_from_the_geometry() {
+    let tol = IkOptions::default().tolerances;
+    let mut qualifying = Vec::new();
+    for (name, kin, base, tip) in cases() {
+        let chain = kin.chain(Some(base), Some(tip)).unwrap();
+        let solver = solver_of(&chain);
+        if !solver.wrist_half_turn {
+            continue;
+        }
+        qualifying.push(name);
+        let direct = SphericalWrist {
+            wrist_half_turn: false,
+            ..solver.clone()
+        };
+        let mut rng = Rng(0x2545_F491_4F6C_DD1D);
+        let mut worst = 0.0f64;
+        for i in 0..500 {
+            let mut q = rng.q(&chain);
+            if i % 5 == 0 {
+                q[4] = solver.wrist_singular_q5() + 1e-7 * (rng.uniform() - 0.5);
+            }
+            let target = chain.tip_pose(&q);
+            let (ours, theirs) = (solver.solve(&target, None, &tol), direct.solve(&target, None, &tol));
+            assert_eq!(ours.as_slice().len(), theirs.as_slice().len(), "{name}: {q:?}");
+            for (a, b) in ours.as_slice().iter().zip(theirs.as_slice()) {
+                assert_eq!((a.branch, a.singular), (b.branch, b.singular), "{name}: {q:?}");
+                let d = q_distance(&a.q, &b.q);
+                let conditioning = (a.q[4] - solver.wrist_singular_q5()).sin().abs();
+                worst = worst.max(d * conditioning);
+                assert!(
+                    d < 1e-9f64.max(1e-14 / conditioning),
+                    "{name}: {q:?}: {:?} vs {:?}",
+                    a.q,
+                    b.q
+                );
+                assert!(residual(&chain, &a.q, &target) <= 1e-10, "{name}: {q:?}: {:?}", a.q);
+            }
+        }
+        eprintln!("{name}: largest difference × sin q5 {worst:e} rad");
+    }
+    assert_eq!(qualifying, ["irb120", "irb120_reframed", "puma560", "kuka_kr6r900sixx"]);
+}
