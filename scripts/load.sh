@@ -6,9 +6,11 @@
 #
 # Needs wrk (apt-get install wrk). Prints, per round, requests/s, p50 and p99 of GET /healthz,
 # POST /fk and POST /ik (single requests, 16 connections, one wrk thread), each with its ratio
-# to /healthz in the same round; then the end-to-end time of a 10,000-configuration FK batch
-# and a 10,000-target IK batch, with and without details (median of 15, curl). Bounded: SECONDS × 3 × ROUNDS plus the
-# batches.
+# to /healthz in the same round; then, per round, the latency of POST /fk and POST /ik at half
+# the rate wrk reached on them in that round (benches/rate.rs, an open-loop generator: it
+# sends on schedule, so a stall counts in every request it delays); then the end-to-end time
+# of a 10,000-configuration FK batch and a 10,000-target IK batch, with and without details
+# (median of 15, curl). Bounded: SECONDS × 5 × ROUNDS plus the batches.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -85,8 +87,17 @@ batch_ms() {
   done | sort -n | sed -n 8p | awk '{ printf "%.1f", $1 * 1000 }'
 }
 
+# The open-loop generator, built once (release).
+cargo bench -q --bench rate --no-run 2>/dev/null
+half_load() {
+  local path=$1 rate=$2 body=${3:-}
+  # A failure is reported below, with its message, rather than ending the script here.
+  cargo bench -q --bench rate -- "$BASE$path" "$rate" "$SECONDS_EACH" $body 2>&1 || true
+}
+
 echo "server $URDFKIN_BIN on $ADDR; $SECONDS_EACH s per endpoint, $ROUNDS rounds; wrk -t1 -c16"
 printf '%-6s %-14s %10s %9s %9s %9s\n' round endpoint "req/s" "p50 ms" "p99 ms" "vs healthz"
+HALF=()
 for round in $(seq 1 "$ROUNDS"); do
   read -r h_rps h_p50 h_p99 < <(run_wrk /healthz)
   read -r f_rps f_p50 f_p99 < <(run_wrk /fk "$DIR/fk.json")
@@ -95,6 +106,19 @@ for round in $(seq 1 "$ROUNDS"); do
     set -- $row
     printf '%-6s %-14s %10s %9s %9s %9.2f\n' "$round" "${1/_/ }" "$2" "$3" "$4" "$(echo "$2 / $h_rps" | bc -l)"
   done
+  f_half=$((f_rps / 2)) i_half=$((i_rps / 2))
+  HALF+=("$round POST_/fk $f_half $(half_load /fk "$f_half" "$DIR/fk.json")")
+  HALF+=("$round POST_/ik $i_half $(half_load /ik "$i_half" "$DIR/ik.json")")
+done
+echo "half load, open loop (benches/rate.rs, $SECONDS_EACH s each after 1 s untimed):"
+printf '%-6s %-14s %10s %9s %9s %9s %9s\n' round endpoint "rate/s" "p50 ms" "p99 ms" "p99.9 ms" "max ms"
+for row in "${HALF[@]}"; do
+  set -- $row
+  if [ "$#" -ne 9 ]; then
+    echo "error: the open-loop run failed: $row" >&2
+    exit 1
+  fi
+  printf '%-6s %-14s %10s %9s %9s %9s %9s\n' "$1" "${2/_/ }" "$5" "$6" "$7" "$8" "$9"
 done
 echo "batches (median of 15 after 3 untimed, end to end with JSON in and out):"
 echo "  POST /fk, 10,000 configurations: $(batch_ms /fk "$DIR/fk_batch.json") ms"
