@@ -136,6 +136,8 @@ pub struct SphericalWrist {
     /// the other wrist solution of an arm is `(q4 + π, −q5, q6 + π)`: R4(π)·R5(−q5) =
     /// R5(q5)·R4(π), and R4(π)·R6(π) = I.
     wrist_half_turn: bool,
+    /// `Some(σ)` when h3 = σ·h2 exactly (to 1e-15): then R_2·R_3 is one rotation.
+    axis_3_along_2: Option<f64>,
     /// Least and greatest `‖x(q3)‖`: the distance from the point on axis 2 to the wrist centre.
     reach: (f64, f64),
     /// How close the URDF is to a spherical wrist.
@@ -345,6 +347,7 @@ impl SphericalWrist {
             .or_else(|| perpendicular_part(&Vector3::x(), &h6).try_normalize(1e-9))
             .unwrap_or_else(|| perpendicular_part(&Vector3::y(), &h6).normalize());
         let wrist_half_turn = h4.dot(&h5).abs() < 1e-12 && h4.cross(&h6).norm() < 1e-12;
+        let axis_3_along_2 = [1.0, -1.0].into_iter().find(|&sigma| (h3 * sigma - h2).norm() <= 1e-15);
         Ok(SphericalWrist {
             position,
             h: [h1, h2, h3, h4, h5, h6],
@@ -360,6 +363,7 @@ impl SphericalWrist {
             elbow_sign,
             q5_singular: Angle::new(q5_singular),
             wrist_half_turn,
+            axis_3_along_2,
             reach,
             checks: WristChecks {
                 distance_4_5_m: distance_4_5,
@@ -583,16 +587,31 @@ impl SphericalWrist {
         let w = target.translation.vector - self.p1 - r06 * self.pc_t;
         let free_q1 = seed.map_or(0.0, |s| wrap(s[0]));
         let (arms, count) = self.arms(&w, free_q1, tol, &mut out);
-        // The wrist's rotation W = R_3ᵀ·R_2ᵀ·R_1ᵀ·R_06 is needed only on h6 and n6.
+        // The wrist's rotation W = R_3ᵀ·R_2ᵀ·R_1ᵀ·R_06 is needed only on h6 and n6; arms
+        // come in pairs sharing q1, so R_1ᵀ is applied once per pair.
         let (r06_h6, r06_n6) = (r06 * h6, r06 * self.n6);
+        let mut shoulder: Option<(f64, Vector3<f64>, Vector3<f64>)> = None;
         for arm in &arms[..count] {
             let [q1, q2, q3] = arm.q;
-            let to_wrist = |v: &Vector3<f64>| {
-                let v = (-q1).rotate(&self.h[0], v);
-                let v = (-q2).rotate(&self.h[1], &v);
-                (-q3).rotate(&self.h[2], &v)
+            let (r1t_h6, r1t_n6) = match shoulder {
+                Some((theta, a, b)) if theta == q1.theta => (a, b),
+                _ => {
+                    let turned = ((-q1).rotate(&self.h[0], &r06_h6), (-q1).rotate(&self.h[0], &r06_n6));
+                    shoulder = Some((q1.theta, turned.0, turned.1));
+                    turned
+                }
             };
-            let (y, wn6) = (to_wrist(&r06_h6), to_wrist(&r06_n6));
+            let (y, wn6) = match self.axis_3_along_2 {
+                // R_2·R_3 = rot(h2, q2 + σ·q3).
+                Some(sigma) => {
+                    let q23 = -q2.plus(&(if sigma > 0.0 { q3 } else { -q3 }));
+                    (q23.rotate(&self.h[1], &r1t_h6), q23.rotate(&self.h[1], &r1t_n6))
+                }
+                None => {
+                    let to_wrist = |v: &Vector3<f64>| (-q3).rotate(&self.h[2], &(-q2).rotate(&self.h[1], v));
+                    (to_wrist(&r1t_h6), to_wrist(&r1t_n6))
+                }
+            };
             let (q5_roots, n5) = match sp4_unit_cos_sin(h4, h5, h6, &y, tol.roots.clamp, tol.wrist_snap) {
                 CosSinRoots::Two(a, b) => ([a, b], 2),
                 CosSinRoots::Double(a) => ([a, a], 1),

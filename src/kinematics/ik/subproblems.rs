@@ -101,6 +101,16 @@ impl Angle {
         }
     }
 
+    /// `θ + other`, its cosine and sine by the angle-sum formulas.
+    #[inline]
+    pub fn plus(&self, other: &Angle) -> Angle {
+        Angle {
+            theta: self.theta + other.theta,
+            cos: self.cos * other.cos - self.sin * other.sin,
+            sin: self.sin * other.cos + self.cos * other.sin,
+        }
+    }
+
     /// `sin(θ − other)`.
     #[inline]
     pub fn sin_minus(&self, other: &Angle) -> f64 {

@@ -416,23 +416,26 @@ fn nearly_singular_wrists_keep_their_exact_solutions() {
 }
 
 /// Where axis 5 is normal to axis 4 and axis 6 lies along it, the other wrist solution is
-/// taken as `(q4 + π, −q5, q6 + π)`; it must be the one the geometry gives, to rounding,
+/// taken as `(q4 + π, −q5, q6 + π)`, and where axis 3 lies along axis 2, R_2·R_3 is one
+/// rotation; the solutions must be those the geometry gives without either, to rounding,
 /// with the same branch and singularity, at random and at near-singular wrists (where q4
 /// and q6 alone are ill-conditioned: rounding grows as 1/sin q5, and only the residual is
 /// exact).
 #[test]
-fn the_half_turn_wrist_solution_is_the_one_read_from_the_geometry() {
+fn the_wrist_shortcuts_give_the_solutions_read_from_the_geometry() {
     let tol = IkOptions::default().tolerances;
     let mut qualifying = Vec::new();
     for (name, kin, base, tip) in cases() {
         let chain = kin.chain(Some(base), Some(tip)).unwrap();
         let solver = solver_of(&chain);
-        if !solver.wrist_half_turn {
+        let shortcuts = (solver.wrist_half_turn, solver.axis_3_along_2.is_some());
+        if shortcuts == (false, false) {
             continue;
         }
-        qualifying.push(name);
+        qualifying.push((name, shortcuts));
         let direct = SphericalWrist {
             wrist_half_turn: false,
+            axis_3_along_2: None,
             ..solver.clone()
         };
         let mut rng = Rng(0x2545_F491_4F6C_DD1D);
@@ -461,5 +464,15 @@ fn the_half_turn_wrist_solution_is_the_one_read_from_the_geometry() {
         }
         eprintln!("{name}: largest difference × sin q5 {worst:e} rad");
     }
-    assert_eq!(qualifying, ["irb120", "irb120_reframed", "puma560", "kuka_kr6r900sixx"]);
+    eprintln!("{qualifying:?}");
+    assert_eq!(
+        qualifying,
+        [
+            ("irb120", (true, true)),
+            ("irb120_reframed", (true, true)),
+            ("puma560", (true, true)),
+            ("kuka_kr6r900sixx", (true, true)),
+            ("two_parallel", (false, true)),
+        ]
+    );
 }
