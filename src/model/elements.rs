@@ -196,28 +196,15 @@ pub(super) fn read(text: &str) -> Result<urdf_rs::Robot, UrdfError> {
     }
     let v = version(robot.version.as_deref());
     for element in &top_level {
-        let name = element.attribute("name").unwrap_or_default();
+        let owner = match element.attribute("name") {
+            Some(name) => element_name(&element.name, name),
+            None => element.name.clone(),
+        };
+        let cx = Context { owner: &owner };
         match element.name.as_str() {
-            "link" => robot.links.push(link(
-                element,
-                &Context {
-                    owner: &element_name("link", name),
-                },
-                v,
-            )?),
-            "joint" => robot.joints.push(joint(
-                element,
-                &Context {
-                    owner: &element_name("joint", name),
-                },
-                v,
-            )?),
-            _ => robot.materials.push(material(
-                element,
-                &Context {
-                    owner: &element_name("material", name),
-                },
-            )?),
+            "link" => robot.links.push(link(element, &cx, v)?),
+            "joint" => robot.joints.push(joint(element, &cx, v)?),
+            _ => robot.materials.push(material(element, &cx)?),
         }
     }
     Ok(robot)
@@ -300,7 +287,9 @@ fn geometry(parent: &Element, cx: &Context<'_>, v: (u32, u32)) -> Result<urdf_rs
     let geometry = cx.required(parent, "geometry")?;
     let mut shapes = geometry.children.iter();
     let (Some(shape), None) = (shapes.next(), shapes.next()) else {
-        return Err(cx.error("<geometry> must hold exactly one box, cylinder, capsule, sphere or mesh"));
+        return Err(
+            cx.error("<geometry> holds more than one element: it must hold one box, cylinder, capsule, sphere or mesh")
+        );
     };
     let positive = |key: &str, values: &[f64]| {
         if v >= (1, 2) && !values.iter().all(|x| x.is_finite() && *x > 0.0) {

@@ -5,8 +5,8 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum UrdfError {
     /// The bytes are not UTF-8.
-    #[error("the URDF is not valid UTF-8 (first bad byte at offset {position})")]
-    NotUtf8 { position: usize },
+    #[error("the URDF is not valid UTF-8 (first bad byte at offset {position}){}", if *utf16 { "; it starts with a UTF-16 byte order mark: save it as UTF-8" } else { "" })]
+    NotUtf8 { position: usize, utf16: bool },
     /// The bytes are not well-formed XML.
     #[error("malformed XML near byte {position}: {message}")]
     Xml { position: u64, message: String },
@@ -21,8 +21,10 @@ pub enum UrdfError {
         position: u64,
     },
     /// A numeric attribute does not hold exactly the expected count of finite numbers.
-    #[error("<{element}> attribute '{attribute}' must be {expected} finite number(s), got \"{value}\"")]
+    #[error("{owner}: <{element}> attribute '{attribute}' must be {expected} finite number(s), got \"{value}\"")]
     BadNumber {
+        /// The top-level element it is in (`joint 'elbow'`), or `robot`.
+        owner: String,
         element: String,
         attribute: String,
         expected: usize,
@@ -37,7 +39,7 @@ impl UrdfError {
     /// The element the error is about, when one is known.
     pub fn element(&self) -> Option<String> {
         match self {
-            UrdfError::BadNumber { element, .. } => Some(format!("<{element}>")),
+            UrdfError::BadNumber { owner, element, .. } => Some(format!("{owner} <{element}>")),
             UrdfError::Invalid { element, .. } => Some(element.clone()),
             _ => None,
         }

@@ -120,7 +120,7 @@ fn numeric_arity(element: &str, attribute: &str) -> Option<usize> {
     }
 }
 
-fn check_numbers(element: &str, attribute: &str, value: &str, expected: usize) -> Result<(), UrdfError> {
+fn check_numbers(owner: &str, element: &str, attribute: &str, value: &str, expected: usize) -> Result<(), UrdfError> {
     let mut count = 0;
     let mut ok = true;
     for token in value.split_ascii_whitespace() {
@@ -134,6 +134,7 @@ fn check_numbers(element: &str, attribute: &str, value: &str, expected: usize) -
         Ok(())
     } else {
         Err(UrdfError::BadNumber {
+            owner: owner.to_string(),
             element: element.to_string(),
             attribute: attribute.to_string(),
             expected,
@@ -351,7 +352,7 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
                     (Some(t), 2..) => t.clone(),
                     _ => "robot".to_string(),
                 };
-                let attributes = check_attributes(start, &name, &stack, limits, position)?;
+                let attributes = check_attributes(start, &name, &owner, &stack, limits, position)?;
                 // Every prefix used must be declared here or on an enclosing element.
                 namespaces.extend(attributes.declared.iter().map(|p| (stack.len(), p.clone())));
                 let used = element_prefix
@@ -359,13 +360,22 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
                     .map(|p| (p, "element"))
                     .chain(attributes.prefixes.iter().map(|p| (p, "attribute")));
                 for (prefix, what) in used {
-                    if prefix != "xml" && !namespaces.iter().any(|(_, declared)| declared == prefix) {
+                    if what == "element" && prefix == "xmlns" {
                         return Err(UrdfError::Xml {
                             position,
                             message: format!(
-                                "<{}>: the namespace prefix '{}' of an {what} name is not declared (xmlns:{0}=\"...\")",
-                                clip(&name, 40),
-                                clip(prefix, 40)
+                                "<{}>: the prefix 'xmlns' is reserved for namespace declarations",
+                                clip(&name, 40)
+                            ),
+                        });
+                    }
+                    if prefix != "xml" && !namespaces.iter().any(|(_, declared)| declared == prefix) {
+                        let prefix = clip(prefix, 40);
+                        return Err(UrdfError::Xml {
+                            position,
+                            message: format!(
+                                "<{}>: the namespace prefix '{prefix}' of an {what} name is not declared (xmlns:{prefix}=\"...\" on it or an enclosing element)",
+                                clip(&name, 40)
                             ),
                         });
                     }
@@ -692,6 +702,7 @@ fn check_reference(reference: &quick_xml::events::BytesRef<'_>, position: u64) -
 fn check_attributes(
     start: &BytesStart<'_>,
     name: &str,
+    owner: &str,
     stack: &[String],
     limits: &ScanLimits,
     position: u64,
@@ -744,7 +755,7 @@ fn check_attributes(
         }
         if in_urdf_element {
             if let Some(expected) = numeric_arity(name, key) {
-                check_numbers(name, key, &value, expected)?;
+                check_numbers(owner, name, key, &value, expected)?;
                 if name == "origin" && key == "quat_xyzw" {
                     found.quaternion = Some(value.to_string());
                 }
@@ -989,7 +1000,15 @@ mod tests {
                 link(r#"<origin xxmlns:xyz="1 2 3"/>"#),
                 "prefix 'xxmlns' of an attribute name is not declared",
             ),
-            (link("<gz:plugin/>"), "prefix 'gz' of an element name is not declared"),
+            (
+                link("<gz:plugin/>"),
+                "prefix 'gz' of an element name is not declared (xmlns:gz=\"...\"",
+            ),
+            (
+                link(r#"<visual gz:k="1"/>"#),
+                "prefix 'gz' of an attribute name is not declared (xmlns:gz=\"...\"",
+            ),
+            (link("<xmlns:foo/>"), "the prefix 'xmlns' is reserved"),
             (
                 r#"<robot name="r"><link name="a"><x:a xmlns:x="urn:x"/><x:b/></link></robot>"#.to_string(),
                 "prefix 'x' of an element name",

@@ -34,6 +34,7 @@ const MIN_AXIS_NORM: f64 = 1e-12;
 pub fn parse(bytes: &[u8], limits: &ScanLimits) -> Result<Robot, UrdfError> {
     let text = std::str::from_utf8(bytes).map_err(|e| UrdfError::NotUtf8 {
         position: e.valid_up_to(),
+        utf16: bytes.starts_with(&[0xFF, 0xFE]) || bytes.starts_with(&[0xFE, 0xFF]),
     })?;
     let report = prescan::scan(text, limits)?;
     check_joint_types(&report)?;
@@ -728,6 +729,25 @@ mod tests {
             );
             assert!(message.len() < 400);
         }
+    }
+
+    #[test]
+    fn says_which_link_or_joint_a_bad_number_is_in_and_recognises_utf16() {
+        let text = one_joint(
+            "revolute",
+            r#"<axis xyz="0 nan 1"/><limit lower="0" upper="1" effort="1" velocity="1"/>"#,
+        );
+        let message = parse_str(&text).unwrap_err().to_string();
+        assert!(message.starts_with("joint 'j': <axis> attribute 'xyz'"), "{message}");
+        let utf16: Vec<u8> = [0xFF, 0xFE]
+            .into_iter()
+            .chain(r#"<robot name="r"/>"#.encode_utf16().flat_map(u16::to_le_bytes))
+            .collect();
+        let message = parse(&utf16, &ScanLimits::default()).unwrap_err().to_string();
+        assert!(
+            message.contains("UTF-16 byte order mark: save it as UTF-8"),
+            "{message}"
+        );
     }
 
     #[test]

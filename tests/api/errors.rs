@@ -76,7 +76,7 @@ async fn each_error_class_is_a_problem_document() {
         "invalid_urdf",
     )
     .await;
-    assert_eq!(body["errors"][0]["name"], "<origin>");
+    assert_eq!(body["errors"][0]["name"], "link 'a' <origin>");
     expect_problem(
         app.post_urdf("<!DOCTYPE r [<!ENTITY x 'y'>]><robot name='r'/>").await,
         422,
