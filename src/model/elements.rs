@@ -123,16 +123,6 @@ impl Context<'_> {
     }
 }
 
-/// `major.minor` of `<robot version>`; like urdfdom, missing or malformed means 1.0.
-fn version(robot_version: Option<&str>) -> (u32, u32) {
-    robot_version
-        .and_then(|v| {
-            let (major, minor) = v.trim().split_once('.')?;
-            Some((major.parse().ok()?, minor.parse().ok()?))
-        })
-        .unwrap_or((1, 0))
-}
-
 /// Reads the `<robot>` of `text`, which [`super::prescan::scan`] has accepted.
 pub(super) fn read(text: &str) -> Result<urdf_rs::Robot, UrdfError> {
     let mut reader = Reader::from_str(text);
@@ -194,7 +184,7 @@ pub(super) fn read(text: &str) -> Result<urdf_rs::Robot, UrdfError> {
             _ => {}
         }
     }
-    let v = version(robot.version.as_deref());
+    let v = super::prescan::parse_version(robot.version.as_deref());
     for element in &top_level {
         let owner = match element.attribute("name") {
             Some(name) => element_name(&element.name, name),

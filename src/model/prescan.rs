@@ -613,7 +613,7 @@ fn dropped_warning(owner: &str, kind: &str, problem: &str) -> String {
 }
 
 /// `major.minor` of `<robot version>`; like urdfdom, missing or malformed means 1.0.
-fn parse_version(version: Option<&str>) -> (u32, u32) {
+pub(super) fn parse_version(version: Option<&str>) -> (u32, u32) {
     version
         .and_then(|v| {
             let (major, minor) = v.trim().split_once('.')?;
