@@ -140,10 +140,9 @@ pub(super) fn read(text: &str) -> Result<urdf_rs::Robot, UrdfError> {
     let mut depth = 0usize;
     let mut skipped_from: Option<usize> = None;
     loop {
-        let event = reader.read_event().map_err(|e| UrdfError::Xml {
-            position: reader.error_position(),
-            message: clip(&e.to_string(), 160),
-        })?;
+        let event = reader
+            .read_event()
+            .map_err(|e| super::prescan::read_error(&reader, &e))?;
         match event {
             Event::Start(ref start) | Event::Empty(ref start) => {
                 let is_empty = matches!(event, Event::Empty(_));

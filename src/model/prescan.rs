@@ -282,10 +282,7 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
 
     loop {
         let position = reader.buffer_position();
-        let event = reader.read_event().map_err(|e| UrdfError::Xml {
-            position: reader.error_position(),
-            message: clip(&e.to_string(), 160),
-        })?;
+        let event = reader.read_event().map_err(|e| read_error(&reader, &e))?;
         match event {
             Event::Start(ref start) | Event::Empty(ref start) => {
                 let is_empty = matches!(event, Event::Empty(_));
@@ -610,6 +607,14 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
 
 fn dropped_warning(owner: &str, kind: &str, problem: &str) -> String {
     clip(&format!("{owner}: a <{kind}> dropped because {problem}"), 300)
+}
+
+/// A reader's error as a refusal, at the position where it was found.
+pub(super) fn read_error(reader: &Reader<&[u8]>, e: &quick_xml::Error) -> UrdfError {
+    UrdfError::Xml {
+        position: reader.error_position(),
+        message: clip(&e.to_string(), 160),
+    }
 }
 
 /// `major.minor` of `<robot version>`; like urdfdom, missing or malformed means 1.0.
