@@ -12,6 +12,14 @@ pub fn wrap(x: f64) -> f64 {
     if -PI < x && x <= PI {
         return x;
     }
+    // One turn out (a sum of two wrapped angles): ±2π, without the division and exact there
+    // (Sterbenz's lemma).
+    if PI < x && x <= 3.0 * PI {
+        return x - TAU;
+    }
+    if -3.0 * PI < x && x <= -PI {
+        return x + TAU;
+    }
     let y = x.rem_euclid(TAU);
     if y > PI {
         y - TAU

@@ -148,8 +148,10 @@ pub(super) fn read(text: &str) -> Result<urdf_rs::Robot, UrdfError> {
                 let is_empty = matches!(event, Event::Empty(_));
                 let name = start.name().0;
                 if depth == 0 {
-                    robot.name = decoded(start, "name")?.unwrap_or_default();
-                    robot.version = decoded(start, "version")?;
+                    let root = attributes(start)?;
+                    let value = |key: &str| root.iter().find(|(k, _)| k == key).map(|(_, v)| v.clone());
+                    robot.name = value("name").unwrap_or_default();
+                    robot.version = value("version");
                 } else if skipped_from.is_none() && (depth > 1 || matches!(name, "link" | "joint" | "material")) {
                     let element = Element {
                         name: name.to_string(),
@@ -225,10 +227,6 @@ fn attributes(start: &BytesStart<'_>) -> Result<Vec<(String, String)>, UrdfError
         out.push((attribute.key.0.to_string(), unescape(&attribute.value)?));
     }
     Ok(out)
-}
-
-fn decoded(start: &BytesStart<'_>, key: &str) -> Result<Option<String>, UrdfError> {
-    Ok(attributes(start)?.into_iter().find(|(k, _)| k == key).map(|(_, v)| v))
 }
 
 fn pose(element: Option<&Element>, cx: &Context<'_>, v: (u32, u32)) -> Result<urdf_rs::Pose, UrdfError> {

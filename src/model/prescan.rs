@@ -350,33 +350,14 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
                     _ => "robot".to_string(),
                 };
                 let attributes = check_attributes(start, &name, &owner, &stack, limits, position)?;
-                // Every prefix used must be declared here or on an enclosing element.
                 namespaces.extend(attributes.declared.iter().map(|p| (stack.len(), p.clone())));
-                let used = element_prefix
-                    .iter()
-                    .map(|p| (p, "element"))
-                    .chain(attributes.prefixes.iter().map(|p| (p, "attribute")));
-                for (prefix, what) in used {
-                    if what == "element" && prefix == "xmlns" {
-                        return Err(UrdfError::Xml {
-                            position,
-                            message: format!(
-                                "<{}>: the prefix 'xmlns' is reserved for namespace declarations",
-                                clip(&name, 40)
-                            ),
-                        });
-                    }
-                    if prefix != "xml" && !namespaces.iter().any(|(_, declared)| declared == prefix) {
-                        let prefix = clip(prefix, 40);
-                        return Err(UrdfError::Xml {
-                            position,
-                            message: format!(
-                                "<{}>: the namespace prefix '{prefix}' of an {what} name is not declared (xmlns:{prefix}=\"...\" on it or an enclosing element)",
-                                clip(&name, 40)
-                            ),
-                        });
-                    }
-                }
+                check_prefixes(
+                    &name,
+                    element_prefix.as_deref(),
+                    &attributes.prefixes,
+                    &namespaces,
+                    position,
+                )?;
                 if is_empty {
                     namespaces.retain(|(depth, _)| *depth < stack.len());
                 }
@@ -607,6 +588,39 @@ pub fn scan(text: &str, limits: &ScanLimits) -> Result<ScanReport, UrdfError> {
 
 fn dropped_warning(owner: &str, kind: &str, problem: &str) -> String {
     clip(&format!("{owner}: a <{kind}> dropped because {problem}"), 300)
+}
+
+/// Checks that every namespace prefix of element `name` (its own, `element_prefix`, and its
+/// attributes' `attribute_prefixes`) is declared in scope (`namespaces`, this element's
+/// declarations included) or is `xml`.
+fn check_prefixes(
+    name: &str,
+    element_prefix: Option<&str>,
+    attribute_prefixes: &[String],
+    namespaces: &[(usize, String)],
+    position: u64,
+) -> Result<(), UrdfError> {
+    let refuse = |message: String| UrdfError::Xml { position, message };
+    if element_prefix == Some("xmlns") {
+        return Err(refuse(format!(
+            "<{}>: the prefix 'xmlns' is reserved for namespace declarations",
+            clip(name, 40)
+        )));
+    }
+    let used = element_prefix
+        .map(|p| (p, "element"))
+        .into_iter()
+        .chain(attribute_prefixes.iter().map(|p| (p.as_str(), "attribute")));
+    for (prefix, what) in used {
+        if prefix != "xml" && !namespaces.iter().any(|(_, declared)| declared == prefix) {
+            let prefix = clip(prefix, 40);
+            return Err(refuse(format!(
+                "<{}>: the namespace prefix '{prefix}' of an {what} name is not declared (xmlns:{prefix}=\"...\" on it or an enclosing element)",
+                clip(name, 40)
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// A reader's error as a refusal, at the position where it was found.

@@ -632,8 +632,8 @@ impl SphericalWrist {
                     Some((q5, w)) if self.wrist_half_turn => (
                         -q5,
                         Wrist {
-                            q4: half_turn(w.q4),
-                            q6: half_turn(w.q6),
+                            q4: wrap(w.q4 + std::f64::consts::PI),
+                            q6: wrap(w.q6 + std::f64::consts::PI),
                             ..w
                         },
                     ),
@@ -741,15 +741,6 @@ struct Wrist {
     q6: f64,
     singular: bool,
     from_geometry: bool,
-}
-
-/// `x + π` in (−π, π], for `x` in [−π, π].
-fn half_turn(x: f64) -> f64 {
-    if x > 0.0 {
-        x - std::f64::consts::PI
-    } else {
-        x + std::f64::consts::PI
-    }
 }
 
 #[cfg(test)]

@@ -64,7 +64,7 @@ pub fn sp4_unit(
     clamp: f64,
     snap: f64,
 ) -> Roots {
-    sp4_unit_angle(h, k, p, y, clamp, snap).into()
+    AngleRoots::from(sp4_unit_cos_sin(h, k, p, y, clamp, snap)).into()
 }
 
 /// Subproblem 3: every θ with `‖rot(k, θ)·p1 − p2‖ = d`, given `d²`.
@@ -275,20 +275,8 @@ pub fn sp3_angle(
     sp4_angle(p2, k, p1, target, tol)
 }
 
-/// [`sp4_unit`] with the roots' cosines and sines.
-#[inline]
-pub fn sp4_unit_angle(
-    h: &Vector3<f64>,
-    k: &Vector3<f64>,
-    p: &Vector3<f64>,
-    y: &Vector3<f64>,
-    clamp: f64,
-    snap: f64,
-) -> AngleRoots {
-    sp4_unit_cos_sin(h, k, p, y, clamp, snap).into()
-}
-
-/// [`sp4_unit`] before the roots' angles are computed.
+/// [`sp4_unit`] with the roots' cosines and sines, before their angles are computed
+/// (`AngleRoots::from` computes them).
 pub fn sp4_unit_cos_sin(
     h: &Vector3<f64>,
     k: &Vector3<f64>,

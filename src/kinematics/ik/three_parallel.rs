@@ -29,7 +29,7 @@ use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 
 pub use super::branches::Singularity;
 use super::branches::{self, index_of_labels, label_table, Choices, LabelTable, RawSolution};
-use super::subproblems::{sp1, sp1_angle, sp3_angle, sp4_angle, sp4_unit_angle, Angle, AngleRoots, RootTolerances};
+use super::subproblems::{sp1, sp1_angle, sp3_angle, sp4_angle, sp4_unit_cos_sin, Angle, AngleRoots, RootTolerances};
 use super::BranchLabels;
 use crate::kinematics::geometry::{closest_points, line_angle, perpendicular_part};
 
@@ -356,7 +356,7 @@ impl ThreeParallel {
 
     /// The wrist angles: every q5 with `rot(h5, q5)·h6` at the angle from `h` that `y` has.
     fn wrist_roots(&self, y: &Vector3<f64>, tol: &SolveTolerances) -> AngleRoots {
-        sp4_unit_angle(&self.h, &self.h5, &self.h6, y, tol.roots.clamp, tol.wrist_snap)
+        sp4_unit_cos_sin(&self.h, &self.h5, &self.h6, y, tol.roots.clamp, tol.wrist_snap).into()
     }
 
     /// q6 at the exact wrist singularity, where the rotation fixes only `q2 + q3 + q4 ± q6`.
