@@ -49,6 +49,8 @@ pub fn one_or_batch<S, B>(
 pub trait BatchItem<T> {
     fn ok(result: T) -> Self;
     fn failed(error: ItemError) -> Self;
+    /// The item's JSON (as its `Serialize` writes it), appended to `out`.
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()>;
 }
 
 /// One answer per batch item: its result or its own problem. Once the request is gone (see
@@ -93,7 +95,7 @@ pub struct SerializedItems {
 /// as it is computed, on up to `width` threads (the batch pool's permits the work holds, see
 /// [`pools::Pool::run_wide`]): each thread answers and writes one contiguous part, so that
 /// the writing, often the larger cost, is spread too. `bytes_per_item` sizes the buffers.
-pub fn per_item_serialized<I: Sync, T, O: BatchItem<T> + Serialize>(
+pub fn per_item_serialized<I: Sync, T, O: BatchItem<T>>(
     items: &[I],
     width: usize,
     bytes_per_item: usize,
@@ -112,7 +114,7 @@ pub fn per_item_serialized<I: Sync, T, O: BatchItem<T> + Serialize>(
             if offset > 0 {
                 bytes.push(b',');
             }
-            if let Err(e) = serde_json::to_writer(&mut bytes, &item_answer::<T, O>(first + offset, result)) {
+            if let Err(e) = item_answer::<T, O>(first + offset, result).write_json(&mut bytes) {
                 return vec![Err(e)];
             }
         }
@@ -157,7 +159,7 @@ pub fn serialized_with<H: Serialize>(head: &H, field: &str, items: SerializedIte
 
 /// `answer_part(index of its first item, part)` on `threads` contiguous parts of `items`,
 /// each on a thread of its own with the pool task's cancellation flag, joined back in item
-/// order. One part is answered on this thread.
+/// order.
 pub fn in_parts<I: Sync, O: Send>(
     items: &[I],
     threads: usize,

@@ -200,7 +200,23 @@ async fn target_forms_agree() {
     )
     .await;
     let warnings = degrees["warnings"].as_array().unwrap();
-    assert!(warnings[0].as_str().unwrap().contains("targets[1].rpy"), "{degrees}");
+    assert!(warnings[0].as_str().unwrap().contains("targets[1].rpy has an angle"), "{degrees}");
+    // Several: the first, and how many more (one warning, not one per target).
+    let several = ik(
+        &app,
+        json!({"targets": [{"position": [0.5, 0.2, 0.6], "rpy": [0, 0, 0]}, {"position": [0.5, 0.2, 0.6], "rpy": [90, 0, 45]},
+            {"position": [0.5, 0.2, 0.6], "rpy": [0, 0, -180]}, {"position": [0.5, 0.2, 0.6], "rpy": [0, 3, 0]}]}),
+    )
+    .await;
+    let warnings = several["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{several}");
+    assert!(
+        warnings[0]
+            .as_str()
+            .unwrap()
+            .contains("targets[1].rpy (and 1 more target) has an angle beyond 2π rad"),
+        "{several}"
+    );
     app.stop().await;
 }
 

@@ -285,6 +285,9 @@ impl crate::api::batch::BatchItem<DynamicsAnswer> for DynamicsItem {
     fn failed(error: ItemError) -> Self {
         DynamicsItem::Error(error)
     }
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        serde_json::to_writer(out, self)
+    }
 }
 
 /// The answer of every dynamics endpoint. For a single state its field (`tau`, `nle`,

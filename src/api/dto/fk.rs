@@ -100,6 +100,12 @@ impl crate::api::batch::BatchItem<FkPose> for FkItem {
     fn failed(error: ItemError) -> Self {
         FkItem::Error(error)
     }
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        match self {
+            FkItem::Pose(pose) => super::write::fk_pose(out, pose),
+            FkItem::Error(e) => serde_json::to_writer(out, e),
+        }
+    }
 }
 
 /// `POST /fk` answer: the tip pose in the base frame. For `q` the pose fields (and, with

@@ -46,7 +46,7 @@ pub struct IkRequest {
     /// A batch of targets, each answered on its own (see `results`); a target of the wrong
     /// shape fails the request. A single 4×4 matrix is accepted as one target.
     #[schema(value_type = Option<TargetsSchema>)]
-    pub targets: Option<Vec<serde_json::Value>>,
+    pub targets: Option<Vec<Box<serde_json::value::RawValue>>>,
     /// Base link; default the root link.
     pub base: Option<String>,
     /// Tip link; default the robot's default tip.
@@ -385,6 +385,12 @@ impl crate::api::batch::BatchItem<IkResult> for IkItem {
     }
     fn failed(error: ItemError) -> Self {
         IkItem::Error(error)
+    }
+    fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+        match self {
+            IkItem::Result(result) => super::write::ik_result(out, result),
+            IkItem::Error(e) => serde_json::to_writer(out, e),
+        }
     }
 }
 

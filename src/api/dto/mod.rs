@@ -14,6 +14,7 @@ pub mod input;
 pub mod jacobian;
 pub mod robots;
 pub mod whole;
+pub mod write;
 
 use nalgebra::{IsometryMatrix3, UnitQuaternion};
 use serde::{Deserialize, Serialize};

@@ -407,7 +407,7 @@ fn evaluate(
         ctx.chain,
         &state.q,
         ctx.unit,
-        &format!("{prefix}q"),
+        format_args!("{prefix}q"),
         warnings,
     );
     let torques = if ctx.quantity.answers_torques() {

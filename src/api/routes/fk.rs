@@ -33,7 +33,7 @@ pub(crate) fn limit_warnings(
     chain: &Chain,
     q: &[f64],
     unit: AngleUnit,
-    field: &str,
+    field: impl std::fmt::Display,
     out: &mut Vec<String>,
 ) {
     for (i, value, (lower, upper)) in chain.outside_limits(q) {
@@ -73,22 +73,23 @@ pub(crate) fn limit_warnings(
     }
 }
 
-/// The tip pose, and with `frames` every link's pose, at `q` (radians).
+/// The tip pose, and with `frames` every link's pose, at `q` (radians); errors name the field
+/// `field()` (written only then: batches have thousands of rows).
 fn evaluate(
     robot: &Robot,
     chain: &Chain,
-    (field, q): (&str, &[f64]),
+    (field, q): (impl Fn() -> String, &[f64]),
     frames: bool,
     unit: AngleUnit,
 ) -> Result<FkPose, ApiError> {
     chain
         .check_q(q)
-        .map_err(|e| ApiError::joint_values(field, robot, chain, e))?;
+        .map_err(|e| ApiError::joint_values(field(), robot, chain, e))?;
     let pose = Pose::new(&chain.tip_pose(q), unit);
     // Finite inputs can still overflow (a prismatic joint at 1e308 m): the client's doing.
     if !pose.is_finite() {
         return Err(ApiError::invalid(
-            field,
+            field(),
             "the joint values are so large that the pose overflows",
         ));
     }
@@ -116,10 +117,17 @@ fn batch_poses(
     width: usize,
     bytes_per_pose: usize,
 ) -> Result<(SerializedItems, Vec<String>), ApiError> {
+    let in_rad = |row: &[f64]| -> Option<Vec<f64>> {
+        (unit != AngleUnit::Rad).then(|| {
+            let mut q = row.to_vec();
+            unit.q_to_rad(chain, &mut q);
+            q
+        })
+    };
     let poses = per_item_serialized::<_, _, FkItem>(rows, width, bytes_per_pose, |i, row| {
-        let mut q = row.clone();
-        unit.q_to_rad(chain, &mut q);
-        evaluate(robot, chain, (&format!("qs[{i}]"), &q), frames, unit)
+        let converted = in_rad(row);
+        let q = converted.as_deref().unwrap_or(row);
+        evaluate(robot, chain, (|| format!("qs[{i}]"), q), frames, unit)
     })?;
     let mut warnings = Vec::new();
     for (i, (row, &succeeded)) in rows.iter().zip(&poses.succeeded).enumerate() {
@@ -127,9 +135,9 @@ fn batch_poses(
             break;
         }
         if succeeded {
-            let mut q = row.clone();
-            unit.q_to_rad(chain, &mut q);
-            limit_warnings(robot, chain, &q, unit, &format!("qs[{i}]"), &mut warnings);
+            let converted = in_rad(row);
+            let q = converted.as_deref().unwrap_or(row);
+            limit_warnings(robot, chain, q, unit, format_args!("qs[{i}]"), &mut warnings);
         }
     }
     Ok((poses, warnings))
@@ -180,7 +188,7 @@ pub async fn compute_fk(
     match one_or_batch(request.q, request.qs, ("q", "qs"), "an array of joint values")? {
         OneOrBatch::One(JointValues(mut q)) => {
             unit.q_to_rad(&chain, &mut q);
-            response.set_single(evaluate(&robot, &chain, ("q", &q), frames, unit)?);
+            response.set_single(evaluate(&robot, &chain, (|| "q".into(), &q), frames, unit)?);
             limit_warnings(&robot, &chain, &q, unit, "q", &mut response.warnings);
         }
         OneOrBatch::Batch(rows) => {

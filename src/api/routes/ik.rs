@@ -1,8 +1,9 @@
 use axum::extract::State;
-use serde_json::Value;
+use serde_json::value::RawValue;
 
 use crate::api::batch::{
-    check_batch_len, check_response_bytes, one_or_batch, per_item_serialized, serialized_with, OneOrBatch, Reply,
+    check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, serialized_with, OneOrBatch,
+    Reply,
 };
 use crate::api::dto::ik::{IkItem, IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
@@ -26,14 +27,16 @@ impl RequestHints for IkRequest {
 /// Bytes of one target's answer in JSON (8 solutions with details and reasons), roughly.
 const ANSWER_JSON_BYTES: usize = 6 << 10;
 
-/// The targets of a batch: one per entry, or one for a bare 4×4 matrix (MATLAB's shape).
-pub fn batch_targets(values: Vec<Value>) -> Vec<Value> {
-    let is_row = |v: &Value| {
-        v.as_array()
-            .is_some_and(|r| r.len() == 4 && r.iter().all(Value::is_number))
-    };
-    if values.len() == 4 && values.iter().all(is_row) {
-        vec![Value::Array(values)]
+/// The targets of a batch as sent: one per entry, or one for a bare 4×4 matrix (MATLAB's
+/// shape).
+pub fn batch_targets(values: Vec<Box<RawValue>>) -> Vec<Box<RawValue>> {
+    let is_row = |v: &RawValue| serde_json::from_str::<[f64; 4]>(v.get()).is_ok();
+    if values.len() == 4 && values.iter().all(|v| is_row(v)) {
+        let rows: Vec<&str> = values.iter().map(|v| v.get()).collect();
+        match RawValue::from_string(format!("[{}]", rows.join(","))) {
+            Ok(matrix) => vec![matrix],
+            Err(_) => values,
+        }
     } else {
         values
     }
@@ -43,30 +46,35 @@ pub fn batch_targets(values: Vec<Value>) -> Vec<Value> {
 const DEGREES_HINT: &str = "{field} has an angle beyond 2π rad: is it in degrees? send \"angle_unit\": \"deg\"";
 
 /// Reads `targets[index]`, naming the field path of any defect.
-pub fn read_target(index: usize, value: &Value) -> Result<Target, ApiError> {
-    let target: Target = serde_path_to_error::deserialize(value).map_err(|e| {
+pub fn read_target(index: usize, raw: &RawValue) -> Result<Target, ApiError> {
+    // As in `parse_json`: paths are tracked only to explain a failure.
+    if let Ok(target) = serde_json::from_str::<Target>(raw.get()) {
+        return Ok(target);
+    }
+    let mut deserializer = serde_json::Deserializer::from_str(raw.get());
+    let target: Target = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
         let path = e.path().to_string();
         let field = match path.as_str() {
             "" | "." => format!("targets[{index}]"),
             p if p.starts_with('[') => format!("targets[{index}]{p}"),
             p => format!("targets[{index}].{p}"),
         };
-        json_error(e.inner(), &field, &[], |_| None)
+        json_error(e.inner(), &field, raw.get().as_bytes(), |_| None)
     })?;
     Ok(target)
 }
 
-/// The pose of `target` (the request field `field`) and how to solve it: partial targets (a
+/// The pose of `target` (the request field `field()`) and how to solve it: partial targets (a
 /// position alone, or with a tool axis) go to the numeric method with the rest of the
 /// orientation free (no closed form solves them), full poses as the request chose. Errors
-/// name `field`.
+/// name the field (written only then: batches have thousands of targets).
 fn for_target(
     target: &Target,
-    field: &str,
+    field: impl Fn() -> String,
     how: Solve,
     requested: IkMethod,
 ) -> Result<(nalgebra::IsometryMatrix3<f64>, Solve), ApiError> {
-    let in_field = |e| ApiError::in_field(field, e);
+    let in_field = |e| ApiError::in_field(field(), e);
     let orientation = target.orientation().map_err(in_field)?;
     let pose = target.to_isometry(how.unit).map_err(in_field)?;
     let kind = match orientation {
@@ -166,6 +174,19 @@ fn numeric_options(
         weights,
         ..defaults
     })
+}
+
+/// The warning for a batch's targets whose RPY goes beyond a turn in radians, naming the
+/// first and counting the others.
+fn degrees_warning(targets: &[Target], unit: AngleUnit) -> Option<String> {
+    let mut flagged = (0..targets.len()).filter(|&i| targets[i].rpy_looks_like_degrees(unit));
+    let first = flagged.next()?;
+    let field = match flagged.count() {
+        0 => format!("targets[{first}].rpy"),
+        1 => format!("targets[{first}].rpy (and 1 more target)"),
+        more => format!("targets[{first}].rpy (and {more} more targets)"),
+    };
+    Some(DEGREES_HINT.replace("{field}", &field))
 }
 
 /// How one request solves each of its targets (with its seed).
@@ -338,7 +359,7 @@ pub async fn solve_ik(
             if target.rpy_looks_like_degrees(unit) {
                 response.warnings.push(DEGREES_HINT.replace("{field}", "target.rpy"));
             }
-            let (target, how) = for_target(&target, "target", request_how, requested)?;
+            let (target, how) = for_target(&target, || "target".into(), request_how, requested)?;
             (response.method, response.family) = how.method.names();
             let result = match how.method {
                 // Microseconds: answered on the async runtime.
@@ -375,24 +396,6 @@ pub async fn solve_ik(
             };
             let estimate = targets.len().saturating_mul(per_target);
             check_response_bytes(&state, "targets", estimate, "this batch")?;
-            if unit == AngleUnit::Rad {
-                let beyond_a_turn = |t: &Value| {
-                    t.get("rpy").and_then(Value::as_array).is_some_and(|a| {
-                        a.iter()
-                            .filter_map(Value::as_f64)
-                            .any(|v| v.abs() > std::f64::consts::TAU)
-                    })
-                };
-                let flagged: Vec<usize> = (0..targets.len()).filter(|&i| beyond_a_turn(&targets[i])).collect();
-                if let Some(&first) = flagged.first() {
-                    let field = if flagged.len() == 1 {
-                        format!("targets[{first}].rpy")
-                    } else {
-                        format!("targets[{first}].rpy (and {} more targets)", flagged.len() - 1)
-                    };
-                    response.warnings.push(DEGREES_HINT.replace("{field}", &field));
-                }
-            }
             let robot = stored.kinematics.robot().clone();
             // Past the request's timeout its client has had a 503: stop starting targets.
             let budget = NUMERIC_BATCH_BUDGET.min(state.limits.request_timeout);
@@ -405,13 +408,23 @@ pub async fn solve_ik(
                     let deadline = std::time::Instant::now() + budget;
                     // A target of the wrong shape is the client's programming error: it fails
                     // the request, named by its path; a pose no arm can take is its own answer.
-                    let targets = targets
-                        .iter()
-                        .enumerate()
-                        .map(|(i, value)| read_target(i, value))
-                        .collect::<Result<Vec<Target>, ApiError>>()?;
+                    let targets = in_parts(
+                        &targets,
+                        width.min(targets.len().div_ceil(1024)).max(1),
+                        |first, part| {
+                            part.iter()
+                                .enumerate()
+                                .map(|(offset, raw)| read_target(first + offset, raw))
+                                .collect::<Vec<_>>()
+                        },
+                    )
+                    .into_iter()
+                    .collect::<Result<Vec<Target>, ApiError>>()?;
+                    if let Some(warning) = degrees_warning(&targets, unit) {
+                        response.warnings.push(warning);
+                    }
                     let results = per_item_serialized::<_, _, IkItem>(&targets, width, per_target, |i, target| {
-                        let (target, how) = for_target(target, &format!("targets[{i}]"), request_how, requested)?;
+                        let (target, how) = for_target(target, || format!("targets[{i}]"), request_how, requested)?;
                         if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
                             return Err(ApiError::Timeout);
                         }

@@ -6,7 +6,31 @@
 //! the order is the first choice's first value before its second, then the second choice's,
 //! then the third's.
 
+use std::fmt;
+
 use super::BranchLabels;
+
+/// A length in an absent branch's reason, written as `{:.4}` writes it, without the cost of
+/// exact decimal expansion (most of a reason's time, and batches write thousands).
+#[derive(Debug, Clone, Copy)]
+pub struct Fixed4(pub f64);
+
+impl fmt::Display for Fixed4 {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let x = self.0;
+        // x·1e4 is within 1e-6 of the exact product below 1e6, so away from a tie its
+        // rounding is the exact value's.
+        let scaled = x * 1e4;
+        let rounded = scaled.round();
+        if x.abs() < 1e6 && (scaled - rounded).abs() < 0.5 - 1e-5 {
+            let units = rounded.abs() as u64;
+            let sign = if x.is_sign_negative() { "-" } else { "" };
+            write!(f, "{sign}{}.{:04}", units / 10_000, units % 10_000)
+        } else {
+            write!(f, "{x:.4}")
+        }
+    }
+}
 
 /// The wire labels of the eight branches of a family, in the canonical order.
 pub type LabelTable = [[(&'static str, &'static str); 3]; 8];
@@ -168,6 +192,41 @@ impl<A: Copy> Solutions<A> {
 
 #[cfg(test)]
 mod tests {
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn fixed4_writes_what_format_writes(
+            x in prop_oneof![-2.0f64..2.0, -1e7f64..1e7, (-40_000i64..40_000).prop_map(|n| n as f64 / 1e4 + 5e-5)],
+        ) {
+            prop_assert_eq!(super::Fixed4(x).to_string(), format!("{x:.4}"));
+        }
+    }
+
+    #[test]
+    fn fixed4_at_ties_signs_and_extremes() {
+        for x in [
+            0.0,
+            -0.0,
+            5e-5,
+            -5e-5,
+            1.5e-5,
+            -1e-9,
+            0.00015,
+            0.12345,
+            2.71825,
+            9999.99995,
+            999_999.999_95,
+            1e6,
+            -1e300,
+            f64::NAN,
+            f64::INFINITY,
+            f64::MIN_POSITIVE,
+        ] {
+            assert_eq!(super::Fixed4(x).to_string(), format!("{x:.4}"), "{x:e}");
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -312,7 +312,8 @@ pub fn target_from_rpy(position: [f64; 3], rpy: [f64; 3]) -> IsometryMatrix3<f64
     )
 }
 
-/// The rotation nearest to `r` (SVD), when `r` is orthonormal within [`ORTHONORMAL_TOLERANCE`].
+/// The rotation nearest to `r` (its orthogonal polar factor, the `U·Vᵀ` of its SVD), when `r`
+/// is orthonormal within [`ORTHONORMAL_TOLERANCE`].
 pub fn nearest_rotation(r: &Matrix3<f64>) -> Result<Rotation3<f64>, KinematicsError> {
     if r.iter().any(|v| !v.is_finite()) {
         return Err(KinematicsError::InvalidTarget(
@@ -333,13 +334,28 @@ pub fn nearest_rotation(r: &Matrix3<f64>) -> Result<Rotation3<f64>, KinematicsEr
     if defect == 0.0 {
         return Ok(Rotation3::from_matrix_unchecked(*r));
     }
-    let svd = r.svd(true, true);
-    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        return Err(KinematicsError::InvalidTarget(
-            "the rotation could not be projected".into(),
-        ));
-    };
-    Ok(Rotation3::from_matrix_unchecked(u * v_t))
+    polar_factor(r)
+        .map(Rotation3::from_matrix_unchecked)
+        .ok_or_else(|| KinematicsError::InvalidTarget("the rotation could not be projected".into()))
+}
+
+/// The orthogonal polar factor of a nonsingular `r` by Newton's iteration `X ← (X + X⁻ᵀ)/2`
+/// (Higham, *Functions of Matrices*, §8.3): it converges quadratically, so a matrix within
+/// 1e-3 of orthonormal takes three or four steps of a closed-form 3×3 inverse, a fraction of
+/// an SVD's cost.
+fn polar_factor(r: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let mut x = *r;
+    for _ in 0..32 {
+        let next = (x + x.try_inverse()?.transpose()) * 0.5;
+        let step = (next - x).abs().max();
+        x = next;
+        // Quadratic convergence: a step this small leaves an error of about half its square,
+        // below rounding.
+        if step <= 1e-9 {
+            return Some(x);
+        }
+    }
+    None
 }
 
 /// The entries of `q` outside their joint's limits, even with 2π turns for rotational joints.

@@ -27,7 +27,7 @@ use std::fmt;
 
 use nalgebra::{IsometryMatrix3, Matrix2, Matrix3, Vector2, Vector3};
 
-use super::branches::{self, index_of_labels, label_table, Choices, LabelTable, RawSolution, Singularity};
+use super::branches::{self, index_of_labels, label_table, Choices, Fixed4, LabelTable, RawSolution, Singularity};
 use super::subproblems::{
     sp1, sp1_angle, sp2, sp3_angle, sp4_angle, sp4_unit_cos_sin, Angle, AngleRoots, CosSinRoots, Sp2Roots,
     TrigQuadratic,
@@ -171,8 +171,10 @@ impl fmt::Display for Absence {
         match *self {
             Absence::ShoulderOutOfReach { distance_m, offset_m } => write!(
                 f,
-                "the target is out of reach of the shoulder: the wrist centre is {distance_m:.4} m from axis 1, \
-                 closer to axis 1 than the arm's offset of {offset_m:.4} m along axis 2"
+                "the target is out of reach of the shoulder: the wrist centre is {distance_m} m from axis 1, \
+                 closer to axis 1 than the arm's offset of {offset_m} m along axis 2",
+                distance_m = Fixed4(distance_m),
+                offset_m = Fixed4(offset_m)
             ),
             Absence::ShoulderUnreachable => write!(
                 f,
@@ -191,14 +193,18 @@ impl fmt::Display for Absence {
                 if distance_m > max_m {
                     write!(
                         f,
-                        "the target is out of reach: the wrist centre is {distance_m:.4} m from the shoulder, \
-                         beyond the arm's reach of {max_m:.4} m"
+                        "the target is out of reach: the wrist centre is {distance_m} m from the shoulder, \
+                         beyond the arm's reach of {max_m} m",
+                        distance_m = Fixed4(distance_m),
+                        max_m = Fixed4(max_m)
                     )
                 } else {
                     write!(
                         f,
                         "the target is out of reach: the elbow cannot fold that far, the wrist centre is \
-                         {distance_m:.4} m from the shoulder, nearer than {min_m:.4} m"
+                         {distance_m} m from the shoulder, nearer than {min_m} m",
+                        distance_m = Fixed4(distance_m),
+                        min_m = Fixed4(min_m)
                     )
                 }
             }

@@ -577,6 +577,27 @@ fn targets_are_checked_and_projected() {
     assert!((r - m.fixed_view::<3, 3>(0, 0)).abs().max() < 2e-4);
 }
 
+proptest! {
+    /// The projection is the SVD's `U·Vᵀ` (the reference definition of the nearest
+    /// rotation), for rotations perturbed by up to the tolerance in every entry.
+    #[test]
+    fn projection_is_the_svd_polar_factor(
+        rpy in prop::array::uniform3(-PI..PI),
+        noise in prop::array::uniform9(-1.0f64..1.0),
+        size in prop::sample::select(vec![1e-14, 1e-9, 1e-6, 1e-4, 3e-4]),
+    ) {
+        let [roll, pitch, yaw] = rpy;
+        let r = *nalgebra::Rotation3::from_euler_angles(roll, pitch, yaw).matrix()
+            + nalgebra::Matrix3::from_row_slice(&noise) * size;
+        let projected = nearest_rotation(&r).unwrap();
+        let svd = r.svd(true, true);
+        let reference = svd.u.unwrap() * svd.v_t.unwrap();
+        let p = projected.matrix();
+        prop_assert!((p - reference).abs().max() < 1e-14, "{p} vs {reference}");
+        prop_assert!((p.transpose() * p - nalgebra::Matrix3::identity()).abs().max() < 1e-15);
+    }
+}
+
 #[test]
 fn missing_branches_of_ur5_at_a_tenth_say_why_with_numbers() {
     // UR5 base_link→tool0 at q = [0.1]×6 has 6 solutions (an independent numeric search finds

@@ -28,7 +28,7 @@ use std::fmt;
 use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 
 pub use super::branches::Singularity;
-use super::branches::{self, index_of_labels, label_table, Choices, LabelTable, RawSolution};
+use super::branches::{self, index_of_labels, label_table, Choices, Fixed4, LabelTable, RawSolution};
 use super::subproblems::{sp1, sp1_angle, sp3_angle, sp4_angle, sp4_unit_cos_sin, Angle, AngleRoots, RootTolerances};
 use super::BranchLabels;
 use crate::kinematics::geometry::{closest_points, line_angle, perpendicular_part};
@@ -200,8 +200,10 @@ impl fmt::Display for Absence {
         match *self {
             Absence::ShoulderOutOfReach { distance_m, offset_m } => write!(
                 f,
-                "the target is out of reach of the shoulder: the wrist centre is {distance_m:.4} m from axis 1, \
-                 closer to axis 1 than the arm's offset of {offset_m:.4} m along axes 2-4"
+                "the target is out of reach of the shoulder: the wrist centre is {distance_m} m from axis 1, \
+                 closer to axis 1 than the arm's offset of {offset_m} m along axes 2-4",
+                distance_m = Fixed4(distance_m),
+                offset_m = Fixed4(offset_m)
             ),
             Absence::ShoulderCoincides => write!(
                 f,
@@ -222,13 +224,17 @@ impl fmt::Display for Absence {
                     write!(
                         f,
                         "the target is out of reach: the elbow cannot reach, the wrist centre is \
-                         {distance_m:.4} m from the shoulder, beyond a2 + a3 = {max_m:.4} m"
+                         {distance_m} m from the shoulder, beyond a2 + a3 = {max_m} m",
+                        distance_m = Fixed4(distance_m),
+                        max_m = Fixed4(max_m)
                     )
                 } else {
                     write!(
                         f,
                         "the target is out of reach: the elbow cannot fold that far, the wrist centre is \
-                         {distance_m:.4} m from the shoulder, nearer than |a2 - a3| = {min_m:.4} m"
+                         {distance_m} m from the shoulder, nearer than |a2 - a3| = {min_m} m",
+                        distance_m = Fixed4(distance_m),
+                        min_m = Fixed4(min_m)
                     )
                 }
             }

@@ -1,0 +1,383 @@
+//! JSON written directly for the items batches answer by the ten thousand (an FK pose, an IK
+//! result): the same bytes as their derived `Serialize`, which stays the definition (the
+//! tests compare the two on every shape), at about half the cost. Field names are written as
+//! literals instead of being escaped one byte at a time, and the structure has no serde
+//! state machine behind it.
+
+use serde_json::ser::{CompactFormatter, Formatter};
+
+use super::fk::FkPose;
+use super::ik::{BranchDto, IkDetail, IkResult, ResidualDto};
+use super::Pose;
+
+/// A number as serde_json writes it: shortest round trip, `null` when not finite.
+#[inline]
+fn number(out: &mut Vec<u8>, v: f64) {
+    if v.is_finite() {
+        // Writing to a Vec cannot fail.
+        let _ = CompactFormatter.write_f64(out, v);
+    } else {
+        out.extend_from_slice(b"null");
+    }
+}
+
+fn numbers(out: &mut Vec<u8>, values: &[f64]) {
+    out.push(b'[');
+    for (i, &v) in values.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        number(out, v);
+    }
+    out.push(b']');
+}
+
+/// A string as serde_json writes it: as is unless it has a quote, a backslash or a control
+/// character, which serde_json escapes.
+fn string(out: &mut Vec<u8>, s: &str) -> serde_json::Result<()> {
+    if s.bytes().all(|b| b >= 0x20 && b != b'"' && b != b'\\') {
+        out.push(b'"');
+        out.extend_from_slice(s.as_bytes());
+        out.push(b'"');
+        Ok(())
+    } else {
+        serde_json::to_writer(out, s)
+    }
+}
+
+fn boolean(out: &mut Vec<u8>, b: bool) {
+    out.extend_from_slice(if b { b"true" } else { b"false" });
+}
+
+/// The fields of a pose without the braces (it is flattened into its owners).
+fn pose_fields(out: &mut Vec<u8>, pose: &Pose) {
+    out.extend_from_slice(b"\"pose\":[");
+    for (r, row) in pose.pose.iter().enumerate() {
+        if r > 0 {
+            out.push(b',');
+        }
+        numbers(out, row);
+    }
+    out.extend_from_slice(b"],\"position\":");
+    numbers(out, &pose.position);
+    let q = &pose.quaternion;
+    out.extend_from_slice(b",\"quaternion\":{\"w\":");
+    number(out, q.w);
+    out.extend_from_slice(b",\"x\":");
+    number(out, q.x);
+    out.extend_from_slice(b",\"y\":");
+    number(out, q.y);
+    out.extend_from_slice(b",\"z\":");
+    number(out, q.z);
+    out.extend_from_slice(b"},\"rpy\":");
+    numbers(out, &pose.rpy);
+}
+
+/// `pose` as its `Serialize` writes it.
+pub fn fk_pose(out: &mut Vec<u8>, pose: &FkPose) -> serde_json::Result<()> {
+    out.push(b'{');
+    pose_fields(out, &pose.pose);
+    if let Some(frames) = &pose.frames {
+        out.extend_from_slice(b",\"frames\":[");
+        for (i, frame) in frames.iter().enumerate() {
+            if i > 0 {
+                out.push(b',');
+            }
+            out.extend_from_slice(b"{\"link\":");
+            string(out, &frame.link)?;
+            out.push(b',');
+            pose_fields(out, &frame.pose);
+            out.push(b'}');
+        }
+        out.push(b']');
+    }
+    out.push(b'}');
+    Ok(())
+}
+
+fn branch(out: &mut Vec<u8>, BranchDto(labels): &BranchDto) -> serde_json::Result<()> {
+    out.push(b'{');
+    for (i, (label, value)) in labels.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        string(out, label)?;
+        out.push(b':');
+        string(out, value)?;
+    }
+    out.push(b'}');
+    Ok(())
+}
+
+fn residual(out: &mut Vec<u8>, r: &ResidualDto) {
+    out.extend_from_slice(b"{\"position_m\":");
+    number(out, r.position_m);
+    out.extend_from_slice(b",\"rotation_rad\":");
+    number(out, r.rotation_rad);
+    out.push(b'}');
+}
+
+fn detail(out: &mut Vec<u8>, d: &IkDetail) -> serde_json::Result<()> {
+    out.push(b'{');
+    if let Some(b) = &d.branch {
+        out.extend_from_slice(b"\"branch\":");
+        branch(out, b)?;
+        out.push(b',');
+    }
+    out.extend_from_slice(b"\"within_limits\":");
+    boolean(out, d.within_limits);
+    if !d.outside_limits.is_empty() {
+        out.extend_from_slice(b",\"outside_limits\":[");
+        for (i, name) in d.outside_limits.iter().enumerate() {
+            if i > 0 {
+                out.push(b',');
+            }
+            string(out, name)?;
+        }
+        out.push(b']');
+    }
+    out.extend_from_slice(b",\"singular\":");
+    match d.singular {
+        Some(s) => string(out, s)?,
+        None => out.extend_from_slice(b"null"),
+    }
+    out.extend_from_slice(b",\"residual\":");
+    residual(out, &d.residual);
+    out.push(b'}');
+    Ok(())
+}
+
+/// `result` as its `Serialize` writes it.
+pub fn ik_result(out: &mut Vec<u8>, result: &IkResult) -> serde_json::Result<()> {
+    out.push(b'{');
+    if let Some(method) = result.method {
+        out.extend_from_slice(b"\"method\":");
+        string(out, method)?;
+        out.push(b',');
+    }
+    if let Some(attempts) = result.attempts {
+        out.extend_from_slice(b"\"attempts\":");
+        serde_json::to_writer(&mut *out, &attempts)?;
+        out.push(b',');
+    }
+    if let Some(exhausted) = result.budget_exhausted {
+        out.extend_from_slice(b"\"budget_exhausted\":");
+        boolean(out, exhausted);
+        out.push(b',');
+    }
+    out.extend_from_slice(b"\"solutions\":[");
+    for (i, q) in result.solutions.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        numbers(out, q);
+    }
+    out.push(b']');
+    if let Some(details) = &result.details {
+        out.extend_from_slice(b",\"details\":[");
+        for (i, d) in details.iter().enumerate() {
+            if i > 0 {
+                out.push(b',');
+            }
+            detail(out, d)?;
+        }
+        out.push(b']');
+    }
+    if let Some(reason) = &result.reason {
+        out.extend_from_slice(b",\"reason\":");
+        string(out, reason)?;
+    }
+    if !result.missing.is_empty() {
+        out.extend_from_slice(b",\"missing\":[");
+        for (i, m) in result.missing.iter().enumerate() {
+            if i > 0 {
+                out.push(b',');
+            }
+            out.extend_from_slice(b"{\"branch\":");
+            branch(out, &m.branch)?;
+            out.extend_from_slice(b",\"reason\":");
+            string(out, &m.reason)?;
+            out.push(b'}');
+        }
+        out.push(b']');
+    }
+    if let Some(least) = &result.least_squares {
+        out.extend_from_slice(b",\"least_squares\":{\"q\":");
+        numbers(out, &least.q);
+        out.extend_from_slice(b",\"residual\":");
+        residual(out, &least.residual);
+        out.push(b'}');
+    }
+    out.push(b'}');
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::super::fk::LinkFrame;
+    use super::super::ik::{LeastSquaresDto, MissingBranchDto};
+    use super::super::Quaternion;
+    use super::*;
+    use crate::kinematics::ik::BranchLabels;
+
+    /// Numbers of every class serde_json writes differently: non-finite (`null`), zeros of
+    /// both signs, subnormal, huge, integral, ordinary.
+    fn a_number() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            -4.0f64..4.0,
+            any::<f64>(),
+            prop::sample::select(vec![
+                f64::NAN,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                0.0,
+                -0.0,
+                5e-324,
+                1e300,
+                -1.0,
+                3.0,
+                1e16
+            ]),
+        ]
+    }
+
+    /// Strings that need no escape and strings that do (quotes, backslashes, control
+    /// characters), and any Unicode.
+    fn a_string() -> impl Strategy<Value = String> {
+        prop_oneof![
+            "[a-z_ ]{0,12}",
+            any::<String>(),
+            prop::sample::select(vec![
+                "a\"b",
+                "back\\slash",
+                "tab\there",
+                "\u{1}\u{1f}",
+                "é ∑ 🤖",
+                "</script>"
+            ])
+            .prop_map(String::from),
+        ]
+    }
+
+    /// Branch labels, `'static` as the solvers' are: plain, and with characters to escape.
+    const LABELS: [BranchLabels; 3] = [
+        &[("shoulder", "front"), ("wrist", "positive"), ("elbow", "negative")],
+        &[("shoulder", "back"), ("elbow", "up"), ("wrist", "no_flip")],
+        &[("sh\"oulder", "fr\\ont"), ("\u{7}", "é")],
+    ];
+
+    fn a_branch() -> impl Strategy<Value = BranchDto> {
+        prop::sample::select(LABELS.to_vec()).prop_map(BranchDto)
+    }
+
+    fn a_residual() -> impl Strategy<Value = ResidualDto> {
+        (a_number(), a_number()).prop_map(|(position_m, rotation_rad)| ResidualDto {
+            position_m,
+            rotation_rad,
+        })
+    }
+
+    fn a_detail() -> impl Strategy<Value = IkDetail> {
+        (
+            prop::option::of(a_branch()),
+            any::<bool>(),
+            prop::collection::vec(a_string(), 0..3),
+            prop::option::of(prop::sample::select(vec!["wrist", "shoulder", "elbow"])),
+            a_residual(),
+        )
+            .prop_map(|(branch, within_limits, outside_limits, singular, residual)| IkDetail {
+                branch,
+                within_limits,
+                outside_limits,
+                singular,
+                residual,
+            })
+    }
+
+    fn an_ik_result() -> impl Strategy<Value = IkResult> {
+        (
+            (
+                prop::option::of(prop::sample::select(vec!["analytic", "numeric"])),
+                prop::option::of(any::<usize>()),
+                prop::option::of(any::<bool>()),
+                prop::collection::vec(prop::collection::vec(a_number(), 0..8), 0..9),
+            ),
+            (
+                prop::option::of(prop::collection::vec(a_detail(), 0..9)),
+                prop::option::of(a_string()),
+                prop::collection::vec(
+                    (a_branch(), a_string()).prop_map(|(branch, reason)| MissingBranchDto { branch, reason }),
+                    0..4,
+                ),
+                prop::option::of(
+                    (prop::collection::vec(a_number(), 0..8), a_residual())
+                        .prop_map(|(q, residual)| LeastSquaresDto { q, residual }),
+                ),
+            ),
+        )
+            .prop_map(
+                |((method, attempts, budget_exhausted, solutions), (details, reason, missing, least_squares))| {
+                    IkResult {
+                        method,
+                        attempts,
+                        budget_exhausted,
+                        solutions,
+                        details,
+                        reason,
+                        missing,
+                        least_squares,
+                    }
+                },
+            )
+    }
+
+    fn a_pose() -> impl Strategy<Value = Pose> {
+        (
+            prop::array::uniform4(prop::array::uniform4(a_number())),
+            prop::array::uniform3(a_number()),
+            prop::array::uniform4(a_number()),
+            prop::array::uniform3(a_number()),
+        )
+            .prop_map(|(pose, position, [w, x, y, z], rpy)| Pose {
+                pose,
+                position,
+                quaternion: Quaternion { w, x, y, z },
+                rpy,
+            })
+    }
+
+    fn an_fk_pose() -> impl Strategy<Value = FkPose> {
+        (
+            a_pose(),
+            prop::option::of(prop::collection::vec(
+                (a_string(), a_pose()).prop_map(|(link, pose)| LinkFrame { link, pose }),
+                0..3,
+            )),
+        )
+            .prop_map(|(pose, frames)| FkPose { pose, frames })
+    }
+
+    fn written(write: impl FnOnce(&mut Vec<u8>) -> serde_json::Result<()>) -> String {
+        let mut out = Vec::new();
+        write(&mut out).unwrap();
+        String::from_utf8(out).unwrap()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2_000))]
+
+        /// The writer is the derived `Serialize`, byte for byte, on every combination of
+        /// optional fields, numbers and strings.
+        #[test]
+        fn ik_results_are_written_as_serde_writes_them(result in an_ik_result()) {
+            prop_assert_eq!(written(|out| ik_result(out, &result)), serde_json::to_string(&result).unwrap());
+        }
+
+        #[test]
+        fn fk_poses_are_written_as_serde_writes_them(pose in an_fk_pose()) {
+            prop_assert_eq!(written(|out| fk_pose(out, &pose)), serde_json::to_string(&pose).unwrap());
+        }
+    }
+}
