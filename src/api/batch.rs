@@ -316,7 +316,12 @@ pub fn read_item<T: serde::de::DeserializeOwned>(
     serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
         let path = e.path().to_string();
         let path = if path == "." { String::new() } else { format!(".{path}") };
-        super::extract::json_error(e.inner(), &format!("{list}[{i}]{path}"), raw.get().as_bytes(), hint)
+        super::extract::item_json_error(
+            e.inner(),
+            &format!("{list}[{i}]{path}"),
+            (&format!("{list}[{i}]"), raw.get()),
+            hint,
+        )
     })
 }
 

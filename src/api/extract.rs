@@ -236,6 +236,27 @@ pub fn json_error(
     body: &[u8],
     hint_for: impl Fn(&str) -> Option<&'static str>,
 ) -> ApiError {
+    json_error_in(e, path, body, hint_for, None)
+}
+
+/// [`json_error`] for an error in the batch entry `item` (`targets[3]`), parsed from its own
+/// text `text`: a position in the message is the entry's, and says so.
+pub fn item_json_error(
+    e: &serde_json::Error,
+    path: &str,
+    (item, text): (&str, &str),
+    hint_for: impl Fn(&str) -> Option<&'static str>,
+) -> ApiError {
+    json_error_in(e, path, text.as_bytes(), hint_for, Some(item))
+}
+
+fn json_error_in(
+    e: &serde_json::Error,
+    path: &str,
+    body: &[u8],
+    hint_for: impl Fn(&str) -> Option<&'static str>,
+    item: Option<&str>,
+) -> ApiError {
     let message = e.to_string();
     // serde_json reports some type mismatches (null for an enum) as syntax errors; if the
     // body is valid JSON, the fault is the field's.
@@ -260,11 +281,15 @@ pub fn json_error(
         // A number beyond f64 is refused where it stands, so its path is exact; a NaN token
         // stops the parse wherever it is.
         let known = message.contains("number out of range") && !path.is_empty() && path != ".";
+        let position = clip(without_position_prefix(&message), 100);
+        let position = match item {
+            Some(item) => format!("{position} of {}", clip(item, 60)),
+            None => position,
+        };
         ApiError::NonFiniteNumber {
             field: known.then(|| clip(path, 120)),
             detail: format!(
-                "NaN, Infinity and numbers beyond ±1.8e308 are not JSON numbers; send finite numbers ({})",
-                clip(without_position_prefix(&message), 100)
+                "NaN, Infinity and numbers beyond ±1.8e308 are not JSON numbers; send finite numbers ({position})"
             ),
         }
     } else {

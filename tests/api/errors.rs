@@ -145,6 +145,24 @@ async fn each_error_class_is_a_problem_document() {
         "non_finite",
     )
     .await;
+    // In a batch entry (read from its own text): named by its path, the position the entry's.
+    let ik = app
+        .client
+        .post(app.url("/ik"))
+        .header("content-type", "application/json")
+        .body("{\"targets\": [\n{\"position\": [0.5, 0.2, 0.6]},\n {\"position\": [0.5, 0.2, 0.6], \"rpy\": [0, 0, 1e400]}]}")
+        .send()
+        .await
+        .unwrap();
+    let body = expect_problem(ik, 422, "non_finite").await;
+    assert_eq!(body["errors"][0]["name"], "targets[1].rpy[2]", "{body}");
+    assert!(
+        body["detail"]
+            .as_str()
+            .unwrap()
+            .ends_with("(line 1 column 49 of targets[1])"),
+        "{body}"
+    );
     let body = expect_problem(
         app.post_json("/fk", &json!({"base": "link_6", "tip": "base_link", "q": []}))
             .await,

@@ -200,7 +200,10 @@ async fn target_forms_agree() {
     )
     .await;
     let warnings = degrees["warnings"].as_array().unwrap();
-    assert!(warnings[0].as_str().unwrap().contains("targets[1].rpy has an angle"), "{degrees}");
+    assert!(
+        warnings[0].as_str().unwrap().contains("targets[1].rpy has an angle"),
+        "{degrees}"
+    );
     // Several: the first, and how many more (one warning, not one per target).
     let several = ik(
         &app,

@@ -9,7 +9,7 @@ use crate::api::dto::ik::{IkItem, IkRequest, IkResponse, IkResult, LimitsModeDto
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
 use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{json_error, ApiJson, RequestHints};
+use crate::api::extract::{item_json_error, ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::{AppState, IkMethod, IkMethodChoice};
 use crate::kinematics::ik::numeric::{self, NumericOptions, Orientation};
@@ -59,7 +59,7 @@ pub fn read_target(index: usize, raw: &RawValue) -> Result<Target, ApiError> {
             p if p.starts_with('[') => format!("targets[{index}]{p}"),
             p => format!("targets[{index}].{p}"),
         };
-        json_error(e.inner(), &field, raw.get().as_bytes(), |_| None)
+        item_json_error(e.inner(), &field, (&format!("targets[{index}]"), raw.get()), |_| None)
     })?;
     Ok(target)
 }
