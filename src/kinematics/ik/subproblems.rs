@@ -6,6 +6,8 @@
 
 use nalgebra::Vector3;
 
+use crate::kinematics::geometry::atan2;
+
 /// Roots of a subproblem with up to two solutions.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Roots {
@@ -95,7 +97,7 @@ impl Angle {
     pub fn from_cos_sin(c: f64, s: f64) -> Angle {
         let r = (c * c + s * s).sqrt();
         Angle {
-            theta: s.atan2(c),
+            theta: atan2(s, c),
             cos: c / r,
             sin: s / r,
         }
