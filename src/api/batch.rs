@@ -308,6 +308,17 @@ pub fn read_item<T: serde::de::DeserializeOwned>(
     if !raw.get().trim_start().starts_with('{') {
         return Err(ApiError::invalid(format!("{list}[{i}]"), shape));
     }
+    read_entry(list, i, raw, hint)
+}
+
+/// Entry `i` of the batch `list`, kept as raw text, read into `T` (of any JSON shape): a
+/// problem names the path at fault (`targets[3].position[2]`, `targets[1][0]`).
+pub fn read_entry<T: serde::de::DeserializeOwned>(
+    list: &str,
+    i: usize,
+    raw: &serde_json::value::RawValue,
+    hint: impl Fn(&str) -> Option<&'static str>,
+) -> Result<T, ApiError> {
     // As in `parse_json`: paths are tracked only to explain a failure.
     if let Ok(item) = serde_json::from_str::<T>(raw.get()) {
         return Ok(item);
@@ -315,7 +326,11 @@ pub fn read_item<T: serde::de::DeserializeOwned>(
     let mut deserializer = serde_json::Deserializer::from_str(raw.get());
     serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
         let path = e.path().to_string();
-        let path = if path == "." { String::new() } else { format!(".{path}") };
+        let path = match path.as_str() {
+            "" | "." => String::new(),
+            p if p.starts_with('[') => p.to_string(),
+            p => format!(".{p}"),
+        };
         super::extract::item_json_error(
             e.inner(),
             &format!("{list}[{i}]{path}"),

@@ -2,14 +2,14 @@ use axum::extract::State;
 use serde_json::value::RawValue;
 
 use crate::api::batch::{
-    check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, serialized_with, OneOrBatch,
-    Reply,
+    check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, read_entry, serialized_with,
+    OneOrBatch, Reply,
 };
 use crate::api::dto::ik::{IkItem, IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
 use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{item_json_error, ApiJson, RequestHints};
+use crate::api::extract::{ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::{AppState, IkMethod, IkMethodChoice};
 use crate::kinematics::ik::numeric::{self, NumericOptions, Orientation};
@@ -47,21 +47,7 @@ const DEGREES_HINT: &str = "{field} has an angle beyond 2π rad: is it in degree
 
 /// Reads `targets[index]`, naming the field path of any defect.
 pub fn read_target(index: usize, raw: &RawValue) -> Result<Target, ApiError> {
-    // As in `parse_json`: paths are tracked only to explain a failure.
-    if let Ok(target) = serde_json::from_str::<Target>(raw.get()) {
-        return Ok(target);
-    }
-    let mut deserializer = serde_json::Deserializer::from_str(raw.get());
-    let target: Target = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
-        let path = e.path().to_string();
-        let field = match path.as_str() {
-            "" | "." => format!("targets[{index}]"),
-            p if p.starts_with('[') => format!("targets[{index}]{p}"),
-            p => format!("targets[{index}].{p}"),
-        };
-        item_json_error(e.inner(), &field, (&format!("targets[{index}]"), raw.get()), |_| None)
-    })?;
-    Ok(target)
+    read_entry("targets", index, raw, |_| None)
 }
 
 /// The pose of `target` (the request field `field()`) and how to solve it: partial targets (a
