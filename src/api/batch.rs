@@ -83,6 +83,12 @@ fn item_answer<T, O: BatchItem<T>>(index: usize, result: Result<T, ApiError>) ->
 /// Items per thread below which a batch part is not worth a thread of its own.
 const ITEMS_PER_THREAD: usize = 256;
 
+/// Threads for `items` items, at most `width` and each with at least `per_thread` of them
+/// (one thread at the least).
+pub fn threads_for(width: usize, items: usize, per_thread: usize) -> usize {
+    width.min(items.div_ceil(per_thread)).max(1)
+}
+
 /// A batch's answers written as JSON, part by part as its threads wrote them (each part its
 /// items separated by commas), and whether each answered item succeeded.
 pub struct SerializedItems {
@@ -101,7 +107,7 @@ pub fn per_item_serialized<I: Sync, T, O: BatchItem<T>>(
     bytes_per_item: usize,
     answer: impl Fn(usize, &I) -> Result<T, ApiError> + Sync,
 ) -> Result<SerializedItems, ApiError> {
-    let threads = width.min(items.len().div_ceil(ITEMS_PER_THREAD)).max(1);
+    let threads = threads_for(width, items.len(), ITEMS_PER_THREAD);
     let parts = in_parts(items, threads, |first, part| {
         let mut bytes = Vec::with_capacity(part.len().saturating_mul(bytes_per_item));
         let mut succeeded = Vec::with_capacity(part.len());

@@ -299,7 +299,7 @@ pub fn json(mut response: GradeResponse, threads: usize) -> Vec<u8> {
     let Some(results) = response.results.take() else {
         return render(&response, GradeFormat::Json).into_bytes();
     };
-    let threads = threads.clamp(1, results.len().div_ceil(VERDICTS_PER_THREAD).max(1));
+    let threads = crate::api::batch::threads_for(threads, results.len(), VERDICTS_PER_THREAD);
     // Serialising plain data (strings, numbers, vectors) cannot fail.
     let write = |items: &[GradeItem]| -> Vec<u8> {
         let mut out = Vec::with_capacity(items.len() * 1600);

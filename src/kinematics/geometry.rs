@@ -31,9 +31,10 @@ pub fn wrap(x: f64) -> f64 {
 /// `atan2(y, x)` within one unit in the last place of the standard library's, for the
 /// closed-form IK solvers, which take a score of these per target. It is fdlibm's `atan`
 /// (under one unit of error): a reduction to |t| ≤ 7/16 about atan 0.5, π/4, atan 1.5 or π/2,
-/// those constants carried in two parts, and an odd polynomial of degree 23. The reduced argument comes from `x` and `y` in one division rather than two (t =
-/// y/x, then its reduction); a zero, a tiny or huge argument, and infinities and NaN go to
-/// the standard library.
+/// those constants carried in two parts, and an odd polynomial of degree 23. The reduced
+/// argument comes from `x` and `y` in one division rather than two (t = y/x, then its
+/// reduction); a zero, a tiny or huge argument, and infinities and NaN go to the standard
+/// library.
 #[inline]
 pub fn atan2(y: f64, x: f64) -> f64 {
     const ATAN_HI: [f64; 4] = [

@@ -9,7 +9,7 @@ use serde_json::value::RawValue;
 use serde_json::Value;
 
 use crate::api::auth::Action;
-use crate::api::batch::{check_batch_len, check_response_bytes, in_parts, read_item};
+use crate::api::batch::{check_batch_len, check_response_bytes, in_parts, read_item, threads_for};
 use crate::api::dto::batch::ItemError;
 use crate::api::dto::chain_names;
 use crate::api::dto::grade::{
@@ -663,7 +663,7 @@ pub fn grade_request(
                     .map(|(offset, raw)| grade_item(&ctx, first + offset, raw, &mut ws, deadline, cancel.as_deref()))
                     .collect()
             };
-            let threads = workers.clamp(1, submissions.len().div_ceil(SUBMISSIONS_PER_THREAD).max(1));
+            let threads = threads_for(workers, submissions.len(), SUBMISSIONS_PER_THREAD);
             // Contiguous chunks, one per thread, joined back in order.
             let results = in_parts(&submissions, threads, grade_from);
             response.results = Some(results);

@@ -3,7 +3,7 @@ use serde_json::value::RawValue;
 
 use crate::api::batch::{
     check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, read_entry, serialized_with,
-    OneOrBatch, Reply,
+    threads_for, OneOrBatch, Reply,
 };
 use crate::api::dto::ik::{IkItem, IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
@@ -41,6 +41,10 @@ pub fn batch_targets(values: Vec<Box<RawValue>>) -> Vec<Box<RawValue>> {
         values
     }
 }
+
+/// Targets per thread below which reading them is not worth a thread of its own (about half
+/// a microsecond each).
+const TARGETS_PER_READER: usize = 1024;
 
 /// The warning for an RPY beyond 2π read as radians.
 const DEGREES_HINT: &str = "{field} has an angle beyond 2π rad: is it in degrees? send \"angle_unit\": \"deg\"";
@@ -396,7 +400,7 @@ pub async fn solve_ik(
                     // the request, named by its path; a pose no arm can take is its own answer.
                     let targets = in_parts(
                         &targets,
-                        width.min(targets.len().div_ceil(1024)).max(1),
+                        threads_for(width, targets.len(), TARGETS_PER_READER),
                         |first, part| {
                             part.iter()
                                 .enumerate()
