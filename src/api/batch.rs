@@ -234,6 +234,19 @@ impl http_body::Body for ChunksBody {
     }
 }
 
+impl<T> Reply<T> {
+    /// An answer written by one of the direct JSON writers (`dto::write`), into a buffer of
+    /// `capacity` bytes to start with (a single answer's size: growing it copies).
+    pub fn written(
+        capacity: usize,
+        write: impl FnOnce(&mut Vec<u8>) -> serde_json::Result<()>,
+    ) -> Result<Self, ApiError> {
+        let mut out = Vec::with_capacity(capacity);
+        write(&mut out).map_err(|e| ApiError::Internal(format!("serialising the answer: {e}")))?;
+        Ok(Reply::Serialized(out))
+    }
+}
+
 impl<T: Serialize> IntoResponse for Reply<T> {
     fn into_response(self) -> Response {
         match self {

@@ -603,6 +603,8 @@ async fn a_client_still_sending_its_body_gets_the_early_answer() {
 }
 
 #[tokio::test]
+// An optimised build answers the batch within the second: the timeout is not reached.
+#[cfg_attr(not(debug_assertions), ignore = "needs a debug build, where the batch takes seconds")]
 async fn a_batch_whose_request_timed_out_stops_computing() {
     let dir = tempfile::tempdir().unwrap();
     let mut config = Config::with_data_dir(dir.path());

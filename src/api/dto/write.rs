@@ -1,14 +1,15 @@
-//! JSON written directly for the items batches answer by the ten thousand (an FK pose, an IK
-//! result): the same bytes as their derived `Serialize`, which stays the definition (the
-//! tests compare the two on every shape), at about half the cost. Field names are written as
-//! literals instead of being escaped one byte at a time, and the structure has no serde
-//! state machine behind it.
+//! JSON written directly for what the service answers most: the items batches answer by the
+//! ten thousand (an FK pose, an IK result) and the single `/fk` and `/ik` answers. The bytes
+//! are those of the derived `Serialize`, which stays the definition (the tests compare the
+//! two on every shape), at about half the cost: field names are written as literals instead
+//! of being escaped one byte at a time, and the structure has no serde state machine behind
+//! it.
 
 use serde_json::ser::{CompactFormatter, Formatter};
 
-use super::fk::FkPose;
-use super::ik::{BranchDto, IkDetail, IkResult, ResidualDto};
-use super::Pose;
+use super::fk::{FkPose, FkResponse};
+use super::ik::{BranchDto, IkDetail, IkResponse, IkResult, LeastSquaresDto, MissingBranchDto, ResidualDto};
+use super::{AngleUnit, Pose, Quaternion};
 
 /// A number as serde_json writes it: shortest round trip, `null` when not finite.
 #[inline]
@@ -45,23 +46,35 @@ fn string(out: &mut Vec<u8>, s: &str) -> serde_json::Result<()> {
     }
 }
 
+fn strings(out: &mut Vec<u8>, values: &[String]) -> serde_json::Result<()> {
+    out.push(b'[');
+    for (i, s) in values.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        string(out, s)?;
+    }
+    out.push(b']');
+    Ok(())
+}
+
 fn boolean(out: &mut Vec<u8>, b: bool) {
     out.extend_from_slice(if b { b"true" } else { b"false" });
 }
 
-/// The fields of a pose without the braces (it is flattened into its owners).
-fn pose_fields(out: &mut Vec<u8>, pose: &Pose) {
-    out.extend_from_slice(b"\"pose\":[");
-    for (r, row) in pose.pose.iter().enumerate() {
+fn matrix(out: &mut Vec<u8>, rows: &[[f64; 4]; 4]) {
+    out.push(b'[');
+    for (r, row) in rows.iter().enumerate() {
         if r > 0 {
             out.push(b',');
         }
         numbers(out, row);
     }
-    out.extend_from_slice(b"],\"position\":");
-    numbers(out, &pose.position);
-    let q = &pose.quaternion;
-    out.extend_from_slice(b",\"quaternion\":{\"w\":");
+    out.push(b']');
+}
+
+fn quaternion(out: &mut Vec<u8>, q: &Quaternion) {
+    out.extend_from_slice(b"{\"w\":");
     number(out, q.w);
     out.extend_from_slice(b",\"x\":");
     number(out, q.x);
@@ -69,8 +82,65 @@ fn pose_fields(out: &mut Vec<u8>, pose: &Pose) {
     number(out, q.y);
     out.extend_from_slice(b",\"z\":");
     number(out, q.z);
-    out.extend_from_slice(b"},\"rpy\":");
+    out.push(b'}');
+}
+
+/// The fields an answer opens with (the robot's id, the chain and its joints), without the
+/// opening brace.
+fn chain_fields(out: &mut Vec<u8>, robot: &str, base: &str, tip: &str, joints: &[String]) -> serde_json::Result<()> {
+    out.extend_from_slice(b"\"robot\":");
+    string(out, robot)?;
+    out.extend_from_slice(b",\"base\":");
+    string(out, base)?;
+    out.extend_from_slice(b",\"tip\":");
+    string(out, tip)?;
+    out.extend_from_slice(b",\"joints\":");
+    strings(out, joints)
+}
+
+fn angle_unit_field(out: &mut Vec<u8>, unit: AngleUnit) {
+    out.extend_from_slice(match unit {
+        AngleUnit::Rad => b",\"angle_unit\":\"rad\"",
+        AngleUnit::Deg => b",\"angle_unit\":\"deg\"",
+    });
+}
+
+/// `,"warnings":[…]` unless there are none.
+fn warnings_field(out: &mut Vec<u8>, warnings: &[String]) -> serde_json::Result<()> {
+    if !warnings.is_empty() {
+        out.extend_from_slice(b",\"warnings\":");
+        strings(out, warnings)?;
+    }
+    Ok(())
+}
+
+/// The fields of a pose without the braces (it is flattened into its owners).
+fn pose_fields(out: &mut Vec<u8>, pose: &Pose) {
+    out.extend_from_slice(b"\"pose\":");
+    matrix(out, &pose.pose);
+    out.extend_from_slice(b",\"position\":");
+    numbers(out, &pose.position);
+    out.extend_from_slice(b",\"quaternion\":");
+    quaternion(out, &pose.quaternion);
+    out.extend_from_slice(b",\"rpy\":");
     numbers(out, &pose.rpy);
+}
+
+/// `,"frames":[…]`.
+fn frames_field(out: &mut Vec<u8>, frames: &[super::fk::LinkFrame]) -> serde_json::Result<()> {
+    out.extend_from_slice(b",\"frames\":[");
+    for (i, frame) in frames.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        out.extend_from_slice(b"{\"link\":");
+        string(out, &frame.link)?;
+        out.push(b',');
+        pose_fields(out, &frame.pose);
+        out.push(b'}');
+    }
+    out.push(b']');
+    Ok(())
 }
 
 /// `pose` as its `Serialize` writes it.
@@ -78,19 +148,42 @@ pub fn fk_pose(out: &mut Vec<u8>, pose: &FkPose) -> serde_json::Result<()> {
     out.push(b'{');
     pose_fields(out, &pose.pose);
     if let Some(frames) = &pose.frames {
-        out.extend_from_slice(b",\"frames\":[");
-        for (i, frame) in frames.iter().enumerate() {
-            if i > 0 {
-                out.push(b',');
-            }
-            out.extend_from_slice(b"{\"link\":");
-            string(out, &frame.link)?;
-            out.push(b',');
-            pose_fields(out, &frame.pose);
-            out.push(b'}');
-        }
-        out.push(b']');
+        frames_field(out, frames)?;
     }
+    out.push(b'}');
+    Ok(())
+}
+
+/// `response` as its `Serialize` writes it (a batch's `poses`, which batches send in parts,
+/// by serde).
+pub fn fk_response(out: &mut Vec<u8>, r: &FkResponse) -> serde_json::Result<()> {
+    out.push(b'{');
+    chain_fields(out, &r.robot, &r.base, &r.tip, &r.joints)?;
+    angle_unit_field(out, r.angle_unit);
+    if let Some(pose) = &r.pose {
+        out.extend_from_slice(b",\"pose\":");
+        matrix(out, pose);
+    }
+    if let Some(position) = &r.position {
+        out.extend_from_slice(b",\"position\":");
+        numbers(out, position);
+    }
+    if let Some(q) = &r.quaternion {
+        out.extend_from_slice(b",\"quaternion\":");
+        quaternion(out, q);
+    }
+    if let Some(rpy) = &r.rpy {
+        out.extend_from_slice(b",\"rpy\":");
+        numbers(out, rpy);
+    }
+    if let Some(frames) = &r.frames {
+        frames_field(out, frames)?;
+    }
+    if let Some(poses) = &r.poses {
+        out.extend_from_slice(b",\"poses\":");
+        serde_json::to_writer(&mut *out, poses)?;
+    }
+    warnings_field(out, &r.warnings)?;
     out.push(b'}');
     Ok(())
 }
@@ -147,6 +240,62 @@ fn detail(out: &mut Vec<u8>, d: &IkDetail) -> serde_json::Result<()> {
     Ok(())
 }
 
+fn solutions(out: &mut Vec<u8>, solutions: &[Vec<f64>]) {
+    out.push(b'[');
+    for (i, q) in solutions.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        numbers(out, q);
+    }
+    out.push(b']');
+}
+
+/// `,"details":[…]`.
+fn details_field(out: &mut Vec<u8>, details: &[IkDetail]) -> serde_json::Result<()> {
+    out.extend_from_slice(b",\"details\":[");
+    for (i, d) in details.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        detail(out, d)?;
+    }
+    out.push(b']');
+    Ok(())
+}
+
+/// `,"missing":[…]`.
+fn missing_field(out: &mut Vec<u8>, missing: &[MissingBranchDto]) -> serde_json::Result<()> {
+    out.extend_from_slice(b",\"missing\":[");
+    for (i, m) in missing.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        out.extend_from_slice(b"{\"branch\":");
+        branch(out, &m.branch)?;
+        out.extend_from_slice(b",\"reason\":");
+        string(out, &m.reason)?;
+        out.push(b'}');
+    }
+    out.push(b']');
+    Ok(())
+}
+
+/// `,"least_squares":{…}`.
+fn least_squares_field(out: &mut Vec<u8>, least: &LeastSquaresDto) {
+    out.extend_from_slice(b",\"least_squares\":{\"q\":");
+    numbers(out, &least.q);
+    out.extend_from_slice(b",\"residual\":");
+    residual(out, &least.residual);
+    out.push(b'}');
+}
+
+/// `,"reason":"…"`.
+fn reason_field(out: &mut Vec<u8>, reason: &str) -> serde_json::Result<()> {
+    out.extend_from_slice(b",\"reason\":");
+    string(out, reason)
+}
+
 /// `result` as its `Serialize` writes it.
 pub fn ik_result(out: &mut Vec<u8>, result: &IkResult) -> serde_json::Result<()> {
     out.push(b'{');
@@ -165,49 +314,66 @@ pub fn ik_result(out: &mut Vec<u8>, result: &IkResult) -> serde_json::Result<()>
         boolean(out, exhausted);
         out.push(b',');
     }
-    out.extend_from_slice(b"\"solutions\":[");
-    for (i, q) in result.solutions.iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
-        numbers(out, q);
-    }
-    out.push(b']');
+    out.extend_from_slice(b"\"solutions\":");
+    solutions(out, &result.solutions);
     if let Some(details) = &result.details {
-        out.extend_from_slice(b",\"details\":[");
-        for (i, d) in details.iter().enumerate() {
-            if i > 0 {
-                out.push(b',');
-            }
-            detail(out, d)?;
-        }
-        out.push(b']');
+        details_field(out, details)?;
     }
     if let Some(reason) = &result.reason {
-        out.extend_from_slice(b",\"reason\":");
-        string(out, reason)?;
+        reason_field(out, reason)?;
     }
     if !result.missing.is_empty() {
-        out.extend_from_slice(b",\"missing\":[");
-        for (i, m) in result.missing.iter().enumerate() {
-            if i > 0 {
-                out.push(b',');
-            }
-            out.extend_from_slice(b"{\"branch\":");
-            branch(out, &m.branch)?;
-            out.extend_from_slice(b",\"reason\":");
-            string(out, &m.reason)?;
-            out.push(b'}');
-        }
-        out.push(b']');
+        missing_field(out, &result.missing)?;
     }
     if let Some(least) = &result.least_squares {
-        out.extend_from_slice(b",\"least_squares\":{\"q\":");
-        numbers(out, &least.q);
-        out.extend_from_slice(b",\"residual\":");
-        residual(out, &least.residual);
-        out.push(b'}');
+        least_squares_field(out, least);
     }
+    out.push(b'}');
+    Ok(())
+}
+
+/// `response` as its `Serialize` writes it (a batch's `results`, which batches send in
+/// parts, by serde).
+pub fn ik_response(out: &mut Vec<u8>, r: &IkResponse) -> serde_json::Result<()> {
+    out.push(b'{');
+    chain_fields(out, &r.robot, &r.base, &r.tip, &r.joints)?;
+    out.extend_from_slice(b",\"method\":");
+    string(out, r.method)?;
+    out.extend_from_slice(b",\"family\":");
+    match r.family {
+        Some(family) => string(out, family)?,
+        None => out.extend_from_slice(b"null"),
+    }
+    if let Some(attempts) = r.attempts {
+        out.extend_from_slice(b",\"attempts\":");
+        serde_json::to_writer(&mut *out, &attempts)?;
+    }
+    if let Some(exhausted) = r.budget_exhausted {
+        out.extend_from_slice(b",\"budget_exhausted\":");
+        boolean(out, exhausted);
+    }
+    angle_unit_field(out, r.angle_unit);
+    if let Some(q) = &r.solutions {
+        out.extend_from_slice(b",\"solutions\":");
+        solutions(out, q);
+    }
+    if let Some(details) = &r.details {
+        details_field(out, details)?;
+    }
+    if let Some(reason) = &r.reason {
+        reason_field(out, reason)?;
+    }
+    if let Some(missing) = &r.missing {
+        missing_field(out, missing)?;
+    }
+    if let Some(least) = &r.least_squares {
+        least_squares_field(out, least);
+    }
+    if let Some(results) = &r.results {
+        out.extend_from_slice(b",\"results\":");
+        serde_json::to_writer(&mut *out, results)?;
+    }
+    warnings_field(out, &r.warnings)?;
     out.push(b'}');
     Ok(())
 }
@@ -216,9 +382,9 @@ pub fn ik_result(out: &mut Vec<u8>, result: &IkResult) -> serde_json::Result<()>
 mod tests {
     use proptest::prelude::*;
 
-    use super::super::fk::LinkFrame;
-    use super::super::ik::{LeastSquaresDto, MissingBranchDto};
-    use super::super::Quaternion;
+    use super::super::batch::ItemError;
+    use super::super::fk::{FkItem, LinkFrame};
+    use super::super::ik::IkItem;
     use super::*;
     use crate::kinematics::ik::BranchLabels;
 
@@ -279,7 +445,7 @@ mod tests {
         })
     }
 
-    fn a_detail() -> impl Strategy<Value = IkDetail> {
+    fn a_detail() -> BoxedStrategy<IkDetail> {
         (
             prop::option::of(a_branch()),
             any::<bool>(),
@@ -294,9 +460,10 @@ mod tests {
                 singular,
                 residual,
             })
+            .boxed()
     }
 
-    fn an_ik_result() -> impl Strategy<Value = IkResult> {
+    fn an_ik_result() -> BoxedStrategy<IkResult> {
         (
             (
                 prop::option::of(prop::sample::select(vec!["analytic", "numeric"])),
@@ -331,9 +498,10 @@ mod tests {
                     }
                 },
             )
+            .boxed()
     }
 
-    fn a_pose() -> impl Strategy<Value = Pose> {
+    fn a_pose() -> BoxedStrategy<Pose> {
         (
             prop::array::uniform4(prop::array::uniform4(a_number())),
             prop::array::uniform3(a_number()),
@@ -346,9 +514,10 @@ mod tests {
                 quaternion: Quaternion { w, x, y, z },
                 rpy,
             })
+            .boxed()
     }
 
-    fn an_fk_pose() -> impl Strategy<Value = FkPose> {
+    fn an_fk_pose() -> BoxedStrategy<FkPose> {
         (
             a_pose(),
             prop::option::of(prop::collection::vec(
@@ -357,6 +526,131 @@ mod tests {
             )),
         )
             .prop_map(|(pose, frames)| FkPose { pose, frames })
+            .boxed()
+    }
+
+    fn item_error(index: usize, message: String) -> ItemError {
+        ItemError {
+            index,
+            error: crate::api::error::ApiError::invalid("q", message).problem(),
+        }
+    }
+
+    /// The fields an answer opens with: ids, link and joint names, any string.
+    fn chain_names() -> impl Strategy<Value = (String, String, String, Vec<String>)> {
+        (
+            a_string(),
+            a_string(),
+            a_string(),
+            prop::collection::vec(a_string(), 0..7),
+        )
+    }
+
+    fn a_unit() -> impl Strategy<Value = AngleUnit> {
+        prop::sample::select(vec![AngleUnit::Rad, AngleUnit::Deg])
+    }
+
+    fn an_ik_response() -> impl Strategy<Value = IkResponse> {
+        (
+            (
+                chain_names(),
+                prop::sample::select(vec!["analytic", "numeric"]),
+                prop::option::of(prop::sample::select(vec![
+                    "three_parallel_two_intersecting",
+                    "spherical_wrist",
+                ])),
+                a_unit(),
+            ),
+            // A single answer's fields, from a result (a batch item) of any shape.
+            (prop::option::of(an_ik_result()), any::<bool>()),
+            prop::option::of(prop::collection::vec(
+                prop_oneof![
+                    an_ik_result().prop_map(IkItem::Result),
+                    (any::<usize>(), a_string()).prop_map(|(index, message)| IkItem::Error(item_error(index, message))),
+                ],
+                0..3,
+            )),
+            prop::collection::vec(a_string(), 0..3),
+        )
+            .prop_map(
+                |(
+                    ((robot, base, tip, joints), method, family, angle_unit),
+                    (single, missing_absent),
+                    results,
+                    warnings,
+                )| {
+                    let mut response = IkResponse {
+                        robot,
+                        base,
+                        tip,
+                        joints,
+                        method,
+                        family,
+                        attempts: None,
+                        budget_exhausted: None,
+                        angle_unit,
+                        solutions: None,
+                        details: None,
+                        reason: None,
+                        missing: None,
+                        least_squares: None,
+                        results,
+                        warnings,
+                    };
+                    if let Some(result) = single {
+                        response.set_single(result);
+                        if missing_absent {
+                            response.missing = None;
+                        }
+                    }
+                    response
+                },
+            )
+    }
+
+    fn an_fk_response() -> impl Strategy<Value = FkResponse> {
+        (
+            (chain_names(), a_unit()),
+            (prop::option::of(an_fk_pose()), any::<u8>()),
+            prop::option::of(prop::collection::vec(
+                prop_oneof![
+                    an_fk_pose().prop_map(FkItem::Pose),
+                    (any::<usize>(), a_string()).prop_map(|(index, message)| FkItem::Error(item_error(index, message))),
+                ],
+                0..3,
+            )),
+            prop::collection::vec(a_string(), 0..3),
+        )
+            .prop_map(
+                |(((robot, base, tip, joints), angle_unit), (single, absent), poses, warnings)| {
+                    let mut response = FkResponse {
+                        robot,
+                        base,
+                        tip,
+                        joints,
+                        angle_unit,
+                        pose: None,
+                        position: None,
+                        quaternion: None,
+                        rpy: None,
+                        frames: None,
+                        poses,
+                        warnings,
+                    };
+                    if let Some(pose) = single {
+                        response.set_single(pose);
+                        // Each optional field alone absent too.
+                        match absent % 5 {
+                            0 => response.pose = None,
+                            1 => response.position = None,
+                            2 => response.quaternion = None,
+                            3 => response.rpy = None,
+                            _ => {}
+                        }
+                    }
+                    response
+                },
+            )
     }
 
     fn written(write: impl FnOnce(&mut Vec<u8>) -> serde_json::Result<()>) -> String {
@@ -378,6 +672,16 @@ mod tests {
         #[test]
         fn fk_poses_are_written_as_serde_writes_them(pose in an_fk_pose()) {
             prop_assert_eq!(written(|out| fk_pose(out, &pose)), serde_json::to_string(&pose).unwrap());
+        }
+
+        #[test]
+        fn ik_answers_are_written_as_serde_writes_them(response in an_ik_response()) {
+            prop_assert_eq!(written(|out| ik_response(out, &response)), serde_json::to_string(&response).unwrap());
+        }
+
+        #[test]
+        fn fk_answers_are_written_as_serde_writes_them(response in an_fk_response()) {
+            prop_assert_eq!(written(|out| fk_response(out, &response)), serde_json::to_string(&response).unwrap());
         }
     }
 }

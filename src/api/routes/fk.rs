@@ -6,7 +6,7 @@ use crate::api::batch::{
 };
 use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
 use crate::api::dto::input::JointValues;
-use crate::api::dto::{AngleUnit, Pose};
+use crate::api::dto::{write, AngleUnit, Pose};
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
@@ -185,27 +185,29 @@ pub async fn compute_fk(
     let robot = stored.kinematics.robot().clone();
     let (unit, frames) = (request.angle_unit, request.frames);
     let mut response = FkResponse::new(&stored.id, &robot, &chain, unit);
+    let per_pose = POSE_JSON_BYTES
+        + if frames {
+            robot.links.iter().map(|l| l.name.len() + POSE_JSON_BYTES + 16).sum()
+        } else {
+            0
+        };
     match one_or_batch(request.q, request.qs, ("q", "qs"), "an array of joint values")? {
         OneOrBatch::One(JointValues(mut q)) => {
             unit.q_to_rad(&chain, &mut q);
             response.set_single(evaluate(&robot, &chain, (|| "q".into(), &q), frames, unit)?);
             limit_warnings(&robot, &chain, &q, unit, "q", &mut response.warnings);
+            // The names come on top of the pose.
+            Reply::written(per_pose + 512, |out| write::fk_response(out, &response))
         }
         OneOrBatch::Batch(rows) => {
             check_batch_len(&state, "qs", rows.len())?;
             let rows = rows.into_rows(chain.dof());
-            let per_pose = POSE_JSON_BYTES
-                + if frames {
-                    robot.links.iter().map(|l| l.name.len() + POSE_JSON_BYTES + 16).sum()
-                } else {
-                    0
-                };
             let what = if frames { "this batch with frames" } else { "this batch" };
             let estimate = rows.len().saturating_mul(per_pose);
             check_response_bytes(&state, "qs", estimate, what)?;
             // Computed and serialised in one task on the pool, on as many of its threads as
             // are free.
-            return state
+            state
                 .pools
                 .batches
                 .run_on_free_threads(move |width| {
@@ -213,8 +215,7 @@ pub async fn compute_fk(
                     response.warnings = warnings;
                     serialized_with(&response, "poses", poses)
                 })
-                .await?;
+                .await?
         }
     }
-    Ok(Reply::Inline(response))
 }

@@ -7,7 +7,7 @@ use crate::api::batch::{
 };
 use crate::api::dto::ik::{IkItem, IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
-use crate::api::dto::AngleUnit;
+use crate::api::dto::{write, AngleUnit};
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
@@ -41,6 +41,9 @@ pub fn batch_targets(values: Vec<Box<RawValue>>) -> Vec<Box<RawValue>> {
         values
     }
 }
+
+/// Bytes of a single target's answer to reserve: 8 solutions with details, and the names.
+const SINGLE_ANSWER_BYTES: usize = 4 << 10;
 
 /// Targets per thread below which reading them is not worth a thread of its own (about half
 /// a microsecond each).
@@ -425,5 +428,5 @@ pub async fn solve_ik(
                 .await?;
         }
     }
-    Ok(Reply::Inline(response))
+    Reply::written(SINGLE_ANSWER_BYTES, |out| write::ik_response(out, &response))
 }
