@@ -4,6 +4,7 @@
 
 use std::collections::VecDeque;
 use std::convert::Infallible;
+use std::ops::Range;
 use std::pin::Pin;
 use std::task::{Context, Poll};
 
@@ -327,22 +328,22 @@ pub fn read_item<T: serde::de::DeserializeOwned>(
     if !raw.get().trim_start().starts_with('{') {
         return Err(ApiError::invalid(format!("{list}[{i}]"), shape));
     }
-    read_entry(list, i, raw, hint)
+    read_entry(list, i, raw.get(), hint)
 }
 
-/// Entry `i` of the batch `list`, kept as raw text, read into `T` (of any JSON shape): a
-/// problem names the path at fault (`targets[3].position[2]`, `targets[1][0]`).
+/// Entry `i` of the batch `list`, kept as its text `raw`, read into `T` (of any JSON shape):
+/// a problem names the path at fault (`targets[3].position[2]`, `targets[1][0]`).
 pub fn read_entry<T: serde::de::DeserializeOwned>(
     list: &str,
     i: usize,
-    raw: &serde_json::value::RawValue,
+    raw: &str,
     hint: impl Fn(&str) -> Option<&'static str>,
 ) -> Result<T, ApiError> {
     // As in `parse_json`: paths are tracked only to explain a failure.
-    if let Ok(item) = serde_json::from_str::<T>(raw.get()) {
+    if let Ok(item) = serde_json::from_str::<T>(raw) {
         return Ok(item);
     }
-    let mut deserializer = serde_json::Deserializer::from_str(raw.get());
+    let mut deserializer = serde_json::Deserializer::from_str(raw);
     serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
         let path = e.path().to_string();
         let path = match path.as_str() {
@@ -353,10 +354,80 @@ pub fn read_entry<T: serde::de::DeserializeOwned>(
         super::extract::item_json_error(
             e.inner(),
             &format!("{list}[{i}]{path}"),
-            (&format!("{list}[{i}]"), raw.get()),
+            (&format!("{list}[{i}]"), raw),
             hint,
         )
     })
+}
+
+/// A batch's entries as sent, each its own JSON text, read on the batch threads with
+/// [`read_entry`]: from serde's reading of the body, or the body itself with the entries'
+/// places, when the structural split ([`super::split`]) found them in a large body.
+#[derive(Debug, Clone, Default)]
+pub struct Entries {
+    text: String,
+    spans: Vec<Range<usize>>,
+    /// Whether `text` is the request body whole (the split's), not yet known to be JSON.
+    whole_body: bool,
+}
+
+impl Entries {
+    /// The entries `texts`, one after the other.
+    pub fn from_texts<'a>(texts: impl IntoIterator<Item = &'a str>) -> Entries {
+        let mut entries = Entries::default();
+        for text in texts {
+            let start = entries.text.len();
+            entries.text.push_str(text);
+            entries.spans.push(start..entries.text.len());
+        }
+        entries
+    }
+
+    /// The entries that the split found in `body`.
+    pub fn in_body(body: String, split: super::split::Split) -> Entries {
+        Entries {
+            text: body,
+            spans: split.entries,
+            whole_body: true,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.spans.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.spans.is_empty()
+    }
+
+    /// Each entry's place, for [`Entries::text`] (to share the entries among threads).
+    pub fn spans(&self) -> &[Range<usize>] {
+        &self.spans
+    }
+
+    /// The text at `span`, one of [`Entries::spans`].
+    pub fn text(&self, span: &Range<usize>) -> &str {
+        // The split's places are at brackets, so on character boundaries.
+        self.text.get(span.clone()).unwrap_or_default()
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = &str> {
+        self.spans.iter().map(|span| self.text(span))
+    }
+
+    /// The request body whole, when the entries are in it: it may not be JSON (the split
+    /// reads only brackets and quotes), so an entry that cannot be read sends its request
+    /// back to serde's reading of the body, for the answer a body without the split gets.
+    pub fn body(&self) -> Option<&str> {
+        self.whole_body.then_some(self.text.as_str())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Entries {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let raw = Vec::<Box<serde_json::value::RawValue>>::deserialize(deserializer)?;
+        Ok(Entries::from_texts(raw.iter().map(|r| r.get())))
+    }
 }
 
 #[cfg(test)]

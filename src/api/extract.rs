@@ -31,12 +31,19 @@ fn limit_of(req: &Request) -> usize {
 #[derive(Debug, Clone, Copy)]
 pub struct BodyTimeout(pub std::time::Duration);
 
-/// Hints a request type gives for an unknown field (e.g. `q` sent to `/ik`).
-pub trait RequestHints {
+/// What a request type tells its extractor: words for an unknown field (e.g. `q` sent to
+/// `/ik`), and the batch field whose entries a large body's structural split may find.
+pub trait RequestHints: Sized {
     /// Extra words for an unknown field named `field`.
     fn unknown_field_hint(_field: &str) -> Option<&'static str> {
         None
     }
+
+    /// The top-level array of entries kept as text (`targets`), if the type has one.
+    const BATCH_ENTRIES: Option<&'static str> = None;
+
+    /// Where the split's entries of [`Self::BATCH_ENTRIES`] go.
+    fn set_batch_entries(&mut self, _entries: crate::api::batch::Entries) {}
 }
 
 /// `axum::Json` with problem-document rejections: 400 for syntax or an empty body, 422 for a
@@ -229,6 +236,34 @@ pub fn parse_json<T: DeserializeOwned + RequestHints>(body: &[u8]) -> Result<T, 
     Ok(value)
 }
 
+/// A large body parsed into `T`: with its batch entries found by the structural split where
+/// it applies (serde then reads the body without them, and each entry later on the batch
+/// threads), else by [`parse_json`]. Any failure of the split's way is answered by
+/// `parse_json`, so a client sees the same answer either way.
+pub fn parse_batch_json<T: DeserializeOwned + RequestHints>(body: Bytes) -> Result<T, ApiError> {
+    let Some(field) = T::BATCH_ENTRIES else {
+        return parse_json(&body);
+    };
+    let text = match String::from_utf8(Vec::from(body)) {
+        Ok(text) => text,
+        Err(e) => return parse_json(e.as_bytes()),
+    };
+    let Some(split) = crate::api::split::split_array_field(text.as_bytes(), field) else {
+        return parse_json(text.as_bytes());
+    };
+    let mut rest = Vec::with_capacity(text.len() - split.array.len() + 2);
+    rest.extend_from_slice(&text.as_bytes()[..split.array.start]);
+    rest.extend_from_slice(b"[]");
+    rest.extend_from_slice(&text.as_bytes()[split.array.end..]);
+    match serde_json::from_slice::<T>(&rest) {
+        Ok(mut value) => {
+            value.set_batch_entries(crate::api::batch::Entries::in_body(text, split));
+            Ok(value)
+        }
+        Err(_) => parse_json(text.as_bytes()),
+    }
+}
+
 /// Maps a serde_json error at `path` (empty or `.` for the whole body) to a problem.
 pub fn json_error(
     e: &serde_json::Error,
@@ -311,7 +346,12 @@ where
         }
         // A batch's body takes milliseconds to read: on the batch pool, not on the threads
         // that answer everyone else.
-        state.pools.batches.run(move || parse_json(&body)).await?.map(ApiJson)
+        state
+            .pools
+            .batches
+            .run(move || parse_batch_json(body))
+            .await?
+            .map(ApiJson)
     }
 }
 
@@ -394,6 +434,37 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_batch_body_is_split_where_it_can_be_and_read_whole_where_not() {
+        use crate::api::dto::ik::IkRequest;
+        let body =
+            r#"{"targets": [[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]] , {"position": [1, 2, 3]}], "details": false}"#;
+        let request: IkRequest = parse_batch_json(Bytes::from(body)).unwrap();
+        assert!(!request.details);
+        let targets = request.targets.unwrap();
+        assert!(targets.body().is_some(), "the split's");
+        assert_eq!(
+            targets.iter().collect::<Vec<_>>(),
+            [
+                "[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]",
+                r#"{"position": [1, 2, 3]}"#
+            ]
+        );
+        // A key with an escape: serde's reading, with the same entries.
+        let escaped: IkRequest =
+            parse_batch_json(Bytes::from(body.replace("\"details\"", r#""d\u0065tails""#))).unwrap();
+        assert!(!escaped.details);
+        let again = escaped.targets.unwrap();
+        assert!(again.body().is_none(), "serde's");
+        assert_eq!(again.iter().collect::<Vec<_>>(), targets.iter().collect::<Vec<_>>());
+        // Not JSON after the targets: serde's answer.
+        let broken = body.replace("false}", "false,}");
+        assert!(matches!(
+            parse_batch_json::<IkRequest>(Bytes::from(broken)),
+            Err(ApiError::MalformedJson(_))
+        ));
+    }
 
     #[test]
     fn serde_messages_become_plain_words() {

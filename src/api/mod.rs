@@ -17,6 +17,7 @@ pub mod openapi;
 pub mod pools;
 pub mod rate;
 pub mod routes;
+pub mod split;
 
 use std::sync::Arc;
 

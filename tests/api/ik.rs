@@ -504,3 +504,121 @@ async fn a_long_batch_is_answered_in_item_order_on_several_threads() {
         assert!(d < 1e-9, "target {i}: a solution misses it by {d:e}");
     }
 }
+
+/// A large body's targets are found by a scan of its brackets and read on the batch threads;
+/// a top-level key written with an escape turns that scan off. Every answer must be the same
+/// either way, to the byte: solutions, and the problem of a body that is not JSON or has a
+/// target of the wrong shape.
+#[tokio::test]
+async fn a_large_batch_is_answered_alike_with_and_without_the_bracket_scan() {
+    let (app, _dir) = spawn_app().await;
+    let mut rng = Lcg(31);
+    // 600 targets: over the 64 KB above which a body is read on the batch pool.
+    let mut targets: Vec<String> = (0..600)
+        .map(|_| {
+            let p: Vec<f64> = (0..3).map(|_| rng.uniform(-0.8, 0.8)).collect();
+            let r: Vec<f64> = (0..3).map(|_| rng.uniform(-3.0, 3.0)).collect();
+            format!(
+                r#"{{"position": [{}, {}, {}], "rpy": [{}, {}, {}]}}"#,
+                p[0], p[1], p[2], r[0], r[1], r[2]
+            )
+        })
+        .collect();
+    targets[7] = r#"{"position": [0.4, 0.1, 0.5], "quaternion": {"w": 1, "x": 0, "y": 0, "z": 0}}"#.into();
+    let body_with = |targets: &[String], extra: &str, escaped: bool| {
+        // The key that differs comes last, so that every position in a message is the same.
+        let robot = if escaped { r#""r\u006fbot""# } else { r#""robot""# };
+        format!(
+            "{{\"targets\": [{}], \"details\": true{extra}, {robot}: \"cobot\"}}",
+            targets.join(",\n ")
+        )
+    };
+    let post = |body: String| {
+        app.client
+            .post(app.url("/ik"))
+            .header("content-type", "application/json")
+            .body(body)
+            .send()
+    };
+    let with_target = |i: usize, text: &str| {
+        let mut t = targets.clone();
+        t[i] = text.into();
+        t
+    };
+    let wide_matrix = format!(
+        "[1, 0, 0, 0.4],{}[0, 1, 0, 0.1], [0, 0, 1, 0.5], [0, 0, 0, 1]",
+        " ".repeat(70_000)
+    );
+    let cases: Vec<(&str, Vec<String>, &str, u16)> = vec![
+        ("valid", targets.clone(), "", 200),
+        ("valid, in degrees", targets.clone(), r#", "angle_unit": "deg""#, 200),
+        ("a bare 4×4 matrix", vec![wide_matrix], "", 200),
+        (
+            "two commas",
+            with_target(300, r#"{"position": [0.4,, 0.1, 0.5], "rpy": [0, 0, 0]}"#),
+            "",
+            400,
+        ),
+        (
+            "a bracket closed by a brace",
+            with_target(300, r#"{"position": [0.4, 0.1, 0.5}, "rpy": [0, 0, 0]}"#),
+            "",
+            400,
+        ),
+        (
+            "NaN",
+            with_target(300, r#"{"position": [NaN, 0.1, 0.5], "rpy": [0, 0, 0]}"#),
+            "",
+            422,
+        ),
+        (
+            "1e400",
+            with_target(300, r#"{"position": [1e400, 0.1, 0.5], "rpy": [0, 0, 0]}"#),
+            "",
+            422,
+        ),
+        (
+            "a short position",
+            with_target(300, r#"{"position": [0.4, 0.1], "rpy": [0, 0, 0]}"#),
+            "",
+            422,
+        ),
+        (
+            "an unknown field with brackets in its string",
+            with_target(599, r#"{"position": [0.4, 0.1, 0.5], "note": "]}["}"#),
+            "",
+            422,
+        ),
+        ("a string for a target", with_target(5, r#""[[1]]""#), "", 422),
+        ("a wrong top-level type", targets.clone(), r#", "angle_unit": 5"#, 422),
+        ("an unknown top-level field", targets.clone(), r#", "q": [1]"#, 422),
+        ("a string cut short", targets.clone(), r#", "tip": "link_6}"#, 400),
+    ];
+    for (name, targets, extra, status) in cases {
+        let mut answers = Vec::new();
+        for escaped in [false, true] {
+            let response = post(body_with(&targets, extra, escaped)).await.unwrap();
+            let content_type = response.headers()["content-type"].to_str().unwrap().to_string();
+            answers.push((response.status().as_u16(), content_type, response.text().await.unwrap()));
+        }
+        assert_eq!(answers[0].0, status, "{name}: {}", answers[0].2);
+        assert_eq!(answers[0], answers[1], "{name}");
+    }
+    // The answers are the solutions, not only alike.
+    let answer: Value = post(body_with(&targets, "", false))
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let results = answer["results"].as_array().unwrap();
+    assert_eq!(results.len(), 600);
+    assert!(
+        results
+            .iter()
+            .filter(|r| !r["solutions"].as_array().unwrap().is_empty())
+            .count()
+            > 100
+    );
+    app.stop().await;
+}

@@ -46,7 +46,7 @@ pub struct IkRequest {
     /// A batch of targets, each answered on its own (see `results`); a target of the wrong
     /// shape fails the request. A single 4×4 matrix is accepted as one target.
     #[schema(value_type = Option<TargetsSchema>)]
-    pub targets: Option<Vec<Box<serde_json::value::RawValue>>>,
+    pub targets: Option<crate::api::batch::Entries>,
     /// Base link; default the root link.
     pub base: Option<String>,
     /// Tip link; default the robot's default tip.

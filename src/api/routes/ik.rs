@@ -1,15 +1,14 @@
 use axum::extract::State;
-use serde_json::value::RawValue;
 
 use crate::api::batch::{
     check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, read_entry, serialized_with,
-    threads_for, OneOrBatch, Reply,
+    threads_for, Entries, OneOrBatch, Reply,
 };
 use crate::api::dto::ik::{IkItem, IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
 use crate::api::dto::{write, AngleUnit};
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{ApiJson, RequestHints};
+use crate::api::extract::{parse_json, ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::{AppState, IkMethod, IkMethodChoice};
 use crate::kinematics::ik::numeric::{self, NumericOptions, Orientation};
@@ -22,6 +21,12 @@ impl RequestHints for IkRequest {
         matches!(field, "q" | "qs" | "frames")
             .then_some("did you mean POST /fk? (/ik takes target or targets, tip poses)")
     }
+
+    const BATCH_ENTRIES: Option<&'static str> = Some("targets");
+
+    fn set_batch_entries(&mut self, entries: Entries) {
+        self.targets = Some(entries);
+    }
 }
 
 /// Bytes of one target's answer in JSON (8 solutions with details and reasons), roughly.
@@ -29,14 +34,11 @@ const ANSWER_JSON_BYTES: usize = 6 << 10;
 
 /// The targets of a batch as sent: one per entry, or one for a bare 4×4 matrix (MATLAB's
 /// shape).
-pub fn batch_targets(values: Vec<Box<RawValue>>) -> Vec<Box<RawValue>> {
-    let is_row = |v: &RawValue| serde_json::from_str::<[f64; 4]>(v.get()).is_ok();
-    if values.len() == 4 && values.iter().all(|v| is_row(v)) {
-        let rows: Vec<&str> = values.iter().map(|v| v.get()).collect();
-        match RawValue::from_string(format!("[{}]", rows.join(","))) {
-            Ok(matrix) => vec![matrix],
-            Err(_) => values,
-        }
+pub fn batch_targets(values: Entries) -> Entries {
+    let is_row = |v: &str| serde_json::from_str::<[f64; 4]>(v).is_ok();
+    if values.len() == 4 && values.iter().all(is_row) {
+        let rows: Vec<&str> = values.iter().collect();
+        Entries::from_texts([format!("[{}]", rows.join(",")).as_str()])
     } else {
         values
     }
@@ -53,8 +55,39 @@ const TARGETS_PER_READER: usize = 1024;
 const DEGREES_HINT: &str = "{field} has an angle beyond 2π rad: is it in degrees? send \"angle_unit\": \"deg\"";
 
 /// Reads `targets[index]`, naming the field path of any defect.
-pub fn read_target(index: usize, raw: &RawValue) -> Result<Target, ApiError> {
+pub fn read_target(index: usize, raw: &str) -> Result<Target, ApiError> {
     read_entry("targets", index, raw, |_| None)
+}
+
+/// Every target of a batch, read on up to `width` threads; the first that cannot be read
+/// fails the request, named by its path. When the targets were found in the body by the
+/// structural split, which reads only brackets, that body may not even be JSON: it is then
+/// read whole, as it would have been without the split, for the same answer.
+fn read_targets(targets: &Entries, width: usize) -> Result<Vec<Target>, ApiError> {
+    let read = |targets: &Entries, width: usize| {
+        in_parts(
+            targets.spans(),
+            threads_for(width, targets.len(), TARGETS_PER_READER),
+            |first, part| {
+                part.iter()
+                    .enumerate()
+                    .map(|(offset, span)| read_target(first + offset, targets.text(span)))
+                    .collect::<Vec<_>>()
+            },
+        )
+        .into_iter()
+        .collect::<Result<Vec<Target>, ApiError>>()
+    };
+    read(targets, width).map_err(|e| match targets.body() {
+        None => e,
+        Some(body) => match parse_json::<IkRequest>(body.as_bytes()) {
+            Err(whole) => whole,
+            Ok(request) => match request.targets.map(batch_targets) {
+                Some(again) => read(&again, 1).err().unwrap_or(e),
+                None => e,
+            },
+        },
+    })
 }
 
 /// The pose of `target` (the request field `field()`) and how to solve it: partial targets (a
@@ -401,18 +434,7 @@ pub async fn solve_ik(
                     let deadline = std::time::Instant::now() + budget;
                     // A target of the wrong shape is the client's programming error: it fails
                     // the request, named by its path; a pose no arm can take is its own answer.
-                    let targets = in_parts(
-                        &targets,
-                        threads_for(width, targets.len(), TARGETS_PER_READER),
-                        |first, part| {
-                            part.iter()
-                                .enumerate()
-                                .map(|(offset, raw)| read_target(first + offset, raw))
-                                .collect::<Vec<_>>()
-                        },
-                    )
-                    .into_iter()
-                    .collect::<Result<Vec<Target>, ApiError>>()?;
+                    let targets = read_targets(&targets, width)?;
                     if let Some(warning) = degrees_warning(&targets, unit) {
                         response.warnings.push(warning);
                     }
