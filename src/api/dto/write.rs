@@ -240,13 +240,51 @@ fn detail(out: &mut Vec<u8>, d: &IkDetail) -> serde_json::Result<()> {
     Ok(())
 }
 
+/// Rows and columns of a solution table whose numbers are remembered for [`solutions`].
+const SEEN_ROWS: usize = 8;
+const SEEN_COLUMNS: usize = 8;
+
+/// The joint vectors. A closed form's branches share values (q1 in four of eight solutions,
+/// q5 and q3 up to their sign): a magnitude already written in the same column is copied
+/// from where it was written instead of formatted again (shortest round-trip digits depend
+/// on the value alone, and a negative number is its magnitude's digits after a `-`).
 fn solutions(out: &mut Vec<u8>, solutions: &[Vec<f64>]) {
+    // Per column, the first magnitudes written: their bits, and their digits' place in
+    // `out`; and how many there are.
+    let mut seen = [([(0u64, 0usize, 0usize); SEEN_ROWS], 0usize); SEEN_COLUMNS];
     out.push(b'[');
     for (i, q) in solutions.iter().enumerate() {
         if i > 0 {
             out.push(b',');
         }
-        numbers(out, q);
+        out.push(b'[');
+        for (j, &v) in q.iter().enumerate() {
+            if j > 0 {
+                out.push(b',');
+            }
+            if !v.is_finite() || j >= SEEN_COLUMNS {
+                number(out, v);
+                continue;
+            }
+            if v.is_sign_negative() {
+                out.push(b'-');
+            }
+            let magnitude = v.abs();
+            let bits = magnitude.to_bits();
+            let (written, count) = &mut seen[j];
+            match written[..*count].iter().find(|(b, _, _)| *b == bits) {
+                Some(&(_, start, end)) => out.extend_from_within(start..end),
+                None => {
+                    let start = out.len();
+                    number(out, magnitude);
+                    if *count < SEEN_ROWS {
+                        written[*count] = (bits, start, out.len());
+                        *count += 1;
+                    }
+                }
+            }
+        }
+        out.push(b']');
     }
     out.push(b']');
 }
@@ -463,13 +501,41 @@ mod tests {
             .boxed()
     }
 
+    /// Joint vectors of any numbers, or of a few values and their negatives, as closed forms
+    /// repeat them, in tables wider and longer than the writer remembers.
+    fn a_solution_table() -> impl Strategy<Value = Vec<Vec<f64>>> {
+        prop_oneof![
+            prop::collection::vec(prop::collection::vec(a_number(), 0..8), 0..9),
+            (
+                prop::collection::vec(a_number(), 1..4),
+                prop::collection::vec(prop::collection::vec((0..4usize, any::<bool>()), 0..11), 0..13),
+            )
+                .prop_map(|(pool, rows)| {
+                    rows.into_iter()
+                        .map(|row| {
+                            row.into_iter()
+                                .map(|(k, negate)| {
+                                    let v = pool[k % pool.len()];
+                                    if negate {
+                                        -v
+                                    } else {
+                                        v
+                                    }
+                                })
+                                .collect()
+                        })
+                        .collect()
+                }),
+        ]
+    }
+
     fn an_ik_result() -> BoxedStrategy<IkResult> {
         (
             (
                 prop::option::of(prop::sample::select(vec!["analytic", "numeric"])),
                 prop::option::of(any::<usize>()),
                 prop::option::of(any::<bool>()),
-                prop::collection::vec(prop::collection::vec(a_number(), 0..8), 0..9),
+                a_solution_table(),
             ),
             (
                 prop::option::of(prop::collection::vec(a_detail(), 0..9)),
