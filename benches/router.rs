@@ -3,9 +3,11 @@
 //! code, without the kernel and the client that `scripts/load.sh` also measures.
 //! `cargo bench --bench router` prints each endpoint's time and its ratio to `GET /healthz`.
 
+use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use axum::body::Body;
+use axum::extract::ConnectInfo;
 use axum::http::{header, Request};
 use axum::Router;
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -17,14 +19,19 @@ const IK: &str = r#"{"target":{"position":[1.0555,0.3742,0.7578],"rpy":[1.3053,-
 
 fn request(path: &str, body: Option<&'static str>) -> Request<Body> {
     let builder = Request::builder().uri(path);
-    match body {
+    let mut request = match body {
         None => builder.body(Body::empty()).unwrap(),
         Some(json) => builder
             .method("POST")
             .header(header::CONTENT_TYPE, "application/json")
             .body(Body::from(json))
             .unwrap(),
-    }
+    };
+    // The client's address, as the server's listener gives it (the rate limits read it).
+    request
+        .extensions_mut()
+        .insert(ConnectInfo(SocketAddr::from(([127, 0, 0, 1], 40_000))));
+    request
 }
 
 /// One request answered and its body read; panics on anything but 200.
