@@ -433,7 +433,39 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
 
 #[cfg(test)]
 mod tests {
+    use proptest::prelude::*;
+
     use super::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(20_000))]
+
+        /// A number in a request is the f64 nearest its digits, as Rust's own parse reads it:
+        /// an answer's shortest digits sent back (a grader's submission, a seed) are the
+        /// same f64. serde_json's default reading is 1 ulp off for about one full-precision
+        /// angle in nine.
+        #[test]
+        fn numbers_are_read_correctly_rounded(
+            bits in any::<u64>(),
+            angle in -std::f64::consts::PI..std::f64::consts::PI,
+            digits in "-?(0|[1-9][0-9]{0,2})\\.[0-9]{1,25}(e-?[0-9]{1,3})?",
+        ) {
+            let any = f64::from_bits(bits);
+            for v in [any, angle] {
+                if v.is_finite() {
+                    let body = format!(r#"{{"q": [{}]}}"#, serde_json::to_string(&v).unwrap());
+                    let request: crate::api::dto::fk::FkRequest = parse_json(body.as_bytes()).unwrap();
+                    prop_assert_eq!(request.q.unwrap().0[0].to_bits(), v.to_bits(), "{}", body);
+                }
+            }
+            let nearest: f64 = digits.parse().unwrap();
+            if nearest.is_finite() {
+                let body = format!(r#"{{"q": [{digits}]}}"#);
+                let request: crate::api::dto::fk::FkRequest = parse_json(body.as_bytes()).unwrap();
+                prop_assert_eq!(request.q.unwrap().0[0].to_bits(), nearest.to_bits(), "{}", body);
+            }
+        }
+    }
 
     #[test]
     fn a_batch_body_is_split_where_it_can_be_and_read_whole_where_not() {
