@@ -392,10 +392,12 @@ impl Entries {
         }
     }
 
+    /// How many entries there are.
     pub fn len(&self) -> usize {
         self.spans.len()
     }
 
+    /// Whether there are none.
     pub fn is_empty(&self) -> bool {
         self.spans.is_empty()
     }
@@ -411,6 +413,7 @@ impl Entries {
         self.text.get(span.clone()).unwrap_or_default()
     }
 
+    /// Each entry's text, in order.
     pub fn iter(&self) -> impl Iterator<Item = &str> {
         self.spans.iter().map(|span| self.text(span))
     }
