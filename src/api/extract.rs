@@ -293,6 +293,18 @@ fn json_error_in(
     item: Option<&str>,
 ) -> ApiError {
     let message = e.to_string();
+    // Text in another encoding (Latin-1 from a Windows tool): not a field's fault.
+    if message.starts_with("invalid unicode code point") && std::str::from_utf8(body).is_err() {
+        let position = clip(without_position_prefix(&message), 100);
+        let position = match item {
+            Some(item) => format!("{position} of {}", clip(item, 60)),
+            None => position.to_string(),
+        };
+        return ApiError::MalformedJson(format!(
+            "the body is not UTF-8 ({position}): JSON text must be UTF-8; re-encode it (Latin-1's é is the byte \
+             0xE9, UTF-8's the bytes 0xC3 0xA9)"
+        ));
+    }
     // serde_json reports some type mismatches (null for an enum) as syntax errors; if the
     // body is valid JSON, the fault is the field's.
     let valid_json = || serde_json::from_slice::<serde::de::IgnoredAny>(body).is_ok();

@@ -226,3 +226,36 @@ async fn bodies_over_the_limits_get_413() {
     expect_problem(app.post_urdf(fixture("ur5_robot.urdf")).await, 413, "body_too_large").await;
     app.stop().await;
 }
+
+/// Text in another encoding (a Latin-1 "café" from a Windows tool) is the body's fault, said
+/// so, not a field "of the wrong type".
+#[tokio::test]
+async fn a_body_that_is_not_utf8_is_told_so() {
+    let (app, _dir) = spawn_app().await;
+    for (path, body) in [
+        (
+            "/fk",
+            b"{\"q\": [0.5, 1, -0.8, 0.2, -0.4, 0.6], \"robot\": \"caf\xe9\"}".to_vec(),
+        ),
+        (
+            "/ik",
+            b"{\"target\": {\"position\": [0.4, 0.1, 0.5], \"rpy\": [0, 0, 0]}, \"tip\": \"\xff\"}".to_vec(),
+        ),
+    ] {
+        let response = app
+            .client
+            .post(app.url(path))
+            .header("content-type", "application/json")
+            .body(body)
+            .send()
+            .await
+            .unwrap();
+        let problem = expect_problem(response, 400, "malformed_json").await;
+        let detail = problem["detail"].as_str().unwrap();
+        assert!(
+            detail.contains("not UTF-8") && detail.contains("line 1 column"),
+            "{detail}"
+        );
+    }
+    app.stop().await;
+}
