@@ -294,12 +294,16 @@ fn json_error_in(
 ) -> ApiError {
     let message = e.to_string();
     // Text in another encoding (Latin-1 from a Windows tool): not a field's fault.
-    if message.starts_with("invalid unicode code point") && std::str::from_utf8(body).is_err() {
+    // Where serde stopped (`line 1 column 7`, in a batch entry `… of targets[3]`).
+    let position = || {
         let position = clip(without_position_prefix(&message), 100);
-        let position = match item {
+        match item {
             Some(item) => format!("{position} of {}", clip(item, 60)),
-            None => position.to_string(),
-        };
+            None => position,
+        }
+    };
+    if message.starts_with("invalid unicode code point") && std::str::from_utf8(body).is_err() {
+        let position = position();
         return ApiError::MalformedJson(format!(
             "the body is not UTF-8 ({position}): JSON text must be UTF-8; re-encode it (Latin-1's é is the byte \
              0xE9, UTF-8's the bytes 0xC3 0xA9)"
@@ -328,11 +332,7 @@ fn json_error_in(
         // A number beyond f64 is refused where it stands, so its path is exact; a NaN token
         // stops the parse wherever it is.
         let known = message.contains("number out of range") && !path.is_empty() && path != ".";
-        let position = clip(without_position_prefix(&message), 100);
-        let position = match item {
-            Some(item) => format!("{position} of {}", clip(item, 60)),
-            None => position,
-        };
+        let position = position();
         ApiError::NonFiniteNumber {
             field: known.then(|| clip(path, 120)),
             detail: format!(

@@ -324,14 +324,7 @@ async fn bad_input_is_a_422_naming_the_field() {
     .await;
     assert!(problem["detail"].as_str().unwrap().contains("\"qd\""), "{problem}");
     // A number beyond f64 is refused as such.
-    let response = app
-        .client
-        .post(app.url("/gravity"))
-        .header("content-type", "application/json")
-        .body(r#"{"q": [1e999, 0, 0, 0, 0, 0]}"#)
-        .send()
-        .await
-        .unwrap();
+    let response = app.post_text("/gravity", r#"{"q": [1e999, 0, 0, 0, 0, 0]}"#).await;
     expect_problem(response, 422, "non_finite").await;
     // Huge finite values overflow: a 422, never a 500 or a non-finite number.
     let problem = refused(

@@ -146,14 +146,7 @@ async fn each_error_class_is_a_problem_document() {
     )
     .await;
     // In a batch entry (read from its own text): named by its path, the position the entry's.
-    let ik = app
-        .client
-        .post(app.url("/ik"))
-        .header("content-type", "application/json")
-        .body("{\"targets\": [\n{\"position\": [0.5, 0.2, 0.6]},\n {\"position\": [0.5, 0.2, 0.6], \"rpy\": [0, 0, 1e400]}]}")
-        .send()
-        .await
-        .unwrap();
+    let ik = app.post_text("/ik", "{\"targets\": [\n{\"position\": [0.5, 0.2, 0.6]},\n {\"position\": [0.5, 0.2, 0.6], \"rpy\": [0, 0, 1e400]}]}").await;
     let body = expect_problem(ik, 422, "non_finite").await;
     assert_eq!(body["errors"][0]["name"], "targets[1].rpy[2]", "{body}");
     assert!(
@@ -242,14 +235,7 @@ async fn a_body_that_is_not_utf8_is_told_so() {
             b"{\"target\": {\"position\": [0.4, 0.1, 0.5], \"rpy\": [0, 0, 0]}, \"tip\": \"\xff\"}".to_vec(),
         ),
     ] {
-        let response = app
-            .client
-            .post(app.url(path))
-            .header("content-type", "application/json")
-            .body(body)
-            .send()
-            .await
-            .unwrap();
+        let response = app.post_text(path, body).await;
         let problem = expect_problem(response, 400, "malformed_json").await;
         let detail = problem["detail"].as_str().unwrap();
         assert!(

@@ -585,14 +585,7 @@ async fn a_large_batch_is_graded_in_order_each_as_if_alone() {
     texts[140] = r#"{"id": "s140", "target": [[1,0,0,0.5],[0,1,0,0],[0,0,1,0.5],[0,0,0,1]], "submitted": [[0, 0, "x", 0, 0, 0]]}"#.into();
     texts[299] = r#"{"id": "s299", "target": [[1,0,0,0.5],[0,1,0,0],[0,0,1,0.5],[0,0,0,1]], "submitted": [[0, 0, 0, 0, 0, 0], 1]}"#.into();
     let body = format!(r#"{{"kind": "ik", "submissions": [{}]}}"#, texts.join(","));
-    let response = app
-        .client
-        .post(app.url("/grade"))
-        .header("content-type", "application/json")
-        .body(body)
-        .send()
-        .await
-        .unwrap();
+    let response = app.post_text("/grade", body).await;
     assert_eq!(response.status(), 200);
     let answer: Value = response.json().await.unwrap();
     let results = answer["results"].as_array().unwrap();
@@ -638,24 +631,10 @@ async fn a_large_batch_is_graded_in_order_each_as_if_alone() {
     // A large body is read off the async runtime, with the same problems as a small one.
     let cut = format!(r#"{{"kind": "ik", "submissions": [{}"#, texts.join(","));
     assert!(cut.len() > 100_000);
-    let response = app
-        .client
-        .post(app.url("/grade"))
-        .header("content-type", "application/json")
-        .body(cut)
-        .send()
-        .await
-        .unwrap();
+    let response = app.post_text("/grade", cut).await;
     expect_problem(response, 400, "malformed_json").await;
     let big_kind = format!(r#"{{"kind": "ikk", "submissions": [{}]}}"#, texts.join(","));
-    let response = app
-        .client
-        .post(app.url("/grade"))
-        .header("content-type", "application/json")
-        .body(big_kind)
-        .send()
-        .await
-        .unwrap();
+    let response = app.post_text("/grade", big_kind).await;
     let problem = expect_problem(response, 422, "invalid_request").await;
     assert_eq!(problem["errors"][0]["name"], "kind", "{problem}");
     app.stop().await;

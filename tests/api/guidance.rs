@@ -83,14 +83,7 @@ async fn usual_mistakes_get_hints() {
     let (app, _dir) = spawn_app().await;
     // An empty body (curl --data-binary @wrong/path sends one).
     for path in ["/fk", "/ik"] {
-        let response = app
-            .client
-            .post(app.url(path))
-            .header("content-type", "application/json")
-            .body("")
-            .send()
-            .await
-            .unwrap();
+        let response = app.post_text(path, "").await;
         let problem = expect_problem(response, 400, "empty_body").await;
         assert!(problem["detail"]
             .as_str()
@@ -182,13 +175,8 @@ async fn usual_mistakes_get_hints() {
     assert_eq!(problem["detail"], "base: no link named 'world'; candidates: base_link");
     // A file path sent instead of the file.
     let response = app
-        .client
-        .post(app.url("/robots"))
-        .header("content-type", "application/json")
-        .body(r#"{"urdf": "tests/fixtures/ur5_robot.urdf"}"#)
-        .send()
-        .await
-        .unwrap();
+        .post_text("/robots", r#"{"urdf": "tests/fixtures/ur5_robot.urdf"}"#)
+        .await;
     let problem = expect_problem(response, 422, "invalid_request").await;
     assert!(problem["detail"].as_str().unwrap().contains("looks like a file path"));
     // Valid JSON of the wrong type is the field's fault (a 422), never "malformed JSON".

@@ -29,6 +29,17 @@ impl TestApp {
             .expect("request failed")
     }
 
+    /// A JSON body sent as written (malformed, huge, or in another encoding).
+    pub async fn post_text(&self, path: &str, body: impl Into<reqwest::Body>) -> Response {
+        self.client
+            .post(self.url(path))
+            .header("content-type", "application/json")
+            .body(body)
+            .send()
+            .await
+            .expect("request failed")
+    }
+
     pub async fn post_urdf(&self, urdf: impl Into<reqwest::Body>) -> Response {
         self.client
             .post(self.url("/robots"))

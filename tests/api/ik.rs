@@ -361,13 +361,11 @@ async fn ik_errors_are_problem_documents() {
     )
     .await;
     let raw = app
-        .client
-        .post(app.url("/ik"))
-        .header("content-type", "application/json")
-        .body(r#"{"target": [[1e400, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}"#)
-        .send()
-        .await
-        .unwrap();
+        .post_text(
+            "/ik",
+            r#"{"target": [[1e400, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}"#,
+        )
+        .await;
     expect_problem(raw, 422, "non_finite").await;
     let panda: Value = app.post_urdf(fixture("panda.urdf")).await.json().await.unwrap();
     let id = panda["id"].as_str().unwrap();
@@ -533,13 +531,6 @@ async fn a_large_batch_is_answered_alike_with_and_without_the_bracket_scan() {
             targets.join(",\n ")
         )
     };
-    let post = |body: String| {
-        app.client
-            .post(app.url("/ik"))
-            .header("content-type", "application/json")
-            .body(body)
-            .send()
-    };
     let with_target = |i: usize, text: &str| {
         let mut t = targets.clone();
         t[i] = text.into();
@@ -597,7 +588,7 @@ async fn a_large_batch_is_answered_alike_with_and_without_the_bracket_scan() {
     for (name, targets, extra, status) in cases {
         let mut answers = Vec::new();
         for escaped in [false, true] {
-            let response = post(body_with(&targets, extra, escaped)).await.unwrap();
+            let response = app.post_text("/ik", body_with(&targets, extra, escaped)).await;
             let content_type = response.headers()["content-type"].to_str().unwrap().to_string();
             answers.push((response.status().as_u16(), content_type, response.text().await.unwrap()));
         }
@@ -605,9 +596,9 @@ async fn a_large_batch_is_answered_alike_with_and_without_the_bracket_scan() {
         assert_eq!(answers[0], answers[1], "{name}");
     }
     // The answers are the solutions, not only alike.
-    let answer: Value = post(body_with(&targets, "", false))
+    let answer: Value = app
+        .post_text("/ik", body_with(&targets, "", false))
         .await
-        .unwrap()
         .json()
         .await
         .unwrap();

@@ -46,6 +46,16 @@ fn string(out: &mut Vec<u8>, s: &str) -> serde_json::Result<()> {
     }
 }
 
+fn string_or_null(out: &mut Vec<u8>, s: Option<&str>) -> serde_json::Result<()> {
+    match s {
+        Some(s) => string(out, s),
+        None => {
+            out.extend_from_slice(b"null");
+            Ok(())
+        }
+    }
+}
+
 fn strings(out: &mut Vec<u8>, values: &[String]) -> serde_json::Result<()> {
     out.push(b'[');
     for (i, s) in values.iter().enumerate() {
@@ -220,20 +230,11 @@ fn detail(out: &mut Vec<u8>, d: &IkDetail) -> serde_json::Result<()> {
     out.extend_from_slice(b"\"within_limits\":");
     boolean(out, d.within_limits);
     if !d.outside_limits.is_empty() {
-        out.extend_from_slice(b",\"outside_limits\":[");
-        for (i, name) in d.outside_limits.iter().enumerate() {
-            if i > 0 {
-                out.push(b',');
-            }
-            string(out, name)?;
-        }
-        out.push(b']');
+        out.extend_from_slice(b",\"outside_limits\":");
+        strings(out, &d.outside_limits)?;
     }
     out.extend_from_slice(b",\"singular\":");
-    match d.singular {
-        Some(s) => string(out, s)?,
-        None => out.extend_from_slice(b"null"),
-    }
+    string_or_null(out, d.singular)?;
     out.extend_from_slice(b",\"residual\":");
     residual(out, &d.residual);
     out.push(b'}');
@@ -378,10 +379,7 @@ pub fn ik_response(out: &mut Vec<u8>, r: &IkResponse) -> serde_json::Result<()> 
     out.extend_from_slice(b",\"method\":");
     string(out, r.method)?;
     out.extend_from_slice(b",\"family\":");
-    match r.family {
-        Some(family) => string(out, family)?,
-        None => out.extend_from_slice(b"null"),
-    }
+    string_or_null(out, r.family)?;
     if let Some(attempts) = r.attempts {
         out.extend_from_slice(b",\"attempts\":");
         serde_json::to_writer(&mut *out, &attempts)?;
