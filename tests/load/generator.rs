@@ -44,6 +44,11 @@ impl Server {
             .args(args)
             .env("URDFKIN_GRADER_TOKEN", GRADER_TOKEN)
             .env("RUST_LOG", "warn,urdfkin=info")
+            // glibc gives threads new arenas up to 8 per core, each keeping what was freed in
+            // it: with the batch threads that come and go, resident memory then creeps up for
+            // minutes by chance, not by a leak (the same binary grew 2.5% and 16% in two
+            // runs). Two arenas let the memory check see leaks rather than that.
+            .env("MALLOC_ARENA_MAX", "2")
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
             .spawn()
