@@ -29,8 +29,7 @@ use nalgebra::{IsometryMatrix3, Matrix2, Matrix3, Vector2, Vector3};
 
 use super::branches::{self, index_of_labels, label_table, Choices, Fixed4, LabelTable, RawSolution, Singularity};
 use super::subproblems::{
-    sp1, sp1_angle, sp2, sp3_angle, sp4_angle, sp4_unit_cos_sin, Angle, AngleRoots, CosSinRoots, Sp2Roots,
-    TrigQuadratic,
+    sp1, sp1_angle, sp2, sp4_angle, Angle, AngleRoots, CosSinRoots, Sp2Roots, Sp3, Sp4Unit, TrigQuadratic,
 };
 use super::three_parallel::{DetectTolerances, SolveTolerances};
 use super::{BranchLabels, ZeroAxes};
@@ -140,6 +139,10 @@ pub struct SphericalWrist {
     axis_3_along_2: Option<f64>,
     /// Least and greatest `‖x(q3)‖`: the distance from the point on axis 2 to the wrist centre.
     reach: (f64, f64),
+    /// The elbow's subproblem, `‖p23 + rot(h3, q3)·p3c‖ = ‖u‖`, and the wrist's, `q5` from
+    /// `h4ᵀ·rot(h5, q5)·h6`, prepared: only `u` and the orientation change per solve.
+    elbow: Sp3,
+    wrist: Sp4Unit,
     /// How close the URDF is to a spherical wrist.
     pub checks: WristChecks,
 }
@@ -371,6 +374,8 @@ impl SphericalWrist {
             wrist_half_turn,
             axis_3_along_2,
             reach,
+            elbow: Sp3::new(&h3, &p3c, &(-p23)),
+            wrist: Sp4Unit::new(&h4, &h5, &h6),
             checks: WristChecks {
                 distance_4_5_m: distance_4_5,
                 distance_c_6_m: distance_c_6,
@@ -445,7 +450,7 @@ impl SphericalWrist {
             }
         };
         let zero = Angle::new(0.0);
-        let [h1, h2, h3, ..] = &self.h;
+        let [h1, h2, ..] = &self.h;
         match &self.position {
             Position::TwoParallel { d } => {
                 let (q1_roots, count) = match sp4_angle(w, h1, h2, *d, &tol.roots) {
@@ -471,7 +476,7 @@ impl SphericalWrist {
                     let front = self.shoulder_front(&r1t_w);
                     fronts[usize::from(front)] = true;
                     let u = r1t_w - self.p12;
-                    let (q3_roots, n3) = match sp3_angle(h3, &self.p3c, &(-self.p23), u.norm_squared(), &tol.roots) {
+                    let (q3_roots, n3) = match self.elbow.solve(u.norm_squared(), &tol.roots) {
                         AngleRoots::Two(a, b) => ([a, b], 2),
                         AngleRoots::Double(a) => ([a, a], 1),
                         AngleRoots::Any | AngleRoots::None => {
@@ -501,7 +506,7 @@ impl SphericalWrist {
                 }
             }
             Position::TwoIntersecting => {
-                let (q3_roots, n3) = match sp3_angle(h3, &self.p3c, &(-self.p23), w.norm_squared(), &tol.roots) {
+                let (q3_roots, n3) = match self.elbow.solve(w.norm_squared(), &tol.roots) {
                     AngleRoots::Two(a, b) => ([a, b], 2),
                     AngleRoots::Double(a) => ([a, a], 1),
                     AngleRoots::Any | AngleRoots::None => {
@@ -588,7 +593,7 @@ impl SphericalWrist {
     /// nearest to the seed at the wrist, q4 = 0 without a seed).
     pub fn solve(&self, target: &IsometryMatrix3<f64>, seed: Option<&[f64]>, tol: &SolveTolerances) -> Solutions {
         let mut out = Solutions::default();
-        let [_, _, _, h4, h5, h6] = &self.h;
+        let h6 = &self.h[5];
         let r06 = target.rotation.matrix() * self.m_rotation_t;
         let w = target.translation.vector - self.p1 - r06 * self.pc_t;
         let free_q1 = seed.map_or(0.0, |s| wrap(s[0]));
@@ -618,7 +623,7 @@ impl SphericalWrist {
                     (to_wrist(&r1t_h6), to_wrist(&r1t_n6))
                 }
             };
-            let (q5_roots, n5) = match sp4_unit_cos_sin(h4, h5, h6, &y, tol.roots.clamp, tol.wrist_snap) {
+            let (q5_roots, n5) = match self.wrist.solve(&y, tol.roots.clamp, tol.wrist_snap) {
                 CosSinRoots::Two(a, b) => ([a, b], 2),
                 CosSinRoots::Double(a) => ([a, a], 1),
                 // A wrist whose axes 4 and 6 are at different angles from axis 5 cannot reach

@@ -243,7 +243,12 @@ pub fn sp4_angle(h: &Vector3<f64>, k: &Vector3<f64>, p: &Vector3<f64>, d: f64, t
     let a = h.dot(&k.cross(p));
     let b = h.dot(&(p - k * kp));
     let c = d - h.dot(k) * kp;
-    let r = a.hypot(b);
+    sp4_roots(a, b, a.hypot(b), c, tol)
+}
+
+/// The roots of `a·sin θ + b·cos θ = c`, with `r = √(a² + b²)`.
+#[inline]
+fn sp4_roots(a: f64, b: f64, r: f64, c: f64, tol: &RootTolerances) -> AngleRoots {
     if r < tol.degenerate {
         return if c.abs() < tol.degenerate {
             AngleRoots::Any
@@ -272,9 +277,43 @@ pub fn sp3_angle(
     d_squared: f64,
     tol: &RootTolerances,
 ) -> AngleRoots {
-    // ‖R p1 − p2‖² = ‖p1‖² + ‖p2‖² − 2 p2ᵀ R p1
-    let target = 0.5 * (p1.norm_squared() + p2.norm_squared() - d_squared);
-    sp4_angle(p2, k, p1, target, tol)
+    Sp3::new(k, p1, p2).solve(d_squared, tol)
+}
+
+/// Subproblem 3 of one axis `k` and points `p1`, `p2`, for any distance: what depends on
+/// them alone (the equation's coefficients and their norm) is computed once, at load. A
+/// solve gives bit for bit the roots of [`sp3_angle`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sp3 {
+    norms_squared: f64,
+    /// `a·sin θ + b·cos θ = c − offset` is subproblem 4 of `h = p2`, `p = p1`.
+    a: f64,
+    b: f64,
+    r: f64,
+    offset: f64,
+}
+
+impl Sp3 {
+    pub fn new(k: &Vector3<f64>, p1: &Vector3<f64>, p2: &Vector3<f64>) -> Sp3 {
+        let kp = k.dot(p1);
+        let a = p2.dot(&k.cross(p1));
+        let b = p2.dot(&(p1 - k * kp));
+        Sp3 {
+            norms_squared: p1.norm_squared() + p2.norm_squared(),
+            a,
+            b,
+            r: a.hypot(b),
+            offset: p2.dot(k) * kp,
+        }
+    }
+
+    /// Every θ with `‖rot(k, θ)·p1 − p2‖² = d_squared`.
+    #[inline]
+    pub fn solve(&self, d_squared: f64, tol: &RootTolerances) -> AngleRoots {
+        // ‖R p1 − p2‖² = ‖p1‖² + ‖p2‖² − 2 p2ᵀ R p1
+        let target = 0.5 * (self.norms_squared - d_squared);
+        sp4_roots(self.a, self.b, self.r, target - self.offset, tol)
+    }
 }
 
 /// [`sp4_unit`] with the roots' cosines and sines, before their angles are computed
@@ -287,39 +326,94 @@ pub fn sp4_unit_cos_sin(
     clamp: f64,
     snap: f64,
 ) -> CosSinRoots {
-    let o = k * k.dot(p);
-    let p_perp = p - o;
-    let rho = p_perp.norm();
-    let h_perp = h - k * k.dot(h);
-    let eta = h_perp.norm();
-    if rho * eta < 1e-12 {
-        return CosSinRoots::None;
+    Sp4Unit::new(h, k, p).solve(y, clamp, snap)
+}
+
+/// [`sp4_unit`] of fixed unit vectors `h`, `k` and `p`, for any `y`: the frame of `k` and
+/// `p` is computed once, at load. A solve gives bit for bit the roots of
+/// [`sp4_unit_cos_sin`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sp4Unit {
+    h: Vector3<f64>,
+    /// `p`'s part along `k`, its distance `rho` from `k`, and the unit `e1` of `h`'s part
+    /// normal to `k`; `None` when either part vanishes (no root for any `y`).
+    frame: Option<Sp4UnitFrame>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Sp4UnitFrame {
+    o: Vector3<f64>,
+    e1: Vector3<f64>,
+    rho: f64,
+    /// `rho·(cos φ, sin φ)`: `p`'s part normal to `k` in the frame of `e1` and `k × e1`.
+    b: f64,
+    a: f64,
+    r: f64,
+    h_o: f64,
+}
+
+impl Sp4Unit {
+    pub fn new(h: &Vector3<f64>, k: &Vector3<f64>, p: &Vector3<f64>) -> Sp4Unit {
+        let o = k * k.dot(p);
+        let p_perp = p - o;
+        let rho = p_perp.norm();
+        let h_perp = h - k * k.dot(h);
+        let eta = h_perp.norm();
+        let frame = (rho * eta >= 1e-12).then(|| {
+            let e1 = h_perp / eta;
+            // r·(cos φ, sin φ) = (b, a) with r = ρ.
+            let (b, a) = (e1.dot(&p_perp), e1.dot(&k.cross(&p_perp)));
+            Sp4UnitFrame {
+                o,
+                e1,
+                rho,
+                b,
+                a,
+                r: rho * eta,
+                h_o: h.dot(&o),
+            }
+        });
+        Sp4Unit { h: *h, frame }
     }
-    let e1 = h_perp / eta;
-    // r·(cos φ, sin φ) = (b, a) with r = ρ.
-    let (b, a) = (e1.dot(&p_perp), e1.dot(&k.cross(&p_perp)));
-    let r = rho * eta;
-    let cos_alpha = (h.dot(y) - h.dot(&o)) / r;
-    if cos_alpha.abs() > 1.0 + clamp {
-        return CosSinRoots::None;
-    }
-    let cos_alpha = cos_alpha.clamp(-1.0, 1.0);
-    let g = o + e1 * (rho * cos_alpha);
-    let g_perp = g - h * h.dot(&g);
-    let y_perp = y - h * h.dot(y);
-    let sin_alpha = ((y_perp.norm_squared() - g_perp.norm_squared()) / (rho * rho))
-        .max(0.0)
-        .sqrt();
-    // α within `snap` of 0 or π (tan α ≈ α there), without computing α.
-    let merged = sin_alpha <= snap * cos_alpha.abs();
-    if merged && cos_alpha > 0.0 {
-        CosSinRoots::Double(CosSin { c: b, s: a })
-    } else if merged {
-        CosSinRoots::Double(CosSin { c: -b, s: -a })
-    } else {
-        // Here ρ·(cos φ, sin φ) = (b, a): scale α's cosine and sine by ρ alike.
-        let (plus, minus) = plus_minus_cos_sin(a, b, cos_alpha * rho, sin_alpha * rho, rho);
-        CosSinRoots::Two(plus, minus)
+
+    /// Every θ with `hᵀ·rot(k, θ)·p = hᵀ·y`, as cosines and sines.
+    #[inline]
+    pub fn solve(&self, y: &Vector3<f64>, clamp: f64, snap: f64) -> CosSinRoots {
+        let Some(Sp4UnitFrame {
+            o,
+            e1,
+            rho,
+            b,
+            a,
+            r,
+            h_o,
+        }) = self.frame
+        else {
+            return CosSinRoots::None;
+        };
+        let h = &self.h;
+        let cos_alpha = (h.dot(y) - h_o) / r;
+        if cos_alpha.abs() > 1.0 + clamp {
+            return CosSinRoots::None;
+        }
+        let cos_alpha = cos_alpha.clamp(-1.0, 1.0);
+        let g = o + e1 * (rho * cos_alpha);
+        let g_perp = g - h * h.dot(&g);
+        let y_perp = y - h * h.dot(y);
+        let sin_alpha = ((y_perp.norm_squared() - g_perp.norm_squared()) / (rho * rho))
+            .max(0.0)
+            .sqrt();
+        // α within `snap` of 0 or π (tan α ≈ α there), without computing α.
+        let merged = sin_alpha <= snap * cos_alpha.abs();
+        if merged && cos_alpha > 0.0 {
+            CosSinRoots::Double(CosSin { c: b, s: a })
+        } else if merged {
+            CosSinRoots::Double(CosSin { c: -b, s: -a })
+        } else {
+            // Here ρ·(cos φ, sin φ) = (b, a): scale α's cosine and sine by ρ alike.
+            let (plus, minus) = plus_minus_cos_sin(a, b, cos_alpha * rho, sin_alpha * rho, rho);
+            CosSinRoots::Two(plus, minus)
+        }
     }
 }
 

@@ -29,7 +29,7 @@ use nalgebra::{IsometryMatrix3, Matrix3, Vector3};
 
 pub use super::branches::Singularity;
 use super::branches::{self, index_of_labels, label_table, Choices, Fixed4, LabelTable, RawSolution};
-use super::subproblems::{sp1, sp1_angle, sp3_angle, sp4_angle, sp4_unit_cos_sin, Angle, AngleRoots, RootTolerances};
+use super::subproblems::{sp1, sp1_angle, sp4_angle, Angle, AngleRoots, RootTolerances, Sp3, Sp4Unit};
 use super::BranchLabels;
 use crate::kinematics::geometry::{closest_points, line_angle, perpendicular_part};
 
@@ -161,6 +161,10 @@ pub struct ThreeParallel {
     q5_singular: Angle,
     /// Least and greatest distance between axes 2 and 4 the elbow can make, normal to them (m).
     reach: (f64, f64),
+    /// The elbow's subproblem, `‖p23 + rot(h3, q3)·p34‖ = ‖v‖`, and the wrist's, `q5` from
+    /// `hᵀ·rot(h5, q5)·h6`, prepared: only `v` and the orientation change per solve.
+    elbow: Sp3,
+    wrist: Sp4Unit,
     /// How close the URDF is to the ideal geometry.
     pub checks: FamilyChecks,
     /// The course's d1…d6, when the layout is UR's.
@@ -322,6 +326,8 @@ impl ThreeParallel {
         let reach = ((upper.norm() - fore.norm()).abs(), upper.norm() + fore.norm());
         Ok(ThreeParallel {
             reach,
+            elbow: Sp3::new(&(h * s3), &p34, &(-p23)),
+            wrist: Sp4Unit::new(&h, &h5, &h6),
             h1,
             h,
             h3: h * s3,
@@ -362,18 +368,18 @@ impl ThreeParallel {
 
     /// The wrist angles: every q5 with `rot(h5, q5)·h6` at the angle from `h` that `y` has.
     fn wrist_roots(&self, y: &Vector3<f64>, tol: &SolveTolerances) -> AngleRoots {
-        sp4_unit_cos_sin(&self.h, &self.h5, &self.h6, y, tol.roots.clamp, tol.wrist_snap).into()
+        self.wrist.solve(y, tol.roots.clamp, tol.wrist_snap).into()
     }
 
     /// q6 at the exact wrist singularity, where the rotation fixes only `q2 + q3 + q4 ± q6`.
     /// q6 still turns the wrist centre's offset `p4c` about axis 4, and so changes the distance
     /// the elbow must span: `free_q6` when the elbow reaches with it; otherwise the q6 nearest
     /// `free_q6` that puts the elbow mid-way in its reach (both elbow branches), when some q6
-    /// reaches. `a = R1ᵀ·w − p12` and `r1t_r06 = R1ᵀ·R06`.
+    /// reaches. `a = R1ᵀ·w − p12`, `r1t_r06 = R1ᵀ·R06` and `u = R5ᵀ·p4c`.
     fn free_wrist_q6(
         &self,
         r1t_r06: &Matrix3<f64>,
-        r5: &Matrix3<f64>,
+        u: &Vector3<f64>,
         a: &Vector3<f64>,
         free_q6: f64,
         tol: &SolveTolerances,
@@ -381,7 +387,7 @@ impl ThreeParallel {
         let free = Angle::new(free_q6);
         // v = a − R1ᵀ·R06·rot(h6, −q6)·u with u = R5ᵀ·p4c, so
         // ‖v‖² = ‖a‖² + ‖u‖² − 2·gᵀ·rot(h6, −q6)·u with g = (R1ᵀ·R06)ᵀ·a.
-        let u = r5.transpose() * self.p4c;
+        let u = *u;
         let g = r1t_r06.transpose() * a;
         let base = a.norm_squared() + u.norm_squared();
         // The elbow spans ‖p23 + rot(h3, q3)·p34‖² ∈ c ± 2·s.
@@ -462,8 +468,11 @@ impl ThreeParallel {
                 if n5 == 1 {
                     out.mark_absent([Some(front), Some(!wrist_positive), None], Absence::WristCoincides);
                 }
-                let r5 = q5.rotation(&self.h5);
-                let r5t_h = r5.transpose() * self.h;
+                // R5ᵀ = rot(h5, −q5), applied to the three vectors that need it rather than
+                // formed (and likewise R6ᵀ below): cheaper than two matrix products.
+                let r5t = -*q5;
+                let r5t_h = r5t.rotate(&self.h5, &self.h);
+                let r5t_p4c = r5t.rotate(&self.h5, &self.p4c);
                 // Flagged singular within `tol.singular` of alignment, but q6 is read from the
                 // geometry down to rounding (a near-singular pose keeps its exact solution).
                 let off_axis = (r5t_h - self.h6 * self.h6.dot(&r5t_h)).norm();
@@ -471,15 +480,16 @@ impl ThreeParallel {
                     match sp1_angle(&self.h6, &r06t_r1_h, &r5t_h, super::spherical_wrist::FREE_ANGLE) {
                         Some(q6) => (q6, off_axis < tol.singular),
                         None => (
-                            self.free_wrist_q6(&r1t_r06, &r5, &(r1t_w - self.p12), free_q6, tol),
+                            self.free_wrist_q6(&r1t_r06, &r5t_p4c, &(r1t_w - self.p12), free_q6, tol),
                             true,
                         ),
                     };
-                let r6 = q6.rotation(&self.h6);
-                let r234 = r1t_r06 * r6.transpose() * r5.transpose();
-                let theta234 = sp1(&self.h, &self.normal, &(r234 * self.normal), 1e-12).unwrap_or(0.0);
-                let v = r1t_w - self.p12 - r234 * self.p4c;
-                let (q3_roots, n3) = match sp3_angle(&self.h3, &self.p34, &(-self.p23), v.norm_squared(), &tol.roots) {
+                // R234 = R1ᵀ·R06·R6ᵀ·R5ᵀ, of which only R234·normal and R234·p4c are needed.
+                let r6t = -q6;
+                let r234_normal = r1t_r06 * r6t.rotate(&self.h6, &r5t.rotate(&self.h5, &self.normal));
+                let theta234 = sp1(&self.h, &self.normal, &r234_normal, 1e-12).unwrap_or(0.0);
+                let v = r1t_w - self.p12 - r1t_r06 * r6t.rotate(&self.h6, &r5t_p4c);
+                let (q3_roots, n3) = match self.elbow.solve(v.norm_squared(), &tol.roots) {
                     AngleRoots::Two(a, b) => ([a, b], 2),
                     AngleRoots::Double(a) => ([a, a], 1),
                     AngleRoots::Any | AngleRoots::None => {
