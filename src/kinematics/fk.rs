@@ -2,7 +2,7 @@
 
 use nalgebra::{IsometryMatrix3, Rotation3, Translation3};
 
-use super::chain::{Chain, Motion};
+use super::chain::{Chain, Motion, Step};
 use crate::model::{JointKind, Robot};
 
 /// Post-multiplies `t` by `Rz(angle)`: only the first two rotation columns change.
@@ -31,14 +31,22 @@ impl Chain {
     /// `q`: joint values (rad or m), dim [`Chain::dof`], base to tip; the caller has checked
     /// it with [`Chain::check_q`] (a short `q` panics).
     pub fn tip_pose(&self, q: &[f64]) -> IsometryMatrix3<f64> {
-        let mut t = IsometryMatrix3::identity();
-        for step in &self.steps {
-            t *= step.pre;
+        let Some((first, rest)) = self.steps.split_first() else {
+            return self.tail;
+        };
+        // The first step starts from its own fixed transform rather than the identity times it.
+        let mut t = first.pre;
+        let apply = |t: &mut IsometryMatrix3<f64>, step: &Step| {
             let value = step.source.value(q);
             match step.motion {
-                Motion::Rotation => rotate_z(&mut t, value),
-                Motion::Translation => translate_z(&mut t, value),
+                Motion::Rotation => rotate_z(t, value),
+                Motion::Translation => translate_z(t, value),
             }
+        };
+        apply(&mut t, first);
+        for step in rest {
+            t *= step.pre;
+            apply(&mut t, step);
         }
         t * self.tail
     }
@@ -177,6 +185,29 @@ mod tests {
         assert!((pose.translation.vector - Vector3::new(0.0, 0.0, 2.0)).norm() < 1e-15);
         // y of the tip now points along base z.
         assert!((pose.rotation * Vector3::y() - Vector3::z()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn a_chain_of_fixed_joints_and_one_of_a_single_joint_match_the_link_poses() {
+        let kin = robot_with(
+            r#"<joint name="mount" type="fixed"><parent link="a"/><child link="b"/>
+               <origin xyz="1 2 3" rpy="0.3 -0.2 0.1"/></joint>
+               <joint name="spin" type="revolute"><parent link="b"/><child link="c"/><origin xyz="0 0.5 0" rpy="0.1 0.2 0.3"/>
+               <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+               <joint name="tool" type="fixed"><parent link="c"/><child link="d"/><origin xyz="1 0 0" rpy="0 0 1"/></joint>"#,
+            &["a", "b", "c", "d"],
+        );
+        let robot = kin.robot();
+        let id = |name| robot.link_id(name).unwrap();
+        // No joint moves between a and b: the pose is the fixed transform alone.
+        let fixed = Chain::between(robot, id("a"), id("b")).unwrap();
+        assert_eq!(fixed.dof(), 0);
+        let want = link_poses(robot, &fixed, &[])[id("b")].to_homogeneous();
+        assert_matrix_near(&fixed.tip_pose(&[]), &want, 1e-15);
+        // One joint, first and last step at once.
+        let single = Chain::between(robot, id("b"), id("d")).unwrap();
+        let want = link_poses(robot, &single, &[0.7])[id("d")].to_homogeneous();
+        assert_matrix_near(&single.tip_pose(&[0.7]), &want, 1e-15);
     }
 
     #[test]
