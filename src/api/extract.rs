@@ -293,7 +293,6 @@ fn json_error_in(
     item: Option<&str>,
 ) -> ApiError {
     let message = e.to_string();
-    // Text in another encoding (Latin-1 from a Windows tool): not a field's fault.
     // Where serde stopped (`line 1 column 7`, in a batch entry `… of targets[3]`).
     let position = || {
         let position = clip(without_position_prefix(&message), 100);
@@ -302,6 +301,7 @@ fn json_error_in(
             None => position,
         }
     };
+    // Text in another encoding (Latin-1 from a Windows tool): not a field's fault.
     if message.starts_with("invalid unicode code point") && std::str::from_utf8(body).is_err() {
         let position = position();
         return ApiError::MalformedJson(format!(

@@ -277,8 +277,8 @@ mod tests {
             let object = Value::Object(object);
             let body = if pretty { serde_json::to_string_pretty(&object) } else { serde_json::to_string(&object) }.unwrap();
             let split = split_array_field(body.as_bytes(), "targets").expect("a plain object");
-            // Compared with serde's reading of the body (not with `object`: serde_json's
-            // default float parsing does not always round-trip).
+            // Compared with serde's reading of the body, which the split must agree with
+            // (not with `object`, whose floats went through a text and back).
             let mut expected: Value = serde_json::from_str(&body).unwrap();
             let found: Vec<Value> = texts(&body, &split).iter().map(|t| serde_json::from_str(t).unwrap()).collect();
             prop_assert_eq!(&Value::from(found), &expected["targets"]);

@@ -536,6 +536,9 @@ async fn a_large_batch_is_answered_alike_with_and_without_the_bracket_scan() {
         t[i] = text.into();
         t
     };
+    // Target 300 with its position (up to the `rpy` field) as given.
+    let broken_position =
+        |position: &str| with_target(300, &format!(r#"{{"position": [{position}, "rpy": [0, 0, 0]}}"#));
     let wide_matrix = format!(
         "[1, 0, 0, 0.4],{}[0, 1, 0, 0.1], [0, 0, 1, 0.5], [0, 0, 0, 1]",
         " ".repeat(70_000)
@@ -544,36 +547,16 @@ async fn a_large_batch_is_answered_alike_with_and_without_the_bracket_scan() {
         ("valid", targets.clone(), "", 200),
         ("valid, in degrees", targets.clone(), r#", "angle_unit": "deg""#, 200),
         ("a bare 4×4 matrix", vec![wide_matrix], "", 200),
-        (
-            "two commas",
-            with_target(300, r#"{"position": [0.4,, 0.1, 0.5], "rpy": [0, 0, 0]}"#),
-            "",
-            400,
-        ),
+        ("two commas", broken_position("0.4,, 0.1, 0.5]"), "", 400),
         (
             "a bracket closed by a brace",
-            with_target(300, r#"{"position": [0.4, 0.1, 0.5}, "rpy": [0, 0, 0]}"#),
+            broken_position("0.4, 0.1, 0.5}"),
             "",
             400,
         ),
-        (
-            "NaN",
-            with_target(300, r#"{"position": [NaN, 0.1, 0.5], "rpy": [0, 0, 0]}"#),
-            "",
-            422,
-        ),
-        (
-            "1e400",
-            with_target(300, r#"{"position": [1e400, 0.1, 0.5], "rpy": [0, 0, 0]}"#),
-            "",
-            422,
-        ),
-        (
-            "a short position",
-            with_target(300, r#"{"position": [0.4, 0.1], "rpy": [0, 0, 0]}"#),
-            "",
-            422,
-        ),
+        ("NaN", broken_position("NaN, 0.1, 0.5]"), "", 422),
+        ("1e400", broken_position("1e400, 0.1, 0.5]"), "", 422),
+        ("a short position", broken_position("0.4, 0.1]"), "", 422),
         (
             "an unknown field with brackets in its string",
             with_target(599, r#"{"position": [0.4, 0.1, 0.5], "note": "]}["}"#),

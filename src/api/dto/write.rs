@@ -5,6 +5,8 @@
 //! of being escaped one byte at a time, and the structure has no serde state machine behind
 //! it.
 
+use std::convert::Infallible;
+
 use serde_json::ser::{CompactFormatter, Formatter};
 
 use super::fk::{FkPose, FkResponse};
@@ -22,15 +24,29 @@ fn number(out: &mut Vec<u8>, v: f64) {
     }
 }
 
-fn numbers(out: &mut Vec<u8>, values: &[f64]) {
+/// `[a,b,…]`, each item written by `item`; `E` is `Infallible` for writers that cannot fail.
+#[inline]
+fn array<T, E>(
+    out: &mut Vec<u8>,
+    items: &[T],
+    mut item: impl FnMut(&mut Vec<u8>, &T) -> Result<(), E>,
+) -> Result<(), E> {
     out.push(b'[');
-    for (i, &v) in values.iter().enumerate() {
+    for (i, x) in items.iter().enumerate() {
         if i > 0 {
             out.push(b',');
         }
-        number(out, v);
+        item(out, x)?;
     }
     out.push(b']');
+    Ok(())
+}
+
+fn numbers(out: &mut Vec<u8>, values: &[f64]) {
+    let Ok(()) = array::<_, Infallible>(out, values, |out, &v| {
+        number(out, v);
+        Ok(())
+    });
 }
 
 /// A string as serde_json writes it: as is unless it has a quote, a backslash or a control
@@ -57,15 +73,7 @@ fn string_or_null(out: &mut Vec<u8>, s: Option<&str>) -> serde_json::Result<()> 
 }
 
 fn strings(out: &mut Vec<u8>, values: &[String]) -> serde_json::Result<()> {
-    out.push(b'[');
-    for (i, s) in values.iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
-        string(out, s)?;
-    }
-    out.push(b']');
-    Ok(())
+    array(out, values, |out, s| string(out, s))
 }
 
 fn boolean(out: &mut Vec<u8>, b: bool) {
@@ -73,14 +81,10 @@ fn boolean(out: &mut Vec<u8>, b: bool) {
 }
 
 fn matrix(out: &mut Vec<u8>, rows: &[[f64; 4]; 4]) {
-    out.push(b'[');
-    for (r, row) in rows.iter().enumerate() {
-        if r > 0 {
-            out.push(b',');
-        }
+    let Ok(()) = array::<_, Infallible>(out, rows, |out, row| {
         numbers(out, row);
-    }
-    out.push(b']');
+        Ok(())
+    });
 }
 
 fn quaternion(out: &mut Vec<u8>, q: &Quaternion) {
@@ -138,19 +142,15 @@ fn pose_fields(out: &mut Vec<u8>, pose: &Pose) {
 
 /// `,"frames":[…]`.
 fn frames_field(out: &mut Vec<u8>, frames: &[super::fk::LinkFrame]) -> serde_json::Result<()> {
-    out.extend_from_slice(b",\"frames\":[");
-    for (i, frame) in frames.iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
+    out.extend_from_slice(b",\"frames\":");
+    array(out, frames, |out, frame| {
         out.extend_from_slice(b"{\"link\":");
         string(out, &frame.link)?;
         out.push(b',');
         pose_fields(out, &frame.pose);
         out.push(b'}');
-    }
-    out.push(b']');
-    Ok(())
+        Ok(())
+    })
 }
 
 /// `pose` as its `Serialize` writes it.
@@ -253,11 +253,7 @@ fn solutions(out: &mut Vec<u8>, solutions: &[Vec<f64>]) {
     // Per column, the first magnitudes written: their bits, and their digits' place in
     // `out`; and how many there are.
     let mut seen = [([(0u64, 0usize, 0usize); SEEN_ROWS], 0usize); SEEN_COLUMNS];
-    out.push(b'[');
-    for (i, q) in solutions.iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
+    let Ok(()) = array::<_, Infallible>(out, solutions, |out, q| {
         out.push(b'[');
         for (j, &v) in q.iter().enumerate() {
             if j > 0 {
@@ -286,38 +282,27 @@ fn solutions(out: &mut Vec<u8>, solutions: &[Vec<f64>]) {
             }
         }
         out.push(b']');
-    }
-    out.push(b']');
+        Ok(())
+    });
 }
 
 /// `,"details":[…]`.
 fn details_field(out: &mut Vec<u8>, details: &[IkDetail]) -> serde_json::Result<()> {
-    out.extend_from_slice(b",\"details\":[");
-    for (i, d) in details.iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
-        detail(out, d)?;
-    }
-    out.push(b']');
-    Ok(())
+    out.extend_from_slice(b",\"details\":");
+    array(out, details, detail)
 }
 
 /// `,"missing":[…]`.
 fn missing_field(out: &mut Vec<u8>, missing: &[MissingBranchDto]) -> serde_json::Result<()> {
-    out.extend_from_slice(b",\"missing\":[");
-    for (i, m) in missing.iter().enumerate() {
-        if i > 0 {
-            out.push(b',');
-        }
+    out.extend_from_slice(b",\"missing\":");
+    array(out, missing, |out, m| {
         out.extend_from_slice(b"{\"branch\":");
         branch(out, &m.branch)?;
         out.extend_from_slice(b",\"reason\":");
         string(out, &m.reason)?;
         out.push(b'}');
-    }
-    out.push(b']');
-    Ok(())
+        Ok(())
+    })
 }
 
 /// `,"least_squares":{…}`.
