@@ -45,14 +45,12 @@ async fn answer(app: &Router, path: &str, body: Option<&'static str>) -> usize {
 }
 
 fn router(c: &mut Criterion) {
-    tracing_subscriber::fmt()
-        .json()
-        .flatten_event(true)
-        .with_current_span(true)
-        .with_span_list(false)
-        .with_env_filter("info")
-        .with_writer(std::io::sink)
-        .init();
+    // The server's JSON log, into a sink.
+    tracing::subscriber::set_global_default(urdfkin::app::json_log_subscriber(
+        tracing_subscriber::EnvFilter::new("info"),
+        std::io::sink,
+    ))
+    .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let config = Config::with_data_dir(dir.path());
     let runtime = tokio::runtime::Builder::new_current_thread()

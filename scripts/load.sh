@@ -5,8 +5,9 @@
 #   scripts/load.sh [SECONDS] [ROUNDS]      (default 10 s per endpoint, 3 rounds)
 #
 # Needs wrk (apt-get install wrk). Prints, per round, requests/s, p50 and p99 of GET /healthz,
-# POST /fk and POST /ik (single requests, 16 connections, one wrk thread), each with its ratio
-# to /healthz in the same round; then, per round, the latency of POST /fk and POST /ik at half
+# POST /fk and POST /ik (single requests, 16 connections, one wrk thread; each endpoint's
+# SECONDS in 4 slices taken in turn with the others'), each with its ratio to /healthz in the
+# same round; then, per round, the latency of POST /fk and POST /ik at half
 # the rate wrk reached on them in that round (benches/rate.rs, an open-loop generator: it
 # sends on schedule, so a stall counts in every request it delays); then the end-to-end time
 # of a 10,000-configuration FK batch and a 10,000-target IK batch, with and without details
@@ -56,14 +57,14 @@ targets = [p["pose"] for p in json.load(sys.stdin)["poses"]]
 json.dump({"targets": targets}, open(sys.argv[1] + "/ik_batch.json", "w"))
 json.dump({"targets": targets, "details": False}, open(sys.argv[1] + "/ik_batch_lean.json", "w"))' "$DIR"
 
-# wrk's summary → "requests/s p50_ms p99_ms"
+# One wrk run of $SLICE s → "requests seconds p50_ms p99_ms"
 run_wrk() {
   local path=$1 body=${2:-}
   local out
   if [ -n "$body" ]; then
-    out=$(BODY="$body" wrk -t1 -c16 -d"${SECONDS_EACH}s" --latency -s scripts/load/post.lua "$BASE$path")
+    out=$(BODY="$body" wrk -t1 -c16 -d"${SLICE}s" --latency -s scripts/load/post.lua "$BASE$path")
   else
-    out=$(wrk -t1 -c16 -d"${SECONDS_EACH}s" --latency "$BASE$path")
+    out=$(wrk -t1 -c16 -d"${SLICE}s" --latency "$BASE$path")
   fi
   if echo "$out" | grep "Non-2xx" >/dev/null; then
     echo "error: $path answered non-2xx under load:" >&2
@@ -72,8 +73,18 @@ run_wrk() {
   fi
   echo "$out" | awk '
     function ms(v) { if (v ~ /us$/) return v / 1000; if (v ~ /ms$/) return v + 0; if (v ~ /s$/) return v * 1000; return v }
-    /^ +50%/ { p50 = ms($2) } /^ +99%/ { p99 = ms($2) } /^Requests\/sec/ { rps = $2 }
-    END { printf "%.0f %.3f %.3f\n", rps, p50, p99 }'
+    function s(v) { if (v ~ /ms$/) return v / 1000; if (v ~ /us$/) return v / 1e6; if (v ~ /m$/) return v * 60; return v + 0 }
+    /^ +50%/ { p50 = ms($2) } /^ +99%/ { p99 = ms($2) }
+    / requests in / { n = $1; t = s(substr($4, 1, length($4) - 1)) }
+    END { printf "%d %.6f %.3f %.3f\n", n, t, p50, p99 }'
+}
+
+# An endpoint's share of a round: its slices' requests over their time, the median of their
+# p50 and the worst of their p99. "requests/s p50_ms p99_ms"
+summarise() {
+  # Sorted by p50, so that the middle line's is the median.
+  sort -k3,3g | awk '{ n += $1; t += $2; p50[NR] = $3; if ($4 > p99) p99 = $4 }
+    END { printf "%.0f %.3f %.3f\n", n / t, p50[int((NR + 1) / 2)], p99 }'
 }
 
 # Median of 15 requests after 3 untimed ones (the first answers of a size touch fresh memory).
@@ -95,13 +106,24 @@ half_load() {
   cargo bench -q --bench rate -- "$BASE$path" "$rate" "$SECONDS_EACH" $body 2>&1 || true
 }
 
-echo "server $URDFKIN_BIN on $ADDR; $SECONDS_EACH s per endpoint, $ROUNDS rounds; wrk -t1 -c16"
+# Each round's SECONDS per endpoint are 4 slices, taken in turn (healthz, fk, ik, healthz, …):
+# the host's speed drifts by tens of percent over seconds here, and an endpoint measured
+# wholly before another would carry that drift into their ratio.
+SLICES=4
+SLICE=$(awk -v s="$SECONDS_EACH" -v k="$SLICES" 'BEGIN { v = s / k; if (v < 1) v = 1; printf "%d", v + 0.5 }')
+echo "server $URDFKIN_BIN on $ADDR; $SECONDS_EACH s per endpoint in $SLICES slices of $SLICE s taken in turn, $ROUNDS rounds; wrk -t1 -c16"
 printf '%-6s %-14s %10s %9s %9s %9s\n' round endpoint "req/s" "p50 ms" "p99 ms" "vs healthz"
 HALF=()
 for round in $(seq 1 "$ROUNDS"); do
-  read -r h_rps h_p50 h_p99 < <(run_wrk /healthz)
-  read -r f_rps f_p50 f_p99 < <(run_wrk /fk "$DIR/fk.json")
-  read -r i_rps i_p50 i_p99 < <(run_wrk /ik "$DIR/ik.json")
+  : >"$DIR/healthz.slices" && : >"$DIR/fk.slices" && : >"$DIR/ik.slices"
+  for _ in $(seq 1 "$SLICES"); do
+    run_wrk /healthz >>"$DIR/healthz.slices"
+    run_wrk /fk "$DIR/fk.json" >>"$DIR/fk.slices"
+    run_wrk /ik "$DIR/ik.json" >>"$DIR/ik.slices"
+  done
+  read -r h_rps h_p50 h_p99 < <(summarise <"$DIR/healthz.slices")
+  read -r f_rps f_p50 f_p99 < <(summarise <"$DIR/fk.slices")
+  read -r i_rps i_p50 i_p99 < <(summarise <"$DIR/ik.slices")
   for row in "GET_/healthz $h_rps $h_p50 $h_p99" "POST_/fk $f_rps $f_p50 $f_p99" "POST_/ik $i_rps $i_p50 $i_p99"; do
     set -- $row
     printf '%-6s %-14s %10s %9s %9s %9.2f\n' "$round" "${1/_/ }" "$2" "$3" "$4" "$(echo "$2 / $h_rps" | bc -l)"

@@ -12,14 +12,15 @@ use axum::response::{IntoResponse, Response};
 use axum::{Extension, Router};
 use clap::Parser;
 use tokio::net::TcpListener;
+use tower::ServiceBuilder;
 use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::request_id::{MakeRequestId, PropagateRequestIdLayer, RequestId, SetRequestIdLayer};
 use tower_http::timeout::TimeoutLayer;
-use tower_http::trace::TraceLayer;
 use utoipa_swagger_ui::SwaggerUi;
 
 use crate::api::auth::{TokenSources, Tokens};
 use crate::api::extract::{BodyLimit, BodyTimeout};
+use crate::api::observe::{ObserveLayer, REQUEST_ID};
 use crate::api::pools::Pools;
 use crate::api::rate::RateLimits;
 use crate::api::{openapi, ApiError, ApiLimits, AppState, Shared};
@@ -233,7 +234,7 @@ async fn method_not_allowed(request: Request) -> ApiError {
 }
 
 /// Gives the timeout layer's empty 503 a problem body like every other error.
-async fn problem_for_timeout(response: Response) -> Response {
+fn problem_for_timeout(response: Response) -> Response {
     if response.status() == StatusCode::SERVICE_UNAVAILABLE && response.headers().get("content-type").is_none() {
         return ApiError::Timeout.into_response();
     }
@@ -243,20 +244,32 @@ async fn problem_for_timeout(response: Response) -> Response {
 /// Headers on every response: `nosniff` always, and a sandboxing CSP on whatever did not set
 /// its own (API answers, stored URDFs): a document the browser renders from this origin then
 /// runs no script. The dashboard's assets set a strict CSP of their own; Swagger UI gets one
-/// that allows its own scripts and styles.
-async fn security_headers(request: Request, next: axum::middleware::Next) -> Response {
-    let docs = request.uri().path().starts_with("/docs");
-    let mut response = next.run(request).await;
+/// that allows its own scripts and styles ([`docs_policy`]).
+fn security_headers(mut response: Response) -> Response {
     let headers = response.headers_mut();
     headers.insert(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
     if !headers.contains_key(header::CONTENT_SECURITY_POLICY) {
-        let policy = if docs {
-            "default-src 'self'; img-src 'self' data:; style-src 'self' 'unsafe-inline'; object-src 'none'; \
-             base-uri 'none'; frame-ancestors 'none'"
-        } else {
-            "sandbox; default-src 'none'; frame-ancestors 'none'"
-        };
-        headers.insert(header::CONTENT_SECURITY_POLICY, HeaderValue::from_static(policy));
+        headers.insert(
+            header::CONTENT_SECURITY_POLICY,
+            HeaderValue::from_static("sandbox; default-src 'none'; frame-ancestors 'none'"),
+        );
+    }
+    response
+}
+
+/// Swagger UI's policy: its own scripts and styles (inline styles included) may run. Only on
+/// its pages (`/docs…`), not on the document it serves beside them (`/openapi.json`).
+async fn docs_policy(request: Request, next: axum::middleware::Next) -> Response {
+    let docs = request.uri().path().starts_with("/docs");
+    let mut response = next.run(request).await;
+    if docs {
+        response.headers_mut().insert(
+            header::CONTENT_SECURITY_POLICY,
+            HeaderValue::from_static(
+                "default-src 'self'; img-src 'self' data:; style-src 'self' 'unsafe-inline'; object-src 'none'; \
+                 base-uri 'none'; frame-ancestors 'none'",
+            ),
+        );
     }
     response
 }
@@ -285,23 +298,6 @@ impl MakeRequestId for NextRequestId {
     }
 }
 
-static REQUEST_ID: header::HeaderName = header::HeaderName::from_static("x-request-id");
-
-/// The access log's span: method, path, client address (the proxy's word for it with
-/// `--trust-proxy`) and request id (never a header's value: an `Authorization` token must
-/// not reach the logs).
-fn request_span(request: &axum::http::Request<axum::body::Body>, trust_proxy: bool) -> tracing::Span {
-    let id = request
-        .headers()
-        .get(&REQUEST_ID)
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or("-");
-    let client = crate::api::rate::client_address(request, trust_proxy)
-        .map(|ip| ip.to_string())
-        .unwrap_or_else(|| "-".into());
-    tracing::info_span!("request", method = %request.method(), path = %request.uri().path(), %client, request_id = %id)
-}
-
 /// A panic in a handler: logged once with its request's span, answered as a 500 problem;
 /// the connection and the server go on.
 fn panic_response(panic: Box<dyn std::any::Any + Send + 'static>) -> Response {
@@ -322,27 +318,18 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
             .map_or(0, |d| d.as_secs() as u32),
         counter: Arc::new(std::sync::atomic::AtomicU64::new(1)),
     };
-    routes
-        .merge(SwaggerUi::new("/docs").url("/openapi.json", doc))
-        .fallback(crate::web::serve_asset)
-        .method_not_allowed_fallback(method_not_allowed)
-        .layer(DefaultBodyLimit::max(config.max_json_bytes))
-        .layer(Extension(BodyLimit(config.max_json_bytes)))
-        .layer(Extension(BodyTimeout(Duration::from_secs(
-            config.body_timeout_secs.max(1),
-        ))))
-        .layer(TimeoutLayer::with_status_code(
-            StatusCode::SERVICE_UNAVAILABLE,
-            Duration::from_secs(config.request_timeout_secs),
-        ))
-        // Outside the timeout layer, so that its empty 503 gets a problem body.
-        .layer(axum::middleware::map_response(problem_for_timeout))
-        .layer(axum::middleware::from_fn_with_state(
-            RateLimits::new(config.uploads_per_minute, config.batches_per_minute, config.trust_proxy),
-            crate::api::rate::limit,
-        ))
-        .layer(axum::middleware::from_fn(security_headers))
-        .layer(CatchPanicLayer::custom(panic_response))
+    // One stack, applied once: `Router::layer` per layer boxes every route once per layer, and
+    // each `from_fn` layer clones the boxes beneath it on every request (130 allocations per
+    // request with these 14 layers; 1 per boxed route now). Outermost first.
+    let layers = ServiceBuilder::new()
+        .map_request(drop_unsafe_request_id)
+        .layer(SetRequestIdLayer::new(REQUEST_ID.clone(), ids))
+        .layer(PropagateRequestIdLayer::new(REQUEST_ID.clone()))
+        // The access log and metrics: outside everything else but the request id, so that
+        // every answer is logged and counted, with the id it goes out with.
+        .layer(ObserveLayer {
+            trust_proxy: config.trust_proxy,
+        })
         // Outside everything that may answer before reading the body.
         .layer(axum::middleware::from_fn_with_state(
             crate::api::linger::Linger {
@@ -353,27 +340,31 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
             },
             crate::api::linger::linger,
         ))
-        .layer(axum::middleware::from_fn(crate::api::metrics::track))
-        .layer(
-            TraceLayer::new_for_http()
-                .make_span_with({
-                    let trust_proxy = config.trust_proxy;
-                    move |request: &axum::http::Request<axum::body::Body>| request_span(request, trust_proxy)
-                })
-                .on_request(())
-                // The latency as a number (microseconds), so a log collector can sum it.
-                .on_response(|response: &Response, latency: Duration, _span: &tracing::Span| {
-                    tracing::info!(
-                        status = response.status().as_u16(),
-                        latency_us = latency.as_micros() as u64,
-                        "answered"
-                    );
-                })
-                .on_failure(()),
+        .layer(CatchPanicLayer::custom(panic_response))
+        .map_response(security_headers)
+        .layer(axum::middleware::from_fn_with_state(
+            RateLimits::new(config.uploads_per_minute, config.batches_per_minute, config.trust_proxy),
+            crate::api::rate::limit,
+        ))
+        // Outside the timeout layer, so that its empty 503 gets a problem body.
+        .map_response(problem_for_timeout)
+        .layer(TimeoutLayer::with_status_code(
+            StatusCode::SERVICE_UNAVAILABLE,
+            Duration::from_secs(config.request_timeout_secs),
+        ))
+        .layer(Extension(BodyTimeout(Duration::from_secs(
+            config.body_timeout_secs.max(1),
+        ))))
+        .layer(Extension(BodyLimit(config.max_json_bytes)))
+        .layer(DefaultBodyLimit::max(config.max_json_bytes));
+    routes
+        .merge(
+            Router::from(SwaggerUi::new("/docs").url("/openapi.json", doc))
+                .layer(axum::middleware::from_fn(docs_policy)),
         )
-        .layer(PropagateRequestIdLayer::new(REQUEST_ID.clone()))
-        .layer(SetRequestIdLayer::new(REQUEST_ID.clone(), ids))
-        .layer(axum::middleware::map_request(drop_unsafe_request_id))
+        .fallback(crate::web::serve_asset)
+        .method_not_allowed_fallback(method_not_allowed)
+        .layer(layers)
 }
 
 /// Whether a client's `x-request-id` may be kept (it is logged and echoed): 1 to 64 letters,
@@ -387,7 +378,7 @@ fn is_safe_request_id(value: &HeaderValue) -> bool {
 }
 
 /// Removes a client's `x-request-id` that is not safe to log and echo; the server makes one.
-async fn drop_unsafe_request_id(mut request: Request) -> Request {
+fn drop_unsafe_request_id(mut request: Request) -> Request {
     if request
         .headers()
         .get(&REQUEST_ID)
@@ -482,6 +473,25 @@ fn follow_other_replicas(store: &Arc<Store>, chains: &Arc<ChainCache>, interval:
     }
 }
 
+/// The subscriber of `--log-format json`: one object per line, an event's fields at its top
+/// level and, for what is logged while a request is answered, the request's id under `span`.
+pub fn json_log_subscriber<W>(
+    filter: tracing_subscriber::EnvFilter,
+    writer: W,
+) -> impl tracing::Subscriber + Send + Sync
+where
+    W: for<'w> tracing_subscriber::fmt::MakeWriter<'w> + Send + Sync + 'static,
+{
+    tracing_subscriber::fmt()
+        .json()
+        .flatten_event(true)
+        .with_current_span(true)
+        .with_span_list(false)
+        .with_env_filter(filter)
+        .with_writer(writer)
+        .finish()
+}
+
 /// Serves on an already-bound listener until `shutdown` completes, then drains open
 /// requests.
 pub async fn serve(
@@ -548,6 +558,63 @@ mod tests {
         );
         let response = call(&app, "/ok", None).await;
         assert_eq!(response.status(), StatusCode::OK);
+    }
+
+    /// A log written into memory.
+    #[derive(Clone, Default)]
+    struct Captured(Arc<std::sync::Mutex<Vec<u8>>>);
+
+    impl std::io::Write for Captured {
+        fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(bytes);
+            Ok(bytes.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[tokio::test]
+    async fn every_answer_is_logged_once_as_one_flat_line_and_a_panic_names_its_request() {
+        let log = Captured::default();
+        let writer = log.clone();
+        let subscriber = json_log_subscriber(tracing_subscriber::EnvFilter::new("info"), move || writer.clone());
+        let _default = tracing::subscriber::set_default(subscriber);
+        let app = faulty_app();
+        let sent = [
+            ("/ok", "lb-1", 200),
+            ("/fault/panic", "lb-2", 500),
+            ("/nowhere", "lb-3", 404),
+            ("/ok", "<script>", 200),
+        ];
+        let mut ids = Vec::new();
+        for (path, id, status) in sent {
+            let response = call(&app, path, Some(id)).await;
+            assert_eq!(response.status().as_u16(), status, "{path}");
+            ids.push(response.headers()["x-request-id"].to_str().unwrap().to_string());
+        }
+        let text = String::from_utf8(log.0.lock().unwrap().clone()).unwrap();
+        let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+        let answered: Vec<_> = lines.iter().filter(|l| l["message"] == "answered").collect();
+        assert_eq!(answered.len(), sent.len(), "{text}");
+        for (((path, _, status), id), line) in sent.iter().zip(&ids).zip(&answered) {
+            assert_eq!(line["target"], "urdfkin::access", "{line}");
+            assert_eq!(line["method"], "GET", "{line}");
+            assert_eq!(line["path"], *path, "{line}");
+            assert_eq!(line["status"], *status, "{line}");
+            assert_eq!(
+                line["request_id"],
+                id.as_str(),
+                "the id the answer went out with: {line}"
+            );
+            assert_eq!(line["client"], "-", "no connection, no address: {line}");
+            assert!(line["latency_us"].is_u64(), "{line}");
+            assert!(line.get("span").is_none(), "the line is flat: {line}");
+        }
+        assert_ne!(ids[3], "<script>", "an unsafe id is replaced before it is logged");
+        let panics: Vec<_> = lines.iter().filter(|l| l["message"] == "handler panicked").collect();
+        assert_eq!(panics.len(), 1, "{text}");
+        assert_eq!(panics[0]["span"]["request_id"], "lb-2", "{}", panics[0]);
     }
 
     #[tokio::test]

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
+use tracing_subscriber::util::SubscriberInitExt;
 use tracing_subscriber::EnvFilter;
 use urdfkin::api::dto::grade::GradeRequest;
 use urdfkin::api::grade_formats::{self, GradeFormat};
@@ -305,14 +306,7 @@ async fn serve(config: Config) -> ExitCode {
         .thread_name("log-writer")
         .finish(std::io::stdout());
     match config.log_format {
-        app::LogFormat::Json => tracing_subscriber::fmt()
-            .json()
-            .flatten_event(true)
-            .with_current_span(true)
-            .with_span_list(false)
-            .with_env_filter(filter)
-            .with_writer(writer)
-            .init(),
+        app::LogFormat::Json => app::json_log_subscriber(filter, writer).init(),
         app::LogFormat::Text => tracing_subscriber::fmt()
             .with_ansi(ansi)
             .with_env_filter(filter)

@@ -3,7 +3,8 @@
 //! forward kinematics and the Jacobian, closed-form IK with every solution checked by FK
 //! (the whole answer, not only the raw solver), and the dynamics algorithms (RNEA, gravity,
 //! nonlinear effects, CRBA, forward dynamics and the energies) on the cobot and on Panda's
-//! finger chain (with its mimic branch), payload included.
+//! finger chain (with its mimic branch), payload included. A whole request through the
+//! router allocates, but within a budget per endpoint.
 
 use nalgebra::{Matrix3, Vector3};
 use urdfkin::dynamics::{self, Data, Dynamics, JointState, Payload};
@@ -135,5 +136,91 @@ fn no_algorithm_allocates_per_call() {
         );
         // And the answer is the one asked for: fd(rnea) = qdd.
         assert!(out.iter().zip(&qdd).all(|(a, b)| (a - b).abs() < 1e-9), "{out:?}");
+    }
+}
+
+/// One request through the whole router in process, every layer on, the JSON access log
+/// formatted (into a sink): what a request allocates in the server's own code. Not zero
+/// (headers, extensions, the log line's formatting, the answer's buffer), but bounded: the
+/// layers once cost 261 allocations per `GET /healthz`, each boxed on its own and cloned on
+/// every request; applied as one stack they cost 57.
+#[test]
+fn a_request_through_every_layer_allocates_within_its_budget() {
+    use axum::body::Body;
+    use axum::extract::ConnectInfo;
+    use axum::http::{header, Request};
+    use tower::ServiceExt;
+    use urdfkin::app::{build_app, build_state, json_log_subscriber, Config};
+
+    let _log = tracing::subscriber::set_default(json_log_subscriber(
+        tracing_subscriber::EnvFilter::new("info"),
+        std::io::sink,
+    ));
+    let dir = tempfile::tempdir().unwrap();
+    let config = Config::with_data_dir(dir.path());
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let app = runtime.block_on(async { build_app(build_state(&config).unwrap(), &config) });
+    let request = |path: &str, body: Option<&'static str>| {
+        let builder = Request::builder().uri(path);
+        let mut request = match body {
+            None => builder.body(Body::empty()).unwrap(),
+            Some(json) => builder
+                .method("POST")
+                .header(header::CONTENT_TYPE, "application/json")
+                .body(Body::from(json))
+                .unwrap(),
+        };
+        request
+            .extensions_mut()
+            .insert(ConnectInfo(std::net::SocketAddr::from(([127, 0, 0, 1], 40_000))));
+        request
+    };
+    // Budgets about a third over today's counts (57, 70 and 79), so that a dependency's
+    // update passes and a layer boxed per request again does not.
+    let cases = [
+        ("/healthz", None, 75),
+        ("/fk", Some(r#"{"q":[0.5,1,-0.8,0.2,-0.4,0.6]}"#), 95),
+        (
+            "/ik",
+            Some(r#"{"target":{"position":[1.0555,0.3742,0.7578],"rpy":[1.3053,-0.9546,1.0897]}}"#),
+            105,
+        ),
+    ];
+    for (path, body, budget) in cases {
+        let answer = |request: Request<Body>| {
+            runtime.block_on(async {
+                let response = app.clone().oneshot(request).await.unwrap();
+                assert_eq!(response.status(), 200, "{path}");
+                response.into_body()
+            })
+        };
+        // Warm: the chain cache, the metrics' series, the log's thread-local buffer.
+        for _ in 0..3 {
+            drop(answer(request(path, body)));
+        }
+        let requests: Vec<_> = (0..100).map(|_| request(path, body)).collect();
+        let mut bodies = Vec::with_capacity(100);
+        let counted = allocation_counter::measure(|| {
+            for request in requests {
+                bodies.push(answer(request));
+            }
+        });
+        let per_request = counted.count_total as f64 / 100.0;
+        assert!(
+            per_request <= budget as f64,
+            "{path}: {per_request} allocations per request, over its budget of {budget}"
+        );
+        assert!(
+            per_request >= 10.0,
+            "{path}: {per_request} allocations per request: not measured?"
+        );
+        // And the answers are whole ones.
+        let bytes = runtime
+            .block_on(axum::body::to_bytes(bodies.pop().unwrap(), 1 << 20))
+            .unwrap();
+        assert!(serde_json::from_slice::<serde_json::Value>(&bytes).is_ok(), "{path}");
     }
 }

@@ -5,11 +5,10 @@
 //! tests') share it.
 
 use std::sync::OnceLock;
-use std::time::Instant;
+use std::time::Duration;
 
-use axum::extract::{Request, State};
-use axum::http::header;
-use axum::middleware::Next;
+use axum::extract::State;
+use axum::http::{header, Method, StatusCode};
 use axum::response::{IntoResponse, Response};
 use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
 
@@ -76,20 +75,18 @@ pub fn rejected(reason: &'static str) {
     metrics::counter!("urdfkin_rejected_total", "reason" => reason).increment(1);
 }
 
-/// The middleware: each request's route, status and latency.
-pub async fn track(request: Request, next: Next) -> Response {
-    let started = Instant::now();
-    let route = route(request.uri().path());
+/// Counts an answered request by route, method and status class, and records its latency
+/// (called by [`super::observe`]).
+pub fn record(path: &str, method: &Method, status: StatusCode, latency: Duration) {
+    let route = route(path);
     // A bounded label without an allocation per request.
-    let method = match *request.method() {
+    let method = match *method {
         axum::http::Method::GET => "GET",
         axum::http::Method::POST => "POST",
         axum::http::Method::DELETE => "DELETE",
         axum::http::Method::HEAD => "HEAD",
         _ => "other",
     };
-    let response = next.run(request).await;
-    let status = response.status();
     let class = match status.as_u16() {
         200..=299 => "2xx",
         300..=399 => "3xx",
@@ -97,8 +94,7 @@ pub async fn track(request: Request, next: Next) -> Response {
         _ => "5xx",
     };
     metrics::counter!("urdfkin_requests_total", "route" => route, "method" => method, "status" => class).increment(1);
-    metrics::histogram!("urdfkin_request_duration_seconds", "route" => route).record(started.elapsed().as_secs_f64());
-    response
+    metrics::histogram!("urdfkin_request_duration_seconds", "route" => route).record(latency.as_secs_f64());
 }
 
 /// Prometheus text: the counters above, and the gauges read now.

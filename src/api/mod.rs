@@ -13,6 +13,7 @@ pub mod grade_csv;
 pub mod grade_formats;
 pub mod linger;
 pub mod metrics;
+pub mod observe;
 pub mod openapi;
 pub mod pools;
 pub mod rate;

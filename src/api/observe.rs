@@ -1,0 +1,146 @@
+//! Each request observed once, by one layer: its access-log line and its metrics.
+//!
+//! The line is one flat event (target `urdfkin::access`, so `RUST_LOG` can turn it off alone)
+//! written when the answer's head is ready: method, path, status, latency, client address
+//! and request id. The request runs inside a `request` span
+//! carrying only its id, so anything logged while answering it (a panic, a store error)
+//! names the request it belongs to. The line itself is written outside the span: a JSON
+//! formatter would otherwise read the span's fields back and nest them in every line.
+//!
+//! A hand-written layer rather than `from_fn` and tower-http's `TraceLayer`: it boxes
+//! nothing and formats no span fields it would then parse again (the two cost about a
+//! quarter of a small request's time in the server's own code).
+
+use std::convert::Infallible;
+use std::future::Future;
+use std::net::IpAddr;
+use std::pin::Pin;
+use std::task::{ready, Context, Poll};
+use std::time::Instant;
+
+use axum::extract::Request;
+use axum::http::{HeaderValue, Method, Uri};
+use axum::response::Response;
+use tower::{Layer, Service};
+
+use super::{metrics, rate};
+
+/// The header whose value is the request's id (set before this layer runs).
+pub static REQUEST_ID: axum::http::HeaderName = axum::http::HeaderName::from_static("x-request-id");
+
+/// Adds [`Observe`] around a service.
+#[derive(Debug, Clone, Copy)]
+pub struct ObserveLayer {
+    /// Whether the client's address is the proxy's `X-Forwarded-For` (see [`rate::client_address`]).
+    pub trust_proxy: bool,
+}
+
+impl<S> Layer<S> for ObserveLayer {
+    type Service = Observe<S>;
+
+    fn layer(&self, inner: S) -> Observe<S> {
+        Observe {
+            inner,
+            trust_proxy: self.trust_proxy,
+        }
+    }
+}
+
+/// The access log and metrics around `inner`.
+#[derive(Debug, Clone)]
+pub struct Observe<S> {
+    inner: S,
+    trust_proxy: bool,
+}
+
+/// What the access-log line says of the request, taken before it is handed on.
+struct Seen {
+    started: Instant,
+    method: Method,
+    uri: Uri,
+    client: Option<IpAddr>,
+    request_id: Option<HeaderValue>,
+}
+
+/// A client's address as the line shows it: `-` when unknown.
+struct Client(Option<IpAddr>);
+
+impl std::fmt::Display for Client {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(ip) => ip.fmt(f),
+            None => f.write_str("-"),
+        }
+    }
+}
+
+impl<S> Service<Request> for Observe<S>
+where
+    S: Service<Request, Response = Response, Error = Infallible>,
+{
+    type Response = Response;
+    type Error = Infallible;
+    type Future = Observed<S::Future>;
+
+    fn poll_ready(&mut self, cx: &mut Context<'_>) -> Poll<Result<(), Infallible>> {
+        self.inner.poll_ready(cx)
+    }
+
+    fn call(&mut self, request: Request) -> Self::Future {
+        let seen = Seen {
+            started: Instant::now(),
+            method: request.method().clone(),
+            uri: request.uri().clone(),
+            client: rate::client_address(&request, self.trust_proxy),
+            request_id: request.headers().get(&REQUEST_ID).cloned(),
+        };
+        let id = seen.request_id.as_ref().and_then(|v| v.to_str().ok()).unwrap_or("-");
+        let span = tracing::info_span!("request", request_id = %id);
+        let future = span.in_scope(|| self.inner.call(request));
+        Observed {
+            future,
+            span,
+            seen: Some(seen),
+        }
+    }
+}
+
+pin_project_lite::pin_project! {
+    /// The inner service's answer, polled inside the request's span; logged and counted
+    /// once ready.
+    pub struct Observed<F> {
+        #[pin]
+        future: F,
+        span: tracing::Span,
+        seen: Option<Seen>,
+    }
+}
+
+impl<F> Future for Observed<F>
+where
+    F: Future<Output = Result<Response, Infallible>>,
+{
+    type Output = Result<Response, Infallible>;
+
+    fn poll(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<Self::Output> {
+        let this = self.project();
+        let Ok(response) = ready!(this.span.in_scope(|| this.future.poll(cx)));
+        if let Some(seen) = this.seen.take() {
+            let latency = seen.started.elapsed();
+            let status = response.status();
+            metrics::record(seen.uri.path(), &seen.method, status, latency);
+            let request_id = seen.request_id.as_ref().and_then(|v| v.to_str().ok()).unwrap_or("-");
+            tracing::info!(
+                target: "urdfkin::access",
+                method = %seen.method,
+                path = %seen.uri.path(),
+                status = status.as_u16(),
+                latency_us = latency.as_micros() as u64,
+                client = %Client(seen.client),
+                request_id = %request_id,
+                "answered"
+            );
+        }
+        Poll::Ready(Ok(response))
+    }
+}
