@@ -178,15 +178,15 @@ fn a_request_through_every_layer_allocates_within_its_budget() {
             .insert(ConnectInfo(std::net::SocketAddr::from(([127, 0, 0, 1], 40_000))));
         request
     };
-    // Budgets about a third over today's counts (57, 70 and 79), so that a dependency's
+    // Budgets about a third over today's counts (57, 61 and 62), so that a dependency's
     // update passes and a layer boxed per request again does not.
     let cases = [
         ("/healthz", None, 75),
-        ("/fk", Some(r#"{"q":[0.5,1,-0.8,0.2,-0.4,0.6]}"#), 95),
+        ("/fk", Some(r#"{"q":[0.5,1,-0.8,0.2,-0.4,0.6]}"#), 80),
         (
             "/ik",
             Some(r#"{"target":{"position":[1.0555,0.3742,0.7578],"rpy":[1.3053,-0.9546,1.0897]}}"#),
-            105,
+            82,
         ),
     ];
     for (path, body, budget) in cases {

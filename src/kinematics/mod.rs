@@ -140,7 +140,8 @@ impl RobotKinematics {
             depth_dof[joint.child] = depth_dof[joint.parent] + usize::from(independent(joint));
         }
         let default_tip = default_tip(&robot, &depth_dof);
-        let default_chain = Chain::between(&robot, robot.root, default_tip).map(|c| Arc::new(PreparedChain::new(c)));
+        let default_chain =
+            Chain::between(&robot, robot.root, default_tip).map(|c| Arc::new(PreparedChain::new(c, &robot)));
         RobotKinematics {
             robot,
             key: NEXT_KEY.fetch_add(1, Ordering::Relaxed),
@@ -258,7 +259,7 @@ impl RobotKinematics {
         if base == self.robot.root && tip == self.default_tip {
             return self.default_chain.clone();
         }
-        let build = || Chain::between(&self.robot, base, tip).map(PreparedChain::new);
+        let build = || Chain::between(&self.robot, base, tip).map(|c| PreparedChain::new(c, &self.robot));
         match cache {
             Some(cache) => cache.get_or_build((self.key, base, tip), build),
             None => build().map(Arc::new),

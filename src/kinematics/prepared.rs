@@ -1,5 +1,5 @@
-//! A chain with what requests on it need beside its geometry, each computed once, on first
-//! use: its IK solver. (What dynamics needs, the inertia each joint carries, is part of the
+//! A chain with what requests on it need beside its geometry, each computed once: its names
+//! (when it is built) and its IK solver (on first use). (What dynamics needs, the inertia each joint carries, is part of the
 //! chain itself, computed when it is built: see [`super::bodies`].)
 //!
 //! [`Chain`] is geometry and mass and knows no solver; [`ik::Solver::detect`] chooses one from
@@ -7,25 +7,71 @@
 //! detection and a new solver family never edits the chain.
 
 use std::ops::Deref;
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use super::chain::Chain;
 use super::ik::{self, three_parallel::DetectTolerances, Solver};
+use crate::model::Robot;
+
+/// The names of a chain's base and tip links and of its `q` joints (base to tip), shared:
+/// every answer that reports them clones three reference counts, not a string per joint.
+#[derive(Debug, Clone)]
+pub struct ChainNames {
+    pub base: Arc<str>,
+    pub tip: Arc<str>,
+    pub joints: Arc<[Arc<str>]>,
+}
+
+impl ChainNames {
+    /// The names of `chain`, a chain of `robot`.
+    pub fn of(robot: &Robot, chain: &Chain) -> Self {
+        ChainNames {
+            base: robot.links[chain.base].name.as_str().into(),
+            tip: robot.links[chain.tip].name.as_str().into(),
+            joints: chain
+                .joints
+                .iter()
+                .map(|&j| robot.joints[j].name.as_str().into())
+                .collect(),
+        }
+    }
+
+    fn size_bytes(&self) -> usize {
+        // Each `Arc<str>` holds two counts beside its bytes.
+        let shared = |s: &str| 2 * std::mem::size_of::<usize>() + s.len();
+        shared(&self.base)
+            + shared(&self.tip)
+            + 2 * std::mem::size_of::<usize>()
+            + self
+                .joints
+                .iter()
+                .map(|j| std::mem::size_of::<Arc<str>>() + shared(j))
+                .sum::<usize>()
+    }
+}
 
 /// A chain and its lazily detected IK solver. Derefs to the [`Chain`].
 #[derive(Debug)]
 pub struct PreparedChain {
     chain: Chain,
+    names: ChainNames,
     solver: OnceLock<Solver>,
 }
 
 impl PreparedChain {
-    /// Wraps a chain; nothing is detected until it is asked for.
-    pub fn new(chain: Chain) -> Self {
+    /// Wraps `chain`, a chain of `robot`, with its names; no solver is detected until one is
+    /// asked for.
+    pub fn new(chain: Chain, robot: &Robot) -> Self {
         PreparedChain {
+            names: ChainNames::of(robot, &chain),
             chain,
             solver: OnceLock::new(),
         }
+    }
+
+    /// The names of its ends and joints.
+    pub fn names(&self) -> &ChainNames {
+        &self.names
     }
 
     /// The chain's geometry.
@@ -50,9 +96,10 @@ impl PreparedChain {
         ik::solve(&self.chain, self.ik(), target, seed, limits, options)
     }
 
-    /// Approximate size in bytes (the chain and a detected solver), for cache weights.
+    /// Approximate size in bytes (the chain, its names and a detected solver), for cache
+    /// weights.
     pub fn size_bytes(&self) -> usize {
-        std::mem::size_of::<Self>() + self.chain.size_bytes() + Solver::MAX_SIZE_BYTES
+        std::mem::size_of::<Self>() + self.chain.size_bytes() + self.names.size_bytes() + Solver::MAX_SIZE_BYTES
     }
 }
 

@@ -2,6 +2,7 @@
 //! endpoint reading the joint state it needs.
 
 use std::fmt;
+use std::sync::Arc;
 
 use nalgebra::Matrix3;
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
@@ -12,9 +13,9 @@ use utoipa::ToSchema;
 
 use super::batch::ItemError;
 use super::input::JointValues;
-use super::{chain_names, AngleUnit};
-use crate::kinematics::Chain;
-use crate::model::Robot;
+use super::AngleUnit;
+use crate::kinematics::prepared::ChainNames;
+use crate::kinematics::PreparedChain;
 
 /// A dynamics request: one joint state (`q` and, per endpoint, `qd`, `qdd` or `tau`) or a
 /// batch of them in `samples`.
@@ -295,10 +296,13 @@ impl crate::api::batch::BatchItem<DynamicsAnswer> for DynamicsItem {
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct DynamicsResponse {
     pub robot: String,
-    pub base: String,
-    pub tip: String,
+    #[schema(value_type = String)]
+    pub base: Arc<str>,
+    #[schema(value_type = String)]
+    pub tip: Arc<str>,
     /// Names of the joints, base to tip: the order of every vector and of `M`'s rows.
-    pub joints: Vec<String>,
+    #[schema(value_type = Vec<String>)]
+    pub joints: Arc<[Arc<str>]>,
     pub angle_unit: AngleUnit,
     /// The gravity used, m/s² in the base frame.
     pub gravity: [f64; 3],
@@ -316,8 +320,8 @@ pub struct DynamicsResponse {
 
 impl DynamicsResponse {
     /// An answer naming the robot and chain, without results yet.
-    pub fn new(id: &str, robot: &Robot, chain: &Chain, angle_unit: AngleUnit, gravity: [f64; 3]) -> Self {
-        let (base, tip, joints) = chain_names(robot, chain);
+    pub fn new(id: &str, chain: &PreparedChain, angle_unit: AngleUnit, gravity: [f64; 3]) -> Self {
+        let ChainNames { base, tip, joints } = chain.names().clone();
         DynamicsResponse {
             robot: id.to_string(),
             base,

@@ -1,13 +1,15 @@
 //! `POST /fk`.
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
 use super::batch::ItemError;
 use super::input::{JointRows, JointValues};
-use super::{chain_names, AngleUnit, Matrix4Rows, Matrix4Schema, Pose, Quaternion};
-use crate::kinematics::Chain;
-use crate::model::Robot;
+use super::{AngleUnit, Matrix4Rows, Matrix4Schema, Pose, Quaternion};
+use crate::kinematics::prepared::ChainNames;
+use crate::kinematics::PreparedChain;
 
 /// `POST /fk`: give exactly one of `q` and `qs`.
 #[derive(Debug, Deserialize, ToSchema)]
@@ -65,8 +67,8 @@ pub enum FkItem {
 
 impl FkResponse {
     /// An answer naming the robot and chain, without poses yet.
-    pub fn new(id: &str, robot: &Robot, chain: &Chain, angle_unit: AngleUnit) -> Self {
-        let (base, tip, joints) = chain_names(robot, chain);
+    pub fn new(id: &str, chain: &PreparedChain, angle_unit: AngleUnit) -> Self {
+        let ChainNames { base, tip, joints } = chain.names().clone();
         FkResponse {
             robot: id.to_string(),
             base,
@@ -113,10 +115,13 @@ impl crate::api::batch::BatchItem<FkPose> for FkItem {
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct FkResponse {
     pub robot: String,
-    pub base: String,
-    pub tip: String,
+    #[schema(value_type = String)]
+    pub base: Arc<str>,
+    #[schema(value_type = String)]
+    pub tip: Arc<str>,
     /// Names of the joints of `q`, base to tip.
-    pub joints: Vec<String>,
+    #[schema(value_type = Vec<String>)]
+    pub joints: Arc<[Arc<str>]>,
     /// The unit of `rpy` (and of the request's joint values).
     pub angle_unit: AngleUnit,
     /// For `q`: 4×4 homogeneous transform of the tip in the base frame, row-major.

@@ -1,5 +1,7 @@
 //! `POST /ik`, and the IK part of a chain's summary.
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize, Serializer};
 use utoipa::openapi::schema::Schema;
 use utoipa::openapi::RefOr;
@@ -7,9 +9,10 @@ use utoipa::ToSchema;
 
 use super::batch::ItemError;
 use super::input::{JointValues, Target};
-use super::{chain_names, whole, AngleUnit};
-use crate::kinematics::ik::{BranchLabels, IkAnswer, IkSolution, OutsideLimits, Solver};
-use crate::kinematics::Chain;
+use super::{whole, AngleUnit};
+use crate::kinematics::ik::{BranchLabels, IkAnswer, IkSolution, JointVector, OutsideLimits, Solver};
+use crate::kinematics::prepared::ChainNames;
+use crate::kinematics::{Chain, PreparedChain};
 use crate::model::Robot;
 
 /// What to do with IK solutions outside the joint limits.
@@ -265,7 +268,8 @@ pub struct IkResult {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub budget_exhausted: Option<bool>,
     /// Joint vectors (in `angle_unit`; m for prismatic joints), base to tip, in branch order.
-    pub solutions: Vec<Vec<f64>>,
+    #[schema(value_type = Vec<Vec<f64>>)]
+    pub solutions: Vec<JointVector>,
     /// One entry per solution (absent with `"details": false`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub details: Option<Vec<IkDetail>>,
@@ -325,10 +329,9 @@ impl IkResult {
         let solutions = answer
             .solutions
             .into_iter()
-            .map(|s| {
-                let mut q = s.q.into_vec();
-                unit.q_from_rad(chain, &mut q);
-                q
+            .map(|mut s| {
+                unit.q_from_rad(chain, &mut s.q);
+                s.q
             })
             .collect();
         IkResult {
@@ -399,10 +402,13 @@ impl crate::api::batch::BatchItem<IkResult> for IkItem {
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct IkResponse {
     pub robot: String,
-    pub base: String,
-    pub tip: String,
+    #[schema(value_type = String)]
+    pub base: Arc<str>,
+    #[schema(value_type = String)]
+    pub tip: Arc<str>,
     /// Names of the joints of each solution, base to tip.
-    pub joints: Vec<String>,
+    #[schema(value_type = Vec<String>)]
+    pub joints: Arc<[Arc<str>]>,
     /// `analytic` or `numeric`. For `targets`, the method of full poses; each item of
     /// `results` names the method that solved it (partial targets are always numeric).
     #[schema(example = "analytic")]
@@ -420,7 +426,8 @@ pub struct IkResponse {
     pub angle_unit: AngleUnit,
     /// For `target`: the joint vectors, in branch order.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub solutions: Option<Vec<Vec<f64>>>,
+    #[schema(value_type = Option<Vec<Vec<f64>>>)]
+    pub solutions: Option<Vec<JointVector>>,
     /// For `target`: one entry per solution.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub details: Option<Vec<IkDetail>>,
@@ -446,12 +453,11 @@ impl IkResponse {
     /// An answer naming the robot, chain and solver, without solutions yet.
     pub fn new(
         id: &str,
-        robot: &Robot,
-        chain: &Chain,
+        chain: &PreparedChain,
         (method, family): (&'static str, Option<&'static str>),
         angle_unit: AngleUnit,
     ) -> Self {
-        let (base, tip, joints) = chain_names(robot, chain);
+        let ChainNames { base, tip, joints } = chain.names().clone();
         IkResponse {
             robot: id.to_string(),
             base,

@@ -1,5 +1,7 @@
 //! `POST /jacobian`.
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
@@ -43,10 +45,13 @@ pub struct JacobianRequest {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct JacobianResponse {
     pub robot: String,
-    pub base: String,
-    pub tip: String,
+    #[schema(value_type = String)]
+    pub base: Arc<str>,
+    #[schema(value_type = String)]
+    pub tip: Arc<str>,
     /// Names of the joints of `q` (the Jacobian's columns), base to tip.
-    pub joints: Vec<String>,
+    #[schema(value_type = Vec<String>)]
+    pub joints: Arc<[Arc<str>]>,
     pub frame: FrameDto,
     /// The 6×n geometric Jacobian, row-major: rows vx, vy, vz (m/s), wx, wy, wz (rad/s) of
     /// the tip frame's origin per unit joint velocity (rad/s or m/s).

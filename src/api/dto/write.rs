@@ -6,12 +6,14 @@
 //! it.
 
 use std::convert::Infallible;
+use std::sync::Arc;
 
 use serde_json::ser::{CompactFormatter, Formatter};
 
 use super::fk::{FkPose, FkResponse};
 use super::ik::{BranchDto, IkDetail, IkResponse, IkResult, LeastSquaresDto, MissingBranchDto, ResidualDto};
 use super::{AngleUnit, Pose, Quaternion};
+use crate::kinematics::ik::JointVector;
 
 /// A number as serde_json writes it: shortest round trip, `null` when not finite.
 #[inline]
@@ -72,8 +74,8 @@ fn string_or_null(out: &mut Vec<u8>, s: Option<&str>) -> serde_json::Result<()> 
     }
 }
 
-fn strings(out: &mut Vec<u8>, values: &[String]) -> serde_json::Result<()> {
-    array(out, values, |out, s| string(out, s))
+fn strings<S: AsRef<str>>(out: &mut Vec<u8>, values: &[S]) -> serde_json::Result<()> {
+    array(out, values, |out, s| string(out, s.as_ref()))
 }
 
 fn boolean(out: &mut Vec<u8>, b: bool) {
@@ -101,7 +103,7 @@ fn quaternion(out: &mut Vec<u8>, q: &Quaternion) {
 
 /// The fields an answer opens with (the robot's id, the chain and its joints), without the
 /// opening brace.
-fn chain_fields(out: &mut Vec<u8>, robot: &str, base: &str, tip: &str, joints: &[String]) -> serde_json::Result<()> {
+fn chain_fields(out: &mut Vec<u8>, robot: &str, base: &str, tip: &str, joints: &[Arc<str>]) -> serde_json::Result<()> {
     out.extend_from_slice(b"\"robot\":");
     string(out, robot)?;
     out.extend_from_slice(b",\"base\":");
@@ -249,7 +251,7 @@ const SEEN_COLUMNS: usize = 8;
 /// q5 and q3 up to their sign): a magnitude already written in the same column is copied
 /// from where it was written instead of formatted again (shortest round-trip digits depend
 /// on the value alone, and a negative number is its magnitude's digits after a `-`).
-fn solutions(out: &mut Vec<u8>, solutions: &[Vec<f64>]) {
+fn solutions(out: &mut Vec<u8>, solutions: &[JointVector]) {
     // Per column, the first magnitudes written: their bits, and their digits' place in
     // `out`; and how many there are.
     let mut seen = [([(0u64, 0usize, 0usize); SEEN_ROWS], 0usize); SEEN_COLUMNS];
@@ -408,6 +410,7 @@ mod tests {
     use super::super::ik::IkItem;
     use super::*;
     use crate::kinematics::ik::BranchLabels;
+    use crate::kinematics::prepared::ChainNames;
 
     /// Numbers of every class serde_json writes differently: non-finite (`null`), zeros of
     /// both signs, subnormal, huge, integral, ordinary.
@@ -539,7 +542,7 @@ mod tests {
                         method,
                         attempts,
                         budget_exhausted,
-                        solutions,
+                        solutions: solutions.into_iter().map(JointVector::from_vec).collect(),
                         details,
                         reason,
                         missing,
@@ -586,13 +589,24 @@ mod tests {
     }
 
     /// The fields an answer opens with: ids, link and joint names, any string.
-    fn chain_names() -> impl Strategy<Value = (String, String, String, Vec<String>)> {
+    fn chain_names() -> impl Strategy<Value = (String, ChainNames)> {
         (
             a_string(),
             a_string(),
             a_string(),
             prop::collection::vec(a_string(), 0..7),
         )
+            .prop_map(|(robot, base, tip, joints)| {
+                let joints = joints.into_iter().map(Into::into).collect();
+                (
+                    robot,
+                    ChainNames {
+                        base: base.into(),
+                        tip: tip.into(),
+                        joints,
+                    },
+                )
+            })
     }
 
     fn a_unit() -> impl Strategy<Value = AngleUnit> {
@@ -623,7 +637,7 @@ mod tests {
         )
             .prop_map(
                 |(
-                    ((robot, base, tip, joints), method, family, angle_unit),
+                    ((robot, ChainNames { base, tip, joints }), method, family, angle_unit),
                     (single, missing_absent),
                     results,
                     warnings,
@@ -671,7 +685,7 @@ mod tests {
             prop::collection::vec(a_string(), 0..3),
         )
             .prop_map(
-                |(((robot, base, tip, joints), angle_unit), (single, absent), poses, warnings)| {
+                |(((robot, ChainNames { base, tip, joints }), angle_unit), (single, absent), poses, warnings)| {
                     let mut response = FkResponse {
                         robot,
                         base,

@@ -667,7 +667,7 @@ async fn answer(
     let gravity = gravity_of(request.gravity)?;
     let payload = request.payload.as_ref().map(payload).transpose()?;
     let unit = request.angle_unit;
-    let mut response = DynamicsResponse::new(&stored.id, &robot, &chain, unit, gravity);
+    let mut response = DynamicsResponse::new(&stored.id, &chain, unit, gravity);
     let sent = Sent {
         q: request.q,
         qd: request.qd,

@@ -184,7 +184,7 @@ pub async fn compute_fk(
         .await?;
     let robot = stored.kinematics.robot().clone();
     let (unit, frames) = (request.angle_unit, request.frames);
-    let mut response = FkResponse::new(&stored.id, &robot, &chain, unit);
+    let mut response = FkResponse::new(&stored.id, &chain, unit);
     let per_pose = POSE_JSON_BYTES
         + if frames {
             robot.links.iter().map(|l| l.name.len() + POSE_JSON_BYTES + 16).sum()

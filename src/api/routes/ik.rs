@@ -348,7 +348,7 @@ pub async fn solve_ik(
         }
         None => None,
     };
-    let mut response = IkResponse::new(&stored.id, stored.kinematics.robot(), &chain, method.names(), unit);
+    let mut response = IkResponse::new(&stored.id, &chain, method.names(), unit);
     if let Some(seed) = &seed {
         super::fk::limit_warnings(
             stored.kinematics.robot(),

@@ -1,7 +1,6 @@
 use axum::extract::State;
 use axum::Json;
 
-use crate::api::dto::chain_names;
 use crate::api::dto::input::JointValues;
 use crate::api::dto::jacobian::{FrameDto, JacobianRequest, JacobianResponse};
 use crate::api::error::{ApiError, Problem};
@@ -9,6 +8,7 @@ use crate::api::extract::{ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 use crate::kinematics::jacobian::{geometric_jacobian, manipulability, JacobianFrame};
+use crate::kinematics::prepared::ChainNames;
 
 impl RequestHints for JacobianRequest {}
 
@@ -60,7 +60,7 @@ pub async fn compute_jacobian(
         ));
     }
     let measures = manipulability(&j);
-    let (base, tip, joints) = chain_names(robot, &chain);
+    let ChainNames { base, tip, joints } = chain.names().clone();
     Ok(Json(JacobianResponse {
         robot: stored.id.clone(),
         base,
