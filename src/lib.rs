@@ -25,6 +25,7 @@ pub mod connections;
 pub mod dynamics;
 pub mod grading;
 pub mod kinematics;
+pub mod log_writer;
 pub mod model;
 pub mod store;
 pub mod web;

@@ -295,16 +295,18 @@ fn main() -> ExitCode {
 
 async fn serve(config: Config) -> ExitCode {
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    // Log lines are written by a thread of their own: a request's line costs a copy into a
-    // queue, not a write(2) under stdout's lock on the runtime's threads. Nothing is dropped
-    // (the queue holds 64k lines; a writer that far behind slows the server down instead),
-    // and the guard flushes what is queued when `serve` returns.
+    // Log lines are written by a thread of their own, in batches a few milliseconds apart: a
+    // request's line costs a copy into memory, not a write(2) or a wake-up of that thread
+    // (see `log_writer`). Nothing is dropped, and the guard writes what is left when `serve`
+    // returns.
     let ansi = std::io::IsTerminal::is_terminal(&std::io::stdout());
-    let (writer, _flush_on_exit) = tracing_appender::non_blocking::NonBlockingBuilder::default()
-        .lossy(false)
-        .buffered_lines_limit(64 * 1024)
-        .thread_name("log-writer")
-        .finish(std::io::stdout());
+    let (writer, _flush_on_exit) = match urdfkin::log_writer::batched(std::io::stdout(), "log-writer") {
+        Ok(pair) => pair,
+        Err(e) => {
+            eprintln!("cannot start the log's thread: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
     match config.log_format {
         app::LogFormat::Json => app::json_log_subscriber(filter, writer).init(),
         app::LogFormat::Text => tracing_subscriber::fmt()
