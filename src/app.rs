@@ -320,7 +320,7 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
     };
     // One stack, applied once: `Router::layer` per layer boxes every route once per layer, and
     // each `from_fn` layer clones the boxes beneath it on every request (130 allocations per
-    // request with these 14 layers; 1 per boxed route now). Outermost first.
+    // request with these 14 layers); the stack is boxed once per route. Outermost first.
     let layers = ServiceBuilder::new()
         .map_request(drop_unsafe_request_id)
         .layer(SetRequestIdLayer::new(REQUEST_ID.clone(), ids))

@@ -380,7 +380,7 @@ mod tests {
             robot: "cobot".into(),
             base: "base_link".into(),
             tip: "tool0".into(),
-            joints: vec!["j\"1".into()],
+            joints: vec!["j\"1".into()].into(),
             angle_unit: Default::default(),
             tolerance: ToleranceUsed {
                 position_m: 1e-3,

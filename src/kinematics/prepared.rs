@@ -1,6 +1,7 @@
 //! A chain with what requests on it need beside its geometry, each computed once: its names
-//! (when it is built) and its IK solver (on first use). (What dynamics needs, the inertia each joint carries, is part of the
-//! chain itself, computed when it is built: see [`super::bodies`].)
+//! (when it is built) and its IK solver (on first use). (What dynamics needs, the inertia
+//! each joint carries, is part of the chain itself, computed when it is built: see
+//! [`super::bodies`].)
 //!
 //! [`Chain`] is geometry and mass and knows no solver; [`ik::Solver::detect`] chooses one from
 //! that geometry. Keeping the choice here, beside the chain, means FK never pays for IK

@@ -1,5 +1,7 @@
 //! `POST /grade`: a student's answer (or a batch of them) against the service's own.
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 use utoipa::openapi::schema::Schema;
 use utoipa::openapi::RefOr;
@@ -493,9 +495,9 @@ pub struct ToleranceUsed {
 pub struct GradeResponse {
     pub kind: GradeKind,
     pub robot: String,
-    pub base: String,
-    pub tip: String,
-    pub joints: Vec<String>,
+    pub base: Arc<str>,
+    pub tip: Arc<str>,
+    pub joints: Arc<[Arc<str>]>,
     pub angle_unit: AngleUnit,
     pub tolerance: ToleranceUsed,
     /// The closed-form family the IK reference comes from, if any.
@@ -702,9 +704,12 @@ pub struct Exercise {
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct ExercisesResponse {
     pub robot: String,
-    pub base: String,
-    pub tip: String,
-    pub joints: Vec<String>,
+    #[schema(value_type = String)]
+    pub base: Arc<str>,
+    #[schema(value_type = String)]
+    pub tip: Arc<str>,
+    #[schema(value_type = Vec<String>)]
+    pub joints: Arc<[Arc<str>]>,
     pub kind: String,
     #[schema(schema_with = whole::seed_schema)]
     pub seed: u64,

@@ -23,7 +23,6 @@ use utoipa::openapi::RefOr;
 use utoipa::{PartialSchema, ToSchema};
 
 use crate::kinematics::Chain;
-use crate::model::Robot;
 
 /// A 4×4 homogeneous transform, row-major (`pose[0]` is the first row).
 pub type Matrix4Rows = [[f64; 4]; 4];
@@ -279,15 +278,6 @@ impl Pose {
     pub fn is_finite(&self) -> bool {
         self.pose.iter().flatten().all(|v| v.is_finite())
     }
-}
-
-/// Names of a chain's base, tip and `q` joints, as every kinematic answer reports them.
-pub fn chain_names(robot: &Robot, chain: &Chain) -> (String, String, Vec<String>) {
-    (
-        robot.links[chain.base].name.clone(),
-        robot.links[chain.tip].name.clone(),
-        chain.joints.iter().map(|&j| robot.joints[j].name.clone()).collect(),
-    )
 }
 
 /// `GET /healthz`.

@@ -3,10 +3,12 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
-use super::chain_names;
+use std::sync::Arc;
+
 use super::ik::IkSummary;
+use crate::kinematics::prepared::ChainNames;
 use crate::kinematics::{ChainCache, PreparedChain, RobotKinematics};
-use crate::model::{Geometry, JointKind, Robot};
+use crate::model::{Geometry, JointKind};
 use crate::store::{Entry, StoredRobot};
 
 /// URDF joint type.
@@ -144,10 +146,13 @@ pub struct LinkSummary {
 /// A chain from `base` to `tip`.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct ChainSummary {
-    pub base: String,
-    pub tip: String,
+    #[schema(value_type = String)]
+    pub base: Arc<str>,
+    #[schema(value_type = String)]
+    pub tip: Arc<str>,
     /// Names of the joints that make up `q`, base to tip.
-    pub joints: Vec<String>,
+    #[schema(value_type = Vec<String>)]
+    pub joints: Arc<[Arc<str>]>,
     pub dof: usize,
     /// The inverse kinematics solver chosen for this chain's geometry.
     pub ik: IkSummary,
@@ -155,8 +160,8 @@ pub struct ChainSummary {
 
 impl ChainSummary {
     /// Describes `chain` of `robot`.
-    pub fn new(robot: &Robot, chain: &PreparedChain) -> Self {
-        let (base, tip, joints) = chain_names(robot, chain);
+    pub fn new(chain: &PreparedChain) -> Self {
+        let ChainNames { base, tip, joints } = chain.names().clone();
         ChainSummary {
             base,
             tip,
@@ -262,7 +267,7 @@ impl RobotSummary {
             .collect();
         let mut warnings = robot.warnings.clone();
         let default_chain = match kin.default_chain() {
-            Ok(chain) => Some(ChainSummary::new(robot, chain)),
+            Ok(chain) => Some(ChainSummary::new(chain)),
             Err(e) => {
                 warnings.push(format!("no default chain: {e}"));
                 None

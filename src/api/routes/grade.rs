@@ -11,7 +11,6 @@ use serde_json::Value;
 use crate::api::auth::Action;
 use crate::api::batch::{check_batch_len, check_response_bytes, in_parts, read_item, threads_for};
 use crate::api::dto::batch::ItemError;
-use crate::api::dto::chain_names;
 use crate::api::dto::grade::{
     Exercise, ExercisesRequest, ExercisesResponse, GradeItem, GradeKind, GradeRequest, GradeResponse, MissingDto,
     ReferenceDto, RowVerdictDto, Submission, Submitted, ToleranceUsed, Verdict,
@@ -29,6 +28,7 @@ use crate::dynamics::{self, Data, Dynamics, JointState, Payload};
 use crate::grading::ik::ReferenceCache;
 use crate::grading::{self, Tolerance};
 use crate::kinematics::ik::numeric::Orientation;
+use crate::kinematics::prepared::ChainNames;
 use crate::kinematics::PreparedChain;
 use crate::model::Robot;
 use crate::store::COBOT_ID;
@@ -580,7 +580,7 @@ pub fn grade_request(
         None => None,
     };
     let gravity = crate::api::routes::dynamics::gravity_of(request.gravity)?;
-    let (base, tip, joints) = chain_names(robot, chain);
+    let ChainNames { base, tip, joints } = chain.names().clone();
     let mut response = GradeResponse {
         kind: request.kind,
         robot: id.to_string(),
@@ -753,8 +753,7 @@ pub async fn exercises(
             request.tip.as_deref(),
         )
         .await?;
-    let robot = stored.kinematics.robot().clone();
-    let (base, tip, joints) = chain_names(&robot, &chain);
+    let ChainNames { base, tip, joints } = chain.names().clone();
     let unit = request.angle_unit;
     let in_unit = |q: &[f64]| {
         let mut q = q.to_vec();
