@@ -81,10 +81,10 @@ pub fn record(path: &str, method: &Method, status: StatusCode, latency: Duration
     let route = route(path);
     // A bounded label without an allocation per request.
     let method = match *method {
-        axum::http::Method::GET => "GET",
-        axum::http::Method::POST => "POST",
-        axum::http::Method::DELETE => "DELETE",
-        axum::http::Method::HEAD => "HEAD",
+        Method::GET => "GET",
+        Method::POST => "POST",
+        Method::DELETE => "DELETE",
+        Method::HEAD => "HEAD",
         _ => "other",
     };
     let class = match status.as_u16() {

@@ -62,6 +62,13 @@ struct Seen {
     request_id: Option<HeaderValue>,
 }
 
+impl Seen {
+    /// The request's id as the log shows it: `-` when it has none.
+    fn request_id(&self) -> &str {
+        self.request_id.as_ref().and_then(|v| v.to_str().ok()).unwrap_or("-")
+    }
+}
+
 /// A client's address as the line shows it: `-` when unknown.
 struct Client(Option<IpAddr>);
 
@@ -94,8 +101,7 @@ where
             client: rate::client_address(&request, self.trust_proxy),
             request_id: request.headers().get(&REQUEST_ID).cloned(),
         };
-        let id = seen.request_id.as_ref().and_then(|v| v.to_str().ok()).unwrap_or("-");
-        let span = tracing::info_span!("request", request_id = %id);
+        let span = tracing::info_span!("request", request_id = %seen.request_id());
         let future = span.in_scope(|| self.inner.call(request));
         Observed {
             future,
@@ -129,7 +135,6 @@ where
             let latency = seen.started.elapsed();
             let status = response.status();
             metrics::record(seen.uri.path(), &seen.method, status, latency);
-            let request_id = seen.request_id.as_ref().and_then(|v| v.to_str().ok()).unwrap_or("-");
             tracing::info!(
                 target: "urdfkin::access",
                 method = %seen.method,
@@ -137,7 +142,7 @@ where
                 status = status.as_u16(),
                 latency_us = latency.as_micros() as u64,
                 client = %Client(seen.client),
-                request_id = %request_id,
+                request_id = %seen.request_id(),
                 "answered"
             );
         }

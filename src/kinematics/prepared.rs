@@ -18,8 +18,11 @@ use crate::model::Robot;
 /// every answer that reports them clones three reference counts, not a string per joint.
 #[derive(Debug, Clone)]
 pub struct ChainNames {
+    /// The base link's name.
     pub base: Arc<str>,
+    /// The tip link's name.
     pub tip: Arc<str>,
+    /// The names of the joints of `q`, base to tip.
     pub joints: Arc<[Arc<str>]>,
 }
 

@@ -1,9 +1,9 @@
 //! `POST /robots`, `GET /robots`, `GET /robots/{id}`: robot summaries and uploads.
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
-
-use std::sync::Arc;
 
 use super::ik::IkSummary;
 use crate::kinematics::prepared::ChainNames;
@@ -159,7 +159,7 @@ pub struct ChainSummary {
 }
 
 impl ChainSummary {
-    /// Describes `chain` of `robot`.
+    /// Describes `chain`.
     pub fn new(chain: &PreparedChain) -> Self {
         let ChainNames { base, tip, joints } = chain.names().clone();
         ChainSummary {
