@@ -6,14 +6,14 @@
 //! it.
 
 use std::convert::Infallible;
-use std::sync::Arc;
+use std::sync::{Arc, LazyLock};
 
 use serde_json::ser::{CompactFormatter, Formatter};
 
 use super::fk::{FkPose, FkResponse};
 use super::ik::{BranchDto, IkDetail, IkResponse, IkResult, LeastSquaresDto, MissingBranchDto, ResidualDto};
 use super::{AngleUnit, Pose, Quaternion};
-use crate::kinematics::ik::JointVector;
+use crate::kinematics::ik::{BranchLabels, JointVector, FAMILY_BRANCH_LABELS};
 
 /// A number as serde_json writes it: shortest round trip, `null` when not finite.
 #[inline]
@@ -82,11 +82,55 @@ fn boolean(out: &mut Vec<u8>, b: bool) {
     out.extend_from_slice(if b { b"true" } else { b"false" });
 }
 
-fn matrix(out: &mut Vec<u8>, rows: &[[f64; 4]; 4]) {
-    let Ok(()) = array::<_, Infallible>(out, rows, |out, row| {
-        numbers(out, row);
-        Ok(())
-    });
+/// Where a number was written in `out`: its bits, and its digits' place.
+type WrittenNumber = (u64, usize, usize);
+
+/// The bits of a pose's last row, `[0, 0, 0, 1]`.
+const HOMOGENEOUS_ROW: [u64; 4] = [0, 0, 0, 0x3ff0_0000_0000_0000];
+
+/// A 4×4 matrix; returns where each row's last number (a pose's translation) was written,
+/// for [`translation`]. A pose's last row is written as a literal.
+fn matrix(out: &mut Vec<u8>, rows: &[[f64; 4]; 4]) -> [WrittenNumber; 4] {
+    let mut last = [(0, 0, 0); 4];
+    out.push(b'[');
+    for (i, row) in rows.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        if row.map(f64::to_bits) == HOMOGENEOUS_ROW {
+            out.extend_from_slice(b"[0.0,0.0,0.0,1.0");
+            last[i] = (HOMOGENEOUS_ROW[3], out.len() - 3, out.len());
+        } else {
+            out.push(b'[');
+            for v in &row[..3] {
+                number(out, *v);
+                out.push(b',');
+            }
+            let start = out.len();
+            number(out, row[3]);
+            last[i] = (row[3].to_bits(), start, out.len());
+        }
+        out.push(b']');
+    }
+    out.push(b']');
+    last
+}
+
+/// `[x,y,z]`, each copied from where the matrix before wrote it when it is the same number
+/// (the position is the pose's last column).
+fn translation(out: &mut Vec<u8>, position: &[f64; 3], written: &[WrittenNumber; 4]) {
+    out.push(b'[');
+    for (i, (&v, &(bits, start, end))) in position.iter().zip(written).enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        if v.to_bits() == bits {
+            out.extend_from_within(start..end);
+        } else {
+            number(out, v);
+        }
+    }
+    out.push(b']');
 }
 
 fn quaternion(out: &mut Vec<u8>, q: &Quaternion) {
@@ -133,9 +177,9 @@ fn warnings_field(out: &mut Vec<u8>, warnings: &[String]) -> serde_json::Result<
 /// The fields of a pose without the braces (it is flattened into its owners).
 fn pose_fields(out: &mut Vec<u8>, pose: &Pose) {
     out.extend_from_slice(b"\"pose\":");
-    matrix(out, &pose.pose);
+    let written = matrix(out, &pose.pose);
     out.extend_from_slice(b",\"position\":");
-    numbers(out, &pose.position);
+    translation(out, &pose.position, &written);
     out.extend_from_slice(b",\"quaternion\":");
     quaternion(out, &pose.quaternion);
     out.extend_from_slice(b",\"rpy\":");
@@ -172,13 +216,17 @@ pub fn fk_response(out: &mut Vec<u8>, r: &FkResponse) -> serde_json::Result<()> 
     out.push(b'{');
     chain_fields(out, &r.robot, &r.base, &r.tip, &r.joints)?;
     angle_unit_field(out, r.angle_unit);
+    let mut written = None;
     if let Some(pose) = &r.pose {
         out.extend_from_slice(b",\"pose\":");
-        matrix(out, pose);
+        written = Some(matrix(out, pose));
     }
     if let Some(position) = &r.position {
         out.extend_from_slice(b",\"position\":");
-        numbers(out, position);
+        match &written {
+            Some(written) => translation(out, position, written),
+            None => numbers(out, position),
+        }
     }
     if let Some(q) = &r.quaternion {
         out.extend_from_slice(b",\"quaternion\":");
@@ -200,7 +248,31 @@ pub fn fk_response(out: &mut Vec<u8>, r: &FkResponse) -> serde_json::Result<()> 
     Ok(())
 }
 
-fn branch(out: &mut Vec<u8>, BranchDto(labels): &BranchDto) -> serde_json::Result<()> {
+/// Every closed-form family's branches as serde writes them, written once: an answer's
+/// branch is then one copy rather than six strings checked for escapes (an IK answer has
+/// eight, a batch eight per target).
+static WRITTEN_BRANCHES: LazyLock<Vec<(BranchLabels, Box<[u8]>)>> = LazyLock::new(|| {
+    FAMILY_BRANCH_LABELS
+        .iter()
+        .flat_map(|table| table.iter())
+        .map(|labels| {
+            let labels: BranchLabels = labels;
+            let mut json = Vec::new();
+            // A map of strings into memory cannot fail; an empty entry would only be unused.
+            let _ = serde_json::to_writer(&mut json, &BranchDto(labels));
+            (labels, json.into_boxed_slice())
+        })
+        .filter(|(_, json)| !json.is_empty())
+        .collect()
+});
+
+fn branch(out: &mut Vec<u8>, dto: &BranchDto) -> serde_json::Result<()> {
+    let BranchDto(labels) = dto;
+    // By address: the families' labels are statics, and any other labels are written below.
+    if let Some((_, json)) = WRITTEN_BRANCHES.iter().find(|(known, _)| std::ptr::eq(*known, *labels)) {
+        out.extend_from_slice(json);
+        return Ok(());
+    }
     out.push(b'{');
     for (i, (label, value)) in labels.iter().enumerate() {
         if i > 0 {
@@ -409,7 +481,7 @@ mod tests {
     use super::super::fk::{FkItem, LinkFrame};
     use super::super::ik::IkItem;
     use super::*;
-    use crate::kinematics::ik::BranchLabels;
+    use crate::kinematics::ik::three_parallel;
     use crate::kinematics::prepared::ChainNames;
 
     /// Numbers of every class serde_json writes differently: non-finite (`null`), zeros of
@@ -458,8 +530,36 @@ mod tests {
         &[("sh\"oulder", "fr\\ont"), ("\u{7}", "é")],
     ];
 
+    #[test]
+    fn every_family_branch_is_written_from_memory_as_serde_writes_it() {
+        let mut count = 0;
+        for table in FAMILY_BRANCH_LABELS {
+            for labels in table.iter() {
+                let dto = BranchDto(labels);
+                let before = WRITTEN_BRANCHES
+                    .iter()
+                    .filter(|(known, _)| std::ptr::eq(*known, dto.0))
+                    .count();
+                assert_eq!(before, 1, "{labels:?} is not remembered once");
+                assert_eq!(written(|out| branch(out, &dto)), serde_json::to_string(&dto).unwrap());
+                count += 1;
+            }
+        }
+        assert_eq!(WRITTEN_BRANCHES.len(), count);
+        // Labels that are not a family's (a copy elsewhere in memory) take the general path.
+        let copy: BranchLabels = Box::leak(Box::new(three_parallel::BRANCH_LABELS[2]));
+        assert_eq!(
+            written(|out| branch(out, &BranchDto(copy))),
+            serde_json::to_string(&BranchDto(copy)).unwrap()
+        );
+    }
+
+    /// Labels of the test's own, and every closed-form family's (written from memory).
     fn a_branch() -> impl Strategy<Value = BranchDto> {
-        prop::sample::select(LABELS.to_vec()).prop_map(BranchDto)
+        let family = FAMILY_BRANCH_LABELS
+            .iter()
+            .flat_map(|table| table.iter().map(|l| -> BranchLabels { l }));
+        prop::sample::select(LABELS.iter().copied().chain(family).collect::<Vec<_>>()).prop_map(BranchDto)
     }
 
     fn a_residual() -> impl Strategy<Value = ResidualDto> {
@@ -553,19 +653,42 @@ mod tests {
             .boxed()
     }
 
+    /// Poses of any numbers, and poses as FK gives them: the position is the last column
+    /// (or one of its numbers differs), the last row `[0, 0, 0, 1]` (or nearly).
     fn a_pose() -> BoxedStrategy<Pose> {
         (
             prop::array::uniform4(prop::array::uniform4(a_number())),
             prop::array::uniform3(a_number()),
             prop::array::uniform4(a_number()),
             prop::array::uniform3(a_number()),
+            (any::<bool>(), 0..4usize),
+            prop::sample::select(vec![
+                None,
+                Some([0.0, 0.0, 0.0, 1.0]),
+                Some([0.0, -0.0, 0.0, 1.0]),
+                Some([0.0, 0.0, 0.0, 1.0000000000000002]),
+            ]),
         )
-            .prop_map(|(pose, position, [w, x, y, z], rpy)| Pose {
-                pose,
-                position,
-                quaternion: Quaternion { w, x, y, z },
-                rpy,
-            })
+            .prop_map(
+                |(mut pose, mut position, [w, x, y, z], rpy, (from_pose, keep), last_row)| {
+                    if from_pose {
+                        for (i, p) in position.iter_mut().enumerate() {
+                            if i != keep {
+                                *p = pose[i][3];
+                            }
+                        }
+                    }
+                    if let Some(row) = last_row {
+                        pose[3] = row;
+                    }
+                    Pose {
+                        pose,
+                        position,
+                        quaternion: Quaternion { w, x, y, z },
+                        rpy,
+                    }
+                },
+            )
             .boxed()
     }
 

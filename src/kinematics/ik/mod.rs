@@ -23,6 +23,7 @@ use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Quaternion, Rotation3, Transla
 pub use smallvec::SmallVec;
 
 use super::chain::{Chain, Motion};
+use super::fk::SinCosMemo;
 use super::geometry::{rotation_distance, wrap};
 use super::KinematicsError;
 use branches::{Choices, LabelTable, Solutions};
@@ -33,6 +34,10 @@ use three_parallel::{SolveTolerances, ThreeParallel};
 /// A solution's branch as its family names it: `(label, value)` pairs in the family's order,
 /// e.g. `[("shoulder", "front"), ("wrist", "positive"), ("elbow", "positive")]`.
 pub type BranchLabels = &'static [(&'static str, &'static str)];
+
+/// The branch labels of every closed-form family: every [`BranchLabels`] a solver gives is
+/// a row of one of these.
+pub static FAMILY_BRANCH_LABELS: [&LabelTable; 2] = [&three_parallel::BRANCH_LABELS, &spherical_wrist::BRANCH_LABELS];
 
 /// The IK solver of a chain, chosen from its geometry.
 #[derive(Debug, Clone)]
@@ -455,6 +460,7 @@ fn finish<A: Copy + std::fmt::Display>(
 ) -> IkAnswer {
     let mut solutions = SmallVec::new();
     let mut missing: Vec<(usize, MissingBranch)> = Vec::new();
+    let mut sin_cos = SinCosMemo::default();
     for s in raw.as_slice() {
         let mut q = JointVector::from_slice(&s.q);
         let mut within_limits = true;
@@ -501,7 +507,7 @@ fn finish<A: Copy + std::fmt::Display>(
             continue;
         }
         let residual = if options.residual {
-            let pose = chain.tip_pose(&q);
+            let pose = chain.tip_pose_memo(&q, &mut sin_cos);
             let residual = Residual {
                 position_m: (pose.translation.vector - target.translation.vector).norm(),
                 rotation_rad: rotation_distance(&pose.rotation, &target.rotation),
