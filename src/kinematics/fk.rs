@@ -9,12 +9,6 @@ use crate::model::{JointKind, Robot};
 #[inline(always)]
 pub(crate) fn rotate_z(t: &mut IsometryMatrix3<f64>, angle: f64) {
     let (s, c) = angle.sin_cos();
-    rotate_z_by(t, s, c);
-}
-
-/// Post-multiplies `t` by the rotation about Z whose sine and cosine are `s` and `c`.
-#[inline(always)]
-fn rotate_z_by(t: &mut IsometryMatrix3<f64>, s: f64, c: f64) {
     let m = t.rotation.matrix_mut_unchecked();
     for row in 0..3 {
         let x = m[(row, 0)];
@@ -31,89 +25,7 @@ pub(crate) fn translate_z(t: &mut IsometryMatrix3<f64>, distance: f64) {
     t.translation.vector += z * distance;
 }
 
-/// Steps, and values per step, whose sines and cosines a [`SinCosMemo`] keeps.
-const MEMO_STEPS: usize = 8;
-const MEMO_VALUES: usize = 8;
-
-/// The sines and cosines of the joint values of the configurations given so far to
-/// [`Chain::tip_pose_memo`], per step, by magnitude (`sin(−x) = −sin x`, `cos(−x) = cos x`).
-///
-/// A closed form's eight branches share q1 in fours and q3, q5 and q6 up to their sign, so
-/// checking all eight by FK needs about 28 of the 48 sines and cosines it would compute.
-#[derive(Debug, Clone)]
-pub struct SinCosMemo {
-    /// Per step: the first values seen, and how many.
-    steps: [([SinCos; MEMO_VALUES], usize); MEMO_STEPS],
-}
-
-/// A magnitude's bits, its sine and its cosine.
-type SinCos = (u64, f64, f64);
-
-impl Default for SinCosMemo {
-    fn default() -> Self {
-        SinCosMemo {
-            steps: [([(0, 0.0, 0.0); MEMO_VALUES], 0); MEMO_STEPS],
-        }
-    }
-}
-
-impl SinCosMemo {
-    /// `(sin x, cos x)` of step `step`'s value `x`: remembered, or computed (and remembered
-    /// while there is room).
-    #[inline]
-    fn sin_cos(&mut self, step: usize, x: f64) -> (f64, f64) {
-        let magnitude = x.abs();
-        let bits = magnitude.to_bits();
-        let (s, c) = match self.steps.get_mut(step) {
-            Some((seen, count)) => match seen[..*count].iter().find(|(b, _, _)| *b == bits) {
-                Some(&(_, s, c)) => (s, c),
-                None => {
-                    let (s, c) = magnitude.sin_cos();
-                    if *count < MEMO_VALUES {
-                        seen[*count] = (bits, s, c);
-                        *count += 1;
-                    }
-                    (s, c)
-                }
-            },
-            None => magnitude.sin_cos(),
-        };
-        if x.is_sign_negative() {
-            (-s, c)
-        } else {
-            (s, c)
-        }
-    }
-}
-
 impl Chain {
-    /// [`Chain::tip_pose`] for one of several configurations (a closed form's solutions):
-    /// the sines and cosines of values an earlier one had at the same step are taken from
-    /// `memo`. Sines are computed of magnitudes, so a result can differ from
-    /// [`Chain::tip_pose`]'s in the last bit.
-    pub fn tip_pose_memo(&self, q: &[f64], memo: &mut SinCosMemo) -> IsometryMatrix3<f64> {
-        let Some((first, rest)) = self.steps.split_first() else {
-            return self.tail;
-        };
-        let mut t = first.pre;
-        let mut apply = |t: &mut IsometryMatrix3<f64>, index: usize, step: &Step| {
-            let value = step.source.value(q);
-            match step.motion {
-                Motion::Rotation => {
-                    let (s, c) = memo.sin_cos(index, value);
-                    rotate_z_by(t, s, c);
-                }
-                Motion::Translation => translate_z(t, value),
-            }
-        };
-        apply(&mut t, 0, first);
-        for (i, step) in rest.iter().enumerate() {
-            t *= step.pre;
-            apply(&mut t, i + 1, step);
-        }
-        t * self.tail
-    }
-
     /// `T_base_tip(q)`: pose of the tip link frame in the base link frame.
     ///
     /// `q`: joint values (rad or m), dim [`Chain::dof`], base to tip; the caller has checked
@@ -190,7 +102,7 @@ pub fn link_poses(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<IsometryMatrix
 
 #[cfg(test)]
 mod tests {
-    use std::f64::{self, consts::FRAC_PI_2};
+    use std::f64::consts::FRAC_PI_2;
 
     use nalgebra::{Matrix4, Vector3};
 
@@ -242,42 +154,6 @@ mod tests {
             0.0, 0.0, 0.0, 1.0,
         );
         assert_matrix_near(&pose, &exact, 1e-12);
-    }
-
-    /// A closed form's eight branches share values up to their sign, and a memo fills up:
-    /// every configuration's pose is `tip_pose`'s, whichever earlier ones the memo saw.
-    #[test]
-    fn the_memoised_pose_is_the_pose_whatever_came_before() {
-        let kin = load(COBOT);
-        let chain = kin.default_chain().unwrap();
-        let mut configurations: Vec<[f64; 6]> = Vec::new();
-        for i in 0..40 {
-            let x = 0.37 * i as f64 - 7.0;
-            // Signs flipped, values repeated, and more than the memo keeps per step.
-            configurations.push([x, -x, 0.5, x.sin(), -0.0, if i % 2 == 0 { 3.0 } else { -3.0 }]);
-            configurations.push([x, x, -0.5, -x.sin(), 0.0, f64::consts::PI]);
-        }
-        let mut memo = SinCosMemo::default();
-        for q in &configurations {
-            let want = chain.tip_pose(q).to_homogeneous();
-            assert_matrix_near(&chain.tip_pose_memo(q, &mut memo), &want, 1e-15);
-            assert_matrix_near(&chain.tip_pose_memo(q, &mut SinCosMemo::default()), &want, 1e-15);
-        }
-        // Prismatic and mimic steps too.
-        let mixed = robot_with(
-            r#"<joint name="j1" type="continuous"><axis xyz="0 1 0"/><parent link="a"/><child link="b"/></joint>
-               <joint name="slide" type="prismatic"><parent link="b"/><child link="c"/><origin xyz="1 0 0" rpy="0.3 0 0"/>
-                 <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
-               <joint name="j2" type="continuous"><axis xyz="1 0 0"/><parent link="c"/><child link="d"/>
-                 <mimic joint="j1" multiplier="-1" offset="0.2"/></joint>"#,
-            &["a", "b", "c", "d"],
-        );
-        let chain = mixed.default_chain().unwrap();
-        let mut memo = SinCosMemo::default();
-        for q in [[0.3, 0.4], [-0.3, -0.4], [0.3, 0.1], [0.2, 0.1]] {
-            let want = chain.tip_pose(&q).to_homogeneous();
-            assert_matrix_near(&chain.tip_pose_memo(&q, &mut memo), &want, 1e-15);
-        }
     }
 
     fn robot_with(joints: &str, links: &[&str]) -> RobotKinematics {
