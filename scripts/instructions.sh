@@ -1,0 +1,105 @@
+#!/usr/bin/env bash
+# Instructions the release server executes per request, counted by valgrind's callgrind over
+# all its threads (the access log's included): a figure that the host's speed does not move,
+# where requests/s and CPU time vary by tens of percent between runs on a shared machine.
+#
+#   scripts/instructions.sh [REQUESTS] [BINARY...]   (default 1000, target/release/urdfkin)
+#
+# Needs valgrind (apt-get install valgrind). For each binary, prints the instructions per
+# GET /healthz, POST /fk and POST /ik (the bodies of scripts/load.sh, one keep-alive
+# connection), each as (count with 200 + REQUESTS requests − count with 200) / REQUESTS, so
+# that start-up and shutdown cancel out; then per 10,000-target IK batch, with details, the
+# same way with 1 + 2 batches and 1. It counts instructions in user space only: the kernel's
+# share of a request (about half of it over loopback) is not in it, nor are cache misses.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+REQUESTS="${1:-1000}"
+shift || true
+BINARIES=("$@")
+[ "${#BINARIES[@]}" -gt 0 ] || BINARIES=(target/release/urdfkin)
+command -v valgrind >/dev/null || { echo "error: valgrind is not installed (apt-get install valgrind)" >&2; exit 1; }
+[ -x target/release/urdfkin ] || [ "${BINARIES[0]}" != target/release/urdfkin ] || cargo build --release --bin urdfkin
+DIR=target/instructions
+rm -rf "$DIR" && mkdir -p "$DIR"
+
+printf '%s' '{"q":[0.5,1,-0.8,0.2,-0.4,0.6]}' >"$DIR/fk.json"
+printf '%s' '{"target":{"position":[1.0555,0.3742,0.7578],"rpy":[1.3053,-0.9546,1.0897]}}' >"$DIR/ik.json"
+# The IK batch of scripts/load.sh: the poses of 10,000 configurations drawn with its seed,
+# computed here by the course robot's FK so that no server is needed to make it.
+python3 - "$DIR" <<'PY'
+import json, math, random, sys
+d = sys.argv[1]
+rng = random.Random(12)
+qs = [[round(rng.uniform(-3, 3), 6) for _ in range(6)] for _ in range(10_000)]
+json.dump({"qs": qs}, open(f"{d}/fk_batch.json", "w"))
+PY
+
+# The client: COUNT requests on one keep-alive connection; a non-200 answer ends the script.
+cat >"$DIR/client.py" <<'PY'
+import http.client, sys
+port, path, body, count = int(sys.argv[1]), sys.argv[2], sys.argv[3], int(sys.argv[4])
+data = None if body == "-" else open(body, "rb").read()
+connection = http.client.HTTPConnection("127.0.0.1", port, timeout=600)
+for _ in range(count):
+    if data is None:
+        connection.request("GET", path)
+    else:
+        connection.request("POST", path, body=data, headers={"content-type": "application/json"})
+    answer = connection.getresponse()
+    payload = answer.read()
+    if answer.status != 200:
+        sys.exit(f"{path} answered {answer.status}: {payload[:300]!r}")
+    if len(sys.argv) > 5:
+        open(sys.argv[5], "wb").write(payload)
+PY
+
+# A free loopback port.
+port() { python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
+
+# count BINARY PATH BODY REQUESTS → instructions of a whole run with REQUESTS requests
+count() {
+  local binary=$1 path=$2 body=$3 requests=$4 p
+  p=$(port)
+  rm -rf "$DIR/data" && mkdir -p "$DIR/data"
+  URDFKIN_UPLOAD_TOKEN="instructions-upload-token-$(od -An -N8 -tx1 /dev/urandom | tr -d ' \n')" \
+    valgrind --tool=callgrind --callgrind-out-file="$DIR/callgrind.out" "$binary" --addr "127.0.0.1:$p" \
+    --data-dir "$DIR/data" --batches-per-minute 0 --log-format json >"$DIR/server.log" 2>"$DIR/valgrind.log" &
+  local pid=$!
+  for _ in $(seq 1 600); do
+    python3 -c "import socket; socket.create_connection(('127.0.0.1', $p))" 2>/dev/null && break
+    sleep 0.1
+  done
+  python3 "$DIR/client.py" "$p" "$path" "$body" "$requests" || { kill "$pid"; exit 1; }
+  kill -INT "$pid"
+  wait "$pid" 2>/dev/null || true
+  sed -n 's/.*Collected : \([0-9]*\).*/\1/p' "$DIR/valgrind.log"
+}
+
+# The IK batch's targets: FK poses asked of the first binary, run without valgrind.
+p=$(port)
+rm -rf "$DIR/data" && mkdir -p "$DIR/data"
+"${BINARIES[0]}" --addr "127.0.0.1:$p" --data-dir "$DIR/data" >"$DIR/server.log" 2>&1 &
+pid=$!
+for _ in $(seq 1 200); do python3 -c "import socket; socket.create_connection(('127.0.0.1', $p))" 2>/dev/null && break; sleep 0.05; done
+python3 "$DIR/client.py" "$p" /fk "$DIR/fk_batch.json" 1 "$DIR/poses.json"
+kill "$pid" && wait "$pid" 2>/dev/null || true
+python3 -c '
+import json, sys
+targets = [p["pose"] for p in json.load(open(sys.argv[1] + "/poses.json"))["poses"]]
+json.dump({"targets": targets}, open(sys.argv[1] + "/ik_batch.json", "w"))' "$DIR"
+
+printf '%-28s %12s %12s %12s %16s\n' binary "GET /healthz" "POST /fk" "POST /ik" "IK batch (10k)"
+for binary in "${BINARIES[@]}"; do
+  row=()
+  for endpoint in healthz fk ik; do
+    body="$DIR/$endpoint.json"
+    [ "$endpoint" = healthz ] && body=-
+    a=$(count "$binary" "/$endpoint" "$body" 200)
+    b=$(count "$binary" "/$endpoint" "$body" $((200 + REQUESTS)))
+    row+=($(((b - a) / REQUESTS)))
+  done
+  a=$(count "$binary" /ik "$DIR/ik_batch.json" 1)
+  b=$(count "$binary" /ik "$DIR/ik_batch.json" 3)
+  printf '%-28s %12s %12s %12s %16s\n' "$(basename "$binary")" "${row[0]}" "${row[1]}" "${row[2]}" "$(((b - a) / 2))"
+done
