@@ -25,8 +25,8 @@ rm -rf "$DIR" && mkdir -p "$DIR"
 
 printf '%s' '{"q":[0.5,1,-0.8,0.2,-0.4,0.6]}' >"$DIR/fk.json"
 printf '%s' '{"target":{"position":[1.0555,0.3742,0.7578],"rpy":[1.3053,-0.9546,1.0897]}}' >"$DIR/ik.json"
-# The IK batch of scripts/load.sh: the poses of 10,000 configurations drawn with its seed,
-# computed here by the course robot's FK so that no server is needed to make it.
+# The bodies of scripts/load.sh (kept the same as there): its 10,000 configurations, drawn
+# with its seed; the IK batch is their poses, asked below of the first binary.
 python3 - "$DIR" <<'PY'
 import json, math, random, sys
 d = sys.argv[1]
