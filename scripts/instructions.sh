@@ -23,18 +23,6 @@ command -v valgrind >/dev/null || { echo "error: valgrind is not installed (apt-
 DIR=target/instructions
 rm -rf "$DIR" && mkdir -p "$DIR"
 
-printf '%s' '{"q":[0.5,1,-0.8,0.2,-0.4,0.6]}' >"$DIR/fk.json"
-printf '%s' '{"target":{"position":[1.0555,0.3742,0.7578],"rpy":[1.3053,-0.9546,1.0897]}}' >"$DIR/ik.json"
-# The bodies of scripts/load.sh (kept the same as there): its 10,000 configurations, drawn
-# with its seed; the IK batch is their poses, asked below of the first binary.
-python3 - "$DIR" <<'PY'
-import json, math, random, sys
-d = sys.argv[1]
-rng = random.Random(12)
-qs = [[round(rng.uniform(-3, 3), 6) for _ in range(6)] for _ in range(10_000)]
-json.dump({"qs": qs}, open(f"{d}/fk_batch.json", "w"))
-PY
-
 # The client: COUNT requests on one keep-alive connection; a non-200 answer ends the script.
 cat >"$DIR/client.py" <<'PY'
 import http.client, sys
@@ -50,8 +38,6 @@ for _ in range(count):
     payload = answer.read()
     if answer.status != 200:
         sys.exit(f"{path} answered {answer.status}: {payload[:300]!r}")
-    if len(sys.argv) > 5:
-        open(sys.argv[5], "wb").write(payload)
 PY
 
 # A free loopback port.
@@ -76,18 +62,17 @@ count() {
   sed -n 's/.*Collected : \([0-9]*\).*/\1/p' "$DIR/valgrind.log"
 }
 
-# The IK batch's targets: FK poses asked of the first binary, run without valgrind.
+# The bodies of scripts/load.sh; the IK batch's poses are asked of the first binary, run
+# without valgrind.
 p=$(port)
 rm -rf "$DIR/data" && mkdir -p "$DIR/data"
 "${BINARIES[0]}" --addr "127.0.0.1:$p" --data-dir "$DIR/data" >"$DIR/server.log" 2>&1 &
 pid=$!
 for _ in $(seq 1 200); do python3 -c "import socket; socket.create_connection(('127.0.0.1', $p))" 2>/dev/null && break; sleep 0.05; done
-python3 "$DIR/client.py" "$p" /fk "$DIR/fk_batch.json" 1 "$DIR/poses.json"
+# shellcheck source=scripts/load/bodies.sh
+. scripts/load/bodies.sh
+write_bodies "$DIR" "http://127.0.0.1:$p"
 kill "$pid" && wait "$pid" 2>/dev/null || true
-python3 -c '
-import json, sys
-targets = [p["pose"] for p in json.load(open(sys.argv[1] + "/poses.json"))["poses"]]
-json.dump({"targets": targets}, open(sys.argv[1] + "/ik_batch.json", "w"))' "$DIR"
 
 printf '%-28s %12s %12s %12s %16s\n' binary "GET /healthz" "POST /fk" "POST /ik" "IK batch (10k)"
 for binary in "${BINARIES[@]}"; do

@@ -40,22 +40,9 @@ done
 [ -n "$ADDR" ] || { cat "$DIR/server.log" >&2; echo "error: the server did not start" >&2; exit 1; }
 BASE="http://$ADDR"
 
-printf '%s' '{"q":[0.5,1,-0.8,0.2,-0.4,0.6]}' >"$DIR/fk.json"
-printf '%s' '{"target":{"position":[1.0555,0.3742,0.7578],"rpy":[1.3053,-0.9546,1.0897]}}' >"$DIR/ik.json"
-python3 - "$DIR" <<'PY'
-import json, math, random, sys
-d = sys.argv[1]
-rng = random.Random(12)
-qs = [[round(rng.uniform(-3, 3), 6) for _ in range(6)] for _ in range(10_000)]
-json.dump({"qs": qs}, open(f"{d}/fk_batch.json", "w"))
-PY
-# The IK batch: the poses of those configurations, asked of the server itself.
-curl -fsS "$BASE/fk" -H 'content-type: application/json' --data-binary @"$DIR/fk_batch.json" |
-  python3 -c '
-import json, sys
-targets = [p["pose"] for p in json.load(sys.stdin)["poses"]]
-json.dump({"targets": targets}, open(sys.argv[1] + "/ik_batch.json", "w"))
-json.dump({"targets": targets, "details": False}, open(sys.argv[1] + "/ik_batch_lean.json", "w"))' "$DIR"
+# shellcheck source=scripts/load/bodies.sh
+. scripts/load/bodies.sh
+write_bodies "$DIR" "$BASE"
 
 # One wrk run of $SLICE s → "requests seconds p50_ms p99_ms"
 run_wrk() {
