@@ -88,27 +88,31 @@ type WrittenNumber = (u64, usize, usize);
 /// The bits of a pose's last row, `[0, 0, 0, 1]`.
 const HOMOGENEOUS_ROW: [u64; 4] = [0, 0, 0, 0x3ff0_0000_0000_0000];
 
-/// A 4×4 matrix; returns where each row's last number (a pose's translation) was written,
-/// for [`translation`]. A pose's last row is written as a literal.
-fn matrix(out: &mut Vec<u8>, rows: &[[f64; 4]; 4]) -> [WrittenNumber; 4] {
-    let mut last = [(0, 0, 0); 4];
+/// A 4×4 matrix; returns where the first three rows' last numbers (a pose's translation)
+/// were written, for [`translation`]. A row `[0, 0, 0, 1]` (a pose's last) is a literal.
+fn matrix(out: &mut Vec<u8>, rows: &[[f64; 4]; 4]) -> [WrittenNumber; 3] {
+    let mut last = [(0, 0, 0); 3];
     out.push(b'[');
     for (i, row) in rows.iter().enumerate() {
         if i > 0 {
             out.push(b',');
         }
+        let start;
         if row.map(f64::to_bits) == HOMOGENEOUS_ROW {
-            out.extend_from_slice(b"[0.0,0.0,0.0,1.0");
-            last[i] = (HOMOGENEOUS_ROW[3], out.len() - 3, out.len());
+            out.extend_from_slice(b"[0.0,0.0,0.0,");
+            start = out.len();
+            out.extend_from_slice(b"1.0");
         } else {
             out.push(b'[');
             for v in &row[..3] {
                 number(out, *v);
                 out.push(b',');
             }
-            let start = out.len();
+            start = out.len();
             number(out, row[3]);
-            last[i] = (row[3].to_bits(), start, out.len());
+        }
+        if let Some(last) = last.get_mut(i) {
+            *last = (row[3].to_bits(), start, out.len());
         }
         out.push(b']');
     }
@@ -118,7 +122,7 @@ fn matrix(out: &mut Vec<u8>, rows: &[[f64; 4]; 4]) -> [WrittenNumber; 4] {
 
 /// `[x,y,z]`, each copied from where the matrix before wrote it when it is the same number
 /// (the position is the pose's last column).
-fn translation(out: &mut Vec<u8>, position: &[f64; 3], written: &[WrittenNumber; 4]) {
+fn translation(out: &mut Vec<u8>, position: &[f64; 3], written: &[WrittenNumber; 3]) {
     out.push(b'[');
     for (i, (&v, &(bits, start, end))) in position.iter().zip(written).enumerate() {
         if i > 0 {
