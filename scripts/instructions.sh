@@ -11,15 +11,18 @@
 # that start-up and shutdown cancel out; then per 10,000-target IK batch, with details, the
 # same way with 1 + 2 batches and 1. It counts instructions in user space only: the kernel's
 # share of a request (about half of it over loopback) is not in it, nor are cache misses.
+# Fewer than the default 1,000 requests give figures that vary by more than its 3% or so.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 REQUESTS="${1:-1000}"
 shift || true
-BINARIES=("$@")
-[ "${#BINARIES[@]}" -gt 0 ] || BINARIES=(target/release/urdfkin)
 command -v valgrind >/dev/null || { echo "error: valgrind is not installed (apt-get install valgrind)" >&2; exit 1; }
-[ -x target/release/urdfkin ] || [ "${BINARIES[0]}" != target/release/urdfkin ] || cargo build --release --bin urdfkin
+BINARIES=("$@")
+if [ "${#BINARIES[@]}" -eq 0 ]; then
+  [ -x target/release/urdfkin ] || cargo build --release --bin urdfkin
+  BINARIES=(target/release/urdfkin)
+fi
 DIR=target/instructions
 rm -rf "$DIR" && mkdir -p "$DIR"
 
@@ -43,6 +46,16 @@ PY
 # A free loopback port.
 port() { python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
 
+# Waits up to a minute (valgrind starts slowly) for a server to accept on port $1.
+wait_for() {
+  for _ in $(seq 1 600); do
+    python3 -c "import socket; socket.create_connection(('127.0.0.1', $1))" 2>/dev/null && return 0
+    sleep 0.1
+  done
+  echo "error: no server on port $1 (see $DIR/server.log)" >&2
+  return 1
+}
+
 # count BINARY PATH BODY REQUESTS → instructions of a whole run with REQUESTS requests
 count() {
   local binary=$1 path=$2 body=$3 requests=$4 p
@@ -52,10 +65,7 @@ count() {
     valgrind --tool=callgrind --callgrind-out-file="$DIR/callgrind.out" "$binary" --addr "127.0.0.1:$p" \
     --data-dir "$DIR/data" --batches-per-minute 0 --log-format json >"$DIR/server.log" 2>"$DIR/valgrind.log" &
   local pid=$!
-  for _ in $(seq 1 600); do
-    python3 -c "import socket; socket.create_connection(('127.0.0.1', $p))" 2>/dev/null && break
-    sleep 0.1
-  done
+  wait_for "$p"
   python3 "$DIR/client.py" "$p" "$path" "$body" "$requests" || { kill "$pid"; exit 1; }
   kill -INT "$pid"
   wait "$pid" 2>/dev/null || true
@@ -68,7 +78,7 @@ p=$(port)
 rm -rf "$DIR/data" && mkdir -p "$DIR/data"
 "${BINARIES[0]}" --addr "127.0.0.1:$p" --data-dir "$DIR/data" >"$DIR/server.log" 2>&1 &
 pid=$!
-for _ in $(seq 1 200); do python3 -c "import socket; socket.create_connection(('127.0.0.1', $p))" 2>/dev/null && break; sleep 0.05; done
+wait_for "$p"
 # shellcheck source=scripts/load/bodies.sh
 . scripts/load/bodies.sh
 write_bodies "$DIR" "http://127.0.0.1:$p"
