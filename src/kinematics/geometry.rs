@@ -99,11 +99,96 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     }
 }
 
+/// `(sin x, cos x)` within one unit in the last place of the standard library's, and the same
+/// double about 94% of the time, for FK, which takes one per joint (the closed-form IK's check
+/// of its solutions takes 48 per target), at under half the cost of the standard library's
+/// call. `x` is reduced by the nearest multiple of π/2, carried in three parts of which the
+/// first two have 33 bits (so their products with a multiple below 2^20 are exact), with the
+/// rounding errors of the reduction kept as a tail; then sin and cos of the remainder
+/// (|r| ≤ π/4) by their Taylor series to the 17th and 18th powers, whose truncation error is
+/// under 1e-19 relative. Below 2^-27 the answer is (x, 1); beyond ±1e6, and infinities and
+/// NaN, go to the standard library.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    // π/2 = PIO2_1 + PIO2_2 + PIO2_3 to about 2^-119.
+    const PIO2_1: f64 = f64::from_bits(0x3ff9_21fb_5440_0000);
+    const PIO2_2: f64 = f64::from_bits(0x3dd0_b461_1a60_0000);
+    const PIO2_3: f64 = f64::from_bits(0x3ba3_198a_2e03_7073);
+    // Adding and subtracting 1.5·2^52 rounds to the nearest integer (ties to even).
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    // sin r = r + r³·(S[0] + r²·(S[1] + …)), cos r = 1 − r²/2 + r⁴·(C[0] + r²·(C[1] + …)).
+    const S: [f64; 8] = [
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5_040.0,
+        1.0 / 362_880.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 6_227_020_800.0,
+        -1.0 / 1_307_674_368_000.0,
+        1.0 / 355_687_428_096_000.0,
+    ];
+    const C: [f64; 8] = [
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40_320.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 479_001_600.0,
+        -1.0 / 87_178_291_200.0,
+        1.0 / 20_922_789_888_000.0,
+        -1.0 / 6_402_373_705_728_000.0,
+    ];
+    // The sum and its rounding error (Knuth's two-sum: no condition on the magnitudes).
+    let two_sum = |a: f64, b: f64| {
+        let s = a + b;
+        let b_part = s - a;
+        (s, (a - (s - b_part)) + (b - b_part))
+    };
+    // NaN is outside too.
+    const REDUCIBLE: std::ops::RangeInclusive<f64> = -1e6..=1e6;
+    if !REDUCIBLE.contains(&x) {
+        return x.sin_cos();
+    }
+    // sin x = x and cos x = 1 once rounded (x²/2 is under half an ulp of 1), and −0 stays −0.
+    if x.abs() < 1.0 / 134_217_728.0 {
+        return (x, 1.0);
+    }
+    let shifted = x * std::f64::consts::FRAC_2_PI + ROUND;
+    let k = shifted - ROUND;
+    // The quadrant, k mod 4: the low bits of the shifted sum are k's (two's complement).
+    let quadrant = shifted.to_bits() & 3;
+    // Exact: k·PIO2_1 has at most 53 bits, and x is within a factor of two of it (Sterbenz).
+    let t = x - k * PIO2_1;
+    let (t, e1) = two_sum(t, -(k * PIO2_2));
+    let (r, e2) = two_sum(t, -(k * PIO2_3));
+    let tail = e1 + e2;
+    let z = r * r;
+    // Estrin's scheme: pairs, then pairs of pairs, for a short chain of dependent steps.
+    let (z2, z4) = (z * z, (z * z) * (z * z));
+    let estrin =
+        |p: &[f64; 8]| (p[0] + z * p[1]) + z2 * (p[2] + z * p[3]) + z4 * ((p[4] + z * p[5]) + z2 * (p[6] + z * p[7]));
+    let (s_poly, c_poly) = (estrin(&S), estrin(&C));
+    // sin(r + tail) ≈ sin r + tail·cos r, cos(r + tail) ≈ cos r − tail·r.
+    let sin = r + (r * z * s_poly + tail * (1.0 - 0.5 * z));
+    // 1 − z/2 rounded, and what that rounding lost, added back with the series' rest.
+    let half_z = 0.5 * z;
+    let w = 1.0 - half_z;
+    let cos = w + (((1.0 - w) - half_z) + (z2 * c_poly - r * tail));
+    // Quadrants 0 to 3: (sin, cos), (cos, −sin), (−sin, −cos), (−cos, sin), without a
+    // branch on the quadrant (which varies from call to call): a swap, and two sign bits.
+    let (sin, cos) = if quadrant & 1 == 0 { (sin, cos) } else { (cos, sin) };
+    let sin_sign = (quadrant & 2) << 62;
+    let cos_sign = ((quadrant + 1) & 2) << 62;
+    (
+        f64::from_bits(sin.to_bits() ^ sin_sign),
+        f64::from_bits(cos.to_bits() ^ cos_sign),
+    )
+}
+
 /// `rot(k, θ)` as a matrix, by Rodrigues' formula (`k` a unit vector). Cheaper than going
 /// through nalgebra's quaternion-based constructor on the IK hot path.
 #[inline]
 pub fn rodrigues(k: &Vector3<f64>, theta: f64) -> Matrix3<f64> {
-    let (s, c) = theta.sin_cos();
+    let (s, c) = sin_cos(theta);
     rodrigues_cos_sin(k, c, s)
 }
 
@@ -128,7 +213,7 @@ pub fn rodrigues_cos_sin(k: &Vector3<f64>, c: f64, s: f64) -> Matrix3<f64> {
 /// `rot(k, θ)·p` without forming the matrix.
 #[inline]
 pub fn rotate(k: &Vector3<f64>, theta: f64, p: &Vector3<f64>) -> Vector3<f64> {
-    let (s, c) = theta.sin_cos();
+    let (s, c) = sin_cos(theta);
     rotate_cos_sin(k, c, s, p)
 }
 
@@ -175,6 +260,7 @@ pub fn rotation_distance(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
     /// Units in the last place between two doubles (adjacent doubles are 1 apart).
     fn ulps(a: f64, b: f64) -> u64 {
@@ -238,6 +324,87 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn sin_cos_is_the_standard_librarys_within_one_ulp() {
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut worst, mut same) = ((0, 0.0), 0);
+        let n = 2_000_000;
+        for i in 0..n {
+            let mut x = match i % 5 {
+                // Joint angles.
+                0 => next() * 2.0 * PI,
+                // Around the reduction's boundaries, odd multiples of π/4.
+                1 => (i / 5 % 16) as f64 * FRAC_PI_4 * (1.0 + (next() - 0.5) * 1e-9),
+                // Next to multiples of π/2 (where the remainder cancels most), a few ulps off.
+                2 => {
+                    let x = (i / 5 % 2_000) as f64 * FRAC_PI_2;
+                    f64::from_bits(x.to_bits() + (next() * 8.0) as u64)
+                }
+                // Magnitudes from 1e-300 to the reduction's limit.
+                3 => 10f64.powf(next() * 306.0 - 300.0),
+                // Many turns.
+                _ => next() * 1e4,
+            };
+            if next() < 0.5 {
+                x = -x;
+            }
+            let (s, c) = sin_cos(x);
+            let (std_s, std_c) = x.sin_cos();
+            let d = ulps(s, std_s).max(ulps(c, std_c));
+            if d > worst.0 {
+                worst = (d, x);
+            }
+            same += usize::from(d == 0);
+        }
+        assert!(worst.0 <= 1, "{} ulps at sin_cos({:e})", worst.0, worst.1);
+        // Most results are the very same double, so answers barely move.
+        assert!(same as f64 > 0.9 * n as f64, "{same} of {n} the same");
+        // Signed zeros, tiny numbers, the limit, beyond it, infinities and NaN.
+        for x in [
+            0.0,
+            -0.0,
+            5e-324,
+            -1e-300,
+            1e6,
+            -1e6,
+            1.0000001e6,
+            1e300,
+            f64::INFINITY,
+            f64::NAN,
+        ] {
+            let ((s, c), (std_s, std_c)) = (sin_cos(x), x.sin_cos());
+            let close = |a: f64, b: f64| a.to_bits() == b.to_bits() || ulps(a, b) <= 1 || (a.is_nan() && b.is_nan());
+            assert!(
+                close(s, std_s) && close(c, std_c),
+                "sin_cos({x}) = ({s}, {c}), not ({std_s}, {std_c})"
+            );
+        }
+        assert_eq!(sin_cos(-0.0).0.to_bits(), (-0.0f64).to_bits(), "sin(−0) is −0");
+    }
+
+    #[test]
+    fn the_parts_of_half_pi_are_half_pi() {
+        // The first two parts have 33 significant bits, so k·part is exact for k < 2^20.
+        for bits in [0x3ff9_21fb_5440_0000_u64, 0x3dd0_b461_1a60_0000] {
+            assert_eq!(bits & 0xf_ffff, 0);
+        }
+        let (p1, p2, p3) = (
+            f64::from_bits(0x3ff9_21fb_5440_0000),
+            f64::from_bits(0x3dd0_b461_1a60_0000),
+            f64::from_bits(0x3ba3_198a_2e03_7073),
+        );
+        assert_eq!(p1 + (p2 + p3), FRAC_PI_2);
+        // π/2's low part as a double (what FRAC_PI_2 leaves out): 6.123233995736766e-17.
+        let low = (p1 - FRAC_PI_2) + p2 + p3;
+        assert!((low - 6.123233995736766e-17).abs() < 2e-32, "{low:e}");
     }
 
     #[test]

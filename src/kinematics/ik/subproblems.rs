@@ -6,7 +6,7 @@
 
 use nalgebra::Vector3;
 
-use crate::kinematics::geometry::atan2;
+use crate::kinematics::geometry::{atan2, sin_cos};
 
 /// Roots of a subproblem with up to two solutions.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -88,7 +88,7 @@ impl Angle {
     /// The angle `theta`.
     #[inline]
     pub fn new(theta: f64) -> Angle {
-        let (sin, cos) = theta.sin_cos();
+        let (sin, cos) = sin_cos(theta);
         Angle { theta, cos, sin }
     }
 
@@ -476,21 +476,21 @@ pub struct TrigQuadratic {
 impl TrigQuadratic {
     /// The value at `theta`.
     pub fn at(&self, theta: f64) -> f64 {
-        let (s, c) = theta.sin_cos();
+        let (s, c) = sin_cos(theta);
         let (s2, c2) = (2.0 * s * c, c * c - s * s);
         self.c0 + self.c1 * c + self.s1 * s + self.c2 * c2 + self.s2 * s2
     }
 
     /// The derivative at `theta`.
     fn slope(&self, theta: f64) -> f64 {
-        let (s, c) = theta.sin_cos();
+        let (s, c) = sin_cos(theta);
         let (s2, c2) = (2.0 * s * c, c * c - s * s);
         -self.c1 * s + self.s1 * c - 2.0 * self.c2 * s2 + 2.0 * self.s2 * c2
     }
 
     /// The polynomial of `θ ↦ P(θ + offset)`.
     fn shifted(&self, offset: f64) -> TrigQuadratic {
-        let (s, c) = offset.sin_cos();
+        let (s, c) = sin_cos(offset);
         let (s2, c2) = (2.0 * s * c, c * c - s * s);
         TrigQuadratic {
             c0: self.c0,
