@@ -12,6 +12,7 @@ pub mod grade;
 pub mod ik;
 pub mod input;
 pub mod jacobian;
+pub mod read;
 pub mod robots;
 pub mod whole;
 pub mod write;

@@ -6,7 +6,7 @@ use crate::api::batch::{
 };
 use crate::api::dto::ik::{IkItem, IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
-use crate::api::dto::{write, AngleUnit};
+use crate::api::dto::{read, write, AngleUnit};
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{parse_json, ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
@@ -56,6 +56,10 @@ const DEGREES_HINT: &str = "{field} has an angle beyond 2π rad: is it in degree
 
 /// Reads `targets[index]`, naming the field path of any defect.
 pub fn read_target(index: usize, raw: &str) -> Result<Target, ApiError> {
+    // Most batches send matrices: read by hand, else by serde (which explains a mistake).
+    if let Some(rows) = read::matrix4(raw) {
+        return Ok(Target::Matrix(rows));
+    }
     read_entry("targets", index, raw, |_| None)
 }
 
