@@ -6,9 +6,13 @@ use super::chain::{Chain, Motion, Step};
 use crate::model::{JointKind, Robot};
 
 /// Post-multiplies `t` by `Rz(angle)`: only the first two rotation columns change.
+///
+/// For one step at a time (dynamics, the Jacobian) the standard library's `sin_cos` stays:
+/// [`super::geometry::sin_cos`] inlined into those loops made RNEA and CRBA 7–26% slower
+/// in alternated bench runs; it pays where many are computed together ([`apply_steps`]).
 #[inline(always)]
 pub(crate) fn rotate_z(t: &mut IsometryMatrix3<f64>, angle: f64) {
-    let (s, c) = super::geometry::sin_cos(angle);
+    let (s, c) = angle.sin_cos();
     rotate_z_cos_sin(t, c, s);
 }
 
