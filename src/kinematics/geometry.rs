@@ -275,15 +275,19 @@ mod tests {
         key(a).abs_diff(key(b))
     }
 
-    #[test]
-    fn atan2_is_the_standard_librarys_within_one_ulp() {
-        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut next = move || {
+    /// Uniform numbers in [0, 1) from `seed` (xorshift64), the same on every run.
+    fn uniform(mut state: u64) -> impl FnMut() -> f64 {
+        move || {
             state ^= state << 13;
             state ^= state >> 7;
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        }
+    }
+
+    #[test]
+    fn atan2_is_the_standard_librarys_within_one_ulp() {
+        let mut next = uniform(0x9e37_79b9_7f4a_7c15);
         let boundaries = [0.4375, 0.6875, 1.1875, 2.4375, 1.0, 0.5, 1.5];
         let mut worst = (0, 0.0, 0.0);
         for i in 0..2_000_000 {
@@ -328,13 +332,7 @@ mod tests {
 
     #[test]
     fn sin_cos_is_the_standard_librarys_within_one_ulp() {
-        let mut state = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(0x2545_f491_4f6c_dd1d);
         let (mut worst, mut same) = ((0, 0.0), 0);
         let n = 2_000_000;
         for i in 0..n {
