@@ -22,7 +22,7 @@ const SIN_COS_AHEAD: usize = 8;
 /// Post-multiplies `t` by `steps` (at most [`SIN_COS_AHEAD`]), the first one's fixed
 /// transform left out when `t` already is it. Every rotation's sine and cosine come first:
 /// they depend on nothing but `q`, so computed together they overlap one another instead of
-/// each waiting on the product before it (FK is 5–12% faster for it).
+/// each waiting on the product before it (README, Performance, gives the FK bench's figures).
 #[inline(always)]
 fn apply_steps(t: &mut IsometryMatrix3<f64>, steps: &[Step], q: &[f64], starts_at_first_pre: bool) {
     let mut sin_cos = [(0.0, 1.0); SIN_COS_AHEAD];

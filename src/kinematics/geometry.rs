@@ -101,8 +101,9 @@ pub fn atan2(y: f64, x: f64) -> f64 {
 
 /// `(sin x, cos x)` within one unit in the last place of the standard library's, and the same
 /// double about 94% of the time, for FK, which takes one per joint (the closed-form IK's check
-/// of its solutions takes 48 per target), at under half the cost of the standard library's
-/// call. `x` is reduced by the nearest multiple of π/2, carried in three parts of which the
+/// of its solutions takes 48 per target), and the IK solvers. It has no branch on the
+/// argument's range, which varied angles mispredict in the standard library's: about a fifth
+/// less time per call where many are computed together (README, Performance). `x` is reduced by the nearest multiple of π/2, carried in three parts of which the
 /// first two have 33 bits (so their products with a multiple below 2^20 are exact), with the
 /// rounding errors of the reduction kept as a tail; then sin and cos of the remainder
 /// (|r| ≤ π/4) by their Taylor series to the 17th and 18th powers, whose truncation error is

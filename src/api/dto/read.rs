@@ -1,5 +1,5 @@
 //! JSON read directly for what batches send by the ten thousand: a target's 4×4 matrix. serde
-//! reads each number through its state machine (about 400 instructions each, 16 a target);
+//! reads each number through its state machine (about 480 instructions each, 16 a target);
 //! this reader takes the matrix's plain shape only, RFC 8259's number grammar exactly, and
 //! each number's digits to the standard library's correctly rounded parse (Eisel–Lemire),
 //! which gives the same double as serde_json's `float_roundtrip` parse (the tests compare
@@ -119,7 +119,7 @@ mod tests {
             (-1.0f64..1.0).prop_map(|v| format!("{:E}", v * 1e-300)),
             any::<i64>().prop_map(|v| v.to_string()),
             any::<u64>().prop_map(|v| format!("{v}{v}")),
-            // Shortest digits of joint-sized numbers, and a few decimals: Clinger's fast path.
+            // Shortest digits of joint-sized numbers, and numbers with a few decimals.
             (-4.0f64..4.0).prop_map(|v| serde_json::to_string(&v).unwrap()),
             ((-4.0f64..4.0), 0usize..16).prop_map(|(v, places)| format!("{v:.places$}")),
             (0u64..1 << 54, 0usize..24).prop_map(|(m, places)| format!("{}.{:0>places$}", m / 1000, m % 1000)),
