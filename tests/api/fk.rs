@@ -194,3 +194,110 @@ async fn default_chain_of_a_real_urdf_and_mimic_fingers() {
     assert!((gap - 2.0 * q[7]).abs() < 1e-12, "gap {gap}");
     app.stop().await;
 }
+
+/// A large body's rows are found by a scan of its brackets and read on the batch threads;
+/// a top-level key written with an escape turns that scan off. Every answer must be the same
+/// either way, to the byte: poses, warnings, and the problem of a body that is not JSON or
+/// has a row of the wrong shape.
+#[tokio::test]
+async fn a_large_batch_is_answered_alike_with_and_without_the_bracket_scan() {
+    let (app, _dir) = spawn_app().await;
+    let mut rng = Lcg(17);
+    // Written as clients write them: shortest digits, a few decimals, integers, exponents.
+    let rows: Vec<String> = (0..2000)
+        .map(|i| {
+            let q: Vec<String> = (0..6)
+                .map(|j| {
+                    let v = rng.uniform(-3.0, 3.0);
+                    match (i + j) % 4 {
+                        0 => format!("{v}"),
+                        1 => format!("{v:.4}"),
+                        2 => format!("{}", v.round()),
+                        _ => format!("{:e}", v),
+                    }
+                })
+                .collect();
+            format!("[{}]", q.join(", "))
+        })
+        .collect();
+    let body_with = |rows: &[String], extra: &str, escaped: bool| {
+        // The key that differs comes last, so that every position in a message is the same.
+        let robot = if escaped { r#""r\u006fbot""# } else { r#""robot""# };
+        format!("{{\"qs\": [{}]{extra}, {robot}: \"cobot\"}}", rows.join(",\n "))
+    };
+    let with_row = |i: usize, text: &str| {
+        let mut r = rows.clone();
+        r[i] = text.into();
+        r
+    };
+    let cases: Vec<(&str, Vec<String>, &str, u16)> = vec![
+        ("valid", rows.clone(), "", 200),
+        ("valid, in degrees", rows.clone(), r#", "angle_unit": "deg""#, 200),
+        ("with frames", rows[..1200].to_vec(), r#", "frames": true"#, 200),
+        ("a short row and an empty one", with_row(9, "[1, 2]"), "", 200),
+        ("an empty row", with_row(9, "[ ]"), "", 200),
+        ("outside the limits", with_row(3, "[100, 0, 0, 0, 0, 0]"), "", 200),
+        ("1e300 in a row", with_row(3, "[1e300, 0, 0, 0, 0, 0]"), "", 200),
+        (
+            "long digits",
+            with_row(3, "[0.12345678901234567890123, 0, 0, 0, 0, 12345678901234567890]"),
+            "",
+            200,
+        ),
+        ("a string in a row", with_row(700, r#"[1, "a", 3, 4, 5, 6]"#), "", 422),
+        ("a row in a row", with_row(700, "[1, [2], 3, 4, 5, 6]"), "", 422),
+        ("an object for a row", with_row(700, r#"{"q": [1]}"#), "", 422),
+        ("a number for a row", with_row(0, "1"), "", 422),
+        ("1e400", with_row(1999, "[1e400, 0, 0, 0, 0, 0]"), "", 422),
+        ("NaN", with_row(3, "[NaN, 0, 0, 0, 0, 0]"), "", 422),
+        ("a leading zero", with_row(3, "[01, 0, 0, 0, 0, 0]"), "", 400),
+        ("two commas", with_row(3, "[1,, 0, 0, 0, 0]"), "", 400),
+        (
+            "a bracket closed by a brace",
+            with_row(3, "[1, 0, 0, 0, 0, 0}"),
+            "",
+            400,
+        ),
+        ("a wrong top-level type", rows.clone(), r#", "frames": 5"#, 422),
+        ("an unknown top-level field", rows.clone(), r#", "target": [1]"#, 422),
+        ("both q and qs", rows.clone(), r#", "q": [0, 0, 0, 0, 0, 0]"#, 422),
+        ("a string cut short", rows.clone(), r#", "tip": "link_6}"#, 400),
+    ];
+    for (name, rows, extra, status) in cases {
+        let mut answers = Vec::new();
+        for escaped in [false, true] {
+            let body = body_with(&rows, extra, escaped);
+            assert!(body.len() > 64 << 10, "{name}: the body must be read on the batch pool");
+            let response = app.post_text("/fk", body).await;
+            let content_type = response.headers()["content-type"].to_str().unwrap().to_string();
+            answers.push((response.status().as_u16(), content_type, response.text().await.unwrap()));
+        }
+        assert_eq!(
+            answers[0].0,
+            status,
+            "{name}: {}",
+            &answers[0].2[..answers[0].2.len().min(300)]
+        );
+        assert!(
+            answers[0] == answers[1],
+            "{name}: {:.300} against {:.300}",
+            answers[0].2,
+            answers[1].2
+        );
+    }
+    // The answers are the poses, not only alike: each row's, against the single /fk.
+    let answer: Value = app
+        .post_text("/fk", body_with(&rows, "", false))
+        .await
+        .json()
+        .await
+        .unwrap();
+    let poses = answer["poses"].as_array().unwrap();
+    assert_eq!(poses.len(), rows.len());
+    for i in [0, 1, 2, 3, 1234, 1999] {
+        let q: Value = serde_json::from_str(&rows[i]).unwrap();
+        let single: Value = app.post_json("/fk", &json!({"q": q})).await.json().await.unwrap();
+        assert_eq!(poses[i]["pose"], single["pose"], "row {i}");
+    }
+    app.stop().await;
+}

@@ -71,16 +71,20 @@ impl<'de> Deserialize<'de> for Row {
 pub enum JointRows {
     Rows(Vec<Vec<f64>>),
     Flat(Vec<f64>),
+    /// The rows of a large body as the structural split found them, each its JSON text, to be
+    /// read on the batch threads (serde has not read them: they may not even be JSON).
+    Unread(crate::api::batch::Entries),
 }
 
 impl JointRows {
     /// The rows for a chain of `dof` joints: a flat list is one row, or one row per number
-    /// for a one-joint chain.
-    pub fn into_rows(self, dof: usize) -> Vec<Vec<f64>> {
+    /// for a one-joint chain. `Err` gives back unread rows, which the caller reads.
+    pub fn into_rows(self, dof: usize) -> Result<Vec<Vec<f64>>, crate::api::batch::Entries> {
         match self {
-            JointRows::Rows(rows) => rows,
-            JointRows::Flat(values) if dof == 1 => values.into_iter().map(|v| vec![v]).collect(),
-            JointRows::Flat(values) => vec![values],
+            JointRows::Rows(rows) => Ok(rows),
+            JointRows::Flat(values) if dof == 1 => Ok(values.into_iter().map(|v| vec![v]).collect()),
+            JointRows::Flat(values) => Ok(vec![values]),
+            JointRows::Unread(entries) => Err(entries),
         }
     }
 
@@ -89,12 +93,21 @@ impl JointRows {
         match self {
             JointRows::Rows(rows) => rows.len(),
             JointRows::Flat(values) => values.len(),
+            JointRows::Unread(entries) => entries.len(),
         }
     }
 
     /// Whether there is no row.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// Number of rows [`JointRows::into_rows`] gives for a chain of `dof` joints.
+    pub fn rows(&self, dof: usize) -> usize {
+        match self {
+            JointRows::Flat(_) if dof != 1 => 1,
+            other => other.len(),
+        }
     }
 }
 

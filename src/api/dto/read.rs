@@ -1,11 +1,12 @@
-//! JSON read directly for what batches send by the ten thousand: a target's 4×4 matrix. serde
-//! reads each number through its state machine (about 480 instructions each, 16 a target);
-//! this reader takes the matrix's plain shape only, RFC 8259's number grammar exactly, and
-//! each number's digits to the standard library's correctly rounded parse (Eisel–Lemire),
-//! which gives the same double as serde_json's `float_roundtrip` parse (the tests compare
-//! the two). Anything
-//! else (another shape, a number out of range, a comment) is `None`, and serde reads it,
-//! with its messages.
+//! JSON read directly for what batches send by the ten thousand: a target's 4×4 matrix, a
+//! row of joint values. serde reads each number through its state machine (about 480
+//! instructions each, 16 a target); these readers take the plain shape only, RFC 8259's
+//! number grammar exactly, and give each number its nearest double: by Clinger's exact fast
+//! path when its digits and power of ten are exact doubles (joint values of a few decimals),
+//! else by the standard library's correctly rounded parse (Eisel–Lemire). Either way it is
+//! the double serde_json's `float_roundtrip` parse gives (the tests compare the two, bit for
+//! bit). Anything else (another shape, a number out of range, a comment) is `None`, and
+//! serde reads it, with its messages.
 
 /// The 4×4 matrix `[[…],[…],[…],[…]]` that `text` is (JSON whitespace allowed between
 /// tokens), or `None` when it is anything else.
@@ -31,6 +32,33 @@ pub fn matrix4(text: &str) -> Option<[[f64; 4]; 4]> {
     (reader.at == text.len()).then_some(rows)
 }
 
+/// The array of numbers `[…]` that `text` is (JSON whitespace allowed between tokens; `[]`
+/// too), room made for `expected` of them, or `None` when it is anything else.
+pub fn numbers(text: &str, expected: usize) -> Option<Vec<f64>> {
+    let mut reader = Reader { text, at: 0 };
+    let mut values = Vec::with_capacity(expected);
+    reader.expect(b'[')?;
+    reader.skip_whitespace();
+    if text.as_bytes().get(reader.at) == Some(&b']') {
+        reader.at += 1;
+    } else {
+        loop {
+            values.push(reader.number()?);
+            reader.skip_whitespace();
+            match text.as_bytes().get(reader.at)? {
+                b',' => reader.at += 1,
+                b']' => {
+                    reader.at += 1;
+                    break;
+                }
+                _ => return None,
+            }
+        }
+    }
+    reader.skip_whitespace();
+    (reader.at == text.len()).then_some(values)
+}
+
 struct Reader<'a> {
     text: &'a str,
     at: usize,
@@ -54,39 +82,79 @@ impl Reader<'_> {
     /// finite (serde_json refuses one beyond the range of a double).
     fn number(&mut self) -> Option<f64> {
         self.skip_whitespace();
-        let bytes = &self.text.as_bytes()[self.at..];
-        let digits_from = |mut i: usize| {
-            while bytes.get(i).is_some_and(u8::is_ascii_digit) {
-                i += 1;
+        let bytes = self.text.as_bytes();
+        let start = self.at;
+        let negative = bytes.get(start) == Some(&b'-');
+        let mut i = start + usize::from(negative);
+        // The digits as one integer, and how many there were (leading zeros counted: an
+        // overestimate only sends a number to the slower path).
+        let (mut mantissa, mut digits) = (0u64, 0usize);
+        let mut take_digits = |i: &mut usize| {
+            let from = *i;
+            while let Some(d) = bytes.get(*i).map(|b| b.wrapping_sub(b'0')).filter(|d| *d < 10) {
+                mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(d));
+                *i += 1;
             }
-            i
+            digits += *i - from;
+            *i - from
         };
-        let mut i = usize::from(bytes.first() == Some(&b'-'));
-        i = match bytes.get(i) {
-            Some(b'0') => i + 1,
-            Some(b'1'..=b'9') => digits_from(i + 1),
+        match bytes.get(i) {
+            Some(b'0') => i += 1,
+            Some(b'1'..=b'9') => _ = take_digits(&mut i),
             _ => return None,
-        };
+        }
+        let mut exponent = 0i64;
         if bytes.get(i) == Some(&b'.') {
-            let end = digits_from(i + 1);
-            if end == i + 1 {
+            i += 1;
+            let decimals = take_digits(&mut i);
+            if decimals == 0 {
                 return None;
             }
-            i = end;
+            exponent = -(decimals as i64);
         }
         if matches!(bytes.get(i), Some(b'e' | b'E')) {
-            let start = i + 1 + usize::from(matches!(bytes.get(i + 1), Some(b'+' | b'-')));
-            i = digits_from(start);
-            if i == start {
+            i += 1;
+            let sign = match bytes.get(i) {
+                Some(b'-') => -1,
+                Some(b'+') => 1,
+                _ => 0,
+            };
+            i += usize::from(sign != 0);
+            let from = i;
+            let mut written = 0i64;
+            while let Some(d) = bytes.get(i).map(|b| b.wrapping_sub(b'0')).filter(|d| *d < 10) {
+                written = written.saturating_mul(10).saturating_add(i64::from(d));
+                i += 1;
+            }
+            if i == from {
                 return None;
             }
+            exponent = exponent.saturating_add(if sign < 0 { -written } else { written });
         }
-        // The slice is ASCII, so on character boundaries.
-        let value: f64 = self.text[self.at..self.at + i].parse().ok()?;
-        self.at += i;
+        self.at = i;
+        // Clinger's fast path: an integer and a power of ten that are both exact doubles
+        // make one correctly rounded product or quotient, the nearest double to the text.
+        if digits <= 19 && mantissa <= 1 << 53 && exponent.unsigned_abs() < EXACT_POWERS_OF_TEN.len() as u64 {
+            let power = EXACT_POWERS_OF_TEN[exponent.unsigned_abs() as usize];
+            let value = if exponent < 0 {
+                mantissa as f64 / power
+            } else {
+                mantissa as f64 * power
+            };
+            return Some(if negative { -value } else { value });
+        }
+        // Long or extreme numbers: the standard library's parse (Eisel–Lemire). The slice
+        // is ASCII, so on character boundaries.
+        let value: f64 = self.text[start..i].parse().ok()?;
         value.is_finite().then_some(value)
     }
 }
+
+/// 10⁰ to 10²², every power of ten a double holds exactly.
+const EXACT_POWERS_OF_TEN: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
+    1e21, 1e22,
+];
 
 #[cfg(test)]
 mod tests {
@@ -107,6 +175,17 @@ mod tests {
         rows.iter().flatten().map(|v| v.to_bits()).collect()
     }
 
+    /// What serde reads `text` as, when an array of numbers (as `qs` reads each row).
+    fn row_by_serde(text: &str) -> Option<Vec<u64>> {
+        serde_json::from_str::<Vec<f64>>(text)
+            .ok()
+            .map(|row| row.iter().map(|v| v.to_bits()).collect())
+    }
+
+    fn row_bits(row: Option<Vec<f64>>) -> Option<Vec<u64>> {
+        row.map(|row| row.iter().map(|v| v.to_bits()).collect())
+    }
+
     /// A number as a client might write it: serde's shortest digits, Python's `repr`-like
     /// exponents, integers, many digits, signed zeros, near the range's ends.
     fn a_number_text() -> impl Strategy<Value = String> {
@@ -123,6 +202,9 @@ mod tests {
             (-4.0f64..4.0).prop_map(|v| serde_json::to_string(&v).unwrap()),
             ((-4.0f64..4.0), 0usize..16).prop_map(|(v, places)| format!("{v:.places$}")),
             (0u64..1 << 54, 0usize..24).prop_map(|(m, places)| format!("{}.{:0>places$}", m / 1000, m % 1000)),
+            // Around the fast path's ends: 2^53 and the powers of ten a double holds exactly.
+            ((1u64 << 53) - 4..(1 << 53) + 4, -25i32..25).prop_map(|(m, e)| format!("{m}e{e}")),
+            (0u64..1 << 20, -25i32..25).prop_map(|(m, e)| format!("{m}e{e}")),
             Just("-0".to_string()),
             Just("0.0".to_string()),
             Just("-0.0e-5".to_string()),
@@ -157,6 +239,18 @@ mod tests {
             })
     }
 
+    fn a_row_text() -> impl Strategy<Value = String> {
+        (
+            prop::collection::vec((a_number_text(), whitespace(), whitespace()), 0..10),
+            whitespace(),
+            whitespace(),
+        )
+            .prop_map(|(numbers, outer, inner)| {
+                let cells: Vec<String> = numbers.iter().map(|(n, a, b)| format!("{a}{n}{b}")).collect();
+                format!("{outer}[{inner}{}]{outer}", cells.join(","))
+            })
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(4096))]
 
@@ -181,6 +275,27 @@ mod tests {
             let text = String::from_utf8(bytes).unwrap();
             if let Some(ours) = matrix4(&text) {
                 prop_assert_eq!(by_serde(&text).map(|m| bits(&m)), Some(bits(&ours)), "{}", text);
+            }
+        }
+
+        #[test]
+        fn a_row_reads_as_serde_reads_it(text in a_row_text()) {
+            let serde = row_by_serde(&text);
+            let ours = row_bits(numbers(&text, 6));
+            match serde {
+                Some(row) => prop_assert_eq!(ours, Some(row), "{}", text),
+                None => prop_assert!(ours.is_none(), "{}", text),
+            }
+        }
+
+        #[test]
+        fn a_broken_row_is_left_to_serde(text in a_row_text(), cut in any::<prop::sample::Index>(), with in any::<u8>()) {
+            let mut bytes = text.into_bytes();
+            let i = cut.index(bytes.len());
+            bytes[i] = with % 128;
+            let text = String::from_utf8(bytes).unwrap();
+            if let Some(ours) = numbers(&text, 0) {
+                prop_assert_eq!(row_by_serde(&text), row_bits(Some(ours)), "{}", text);
             }
         }
     }
@@ -211,6 +326,40 @@ mod tests {
             String::new(),
         ] {
             assert_eq!(matrix4(&text), None, "{text}");
+        }
+    }
+
+    #[test]
+    fn only_a_plain_array_of_numbers_is_a_row() {
+        assert_eq!(numbers(" [ ] ", 6), Some(vec![]));
+        assert_eq!(numbers("[1, -0.5e1 ,2]", 6), Some(vec![1.0, -5.0, 2.0]));
+        for text in [
+            "",
+            "[",
+            "]",
+            "[1",
+            "[1,]",
+            "[,1]",
+            "[1,,2]",
+            "[1 2]",
+            "[1]]",
+            "[[1]]",
+            "[1]x",
+            "[1.]",
+            "[.5]",
+            "[01]",
+            "[+1]",
+            "[1e]",
+            "[inf]",
+            "[NaN]",
+            "[1e400]",
+            "[\"1\"]",
+            "[null]",
+            "[true]",
+            "1",
+            "{\"q\":[1]}",
+        ] {
+            assert_eq!(numbers(text, 6), None, "{text}");
         }
     }
 }

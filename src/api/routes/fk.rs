@@ -1,14 +1,14 @@
 use axum::extract::State;
 
 use crate::api::batch::{
-    check_batch_len, check_response_bytes, one_or_batch, per_item_serialized, serialized_with, OneOrBatch, Reply,
-    SerializedItems,
+    check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, serialized_with, threads_for,
+    Entries, OneOrBatch, Reply, SerializedItems,
 };
 use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
-use crate::api::dto::input::JointValues;
-use crate::api::dto::{write, AngleUnit, Pose};
+use crate::api::dto::input::{JointRows, JointValues};
+use crate::api::dto::{read, write, AngleUnit, Pose};
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{ApiJson, RequestHints};
+use crate::api::extract::{parse_json, ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 use crate::kinematics::{fk, Chain};
@@ -19,6 +19,38 @@ impl RequestHints for FkRequest {
         matches!(field, "target" | "targets" | "seed" | "limits")
             .then_some("did you mean POST /ik? (/fk takes q or qs, joint values)")
     }
+
+    const BATCH_ENTRIES: Option<&'static str> = Some("qs");
+
+    fn set_batch_entries(&mut self, entries: Entries) {
+        self.qs = Some(JointRows::Unread(entries));
+    }
+}
+
+/// Rows per thread below which reading them is not worth a thread of its own (a few hundred
+/// nanoseconds each).
+const ROWS_PER_READER: usize = 1024;
+
+/// The configurations of `qs` for a chain of `dof` joints, read on up to `width` threads
+/// when the structural split left them as text. The split reads only brackets, so a row
+/// this reader does not take (a number out of range, a string, a body that is not JSON)
+/// sends the body back to serde, read whole: the answer a body without the split gets.
+fn batch_rows(qs: JointRows, dof: usize, width: usize) -> Result<Vec<Vec<f64>>, ApiError> {
+    let entries = match qs.into_rows(dof) {
+        Ok(rows) => return Ok(rows),
+        Err(entries) => entries,
+    };
+    let threads = threads_for(width, entries.len(), ROWS_PER_READER);
+    let rows = in_parts(entries.spans(), threads, |_, part| {
+        part.iter()
+            .map(|span| read::numbers(entries.text(span), dof))
+            .collect::<Vec<_>>()
+    });
+    if let Some(rows) = rows.into_iter().collect::<Option<Vec<_>>>() {
+        return Ok(rows);
+    }
+    let whole = parse_json::<FkRequest>(entries.body().unwrap_or_default().as_bytes())?;
+    Ok(whole.qs.and_then(|qs| qs.into_rows(dof).ok()).unwrap_or_default())
 }
 
 /// Most limit warnings in one answer.
@@ -112,11 +144,12 @@ fn evaluate(
 fn batch_poses(
     robot: &Robot,
     chain: &Chain,
-    rows: &[Vec<f64>],
+    qs: JointRows,
     (frames, unit): (bool, AngleUnit),
     width: usize,
     bytes_per_pose: usize,
 ) -> Result<(SerializedItems, Vec<String>), ApiError> {
+    let rows = batch_rows(qs, chain.dof(), width)?;
     let in_rad = |row: &[f64]| -> Option<Vec<f64>> {
         (unit != AngleUnit::Rad).then(|| {
             let mut q = row.to_vec();
@@ -124,7 +157,7 @@ fn batch_poses(
             q
         })
     };
-    let poses = per_item_serialized::<_, _, FkItem>(rows, width, bytes_per_pose, |i, row| {
+    let poses = per_item_serialized::<_, _, FkItem>(&rows, width, bytes_per_pose, |i, row| {
         let converted = in_rad(row);
         let q = converted.as_deref().unwrap_or(row);
         evaluate(robot, chain, (|| format!("qs[{i}]"), q), frames, unit)
@@ -199,11 +232,10 @@ pub async fn compute_fk(
             // The names come on top of the pose.
             Reply::written(per_pose + 512, |out| write::fk_response(out, &response))
         }
-        OneOrBatch::Batch(rows) => {
-            check_batch_len(&state, "qs", rows.len())?;
-            let rows = rows.into_rows(chain.dof());
+        OneOrBatch::Batch(qs) => {
+            check_batch_len(&state, "qs", qs.len())?;
             let what = if frames { "this batch with frames" } else { "this batch" };
-            let estimate = rows.len().saturating_mul(per_pose);
+            let estimate = qs.rows(chain.dof()).saturating_mul(per_pose);
             check_response_bytes(&state, "qs", estimate, what)?;
             // Computed and serialised in one task on the pool, on as many of its threads as
             // are free.
@@ -211,7 +243,7 @@ pub async fn compute_fk(
                 .pools
                 .batches
                 .run_on_free_threads(move |width| {
-                    let (poses, warnings) = batch_poses(&robot, &chain, &rows, (frames, unit), width, per_pose)?;
+                    let (poses, warnings) = batch_poses(&robot, &chain, qs, (frames, unit), width, per_pose)?;
                     response.warnings = warnings;
                     serialized_with(&response, "poses", poses)
                 })
