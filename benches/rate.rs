@@ -3,7 +3,12 @@
 //! for an earlier answer at that time, the request goes as soon as it can and is timed from
 //! its scheduled time, so a server stall counts in every request it delays (a closed-loop
 //! tool such as wrk counts it once). When the connection was free, the request is timed from
-//! when it was sent, so the generator's timer (1 ms resolution) adds nothing.
+//! when it was sent, so the generator's wake-up adds nothing.
+//!
+//! The due times are kept by a thread of their own that sleeps to each one (the OS timer's
+//! precision, tens of microseconds) and wakes its connection. tokio's timer rounds every
+//! sleep up to a whole millisecond, which sent the requests of each millisecond together: a
+//! burst of up to `CONNECTIONS` at once, whose queueing was in every latency measured.
 //!
 //! `cargo bench --bench rate -- URL RATE SECONDS [BODY_FILE]`: GET `URL` (or POST the JSON
 //! in `BODY_FILE`) RATE times a second for SECONDS over 16 connections, after one untimed
@@ -76,6 +81,7 @@ async fn run(url: &str, body: Option<&[u8]>, rate: f64, seconds: f64) -> Result<
     let end = warm_up + Duration::from_secs_f64(seconds);
     let start = Instant::now() + Duration::from_millis(50);
     let mut tasks = tokio::task::JoinSet::new();
+    let mut clocks = Vec::with_capacity(CONNECTIONS);
     for c in 0..CONNECTIONS {
         let stream = TcpStream::connect(&authority)
             .await
@@ -84,15 +90,18 @@ async fn run(url: &str, body: Option<&[u8]>, rate: f64, seconds: f64) -> Result<
         let request = request.clone();
         // Connections are staggered across one interval.
         let first = start + interval.mul_f64(c as f64 / CONNECTIONS as f64);
-        tasks.spawn(connection(
-            stream,
-            request,
+        let (clock, due) = tokio::sync::watch::channel(0u64);
+        clocks.push(clock);
+        let schedule = Schedule {
             first,
             interval,
-            start + warm_up,
-            start + end,
-        ));
+            timed_from: start + warm_up,
+            stop: start + end,
+        };
+        tasks.spawn(connection(stream, request, schedule, due));
     }
+    let stop = start + end;
+    let pacer = std::thread::spawn(move || pace(&clocks, start, interval, stop));
     let mut latencies_us = Vec::new();
     let mut sent = 0usize;
     while let Some(joined) = tasks.join_next().await {
@@ -100,6 +109,7 @@ async fn run(url: &str, body: Option<&[u8]>, rate: f64, seconds: f64) -> Result<
         latencies_us.extend(timed);
         sent += count;
     }
+    pacer.join().map_err(|_| "the pacer thread panicked".to_string())?;
     // Every due request is sent, late if need be: the rate achieved is what was answered
     // over the time it took (below RATE when the server cannot keep up).
     let achieved = sent as f64 / start.elapsed().as_secs_f64();
@@ -119,26 +129,62 @@ async fn run(url: &str, body: Option<&[u8]>, rate: f64, seconds: f64) -> Result<
     ))
 }
 
-/// One connection's requests, due every `interval` from `first` until `stop`; those due
-/// from `timed_from` on are timed. Returns their latencies (µs) and the count sent.
-async fn connection(
-    mut stream: TcpStream,
-    request: Vec<u8>,
+/// One connection's due times: every `interval` from `first` until `stop`, those from
+/// `timed_from` on timed.
+struct Schedule {
     first: Instant,
     interval: Duration,
     timed_from: Instant,
     stop: Instant,
+}
+
+/// Keeps every connection's due times: sleeps to each in turn (connection `c`'s request `k`
+/// is due at `start + interval × (k + c / CONNECTIONS)`) and tells that connection `k + 1`
+/// of its requests are due. Late (the OS woke it late), it catches up without sleeping.
+fn pace(clocks: &[tokio::sync::watch::Sender<u64>], start: Instant, interval: Duration, stop: Instant) {
+    for slot in 0u64.. {
+        let (k, c) = (slot / CONNECTIONS as u64, (slot % CONNECTIONS as u64) as usize);
+        let due = start + interval.mul_f64(k as f64 + c as f64 / CONNECTIONS as f64);
+        if due >= stop {
+            // Wake every connection for good: each stops at its own last due time.
+            for clock in clocks {
+                clock.send_replace(u64::MAX);
+            }
+            return;
+        }
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        clocks[c].send_replace(k + 1);
+    }
+}
+
+/// One connection's requests, on `schedule`, each sent once `due` (kept by [`pace`]) says
+/// it is due. Returns their latencies (µs) and the count sent.
+async fn connection(
+    mut stream: TcpStream,
+    request: Vec<u8>,
+    schedule: Schedule,
+    mut due_count: tokio::sync::watch::Receiver<u64>,
 ) -> Result<(Vec<u32>, usize), String> {
+    let Schedule {
+        first,
+        interval,
+        timed_from,
+        stop,
+    } = schedule;
     let mut latencies = Vec::new();
     let mut buffer = Vec::with_capacity(16 * 1024);
     let mut due = first;
-    let mut sent = 0;
+    let mut sent = 0u64;
     while due < stop {
-        let now = Instant::now();
         // Free before the request was due: wait for it and time from the send. Still busy:
         // send now and time from when it was due.
-        let from = if now < due {
-            tokio::time::sleep_until(due.into()).await;
+        let from = if Instant::now() < due {
+            due_count
+                .wait_for(|&count| count > sent)
+                .await
+                .map_err(|_| "the pacer stopped".to_string())?;
             Instant::now()
         } else {
             due
@@ -149,9 +195,9 @@ async fn connection(
             latencies.push(from.elapsed().as_micros().min(u32::MAX as u128) as u32);
         }
         sent += 1;
-        due += interval;
+        due = first + interval.mul_f64(sent as f64);
     }
-    Ok((latencies, sent))
+    Ok((latencies, sent as usize))
 }
 
 /// Reads one response with a `Content-Length` body; a status other than 2xx is an error.
