@@ -7,6 +7,8 @@ use axum::extract::rejection::BytesRejection;
 use axum::extract::{FromRequest, Request};
 use axum::http::{header, HeaderMap, StatusCode};
 use serde::de::DeserializeOwned;
+use std::future::Future;
+use std::task::Poll;
 
 use super::error::{clip, ApiError};
 use super::AppState;
@@ -53,10 +55,16 @@ pub trait RequestHints: Sized {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ApiJson<T>(pub T);
 
-/// The request's media type, lower-cased, without parameters.
-pub fn media_type(headers: &HeaderMap) -> Option<String> {
+/// The request's media type, lower-cased, without parameters (borrowed from the header when
+/// it is lower case already, as clients write it).
+pub fn media_type(headers: &HeaderMap) -> Option<std::borrow::Cow<'_, str>> {
     let value = headers.get(header::CONTENT_TYPE)?.to_str().ok()?;
-    Some(value.split(';').next().unwrap_or("").trim().to_ascii_lowercase())
+    let media_type = value.split(';').next().unwrap_or("").trim();
+    Some(if media_type.bytes().any(|b| b.is_ascii_uppercase()) {
+        media_type.to_ascii_lowercase().into()
+    } else {
+        media_type.into()
+    })
 }
 
 fn is_json(media_type: &str) -> bool {
@@ -432,12 +440,17 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
         // A client that stops sending mid-body is its own fault: 408, not the 503 of work
         // that took too long.
         let timeout = req.extensions().get::<BodyTimeout>().map(|t| t.0);
-        let read = Bytes::from_request(req, state);
-        let bytes = match timeout {
-            Some(timeout) => tokio::time::timeout(timeout, read)
-                .await
-                .map_err(|_| ApiError::BodyTimeout(timeout.as_secs()))?,
-            None => read.await,
+        let mut read = std::pin::pin!(Bytes::from_request(req, state));
+        // A small body usually came in with the headers: read at once, it needs no timer (a
+        // timer's start and stop take the runtime's timer wheel, per request).
+        let bytes = match std::future::poll_fn(|cx| Poll::Ready(read.as_mut().poll(cx))).await {
+            Poll::Ready(bytes) => bytes,
+            Poll::Pending => match timeout {
+                Some(timeout) => tokio::time::timeout(timeout, read)
+                    .await
+                    .map_err(|_| ApiError::BodyTimeout(timeout.as_secs()))?,
+                None => read.await,
+            },
         };
         bytes.map(RawBody).map_err(|e| body_error(e, limit))
     }
