@@ -7,6 +7,7 @@
 //! that geometry. Keeping the choice here, beside the chain, means FK never pays for IK
 //! detection and a new solver family never edits the chain.
 
+use std::any::Any;
 use std::ops::Deref;
 use std::sync::{Arc, OnceLock};
 
@@ -60,6 +61,21 @@ pub struct PreparedChain {
     chain: Chain,
     names: ChainNames,
     solver: OnceLock<Solver>,
+    memo: Memo,
+}
+
+/// What the chain's user derives from it once (see [`PreparedChain::memo`]).
+#[derive(Default)]
+struct Memo(OnceLock<Box<dyn Any + Send + Sync>>);
+
+impl std::fmt::Debug for Memo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.get().is_some() {
+            "Memo(kept)"
+        } else {
+            "Memo(empty)"
+        })
+    }
 }
 
 impl PreparedChain {
@@ -70,7 +86,15 @@ impl PreparedChain {
             names: ChainNames::of(robot, &chain),
             chain,
             solver: OnceLock::new(),
+            memo: Memo::default(),
         }
+    }
+
+    /// The value `init` derives from this chain, made on the first call and kept with the
+    /// chain: for what its user would otherwise recompute on every use (a service's encoding
+    /// of the chain's names). One value per chain: `None` when another type was kept first.
+    pub fn memo<T: Any + Send + Sync>(&self, init: impl FnOnce(&Self) -> T) -> Option<&T> {
+        self.memo.0.get_or_init(|| Box::new(init(self))).downcast_ref()
     }
 
     /// The names of its ends and joints.

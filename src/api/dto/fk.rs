@@ -82,6 +82,7 @@ impl FkResponse {
             frames: None,
             poses: None,
             warnings: Vec::new(),
+            head: super::write::chain_head(id, chain),
         }
     }
 
@@ -150,4 +151,8 @@ pub struct FkResponse {
     /// radians?).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
+    /// `robot`, `base`, `tip` and `joints` as the direct writer writes them, kept with the
+    /// chain; not a field of the answer.
+    #[serde(skip)]
+    pub head: Option<Arc<super::write::ChainHead>>,
 }

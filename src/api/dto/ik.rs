@@ -447,6 +447,10 @@ pub struct IkResponse {
     /// Things worth knowing, e.g. an RPY that looks like degrees sent as radians.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
+    /// `robot`, `base`, `tip` and `joints` as the direct writer writes them, kept with the
+    /// chain; not a field of the answer.
+    #[serde(skip)]
+    pub head: Option<Arc<super::write::ChainHead>>,
 }
 
 impl IkResponse {
@@ -475,6 +479,7 @@ impl IkResponse {
             least_squares: None,
             results: None,
             warnings: Vec::new(),
+            head: super::write::chain_head(id, chain),
         }
     }
 

@@ -14,6 +14,8 @@ use super::fk::{FkPose, FkResponse};
 use super::ik::{BranchDto, IkDetail, IkResponse, IkResult, LeastSquaresDto, MissingBranchDto, ResidualDto};
 use super::{AngleUnit, Pose, Quaternion};
 use crate::kinematics::ik::{BranchLabels, JointVector, FAMILY_BRANCH_LABELS};
+use crate::kinematics::prepared::ChainNames;
+use crate::kinematics::PreparedChain;
 
 /// A number as serde_json writes it: shortest round trip, `null` when not finite.
 #[inline]
@@ -162,6 +164,49 @@ fn chain_fields(out: &mut Vec<u8>, robot: &str, base: &str, tip: &str, joints: &
     strings(out, joints)
 }
 
+/// The fields every answer on a chain opens with, `"robot":…,"base":…,"tip":…,"joints":[…]`,
+/// written once per chain and kept with it ([`PreparedChain::memo`]): the same bytes in
+/// every answer, where writing them checks every name for characters to escape.
+#[derive(Debug)]
+pub struct ChainHead {
+    robot: String,
+    json: Box<[u8]>,
+}
+
+impl ChainHead {
+    /// The head of answers on the chain named `names` of the robot `robot`.
+    pub fn new(robot: &str, names: &ChainNames) -> Option<ChainHead> {
+        let mut json = Vec::new();
+        chain_fields(&mut json, robot, &names.base, &names.tip, &names.joints).ok()?;
+        Some(ChainHead {
+            robot: robot.to_string(),
+            json: json.into(),
+        })
+    }
+}
+
+/// The [`ChainHead`] of `robot`'s `chain` (written on the first call); `None` for a chain
+/// whose kept head is another robot id's (one robot's chains are its own, so not expected).
+pub fn chain_head(robot: &str, chain: &PreparedChain) -> Option<Arc<ChainHead>> {
+    let head = chain.memo(|chain| ChainHead::new(robot, chain.names()).map(Arc::new))?;
+    head.as_ref().filter(|head| head.robot == robot).cloned()
+}
+
+/// The chain fields of an answer: its kept head, or written now.
+fn head_fields(
+    out: &mut Vec<u8>,
+    head: Option<&ChainHead>,
+    (robot, base, tip, joints): (&str, &str, &str, &[Arc<str>]),
+) -> serde_json::Result<()> {
+    match head {
+        Some(head) => {
+            out.extend_from_slice(&head.json);
+            Ok(())
+        }
+        None => chain_fields(out, robot, base, tip, joints),
+    }
+}
+
 fn angle_unit_field(out: &mut Vec<u8>, unit: AngleUnit) {
     out.extend_from_slice(match unit {
         AngleUnit::Rad => b",\"angle_unit\":\"rad\"",
@@ -218,7 +263,7 @@ pub fn fk_pose(out: &mut Vec<u8>, pose: &FkPose) -> serde_json::Result<()> {
 /// by serde).
 pub fn fk_response(out: &mut Vec<u8>, r: &FkResponse) -> serde_json::Result<()> {
     out.push(b'{');
-    chain_fields(out, &r.robot, &r.base, &r.tip, &r.joints)?;
+    head_fields(out, r.head.as_deref(), (&r.robot, &r.base, &r.tip, &r.joints))?;
     angle_unit_field(out, r.angle_unit);
     let mut written = None;
     if let Some(pose) = &r.pose {
@@ -438,7 +483,7 @@ pub fn ik_result(out: &mut Vec<u8>, result: &IkResult) -> serde_json::Result<()>
 /// parts, by serde).
 pub fn ik_response(out: &mut Vec<u8>, r: &IkResponse) -> serde_json::Result<()> {
     out.push(b'{');
-    chain_fields(out, &r.robot, &r.base, &r.tip, &r.joints)?;
+    head_fields(out, r.head.as_deref(), (&r.robot, &r.base, &r.tip, &r.joints))?;
     out.extend_from_slice(b",\"method\":");
     string(out, r.method)?;
     out.extend_from_slice(b",\"family\":");
@@ -786,6 +831,7 @@ mod tests {
                         least_squares: None,
                         results,
                         warnings,
+                        head: None,
                     };
                     if let Some(result) = single {
                         response.set_single(result);
@@ -826,6 +872,7 @@ mod tests {
                         frames: None,
                         poses,
                         warnings,
+                        head: None,
                     };
                     if let Some(pose) = single {
                         response.set_single(pose);
@@ -841,6 +888,42 @@ mod tests {
                     response
                 },
             )
+    }
+
+    fn head_of(robot: &str, base: &Arc<str>, tip: &Arc<str>, joints: &Arc<[Arc<str>]>) -> Option<Arc<ChainHead>> {
+        let names = ChainNames {
+            base: base.clone(),
+            tip: tip.clone(),
+            joints: joints.clone(),
+        };
+        Some(Arc::new(ChainHead::new(robot, &names).expect("names are written")))
+    }
+
+    /// A chain's kept head is its robot's: asked for with another id, there is none (the
+    /// answer's fields are then written as they are).
+    #[test]
+    fn a_chain_head_is_kept_for_its_robot_only() {
+        // Names with characters JSON escapes: a quote, a tab, a backslash.
+        let text = r#"<robot name="r"><link name="a&quot;&lt;script&gt;"/><link name="b&#9;\"/>
+            <joint name="j&quot;1" type="revolute"><parent link="a&quot;&lt;script&gt;"/><child link="b&#9;\"/>
+            <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#;
+        let kinematics = crate::kinematics::RobotKinematics::new(
+            crate::model::urdf::parse(text.as_bytes(), &crate::model::ScanLimits::default()).unwrap(),
+        );
+        let chain = kinematics.default_chain().unwrap();
+        let head = chain_head("cobot", chain).unwrap();
+        assert!(std::str::from_utf8(&head.json)
+            .unwrap()
+            .contains(r#""base":"a\"<script>""#));
+        assert!(
+            Arc::ptr_eq(&head, &chain_head("cobot", chain).unwrap()),
+            "kept, not written again"
+        );
+        let mut fresh = Vec::new();
+        let names = chain.names();
+        chain_fields(&mut fresh, "cobot", &names.base, &names.tip, &names.joints).unwrap();
+        assert_eq!(&*head.json, &fresh[..]);
+        assert!(chain_head("another", chain).is_none());
     }
 
     fn written(write: impl FnOnce(&mut Vec<u8>) -> serde_json::Result<()>) -> String {
@@ -864,13 +947,20 @@ mod tests {
             prop_assert_eq!(written(|out| fk_pose(out, &pose)), serde_json::to_string(&pose).unwrap());
         }
 
+        /// With the chain's names written now, and from a kept [`ChainHead`].
         #[test]
-        fn ik_answers_are_written_as_serde_writes_them(response in an_ik_response()) {
+        fn ik_answers_are_written_as_serde_writes_them(mut response in an_ik_response(), kept in any::<bool>()) {
+            if kept {
+                response.head = head_of(&response.robot, &response.base, &response.tip, &response.joints);
+            }
             prop_assert_eq!(written(|out| ik_response(out, &response)), serde_json::to_string(&response).unwrap());
         }
 
         #[test]
-        fn fk_answers_are_written_as_serde_writes_them(response in an_fk_response()) {
+        fn fk_answers_are_written_as_serde_writes_them(mut response in an_fk_response(), kept in any::<bool>()) {
+            if kept {
+                response.head = head_of(&response.robot, &response.base, &response.tip, &response.joints);
+            }
             prop_assert_eq!(written(|out| fk_response(out, &response)), serde_json::to_string(&response).unwrap());
         }
     }
