@@ -7,11 +7,13 @@
 #
 # Needs valgrind (apt-get install valgrind). For each binary, prints the instructions per
 # GET /healthz, POST /fk and POST /ik (the bodies of scripts/load.sh, one keep-alive
-# connection), each as (count with 200 + REQUESTS requests − count with 200) / REQUESTS, so
-# that start-up and shutdown cancel out; then per 10,000-target IK batch, with details, the
-# same way with 1 + 2 batches and 1. It counts instructions in user space only: the kernel's
+# connection), counted over REQUESTS requests after 200 uncounted ones (callgrind's
+# instrumentation is switched on for those only, with callgrind_control); then per
+# 10,000-target IK batch, with details, over 2 batches after 1. Start-up is never counted:
+# it has a clock calibration that loops for a fixed time, so for more instructions the
+# slower the run, which made a difference of two runs vary by ±3k per request. Repeat runs
+# now agree within about 0.5%. It counts instructions in user space only: the kernel's
 # share of a request (about half of it over loopback) is not in it, nor are cache misses.
-# Fewer than the default 1,000 requests give figures that vary by more than its 3% or so.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -56,17 +58,22 @@ wait_for() {
   return 1
 }
 
-# count BINARY PATH BODY REQUESTS → instructions of a whole run with REQUESTS requests
+# count BINARY PATH BODY WARM REQUESTS → instructions of REQUESTS requests after WARM
+# uncounted ones
 count() {
-  local binary=$1 path=$2 body=$3 requests=$4 p
+  local binary=$1 path=$2 body=$3 warm=$4 requests=$5 p
   p=$(port)
   rm -rf "$DIR/data" && mkdir -p "$DIR/data"
   URDFKIN_UPLOAD_TOKEN="instructions-upload-token-$(od -An -N8 -tx1 /dev/urandom | tr -d ' \n')" \
-    valgrind --tool=callgrind --callgrind-out-file="$DIR/callgrind.out" "$binary" --addr "127.0.0.1:$p" \
-    --data-dir "$DIR/data" --batches-per-minute 0 --log-format json >"$DIR/server.log" 2>"$DIR/valgrind.log" &
+    valgrind --tool=callgrind --instr-atstart=no --callgrind-out-file="$DIR/callgrind.out" "$binary" \
+    --addr "127.0.0.1:$p" --data-dir "$DIR/data" --batches-per-minute 0 --log-format json \
+    >"$DIR/server.log" 2>"$DIR/valgrind.log" &
   local pid=$!
   wait_for "$p"
+  python3 "$DIR/client.py" "$p" "$path" "$body" "$warm" || { kill "$pid"; exit 1; }
+  callgrind_control --instr=on "$pid" >/dev/null 2>&1 || { kill "$pid"; echo "error: callgrind_control failed" >&2; exit 1; }
   python3 "$DIR/client.py" "$p" "$path" "$body" "$requests" || { kill "$pid"; exit 1; }
+  callgrind_control --instr=off "$pid" >/dev/null 2>&1 || { kill "$pid"; echo "error: callgrind_control failed" >&2; exit 1; }
   kill -INT "$pid"
   wait "$pid" 2>/dev/null || true
   sed -n 's/.*Collected : \([0-9]*\).*/\1/p' "$DIR/valgrind.log"
@@ -90,11 +97,8 @@ for binary in "${BINARIES[@]}"; do
   for endpoint in healthz fk ik; do
     body="$DIR/$endpoint.json"
     [ "$endpoint" = healthz ] && body=-
-    a=$(count "$binary" "/$endpoint" "$body" 200)
-    b=$(count "$binary" "/$endpoint" "$body" $((200 + REQUESTS)))
-    row+=($(((b - a) / REQUESTS)))
+    row+=($(($(count "$binary" "/$endpoint" "$body" 200 "$REQUESTS") / REQUESTS)))
   done
-  a=$(count "$binary" /ik "$DIR/ik_batch.json" 1)
-  b=$(count "$binary" /ik "$DIR/ik_batch.json" 3)
-  printf '%-28s %12s %12s %12s %16s\n' "$(basename "$binary")" "${row[0]}" "${row[1]}" "${row[2]}" "$(((b - a) / 2))"
+  batch=$(count "$binary" /ik "$DIR/ik_batch.json" 1 2)
+  printf '%-28s %12s %12s %12s %16s\n' "$(basename "$binary")" "${row[0]}" "${row[1]}" "${row[2]}" "$((batch / 2))"
 done
