@@ -89,8 +89,19 @@ impl Reader<'_> {
         // The digits as one integer, and how many there were (leading zeros counted: an
         // overestimate only sends a number to the slower path).
         let (mut mantissa, mut digits) = (0u64, 0usize);
-        let mut take_digits = |i: &mut usize| {
+        let mut take_digits = |i: &mut usize, by_eight: bool| {
             let from = *i;
+            // Eight at a time while they last (the decimals of doubles' shortest digits run
+            // to 17; integer parts are short, and a word that is not all digits costs a try).
+            while let Some(value) = by_eight
+                .then_some(())
+                .and_then(|()| bytes.get(*i..*i + 8))
+                .and_then(|word| <[u8; 8]>::try_from(word).ok())
+                .and_then(|word| eight_digits(u64::from_le_bytes(word)))
+            {
+                mantissa = mantissa.wrapping_mul(100_000_000).wrapping_add(value);
+                *i += 8;
+            }
             while let Some(d) = bytes.get(*i).map(|b| b.wrapping_sub(b'0')).filter(|d| *d < 10) {
                 mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(d));
                 *i += 1;
@@ -100,13 +111,13 @@ impl Reader<'_> {
         };
         match bytes.get(i) {
             Some(b'0') => i += 1,
-            Some(b'1'..=b'9') => _ = take_digits(&mut i),
+            Some(b'1'..=b'9') => _ = take_digits(&mut i, false),
             _ => return None,
         }
         let mut exponent = 0i64;
         if bytes.get(i) == Some(&b'.') {
             i += 1;
-            let decimals = take_digits(&mut i);
+            let decimals = take_digits(&mut i, true);
             if decimals == 0 {
                 return None;
             }
@@ -148,6 +159,25 @@ impl Reader<'_> {
         let value: f64 = self.text[start..i].parse().ok()?;
         value.is_finite().then_some(value)
     }
+}
+
+/// The value of the eight ASCII digits of `word` (the first in its lowest byte), or `None`
+/// when a byte is not a digit: the digits are combined in pairs, then the four pairs in two
+/// multiplications, where a loop takes eight.
+fn eight_digits(word: u64) -> Option<u64> {
+    let digits = word.wrapping_sub(0x3030_3030_3030_3030);
+    // A byte below '0' borrows into its high bit, one above '9' carries into it.
+    if (word.wrapping_add(0x4646_4646_4646_4646) | digits) & 0x8080_8080_8080_8080 != 0 {
+        return None;
+    }
+    // Each 16-bit lane's low byte becomes its pair's value, 10 × first + second (0 to 99).
+    let pairs = digits.wrapping_mul(10).wrapping_add(digits >> 8);
+    // Pairs p0 and p2 (lanes 0 and 2), and p1 and p3, each taken by one multiplication whose
+    // top 32 bits sum them scaled: p0 × 10⁶ + p2 × 10², and p1 × 10⁴ + p3.
+    const LANES: u64 = 0x0000_00FF_0000_00FF;
+    let first = (pairs & LANES).wrapping_mul(100 + (1_000_000 << 32));
+    let second = ((pairs >> 16) & LANES).wrapping_mul(1 + (10_000 << 32));
+    Some(u64::from(((first.wrapping_add(second)) >> 32) as u32))
 }
 
 /// 10⁰ to 10²², every power of ten a double holds exactly.
@@ -327,6 +357,31 @@ mod tests {
         ] {
             assert_eq!(matrix4(&text), None, "{text}");
         }
+    }
+
+    #[test]
+    fn eight_digits_are_read_as_a_loop_reads_them() {
+        let by_loop = |text: &[u8; 8]| {
+            text.iter()
+                .try_fold(0u64, |v, &b| b.is_ascii_digit().then(|| v * 10 + u64::from(b - b'0')))
+        };
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        for i in 0..200_000u64 {
+            // Digits throughout, then one byte anything (every value at every place).
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let mut text = [0u8; 8];
+            for (k, b) in text.iter_mut().enumerate() {
+                *b = b'0' + ((state >> (k * 5)) % 10) as u8;
+            }
+            if i % 2 == 1 {
+                text[(i / 2 % 8) as usize] = (i / 16 % 256) as u8;
+            }
+            assert_eq!(eight_digits(u64::from_le_bytes(text)), by_loop(&text), "{text:?}");
+        }
+        assert_eq!(eight_digits(u64::from_le_bytes(*b"12345678")), Some(12_345_678));
+        assert_eq!(eight_digits(u64::from_le_bytes(*b"99999999")), Some(99_999_999));
     }
 
     #[test]

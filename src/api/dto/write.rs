@@ -53,10 +53,30 @@ fn numbers(out: &mut Vec<u8>, values: &[f64]) {
     });
 }
 
+/// Whether `s` has a byte serde_json escapes: a quote, a backslash or a control character.
+/// Eight bytes at a time: IK answers carry sentences (`missing` branches' reasons).
+fn needs_escape(s: &[u8]) -> bool {
+    use crate::api::split::{zero_bytes, HIGH, ONES};
+    let mut words = s.chunks_exact(8);
+    for word in &mut words {
+        let Ok(word) = <[u8; 8]>::try_from(word) else {
+            return true;
+        };
+        let v = u64::from_le_bytes(word);
+        // A byte below 0x20 borrows into its high bit; bytes of 0x80 and up (UTF-8) are
+        // masked out by `!v`. Borrows only run upward, so the test is exact for "any".
+        let control = v.wrapping_sub(0x20 * ONES) & !v & HIGH;
+        if control | zero_bytes(v ^ (u64::from(b'"') * ONES)) | zero_bytes(v ^ (u64::from(b'\\') * ONES)) != 0 {
+            return true;
+        }
+    }
+    words.remainder().iter().any(|&b| b < 0x20 || b == b'"' || b == b'\\')
+}
+
 /// A string as serde_json writes it: as is unless it has a quote, a backslash or a control
 /// character, which serde_json escapes.
 fn string(out: &mut Vec<u8>, s: &str) -> serde_json::Result<()> {
-    if s.bytes().all(|b| b >= 0x20 && b != b'"' && b != b'\\') {
+    if !needs_escape(s.as_bytes()) {
         out.push(b'"');
         out.extend_from_slice(s.as_bytes());
         out.push(b'"');
@@ -899,6 +919,27 @@ mod tests {
         Some(Arc::new(ChainHead::new(robot, &names).expect("names are written")))
     }
 
+    fn needs_escape_bytewise(s: &[u8]) -> bool {
+        s.iter().any(|&b| b < 0x20 || b == b'"' || b == b'\\')
+    }
+
+    /// Every byte value at every place of strings up to three words long, among plain
+    /// letters or UTF-8's high bytes: the word-at-a-time test is the byte-by-byte one.
+    #[test]
+    fn a_string_needs_escaping_exactly_when_one_of_its_bytes_does() {
+        for filler in [b'a', 0xC3, 0x7F, 0x20] {
+            for len in 1..25 {
+                for at in 0..len {
+                    for b in 0..=255u8 {
+                        let mut s = vec![filler; len];
+                        s[at] = b;
+                        assert_eq!(needs_escape(&s), needs_escape_bytewise(&s), "{s:?}");
+                    }
+                }
+            }
+        }
+    }
+
     /// A chain's kept head is its robot's: asked for with another id, there is none (the
     /// answer's fields are then written as they are).
     #[test]
@@ -940,6 +981,11 @@ mod tests {
         #[test]
         fn ik_results_are_written_as_serde_writes_them(result in an_ik_result()) {
             prop_assert_eq!(written(|out| ik_result(out, &result)), serde_json::to_string(&result).unwrap());
+        }
+
+        #[test]
+        fn any_bytes_need_escaping_as_serde_escapes_them(s in prop::collection::vec(any::<u8>(), 0..40)) {
+            prop_assert_eq!(needs_escape(&s), needs_escape_bytewise(&s));
         }
 
         #[test]
