@@ -268,9 +268,7 @@ async fn a_large_batch_is_answered_alike_with_and_without_the_bracket_scan() {
         for escaped in [false, true] {
             let body = body_with(&rows, extra, escaped);
             assert!(body.len() > 64 << 10, "{name}: the body must be read on the batch pool");
-            let response = app.post_text("/fk", body).await;
-            let content_type = response.headers()["content-type"].to_str().unwrap().to_string();
-            answers.push((response.status().as_u16(), content_type, response.text().await.unwrap()));
+            answers.push(app.answer_to("/fk", body).await);
         }
         assert_eq!(
             answers[0].0,

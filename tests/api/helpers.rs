@@ -40,6 +40,14 @@ impl TestApp {
             .expect("request failed")
     }
 
+    /// The status, content type and body of `path`'s answer to `body`, for answers compared
+    /// to the byte.
+    pub async fn answer_to(&self, path: &str, body: String) -> (u16, String, String) {
+        let response = self.post_text(path, body).await;
+        let content_type = response.headers()["content-type"].to_str().unwrap().to_string();
+        (response.status().as_u16(), content_type, response.text().await.unwrap())
+    }
+
     pub async fn post_urdf(&self, urdf: impl Into<reqwest::Body>) -> Response {
         self.client
             .post(self.url("/robots"))

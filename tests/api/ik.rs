@@ -571,9 +571,7 @@ async fn a_large_batch_is_answered_alike_with_and_without_the_bracket_scan() {
     for (name, targets, extra, status) in cases {
         let mut answers = Vec::new();
         for escaped in [false, true] {
-            let response = app.post_text("/ik", body_with(&targets, extra, escaped)).await;
-            let content_type = response.headers()["content-type"].to_str().unwrap().to_string();
-            answers.push((response.status().as_u16(), content_type, response.text().await.unwrap()));
+            answers.push(app.answer_to("/ik", body_with(&targets, extra, escaped)).await);
         }
         assert_eq!(answers[0].0, status, "{name}: {}", answers[0].2);
         assert_eq!(answers[0], answers[1], "{name}");
