@@ -1,7 +1,7 @@
 //! A chain with what requests on it need beside its geometry, each computed once: its names
-//! (when it is built) and its IK solver (on first use). (What dynamics needs, the inertia
-//! each joint carries, is part of the chain itself, computed when it is built: see
-//! [`super::bodies`].)
+//! (when it is built), its IK solver (on first use), and a memo its user keeps with it.
+//! (What dynamics needs, the inertia each joint carries, is part of the chain itself,
+//! computed when it is built: see [`super::bodies`].)
 //!
 //! [`Chain`] is geometry and mass and knows no solver; [`ik::Solver::detect`] chooses one from
 //! that geometry. Keeping the choice here, beside the chain, means FK never pays for IK
@@ -41,6 +41,11 @@ impl ChainNames {
         }
     }
 
+    /// The bytes of the names themselves.
+    fn text_len(&self) -> usize {
+        self.base.len() + self.tip.len() + self.joints.iter().map(|j| j.len()).sum::<usize>()
+    }
+
     fn size_bytes(&self) -> usize {
         // Each `Arc<str>` holds two counts beside its bytes.
         let shared = |s: &str| 2 * std::mem::size_of::<usize>() + s.len();
@@ -63,6 +68,12 @@ pub struct PreparedChain {
     solver: OnceLock<Solver>,
     memo: Memo,
 }
+
+/// What a memo is counted as in [`PreparedChain::size_bytes`]: an encoding of the chain's
+/// names (a service's answer head) of up to six bytes per byte (JSON's `\u00XX`), and a few
+/// hundred bytes more.
+const MEMO_BYTES_PER_NAME_BYTE: usize = 6;
+const MEMO_BYTES: usize = 256;
 
 /// What the chain's user derives from it once (see [`PreparedChain::memo`]).
 #[derive(Default)]
@@ -124,10 +135,15 @@ impl PreparedChain {
         ik::solve(&self.chain, self.ik(), target, seed, limits, options)
     }
 
-    /// Approximate size in bytes (the chain, its names and a detected solver), for cache
-    /// weights.
+    /// Approximate size in bytes (the chain, its names, a detected solver and a kept memo,
+    /// the last two counted before they are made), for cache weights.
     pub fn size_bytes(&self) -> usize {
-        std::mem::size_of::<Self>() + self.chain.size_bytes() + self.names.size_bytes() + Solver::MAX_SIZE_BYTES
+        std::mem::size_of::<Self>()
+            + self.chain.size_bytes()
+            + self.names.size_bytes()
+            + Solver::MAX_SIZE_BYTES
+            + MEMO_BYTES_PER_NAME_BYTE * self.names.text_len()
+            + MEMO_BYTES
     }
 }
 
