@@ -10,6 +10,8 @@
 
 use std::ops::Range;
 
+use super::word::{zero_bytes, ONES};
+
 /// The array of a body's batch field and its entries.
 #[derive(Debug, PartialEq, Eq)]
 pub struct Split {
@@ -17,17 +19,6 @@ pub struct Split {
     pub array: Range<usize>,
     /// Each entry's bytes, without the whitespace around it.
     pub entries: Vec<Range<usize>>,
-}
-
-/// `0x01` in every byte of a word.
-pub(crate) const ONES: u64 = 0x0101_0101_0101_0101;
-/// `0x80` in every byte of a word.
-pub(crate) const HIGH: u64 = 0x8080_8080_8080_8080;
-
-/// The high bit of each zero byte of `v`; the lowest set bit is exact (borrows run upward).
-#[inline]
-pub(crate) fn zero_bytes(v: u64) -> u64 {
-    v.wrapping_sub(ONES) & !v & HIGH
 }
 
 /// Whether `b` is one of `[ ] { } "`. Under the mask 0xD9 the four brackets are all 0x59

@@ -93,14 +93,14 @@ impl Reader<'_> {
             let from = *i;
             // Eight at a time while they last (the decimals of doubles' shortest digits run
             // to 17; integer parts are short, and a word that is not all digits costs a try).
-            while let Some(value) = by_eight
-                .then_some(())
-                .and_then(|()| bytes.get(*i..*i + 8))
-                .and_then(|word| <[u8; 8]>::try_from(word).ok())
-                .and_then(|word| eight_digits(u64::from_le_bytes(word)))
-            {
-                mantissa = mantissa.wrapping_mul(100_000_000).wrapping_add(value);
-                *i += 8;
+            if by_eight {
+                while let Some(value) = bytes[*i..]
+                    .first_chunk::<8>()
+                    .and_then(|word| eight_digits(u64::from_le_bytes(*word)))
+                {
+                    mantissa = mantissa.wrapping_mul(100_000_000).wrapping_add(value);
+                    *i += 8;
+                }
             }
             while let Some(d) = bytes.get(*i).map(|b| b.wrapping_sub(b'0')).filter(|d| *d < 10) {
                 mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(d));
@@ -165,9 +165,10 @@ impl Reader<'_> {
 /// when a byte is not a digit: the digits are combined in pairs, then the four pairs in two
 /// multiplications, where a loop takes eight.
 fn eight_digits(word: u64) -> Option<u64> {
-    let digits = word.wrapping_sub(0x3030_3030_3030_3030);
+    use crate::api::word::{HIGH, ONES};
+    let digits = word.wrapping_sub(u64::from(b'0') * ONES);
     // A byte below '0' borrows into its high bit, one above '9' carries into it.
-    if (word.wrapping_add(0x4646_4646_4646_4646) | digits) & 0x8080_8080_8080_8080 != 0 {
+    if (word.wrapping_add(0x46 * ONES) | digits) & HIGH != 0 {
         return None;
     }
     // Each 16-bit lane's low byte becomes its pair's value, 10 × first + second (0 to 99).

@@ -56,12 +56,9 @@ fn numbers(out: &mut Vec<u8>, values: &[f64]) {
 /// Whether `s` has a byte serde_json escapes: a quote, a backslash or a control character.
 /// Eight bytes at a time: IK answers carry sentences (`missing` branches' reasons).
 fn needs_escape(s: &[u8]) -> bool {
-    use crate::api::split::{zero_bytes, HIGH, ONES};
-    let mut words = s.chunks_exact(8);
-    for word in &mut words {
-        let Ok(word) = <[u8; 8]>::try_from(word) else {
-            return true;
-        };
+    use crate::api::word::{zero_bytes, HIGH, ONES};
+    let (words, rest) = s.as_chunks::<8>();
+    for &word in words {
         let v = u64::from_le_bytes(word);
         // A byte below 0x20 borrows into its high bit; bytes of 0x80 and up (UTF-8) are
         // masked out by `!v`. Borrows only run upward, so the test is exact for "any".
@@ -70,7 +67,7 @@ fn needs_escape(s: &[u8]) -> bool {
             return true;
         }
     }
-    words.remainder().iter().any(|&b| b < 0x20 || b == b'"' || b == b'\\')
+    rest.iter().any(|&b| b < 0x20 || b == b'"' || b == b'\\')
 }
 
 /// A string as serde_json writes it: as is unless it has a quote, a backslash or a control
