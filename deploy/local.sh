@@ -30,6 +30,8 @@ here=$(cd "$(dirname "$0")" && pwd)
 cmd=${1:-}
 dir=${2:-}
 [ -n "$cmd" ] && [ -n "$dir" ] || { sed -n '2,20p' "$0" >&2; exit 2; }
+# Nothing runs from a directory that is gone: nothing to stop.
+[ "$cmd" = down ] && [ ! -d "$dir" ] && exit 0
 mkdir -p "$dir"
 dir=$(cd "$dir" && pwd)
 
@@ -150,7 +152,7 @@ case "$cmd" in
     db_up
     ;;
   down)
-    load_env
+    # Only the pid files and the cluster's directory: no settings, so never a build.
     stop_pid "$dir/haproxy.pid"
     for n in 1 2 3; do stop_pid "$dir/replica-$n.pid"; done
     if [ -f "$dir/pg/data/postmaster.pid" ]; then

@@ -462,14 +462,16 @@ async fn uploads_survive_kill_9_at_random_moments() {
 #[ignore = "needs PostgreSQL (apt-get install postgresql); .ci/run installs it"]
 async fn uploads_to_postgres_survive_kill_9() {
     let temp = tempfile::tempdir().unwrap();
-    let database = Database::start(temp.path());
+    let database = Database::start();
     println!("crash test: PostgreSQL store");
     crash_test(Storage::Database(database.url.clone()), temp).await;
 }
 
-/// A throwaway PostgreSQL cluster from `deploy/local.sh db-up`, stopped when dropped.
+/// A throwaway PostgreSQL cluster from `deploy/local.sh db-up`, stopped when dropped. Its
+/// directory is its own, removed only after the cluster is stopped (`down` on a directory
+/// already gone would leave the cluster running).
 struct Database {
-    dir: PathBuf,
+    dir: tempfile::TempDir,
     url: String,
 }
 
@@ -478,8 +480,8 @@ impl Database {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/local.sh")
     }
 
-    fn start(dir: &Path) -> Database {
-        let dir = dir.join("deploy");
+    fn start() -> Database {
+        let dir = tempfile::tempdir().unwrap();
         let port = (20_000..60_000)
             .step_by(7)
             .skip(std::process::id() as usize % 5000)
@@ -487,7 +489,7 @@ impl Database {
             .unwrap();
         let output = Command::new(Self::script())
             .arg("db-up")
-            .arg(&dir)
+            .arg(dir.path())
             .env("URDFKIN_BIN", env!("CARGO_BIN_EXE_urdfkin"))
             .env("URDFKIN_PG_PORT", port.to_string())
             .output()
@@ -504,7 +506,7 @@ impl Database {
 
 impl Drop for Database {
     fn drop(&mut self) {
-        let _ = Command::new(Self::script()).arg("down").arg(&self.dir).output();
+        let _ = Command::new(Self::script()).arg("down").arg(self.dir.path()).output();
     }
 }
 
