@@ -2,10 +2,11 @@
 //! field paths and plain words instead of serde's (`q[0]: expected a number, got the string
 //! "0.5"`), and hints for the usual mistakes.
 
-use axum::body::Bytes;
+use axum::body::{Body, Bytes};
 use axum::extract::rejection::BytesRejection;
 use axum::extract::{FromRequest, Request};
 use axum::http::{header, HeaderMap, StatusCode};
+use http_body::Body as _;
 use serde::de::DeserializeOwned;
 use std::future::Future;
 use std::task::Poll;
@@ -440,7 +441,15 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
         // A client that stops sending mid-body is its own fault: 408, not the 503 of work
         // that took too long.
         let timeout = req.extensions().get::<BodyTimeout>().map(|t| t.0);
-        let mut read = std::pin::pin!(Bytes::from_request(req, state));
+        let read = async {
+            if limit == 0 {
+                // No limit set by the app (a router built without its layers): axum's own.
+                Bytes::from_request(req, state).await.map_err(|e| body_error(e, limit))
+            } else {
+                collect(req.into_body(), limit, declared).await
+            }
+        };
+        let mut read = std::pin::pin!(read);
         // A small body usually came in with the headers: read at once, it needs no timer (a
         // timer's start and stop take the runtime's timer wheel, per request).
         let bytes = match std::future::poll_fn(|cx| Poll::Ready(read.as_mut().poll(cx))).await {
@@ -452,8 +461,43 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
                 None => read.await,
             },
         };
-        bytes.map(RawBody).map_err(|e| body_error(e, limit))
+        bytes.map(RawBody)
     }
+}
+
+/// The whole of `body`, refused once it passes `limit` bytes. A body that comes in one frame
+/// (a small request, read with its headers) is that frame's bytes, neither copied nor
+/// gathered in a list first as axum's `Bytes` extractor does; a longer one is joined into a
+/// buffer of its declared length.
+async fn collect(body: Body, limit: usize, declared: Option<u64>) -> Result<Bytes, ApiError> {
+    let mut body = std::pin::pin!(body);
+    let mut first: Option<Bytes> = None;
+    let mut joined: Vec<u8> = Vec::new();
+    let mut length = 0usize;
+    while let Some(frame) = std::future::poll_fn(|cx| body.as_mut().poll_frame(cx)).await {
+        let frame =
+            frame.map_err(|e| ApiError::BadBody(clip(&format!("Failed to buffer the request body: {e}"), 300)))?;
+        // Trailers carry nothing a request of this service reads.
+        let Ok(data) = frame.into_data() else { continue };
+        length = length.saturating_add(data.len());
+        if length > limit {
+            return Err(ApiError::BodyTooLarge { limit });
+        }
+        if first.is_none() && joined.is_empty() {
+            first = Some(data);
+        } else {
+            if let Some(first) = first.take() {
+                let expected = declared.and_then(|n| usize::try_from(n).ok()).unwrap_or(0);
+                joined.reserve(expected.min(limit).max(first.len() + data.len()));
+                joined.extend_from_slice(&first);
+            }
+            joined.extend_from_slice(&data);
+        }
+        if body.is_end_stream() {
+            break;
+        }
+    }
+    Ok(first.unwrap_or_else(|| joined.into()))
 }
 
 #[cfg(test)]
