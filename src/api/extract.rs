@@ -47,6 +47,14 @@ pub trait RequestHints: Sized {
 
     /// Where the split's entries of [`Self::BATCH_ENTRIES`] go.
     fn set_batch_entries(&mut self, _entries: crate::api::batch::Entries) {}
+
+    /// The request read without serde, when `body` has the type's commonest shape (a single
+    /// request's few fields, by [`crate::api::dto::read`]); `None` for any other body, which
+    /// serde then reads. Where it is `Some`, it is what serde reads (the types' tests
+    /// compare the two).
+    fn read_plain(_body: &[u8]) -> Option<Self> {
+        None
+    }
 }
 
 /// `axum::Json` with problem-document rejections: 400 for syntax or an empty body, 422 for a
@@ -228,6 +236,9 @@ pub fn parse_json<T: DeserializeOwned + RequestHints>(body: &[u8]) -> Result<T, 
             "body",
             format!("expected a JSON object {{\"…\": …}}, got {kind}; the body must be a JSON object"),
         ));
+    }
+    if let Some(value) = T::read_plain(body) {
+        return Ok(value);
     }
     // Parsed without tracking paths (they cost about as much as the parse); a body that
     // fails is parsed again, tracking them, for the message.

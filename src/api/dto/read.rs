@@ -36,18 +36,49 @@ pub fn matrix4(text: &str) -> Option<[[f64; 4]; 4]> {
 /// too), room made for `expected` of them, or `None` when it is anything else.
 pub fn numbers(text: &str, expected: usize) -> Option<Vec<f64>> {
     let mut reader = Reader { text, at: 0 };
-    let mut values = Vec::with_capacity(expected);
-    reader.expect(b'[')?;
+    let values = reader.numbers(expected)?;
     reader.skip_whitespace();
-    if text.as_bytes().get(reader.at) == Some(&b']') {
+    (reader.at == text.len()).then_some(values)
+}
+
+/// A member's value in a [`flat_object`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum FlatValue<'a> {
+    /// A string with nothing escaped in it (its text as it stands).
+    String(&'a str),
+    /// An array of numbers.
+    Numbers(Vec<f64>),
+}
+
+/// The object `{…}` that `text` is, by its members' values in the order of `keys`, when
+/// each key is one of `keys` written plainly, at most once, and each value is a string with
+/// no escape or an array of numbers; `None` when it is anything else (another key or value,
+/// a key twice, an escape anywhere), which serde reads, with its messages. For a single
+/// request's commonest shape, `{"robot": "…", "q": […]}`.
+pub fn flat_object<'a, const N: usize>(text: &'a str, keys: [&str; N]) -> Option<[Option<FlatValue<'a>>; N]> {
+    let mut reader = Reader { text, at: 0 };
+    let mut values = [const { None }; N];
+    reader.expect(b'{')?;
+    reader.skip_whitespace();
+    if text.as_bytes().get(reader.at) == Some(&b'}') {
         reader.at += 1;
     } else {
         loop {
-            values.push(reader.number()?);
+            let key = reader.plain_string()?;
+            let slot = &mut values[keys.iter().position(|k| *k == key)?];
+            if slot.is_some() {
+                return None;
+            }
+            reader.expect(b':')?;
+            reader.skip_whitespace();
+            *slot = Some(match text.as_bytes().get(reader.at)? {
+                b'"' => FlatValue::String(reader.plain_string()?),
+                _ => FlatValue::Numbers(reader.numbers(8)?),
+            });
             reader.skip_whitespace();
             match text.as_bytes().get(reader.at)? {
                 b',' => reader.at += 1,
-                b']' => {
+                b'}' => {
                     reader.at += 1;
                     break;
                 }
@@ -64,7 +95,45 @@ struct Reader<'a> {
     at: usize,
 }
 
-impl Reader<'_> {
+impl<'a> Reader<'a> {
+    /// An array of numbers `[…]`, after any whitespace, room made for `expected` of them.
+    fn numbers(&mut self, expected: usize) -> Option<Vec<f64>> {
+        let mut values = Vec::with_capacity(expected);
+        self.expect(b'[')?;
+        self.skip_whitespace();
+        if self.text.as_bytes().get(self.at) == Some(&b']') {
+            self.at += 1;
+            return Some(values);
+        }
+        loop {
+            values.push(self.number()?);
+            self.skip_whitespace();
+            match self.text.as_bytes().get(self.at)? {
+                b',' => self.at += 1,
+                b']' => {
+                    self.at += 1;
+                    return Some(values);
+                }
+                _ => return None,
+            }
+        }
+    }
+
+    /// A string `"…"`, after any whitespace, when nothing in it is escaped and it has no
+    /// control character (which JSON does not allow raw): its text between the quotes.
+    fn plain_string(&mut self) -> Option<&'a str> {
+        self.expect(b'"')?;
+        let start = self.at;
+        let length = self.text.as_bytes()[start..]
+            .iter()
+            .position(|&b| b == b'"' || b == b'\\' || b < 0x20)?;
+        self.at = start + length;
+        // The quote itself (not `expect`, which would pass over a raw tab or newline first).
+        (self.text.as_bytes().get(self.at) == Some(&b'"')).then(|| self.at += 1)?;
+        // Up to a quote, an ASCII byte: a character boundary.
+        Some(&self.text[start..start + length])
+    }
+
     fn skip_whitespace(&mut self) {
         let bytes = self.text.as_bytes();
         while matches!(bytes.get(self.at), Some(b' ' | b'\t' | b'\n' | b'\r')) {

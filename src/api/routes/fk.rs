@@ -25,6 +25,28 @@ impl RequestHints for FkRequest {
     fn set_batch_entries(&mut self, entries: Entries) {
         self.qs = Some(JointRows::Unread(entries));
     }
+
+    /// `{"q": […]}`, with or without `"robot": "…"`.
+    fn read_plain(body: &[u8]) -> Option<Self> {
+        let [q, robot] = read::flat_object(std::str::from_utf8(body).ok()?, ["q", "robot"])?;
+        let Some(read::FlatValue::Numbers(q)) = q else {
+            return None;
+        };
+        let robot = match robot {
+            None => None,
+            Some(read::FlatValue::String(robot)) => Some(robot.to_string()),
+            Some(read::FlatValue::Numbers(_)) => return None,
+        };
+        Some(FkRequest {
+            robot,
+            q: Some(JointValues(q)),
+            qs: None,
+            base: None,
+            tip: None,
+            frames: false,
+            angle_unit: AngleUnit::default(),
+        })
+    }
 }
 
 /// Rows per thread below which reading them is not worth a thread of its own (a few hundred
@@ -248,6 +270,122 @@ pub async fn compute_fk(
                     serialized_with(&response, "poses", poses)
                 })
                 .await?
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// What serde reads: the robot and `q` (bits), when every other field is its default.
+    fn by_serde(body: &str) -> Option<(Option<String>, Vec<u64>)> {
+        let request: FkRequest = serde_json::from_str(body).ok()?;
+        let plain = request.qs.is_none()
+            && request.base.is_none()
+            && request.tip.is_none()
+            && !request.frames
+            && request.angle_unit == AngleUnit::default();
+        plain.then(|| {
+            let q = request
+                .q
+                .map_or_else(Vec::new, |q| q.0.iter().map(|v| v.to_bits()).collect());
+            (request.robot, q)
+        })
+    }
+
+    fn by_plain_reader(body: &str) -> Option<(Option<String>, Vec<u64>)> {
+        let request = FkRequest::read_plain(body.as_bytes())?;
+        assert!(request.qs.is_none() && request.base.is_none() && request.tip.is_none() && !request.frames);
+        assert_eq!(request.angle_unit, AngleUnit::default());
+        Some((request.robot, request.q?.0.iter().map(|v| v.to_bits()).collect()))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4_096))]
+
+        /// The plain reader of `/fk` bodies takes `{"q": […]}` with or without a robot, in
+        /// either order, in any JSON whitespace, and reads what serde reads, to the bit; with
+        /// one byte replaced, whatever it still takes is what serde reads too.
+        #[test]
+        fn the_plain_reader_reads_what_serde_reads(
+            numbers in proptest::collection::vec(
+                prop_oneof![
+                    any::<f64>().prop_filter_map("finite", |v| v.is_finite().then(|| serde_json::to_string(&v).unwrap())),
+                    "-?(0|[1-9][0-9]{0,3})(\\.[0-9]{1,18})?([eE][+-]?[0-9]{1,3})?",
+                ],
+                0..8,
+            ),
+            robot in prop_oneof![Just(None), "[a-z0-9_-]{0,12}".prop_map(Some), "[^\"]{0,6}".prop_map(Some)],
+            robot_first in any::<bool>(),
+            extra in prop_oneof![Just(""), Just(r#""tip": "x""#), Just(r#""q": []"#), Just(r#""angle_unit": "rad""#)],
+            space in proptest::collection::vec("[ \t\n\r]{0,2}", 12),
+            replace in (any::<prop::sample::Index>(), prop::sample::select(
+                b"\"\\,:[]{} e-0.\tx\x01\xc3".to_vec()
+            )),
+        ) {
+            let s = |i: usize| space[i].as_str();
+            let q = format!(r#""q"{}:{}[{}{}]"#, s(0), s(1), s(2), numbers.join(&format!("{},{}", s(3), s(4))));
+            let mut members = vec![q];
+            if let Some(robot) = &robot {
+                let robot = format!(r#""robot"{}:{}"{robot}""#, s(5), s(6));
+                if robot_first { members.insert(0, robot) } else { members.push(robot) }
+            }
+            if !extra.is_empty() {
+                members.push(extra.to_string());
+            }
+            let body = format!("{}{{{}{}{}}}{}", s(7), s(8), members.join(&format!("{},{}", s(9), s(10))), s(11), s(0));
+            let serde = by_serde(&body);
+            match by_plain_reader(&body) {
+                Some(plain) => prop_assert_eq!(Some(plain), serde.clone(), "{}", body),
+                // The plain shape (a robot id of plain characters, no other field) is taken
+                // whenever serde takes it.
+                None => prop_assert!(
+                    serde.is_none() || !extra.is_empty() || robot.as_deref().is_some_and(|r| r.contains(|c: char| c == '\\' || c < ' ')),
+                    "not taken: {}", body
+                ),
+            }
+            let mut bytes = body.clone().into_bytes();
+            bytes[replace.0.index(body.len())] = replace.1;
+            if let Ok(mutated) = std::str::from_utf8(&bytes) {
+                if let Some(plain) = by_plain_reader(mutated) {
+                    prop_assert_eq!(Some(plain), by_serde(mutated), "{}", mutated);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn only_the_plain_shape_is_taken() {
+        for body in [
+            r#"{"q": [0.5, 1]}"#,
+            r#" {"robot":"ur5-1a2b","q":[]} "#,
+            r#"{"q":[1e2],"robot":"é"}"#,
+        ] {
+            assert!(FkRequest::read_plain(body.as_bytes()).is_some(), "{body}");
+            assert_eq!(by_plain_reader(body), by_serde(body), "{body}");
+        }
+        for body in [
+            r#"{}"#,
+            r#"{"q": 0.5}"#,
+            r#"{"q": null}"#,
+            r#"{"q": [0.5], "q": [1]}"#,
+            r#"{"robot": "a\"b", "q": [1]}"#,
+            r#"{"robot": "a\\b", "q": [1]}"#,
+            "{\"robot\": \"a\tb\", \"q\": [1]}",
+            r#"{"\u0071": [1]}"#,
+            r#"{"q": [1,]}"#,
+            r#"{"q": [01]}"#,
+            r#"{"q": [1e400]}"#,
+            r#"{"q": [1]} x"#,
+            r#"{"q": [[1]]}"#,
+            r#"{"robot": ["a"], "q": [1]}"#,
+            r#"{"q": "1"}"#,
+            "\u{feff}{\"q\": [1]}",
+        ] {
+            assert!(FkRequest::read_plain(body.as_bytes()).is_none(), "{body}");
         }
     }
 }
