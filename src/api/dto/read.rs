@@ -90,6 +90,16 @@ pub fn flat_object<'a, const N: usize>(text: &'a str, keys: [&str; N]) -> Option
     (reader.at == text.len()).then_some(values)
 }
 
+/// An optional member of a [`flat_object`] that is a string where given: `Some(None)` when
+/// absent, `None` when another kind of value.
+pub fn optional_string(value: Option<FlatValue<'_>>) -> Option<Option<String>> {
+    match value {
+        None => Some(None),
+        Some(FlatValue::String(s)) => Some(Some(s.to_string())),
+        Some(FlatValue::Numbers(_)) => None,
+    }
+}
+
 struct Reader<'a> {
     text: &'a str,
     at: usize,

@@ -32,13 +32,8 @@ impl RequestHints for FkRequest {
         let Some(read::FlatValue::Numbers(q)) = q else {
             return None;
         };
-        let robot = match robot {
-            None => None,
-            Some(read::FlatValue::String(robot)) => Some(robot.to_string()),
-            Some(read::FlatValue::Numbers(_)) => return None,
-        };
         Some(FkRequest {
-            robot,
+            robot: read::optional_string(robot)?,
             q: Some(JointValues(q)),
             qs: None,
             base: None,
