@@ -81,6 +81,7 @@ async fn run(url: &str, body: Option<&[u8]>, rate: f64, seconds: f64) -> Result<
     let end = warm_up + Duration::from_secs_f64(seconds);
     let start = Instant::now() + Duration::from_millis(50);
     let mut tasks = tokio::task::JoinSet::new();
+    let stop = start + end;
     let mut clocks = Vec::with_capacity(CONNECTIONS);
     for c in 0..CONNECTIONS {
         let stream = TcpStream::connect(&authority)
@@ -88,19 +89,17 @@ async fn run(url: &str, body: Option<&[u8]>, rate: f64, seconds: f64) -> Result<
             .map_err(|e| format!("connect {authority}: {e}"))?;
         stream.set_nodelay(true).map_err(|e| e.to_string())?;
         let request = request.clone();
-        // Connections are staggered across one interval.
-        let first = start + interval.mul_f64(c as f64 / CONNECTIONS as f64);
         let (clock, due) = tokio::sync::watch::channel(0u64);
         clocks.push(clock);
         let schedule = Schedule {
-            first,
+            start,
+            connection: c,
             interval,
             timed_from: start + warm_up,
-            stop: start + end,
+            stop,
         };
         tasks.spawn(connection(stream, request, schedule, due));
     }
-    let stop = start + end;
     let pacer = std::thread::spawn(move || pace(&clocks, start, interval, stop));
     let mut latencies_us = Vec::new();
     let mut sent = 0usize;
@@ -129,22 +128,28 @@ async fn run(url: &str, body: Option<&[u8]>, rate: f64, seconds: f64) -> Result<
     ))
 }
 
-/// One connection's due times: every `interval` from `first` until `stop`, those from
-/// `timed_from` on timed.
+/// When request `k` of connection `c` is due: every `interval` from `start`, the
+/// connections staggered across one interval.
+fn due_time(start: Instant, interval: Duration, c: usize, k: u64) -> Instant {
+    start + interval.mul_f64(k as f64 + c as f64 / CONNECTIONS as f64)
+}
+
+/// One connection's due times ([`due_time`]) until `stop`, those from `timed_from` on timed.
 struct Schedule {
-    first: Instant,
+    start: Instant,
+    connection: usize,
     interval: Duration,
     timed_from: Instant,
     stop: Instant,
 }
 
-/// Keeps every connection's due times: sleeps to each in turn (connection `c`'s request `k`
-/// is due at `start + interval × (k + c / CONNECTIONS)`) and tells that connection `k + 1`
-/// of its requests are due. Late (the OS woke it late), it catches up without sleeping.
+/// Keeps every connection's due times: sleeps to each in turn ([`due_time`]) and tells that
+/// connection `k + 1` of its requests are due. Late (the OS woke it late), it catches up
+/// without sleeping.
 fn pace(clocks: &[tokio::sync::watch::Sender<u64>], start: Instant, interval: Duration, stop: Instant) {
     for slot in 0u64.. {
         let (k, c) = (slot / CONNECTIONS as u64, (slot % CONNECTIONS as u64) as usize);
-        let due = start + interval.mul_f64(k as f64 + c as f64 / CONNECTIONS as f64);
+        let due = due_time(start, interval, c, k);
         if due >= stop {
             // Wake every connection for good: each stops at its own last due time.
             for clock in clocks {
@@ -168,14 +173,15 @@ async fn connection(
     mut due_count: tokio::sync::watch::Receiver<u64>,
 ) -> Result<(Vec<u32>, usize), String> {
     let Schedule {
-        first,
+        start,
+        connection,
         interval,
         timed_from,
         stop,
     } = schedule;
     let mut latencies = Vec::new();
     let mut buffer = Vec::with_capacity(16 * 1024);
-    let mut due = first;
+    let mut due = due_time(start, interval, connection, 0);
     let mut sent = 0u64;
     while due < stop {
         // Free before the request was due: wait for it and time from the send. Still busy:
@@ -195,7 +201,7 @@ async fn connection(
             latencies.push(from.elapsed().as_micros().min(u32::MAX as u128) as u32);
         }
         sent += 1;
-        due = first + interval.mul_f64(sent as f64);
+        due = due_time(start, interval, connection, sent);
     }
     Ok((latencies, sent as usize))
 }

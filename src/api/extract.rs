@@ -3,9 +3,8 @@
 //! "0.5"`), and hints for the usual mistakes.
 
 use axum::body::{Body, Bytes};
-use axum::extract::rejection::BytesRejection;
 use axum::extract::{FromRequest, Request};
-use axum::http::{header, HeaderMap, StatusCode};
+use axum::http::{header, HeaderMap};
 use http_body::Body as _;
 use serde::de::DeserializeOwned;
 use std::future::Future;
@@ -14,20 +13,24 @@ use std::task::Poll;
 use super::error::{clip, ApiError};
 use super::AppState;
 
-fn body_error(rejection: BytesRejection, limit: usize) -> ApiError {
-    if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
-        ApiError::BodyTooLarge { limit }
-    } else {
-        ApiError::BadBody(clip(&rejection.body_text(), 300))
-    }
-}
-
 /// The body limit in force for JSON requests, set by the app as a request extension.
 #[derive(Debug, Clone, Copy)]
 pub struct BodyLimit(pub usize);
 
+/// The limit of a request without [`BodyLimit`] (a router built without the app's layers):
+/// axum's default for its own extractors.
+const UNSET_BODY_LIMIT: usize = 2 << 20;
+
 fn limit_of(req: &Request) -> usize {
-    req.extensions().get::<BodyLimit>().map_or(0, |l| l.0)
+    req.extensions().get::<BodyLimit>().map_or(UNSET_BODY_LIMIT, |l| l.0)
+}
+
+/// The length a request's `Content-Length` declares, if it is a number.
+fn declared_length(headers: &HeaderMap) -> Option<u64> {
+    headers
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok())
 }
 
 /// How long a request's body may take to arrive once its headers are in (a layer sets it).
@@ -392,11 +395,7 @@ where
 /// hears `busy` without sending megabytes first, and bodies held while waiting for the pool
 /// stay bounded by its queue.
 pub fn batch_room(state: &AppState, headers: &HeaderMap) -> Result<(), ApiError> {
-    let declared = headers
-        .get(header::CONTENT_LENGTH)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.parse::<u64>().ok());
-    let large = match declared {
+    let large = match declared_length(headers) {
         Some(length) => length > INLINE_PARSE_BYTES as u64,
         None => headers.contains_key(header::TRANSFER_ENCODING),
     };
@@ -437,30 +436,18 @@ pub struct RawBody(pub Bytes);
 impl<S: Send + Sync> FromRequest<S> for RawBody {
     type Rejection = ApiError;
 
-    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+    async fn from_request(req: Request, _state: &S) -> Result<Self, Self::Rejection> {
         let limit = limit_of(&req);
         // A declared length over the limit is refused before a byte is read (a client that
         // announces more than it sends would otherwise hold the request until the timeout).
-        let declared = req
-            .headers()
-            .get(header::CONTENT_LENGTH)
-            .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.parse::<u64>().ok());
-        if limit > 0 && declared.is_some_and(|n| n > limit as u64) {
+        let declared = declared_length(req.headers());
+        if declared.is_some_and(|n| n > limit as u64) {
             return Err(ApiError::BodyTooLarge { limit });
         }
         // A client that stops sending mid-body is its own fault: 408, not the 503 of work
         // that took too long.
         let timeout = req.extensions().get::<BodyTimeout>().map(|t| t.0);
-        let read = async {
-            if limit == 0 {
-                // No limit set by the app (a router built without its layers): axum's own.
-                Bytes::from_request(req, state).await.map_err(|e| body_error(e, limit))
-            } else {
-                collect(req.into_body(), limit, declared).await
-            }
-        };
-        let mut read = std::pin::pin!(read);
+        let mut read = std::pin::pin!(collect(req.into_body(), limit, declared));
         // A small body usually came in with the headers: read at once, it needs no timer (a
         // timer's start and stop take the runtime's timer wheel, per request).
         let bytes = match std::future::poll_fn(|cx| Poll::Ready(read.as_mut().poll(cx))).await {
@@ -482,8 +469,9 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
 /// buffer of its declared length.
 async fn collect(body: Body, limit: usize, declared: Option<u64>) -> Result<Bytes, ApiError> {
     let mut body = std::pin::pin!(body);
+    // The first frame as it came; from a second one on, all of them joined.
     let mut first: Option<Bytes> = None;
-    let mut joined: Vec<u8> = Vec::new();
+    let mut joined: Option<Vec<u8>> = None;
     let mut length = 0usize;
     while let Some(frame) = std::future::poll_fn(|cx| body.as_mut().poll_frame(cx)).await {
         let frame =
@@ -494,21 +482,22 @@ async fn collect(body: Body, limit: usize, declared: Option<u64>) -> Result<Byte
         if length > limit {
             return Err(ApiError::BodyTooLarge { limit });
         }
-        if first.is_none() && joined.is_empty() {
-            first = Some(data);
-        } else {
-            if let Some(first) = first.take() {
+        match (&mut joined, first.take()) {
+            (Some(joined), _) => joined.extend_from_slice(&data),
+            (None, None) => first = Some(data),
+            (None, Some(one)) => {
                 let expected = declared.and_then(|n| usize::try_from(n).ok()).unwrap_or(0);
-                joined.reserve(expected.min(limit).max(first.len() + data.len()));
-                joined.extend_from_slice(&first);
+                let mut all = Vec::with_capacity(expected.min(limit).max(one.len() + data.len()));
+                all.extend_from_slice(&one);
+                all.extend_from_slice(&data);
+                joined = Some(all);
             }
-            joined.extend_from_slice(&data);
         }
         if body.is_end_stream() {
             break;
         }
     }
-    Ok(first.unwrap_or_else(|| joined.into()))
+    Ok(joined.map_or_else(|| first.unwrap_or_default(), Bytes::from))
 }
 
 #[cfg(test)]

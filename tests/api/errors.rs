@@ -220,7 +220,6 @@ async fn bodies_over_the_limits_get_413() {
 
     // Sent chunked, a piece at a time (no length declared, so read to its end): a body
     // under the limit is answered as when sent whole, one over it gets the same 413.
-    let addr = app.base.trim_start_matches("http://").to_string();
     let fk = json!({"q": [0.5, 1.0, -0.8, 0.2, -0.4, 0.6]}).to_string();
     let whole: serde_json::Value = app
         .post_json("/fk", &serde_json::from_str::<serde_json::Value>(&fk).unwrap())
@@ -228,52 +227,23 @@ async fn bodies_over_the_limits_get_413() {
         .json()
         .await
         .unwrap();
-    let (status, answer) = send_chunked(&addr, "/fk", "application/json", fk.as_bytes(), 7).await;
+    let (status, answer) = app.post_chunked("/fk", "application/json", fk.as_bytes(), 7).await;
     assert_eq!(status, 200, "{answer}");
     assert_eq!(serde_json::from_str::<serde_json::Value>(&answer).unwrap(), whole);
     let huge = huge.to_string();
-    let (status, answer) = send_chunked(&addr, "/fk", "application/json", huge.as_bytes(), 40).await;
+    let (status, answer) = app.post_chunked("/fk", "application/json", huge.as_bytes(), 40).await;
     assert_eq!(status, 413, "{answer}");
     assert!(
         answer.contains("body_too_large") && answer.contains("65536"),
         "{answer}"
     );
     // A URDF sent as XML is held to the URDF limit as it arrives, not to the JSON one.
-    let (status, answer) = send_chunked(&addr, "/robots", "application/xml", big_urdf.as_bytes(), 5).await;
+    let (status, answer) = app
+        .post_chunked("/robots", "application/xml", big_urdf.as_bytes(), 5)
+        .await;
     assert_eq!(status, 413, "{answer}");
     assert!(answer.contains("4096"), "{answer}");
     app.stop().await;
-}
-
-/// `body` POSTed to `path` with `Transfer-Encoding: chunked` in `pieces` chunks, each written
-/// and flushed on its own after a pause, so that the server reads them one at a time. The
-/// status and the body of the answer.
-async fn send_chunked(addr: &str, path: &str, content_type: &str, body: &[u8], pieces: usize) -> (u16, String) {
-    use tokio::io::{AsyncReadExt, AsyncWriteExt};
-    let mut stream = tokio::net::TcpStream::connect(addr).await.unwrap();
-    let head = format!(
-        "POST {path} HTTP/1.1\r\nHost: x\r\nContent-Type: {content_type}\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n"
-    );
-    stream.write_all(head.as_bytes()).await.unwrap();
-    for piece in body.chunks(body.len().div_ceil(pieces)) {
-        let mut chunk = format!("{:x}\r\n", piece.len()).into_bytes();
-        chunk.extend_from_slice(piece);
-        chunk.extend_from_slice(b"\r\n");
-        // The server may answer 413 and close before the last pieces: later writes may fail.
-        if stream.write_all(&chunk).await.is_err() || stream.flush().await.is_err() {
-            break;
-        }
-        tokio::time::sleep(std::time::Duration::from_millis(3)).await;
-    }
-    let _ = stream.write_all(b"0\r\n\r\n").await;
-    let mut answer = Vec::new();
-    let _ = stream.read_to_end(&mut answer).await;
-    let answer = String::from_utf8_lossy(&answer).to_string();
-    let status = answer.get(9..12).and_then(|s| s.parse().ok()).unwrap_or(0);
-    let body = answer
-        .split_once("\r\n\r\n")
-        .map_or(String::new(), |(_, b)| b.to_string());
-    (status, body)
 }
 
 /// Text in another encoding (a Latin-1 "café" from a Windows tool) is the body's fault, said

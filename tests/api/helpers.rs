@@ -48,6 +48,38 @@ impl TestApp {
         (response.status().as_u16(), content_type, response.text().await.unwrap())
     }
 
+    /// `body` POSTed to `path` with `Transfer-Encoding: chunked` in `pieces` chunks, each written
+    /// and flushed on its own after a pause, so that the server reads them one at a time. The
+    /// status and the body of the answer.
+    pub async fn post_chunked(&self, path: &str, content_type: &str, body: &[u8], pieces: usize) -> (u16, String) {
+        use tokio::io::{AsyncReadExt, AsyncWriteExt};
+        let addr = self.base.trim_start_matches("http://");
+        let mut stream = tokio::net::TcpStream::connect(addr).await.unwrap();
+        let head = format!(
+            "POST {path} HTTP/1.1\r\nHost: x\r\nContent-Type: {content_type}\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n"
+        );
+        stream.write_all(head.as_bytes()).await.unwrap();
+        for piece in body.chunks(body.len().div_ceil(pieces)) {
+            let mut chunk = format!("{:x}\r\n", piece.len()).into_bytes();
+            chunk.extend_from_slice(piece);
+            chunk.extend_from_slice(b"\r\n");
+            // The server may answer 413 and close before the last pieces: later writes may fail.
+            if stream.write_all(&chunk).await.is_err() || stream.flush().await.is_err() {
+                break;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(3)).await;
+        }
+        let _ = stream.write_all(b"0\r\n\r\n").await;
+        let mut answer = Vec::new();
+        let _ = stream.read_to_end(&mut answer).await;
+        let answer = String::from_utf8_lossy(&answer).to_string();
+        let status = answer.get(9..12).and_then(|s| s.parse().ok()).unwrap_or(0);
+        let body = answer
+            .split_once("\r\n\r\n")
+            .map_or(String::new(), |(_, b)| b.to_string());
+        (status, body)
+    }
+
     pub async fn post_urdf(&self, urdf: impl Into<reqwest::Body>) -> Response {
         self.client
             .post(self.url("/robots"))

@@ -419,20 +419,11 @@ async fn a_client_over_its_upload_rate_gets_429_and_others_do_not() {
     let mut config = Config::with_data_dir(dir.path());
     config.batches_per_minute = 4;
     let app = spawn_app_with(config).await;
-    let addr = app.base.trim_start_matches("http://").to_string();
     let mut statuses = Vec::new();
     for _ in 0..2 {
-        use tokio::io::{AsyncReadExt, AsyncWriteExt};
-        let mut stream = tokio::net::TcpStream::connect(&addr).await.unwrap();
         let body = r#"{"q":[0,0,0,0,0,0]}"#;
-        let request = format!(
-            "POST /fk HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\nConnection: close\r\n\r\n{:x}\r\n{body}\r\n0\r\n\r\n",
-            body.len()
-        );
-        stream.write_all(request.as_bytes()).await.unwrap();
-        let mut answer = String::new();
-        let _ = stream.read_to_string(&mut answer).await;
-        statuses.push(answer.get(9..12).unwrap_or_default().to_string());
+        let (status, _) = app.post_chunked("/fk", "application/json", body.as_bytes(), 1).await;
+        statuses.push(status.to_string());
     }
     assert_eq!(statuses, ["200", "429"]);
     app.stop().await;

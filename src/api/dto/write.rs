@@ -56,13 +56,11 @@ fn numbers(out: &mut Vec<u8>, values: &[f64]) {
 /// Whether `s` has a byte serde_json escapes: a quote, a backslash or a control character.
 /// Eight bytes at a time: IK answers carry sentences (`missing` branches' reasons).
 fn needs_escape(s: &[u8]) -> bool {
-    use crate::api::word::{zero_bytes, HIGH, ONES};
+    use crate::api::word::{bytes_below, zero_bytes, ONES};
     let (words, rest) = s.as_chunks::<8>();
     for &word in words {
         let v = u64::from_le_bytes(word);
-        // A byte below 0x20 borrows into its high bit; bytes of 0x80 and up (UTF-8) are
-        // masked out by `!v`. Borrows only run upward, so the test is exact for "any".
-        let control = v.wrapping_sub(0x20 * ONES) & !v & HIGH;
+        let control = bytes_below(v, 0x20);
         if control | zero_bytes(v ^ (u64::from(b'"') * ONES)) | zero_bytes(v ^ (u64::from(b'\\') * ONES)) != 0 {
             return true;
         }
