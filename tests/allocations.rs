@@ -178,7 +178,7 @@ fn a_request_through_every_layer_allocates_within_its_budget() {
             .insert(ConnectInfo(std::net::SocketAddr::from(([127, 0, 0, 1], 40_000))));
         request
     };
-    // Budgets about a third over today's counts (54, 55 and 56), so that a dependency's
+    // Budgets about a third over today's counts (56, 59 and 60), so that a dependency's
     // update passes and a layer boxed per request again does not.
     let cases = [
         ("/healthz", None, 75),

@@ -2,10 +2,10 @@
 //! field paths and plain words instead of serde's (`q[0]: expected a number, got the string
 //! "0.5"`), and hints for the usual mistakes.
 
-use axum::body::{Body, Bytes};
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
 use axum::extract::{FromRequest, Request};
-use axum::http::{header, HeaderMap};
-use http_body::Body as _;
+use axum::http::{header, HeaderMap, StatusCode};
 use serde::de::DeserializeOwned;
 use std::future::Future;
 use std::task::Poll;
@@ -13,16 +13,20 @@ use std::task::Poll;
 use super::error::{clip, ApiError};
 use super::AppState;
 
+fn body_error(rejection: BytesRejection, limit: usize) -> ApiError {
+    if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        ApiError::BodyTooLarge { limit }
+    } else {
+        ApiError::BadBody(clip(&rejection.body_text(), 300))
+    }
+}
+
 /// The body limit in force for JSON requests, set by the app as a request extension.
 #[derive(Debug, Clone, Copy)]
 pub struct BodyLimit(pub usize);
 
-/// The limit of a request without [`BodyLimit`] (a router built without the app's layers):
-/// axum's default for its own extractors.
-const UNSET_BODY_LIMIT: usize = 2 << 20;
-
 fn limit_of(req: &Request) -> usize {
-    req.extensions().get::<BodyLimit>().map_or(UNSET_BODY_LIMIT, |l| l.0)
+    req.extensions().get::<BodyLimit>().map_or(0, |l| l.0)
 }
 
 /// The length a request's `Content-Length` declares, if it is a number.
@@ -436,18 +440,18 @@ pub struct RawBody(pub Bytes);
 impl<S: Send + Sync> FromRequest<S> for RawBody {
     type Rejection = ApiError;
 
-    async fn from_request(req: Request, _state: &S) -> Result<Self, Self::Rejection> {
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
         let limit = limit_of(&req);
         // A declared length over the limit is refused before a byte is read (a client that
         // announces more than it sends would otherwise hold the request until the timeout).
         let declared = declared_length(req.headers());
-        if declared.is_some_and(|n| n > limit as u64) {
+        if limit > 0 && declared.is_some_and(|n| n > limit as u64) {
             return Err(ApiError::BodyTooLarge { limit });
         }
         // A client that stops sending mid-body is its own fault: 408, not the 503 of work
         // that took too long.
         let timeout = req.extensions().get::<BodyTimeout>().map(|t| t.0);
-        let mut read = std::pin::pin!(collect(req.into_body(), limit, declared));
+        let mut read = std::pin::pin!(Bytes::from_request(req, state));
         // A small body usually came in with the headers: read at once, it needs no timer (a
         // timer's start and stop take the runtime's timer wheel, per request).
         let bytes = match std::future::poll_fn(|cx| Poll::Ready(read.as_mut().poll(cx))).await {
@@ -459,45 +463,8 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
                 None => read.await,
             },
         };
-        bytes.map(RawBody)
+        bytes.map(RawBody).map_err(|e| body_error(e, limit))
     }
-}
-
-/// The whole of `body`, refused once it passes `limit` bytes. A body that comes in one frame
-/// (a small request, read with its headers) is that frame's bytes, neither copied nor
-/// gathered in a list first as axum's `Bytes` extractor does; a longer one is joined into a
-/// buffer of its declared length.
-async fn collect(body: Body, limit: usize, declared: Option<u64>) -> Result<Bytes, ApiError> {
-    let mut body = std::pin::pin!(body);
-    // The first frame as it came; from a second one on, all of them joined.
-    let mut first: Option<Bytes> = None;
-    let mut joined: Option<Vec<u8>> = None;
-    let mut length = 0usize;
-    while let Some(frame) = std::future::poll_fn(|cx| body.as_mut().poll_frame(cx)).await {
-        let frame =
-            frame.map_err(|e| ApiError::BadBody(clip(&format!("Failed to buffer the request body: {e}"), 300)))?;
-        // Trailers carry nothing a request of this service reads.
-        let Ok(data) = frame.into_data() else { continue };
-        length = length.saturating_add(data.len());
-        if length > limit {
-            return Err(ApiError::BodyTooLarge { limit });
-        }
-        match (&mut joined, first.take()) {
-            (Some(joined), _) => joined.extend_from_slice(&data),
-            (None, None) => first = Some(data),
-            (None, Some(one)) => {
-                let expected = declared.and_then(|n| usize::try_from(n).ok()).unwrap_or(0);
-                let mut all = Vec::with_capacity(expected.min(limit).max(one.len() + data.len()));
-                all.extend_from_slice(&one);
-                all.extend_from_slice(&data);
-                joined = Some(all);
-            }
-        }
-        if body.is_end_stream() {
-            break;
-        }
-    }
-    Ok(joined.map_or_else(|| first.unwrap_or_default(), Bytes::from))
 }
 
 #[cfg(test)]
