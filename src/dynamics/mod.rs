@@ -144,7 +144,7 @@ pub(crate) fn rate_source(source: &Source) -> (usize, f64) {
 /// The pose of a step's moving frame in its parent body's frame at `q`.
 #[inline]
 pub(crate) fn step_transform(step: &Step, q: &[f64]) -> IsometryMatrix3<f64> {
-    let mut t = step.pre;
+    let mut t = *step.pre;
     let value = step.source.value(q);
     match step.motion {
         Motion::Rotation => crate::kinematics::fk::rotate_z(&mut t, value),

@@ -15,7 +15,7 @@
 
 use nalgebra::{IsometryMatrix3, Translation3};
 
-use super::chain::{align_z_to, joint_motion, Chain, Motion, Source, Step};
+use super::chain::{align_z_to, joint_motion, Chain, FixedTransform, Motion, Source, Step};
 use super::fk::{rotate_z, translate_z};
 use crate::model::{JointId, RigidBodyInertia, Robot};
 
@@ -64,7 +64,7 @@ pub(super) fn attach(robot: &Robot, chain: &mut Chain) {
     let mut frame = root_pose[chain.base];
     let mut frames = Vec::with_capacity(chain.steps.len());
     for step in &chain.steps {
-        frame *= step.pre;
+        frame *= *step.pre;
         move_along_z(&mut frame, step.motion, step.source.value(&zeros));
         frames.push(frame);
     }
@@ -97,7 +97,7 @@ pub(super) fn attach(robot: &Robot, chain: &mut Chain) {
                     branches.push(Branch {
                         parent,
                         step: Step {
-                            pre: frames[parent].inverse() * joint_frame,
+                            pre: FixedTransform::new(frames[parent].inverse() * joint_frame),
                             motion,
                             source: Source::Mimic {
                                 index,

@@ -51,12 +51,121 @@ impl Source {
     }
 }
 
+/// Which entries of a constant rotation may differ from the identity's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RotationShape {
+    Identity,
+    /// Row and column 0 are those of the identity.
+    AboutX,
+    /// Row and column 1 are those of the identity.
+    AboutY,
+    /// Row and column 2 are those of the identity.
+    AboutZ,
+    General,
+}
+
+/// Which entries of a constant translation may be non-zero.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum TranslationShape {
+    Zero,
+    AlongX,
+    AlongY,
+    AlongZ,
+    General,
+}
+
+/// A constant transform of a chain (joint origins folded with their neighbours), with the
+/// entries it has exactly 0 or 1, found once at construction.
+///
+/// Most URDF origins turn about one coordinate axis or none and move along one, so
+/// [`FixedTransform::post_multiply`] skips the products with those entries: a third of the
+/// full product's multiplications for a typical step. Derefs to the isometry; it cannot be
+/// changed in place, so the shape always matches it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedTransform {
+    transform: IsometryMatrix3<f64>,
+    rotation: RotationShape,
+    translation: TranslationShape,
+}
+
+impl FixedTransform {
+    /// Wraps `transform`, finding its shape.
+    pub fn new(transform: IsometryMatrix3<f64>) -> Self {
+        let r = transform.rotation.matrix();
+        // Whether row and column `k` are those of the identity.
+        let plain = |k: usize| (0..3).all(|i| r[(i, k)] == f64::from(i == k) && r[(k, i)] == f64::from(i == k));
+        let rotation = match (plain(0), plain(1), plain(2)) {
+            (true, true, true) => RotationShape::Identity,
+            (true, _, _) => RotationShape::AboutX,
+            (_, true, _) => RotationShape::AboutY,
+            (_, _, true) => RotationShape::AboutZ,
+            _ => RotationShape::General,
+        };
+        let p = transform.translation.vector;
+        let translation = match (p.x != 0.0, p.y != 0.0, p.z != 0.0) {
+            (false, false, false) => TranslationShape::Zero,
+            (true, false, false) => TranslationShape::AlongX,
+            (false, true, false) => TranslationShape::AlongY,
+            (false, false, true) => TranslationShape::AlongZ,
+            _ => TranslationShape::General,
+        };
+        FixedTransform {
+            transform,
+            rotation,
+            translation,
+        }
+    }
+
+    /// `t ← t·self`. Equal to the full product bit for bit but for the sign of zeros: a
+    /// skipped term is an exact zero (`t` is finite), and adding it changes nothing.
+    #[inline(always)]
+    pub fn post_multiply(&self, t: &mut IsometryMatrix3<f64>) {
+        let p = &self.transform.translation.vector;
+        let m = t.rotation.matrix();
+        let moved = match self.translation {
+            TranslationShape::Zero => None,
+            TranslationShape::AlongX => Some(m.column(0) * p.x),
+            TranslationShape::AlongY => Some(m.column(1) * p.y),
+            TranslationShape::AlongZ => Some(m.column(2) * p.z),
+            TranslationShape::General => Some(m * p),
+        };
+        if let Some(moved) = moved {
+            t.translation.vector += moved;
+        }
+        let r = self.transform.rotation.matrix();
+        // Columns `a` and `b` of `t`'s rotation mix; the third stays.
+        let mix = |t: &mut IsometryMatrix3<f64>, a: usize, b: usize| {
+            let m = t.rotation.matrix_mut_unchecked();
+            for row in 0..3 {
+                let (x, y) = (m[(row, a)], m[(row, b)]);
+                m[(row, a)] = x * r[(a, a)] + y * r[(b, a)];
+                m[(row, b)] = x * r[(a, b)] + y * r[(b, b)];
+            }
+        };
+        match self.rotation {
+            RotationShape::Identity => {}
+            RotationShape::AboutX => mix(t, 1, 2),
+            RotationShape::AboutY => mix(t, 0, 2),
+            RotationShape::AboutZ => mix(t, 0, 1),
+            RotationShape::General => t.rotation *= self.transform.rotation,
+        }
+    }
+}
+
+impl std::ops::Deref for FixedTransform {
+    type Target = IsometryMatrix3<f64>;
+
+    fn deref(&self) -> &IsometryMatrix3<f64> {
+        &self.transform
+    }
+}
+
 /// One moving joint of the chain with the constant transform before it.
 #[derive(Debug, Clone)]
 pub struct Step {
     /// Constant transform from the previous step's moving frame (or the base) to this
     /// joint's axis-aligned frame.
-    pub pre: IsometryMatrix3<f64>,
+    pub pre: FixedTransform,
     /// Kind of motion along local Z.
     pub motion: Motion,
     /// Joint value source.
@@ -78,7 +187,7 @@ pub struct Chain {
     /// Moving steps from base to tip (independent and mimic joints).
     pub steps: Vec<Step>,
     /// Constant transform from the last step's moving frame to the tip link frame.
-    pub tail: IsometryMatrix3<f64>,
+    pub tail: FixedTransform,
     /// The joints that make up `q`, base to tip (moving, non-mimic).
     pub joints: Vec<JointId>,
     /// Position limits of each entry of `q` (`None` = unlimited).
@@ -217,7 +326,7 @@ impl Chain {
                 Motion::Rotation
             };
             steps.push(Step {
-                pre: pending,
+                pre: FixedTransform::new(pending),
                 motion,
                 source,
                 joint: j,
@@ -234,7 +343,7 @@ impl Chain {
             base,
             tip,
             steps,
-            tail: pending,
+            tail: FixedTransform::new(pending),
             joints,
             limits,
             rotational,
@@ -278,5 +387,112 @@ impl Chain {
             Some(index) => Err(KinematicsError::NonFinite { index }),
             None => Ok(()),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{IsometryMatrix3, Rotation3, Translation3, Vector3};
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::model::{urdf, ScanLimits};
+
+    /// A transform as a URDF origin gives it: `rpy` with only the angles `turns` selects
+    /// (0 none, 1–3 roll, pitch or yaw alone, 4 all), `xyz` with only the coordinates `moves`
+    /// selects (0 none, 1–3 x, y or z alone, 4 all).
+    fn origin(turns: usize, rpy: [f64; 3], moves: usize, xyz: [f64; 3]) -> IsometryMatrix3<f64> {
+        let keep = |selector: usize, values: [f64; 3]| {
+            let mut kept = [0.0; 3];
+            for (k, value) in kept.iter_mut().enumerate() {
+                if selector == 4 || selector == k + 1 {
+                    *value = values[k];
+                }
+            }
+            kept
+        };
+        let [roll, pitch, yaw] = keep(turns, rpy);
+        IsometryMatrix3::from_parts(
+            Translation3::from(Vector3::from(keep(moves, xyz))),
+            Rotation3::from_euler_angles(roll, pitch, yaw),
+        )
+    }
+
+    /// Any angle, and those URDFs write most: π/2, π/2 as the course cobot rounds it, −π.
+    #[allow(clippy::approx_constant)]
+    fn angle() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            -4.0..4.0f64,
+            Just(std::f64::consts::FRAC_PI_2),
+            Just(1.57079633),
+            Just(-std::f64::consts::PI)
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2048))]
+
+        /// The shortcut products equal the full ones (`==` counts −0 and 0 as equal, the
+        /// one difference allowed), for every shape an origin can have.
+        #[test]
+        fn post_multiply_is_the_full_product(
+            turns in 0usize..5, rpy in [angle(), angle(), angle()],
+            moves in 0usize..5, xyz in [-2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64],
+            t_rpy in [angle(), angle(), angle()], t_xyz in [-2.0..2.0f64, -2.0..2.0f64, -2.0..2.0f64],
+        ) {
+            let transform = origin(turns, rpy, moves, xyz);
+            let fixed = FixedTransform::new(transform);
+            let t = origin(4, t_rpy, 4, t_xyz);
+            let mut got = t;
+            fixed.post_multiply(&mut got);
+            let want = t * transform;
+            prop_assert!(
+                got.to_homogeneous() == want.to_homogeneous(),
+                "{fixed:?}: {got} is not {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn shapes_follow_the_exact_zeros_of_the_origins() {
+        use RotationShape::{AboutX, AboutY, AboutZ, Identity};
+        use TranslationShape::{AlongX, AlongY, AlongZ, Zero};
+        let cases = [
+            ((0, 0), (Identity, Zero)),
+            ((1, 3), (AboutX, AlongZ)),
+            ((2, 1), (AboutY, AlongX)),
+            ((3, 2), (AboutZ, AlongY)),
+            ((4, 4), (RotationShape::General, TranslationShape::General)),
+        ];
+        for ((turns, moves), (rotation, translation)) in cases {
+            let fixed = FixedTransform::new(origin(turns, [0.3, -1.2, 2.5], moves, [0.1, -0.2, 0.3]));
+            assert_eq!(
+                (fixed.rotation, fixed.translation),
+                (rotation, translation),
+                "{turns} {moves}"
+            );
+        }
+        // The course robot: joint origins that move along one axis, three of them turned
+        // about X by a rounded π/2, and no tool offset.
+        let robot = urdf::parse(include_bytes!("../store/Cobot.urdf"), &ScanLimits::default()).unwrap();
+        let (base, tip) = (robot.link_id("base_link").unwrap(), robot.link_id("link_6").unwrap());
+        let chain = Chain::between(&robot, base, tip).unwrap();
+        let shapes: Vec<_> = chain
+            .steps
+            .iter()
+            .map(|s| (s.pre.rotation, s.pre.translation))
+            .collect();
+        assert_eq!(
+            shapes,
+            [
+                (Identity, AlongZ),
+                (AboutX, AlongZ),
+                (Identity, AlongX),
+                (Identity, TranslationShape::General),
+                (AboutX, AlongY),
+                (AboutX, AlongY),
+            ]
+        );
+        assert_eq!((chain.tail.rotation, chain.tail.translation), (Identity, Zero));
     }
 }

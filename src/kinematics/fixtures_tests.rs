@@ -105,7 +105,7 @@ mod dh_fixtures {
             .steps
             .iter()
             .map(|step| {
-                frame *= step.pre; // · Rz(0) = identity
+                frame *= *step.pre; // · Rz(0) = identity
                 (frame.translation.vector, frame.rotation.matrix().column(2).into_owned())
             })
             .collect();

@@ -33,7 +33,7 @@ fn apply_steps(t: &mut IsometryMatrix3<f64>, steps: &[Step], q: &[f64], starts_a
     }
     for (i, (step, &(s, c))) in steps.iter().zip(&sin_cos).enumerate() {
         if i > 0 || !starts_at_first_pre {
-            *t *= step.pre;
+            step.pre.post_multiply(t);
         }
         match step.motion {
             Motion::Rotation => rotate_z_cos_sin(t, c, s),
@@ -69,15 +69,16 @@ impl Chain {
     pub fn tip_pose(&self, q: &[f64]) -> IsometryMatrix3<f64> {
         let mut chunks = self.steps.chunks(SIN_COS_AHEAD);
         let Some(first) = chunks.next() else {
-            return self.tail;
+            return *self.tail;
         };
         // The first step starts from its own fixed transform rather than the identity times it.
-        let mut t = first[0].pre;
+        let mut t = *first[0].pre;
         apply_steps(&mut t, first, q, true);
         for chunk in chunks {
             apply_steps(&mut t, chunk, q, false);
         }
-        t * self.tail
+        self.tail.post_multiply(&mut t);
+        t
     }
 }
 

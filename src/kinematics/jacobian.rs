@@ -31,7 +31,7 @@ pub fn tip_pose_and_jacobian(chain: &Chain, q: &[f64], columns: &mut [[f64; 6]])
     columns.fill([0.0; 6]);
     let mut t = IsometryMatrix3::identity();
     for step in &chain.steps {
-        t *= step.pre;
+        step.pre.post_multiply(&mut t);
         let (column, factor) = match step.source {
             Source::Independent(i) => (i, 1.0),
             Source::Mimic { index, multiplier, .. } => (index, multiplier),
@@ -57,14 +57,14 @@ pub fn tip_pose_and_jacobian(chain: &Chain, q: &[f64], columns: &mut [[f64; 6]])
             }
         }
     }
-    let tip = t * chain.tail;
-    let p = tip.translation.vector;
+    chain.tail.post_multiply(&mut t);
+    let p = t.translation.vector;
     for c in columns.iter_mut() {
         c[0] += c[4] * p[2] - c[5] * p[1];
         c[1] += c[5] * p[0] - c[3] * p[2];
         c[2] += c[3] * p[1] - c[4] * p[0];
     }
-    tip
+    t
 }
 
 /// The tip pose and the 6×dof geometric Jacobian at `q` (checked by the caller with

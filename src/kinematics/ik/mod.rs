@@ -137,10 +137,10 @@ pub fn zero_axes(chain: &Chain) -> Result<(ZeroAxes, IsometryMatrix3<f64>), Stri
     let mut frame = IsometryMatrix3::identity();
     let mut axes = [(Vector3::zeros(), Vector3::zeros()); 6];
     for (axis, step) in axes.iter_mut().zip(&chain.steps) {
-        frame *= step.pre;
+        frame *= *step.pre;
         *axis = (frame.rotation * Vector3::z(), frame.translation.vector);
     }
-    Ok((axes, frame * chain.tail))
+    Ok((axes, frame * *chain.tail))
 }
 
 /// Where zero-configuration axes `i` and `j` (1-based) meet, and how far apart they pass; the
