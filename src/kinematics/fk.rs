@@ -1,6 +1,6 @@
 //! Forward kinematics: the pose of the tip, and of every link, in the chain's base frame.
 
-use nalgebra::{IsometryMatrix3, Rotation3, Translation3};
+use nalgebra::{IsometryMatrix3, Matrix3, Rotation3, Translation3, Vector3};
 
 use super::chain::{Chain, Motion, Step};
 use crate::model::{JointKind, Robot};
@@ -78,8 +78,21 @@ impl Chain {
             apply_steps(&mut t, chunk, q, false);
         }
         self.tail.post_multiply(&mut t);
+        without_negative_zeros(&mut t);
         t
     }
+}
+
+/// Turns every −0 entry of `t` into 0 (adding 0 changes no other double). The full product
+/// of two transforms adds its zero terms, and so seldom leaves a −0; [`FixedTransform`]'s
+/// skips them, and FK answers would otherwise show `-0.0` where they showed `0.0`.
+///
+/// [`FixedTransform`]: super::chain::FixedTransform
+#[inline(always)]
+pub(crate) fn without_negative_zeros(t: &mut IsometryMatrix3<f64>) {
+    // Whole-matrix sums: an iterator over the entries compiled to a loop of 12 rounds.
+    *t.rotation.matrix_mut_unchecked() += Matrix3::zeros();
+    t.translation.vector += Vector3::zeros();
 }
 
 /// The value of every joint of the robot when the chain is at `q`: chain joints from `q`,
@@ -151,6 +164,30 @@ mod tests {
         let got = got.to_homogeneous();
         let err = (got - want).abs().max();
         assert!(err <= tol, "error {err:e} > {tol:e}\ngot {got}\nwant {want}");
+    }
+
+    /// Unitree A1's leg turns about Y at the hip: a pose the shortcut products give −0 in
+    /// (row 1, column 0), which answers would show as `-0.0`.
+    #[test]
+    fn poses_have_no_negative_zero() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/fixtures/example-robot-data/robots/a1_description/urdf/a1.urdf"
+        );
+        let kin = load(&std::fs::read_to_string(path).unwrap());
+        let chain = kin.chain(Some("base"), Some("FR_foot")).unwrap();
+        for q in [[0.0, 0.0, -1.9951781559157886], [0.0; 3], [0.3, -0.0, 1.2]] {
+            let pose = chain.tip_pose(&q);
+            let mut columns = vec![[0.0; 6]; 3];
+            let sweep = crate::kinematics::jacobian::tip_pose_and_jacobian(&chain, &q, &mut columns);
+            for (name, pose) in [("FK", pose), ("the Jacobian's sweep", sweep)] {
+                let entries = pose.to_homogeneous();
+                assert!(
+                    entries.iter().all(|v| v.to_bits() != (-0.0f64).to_bits()),
+                    "{name} at {q:?} has a −0: {entries}"
+                );
+            }
+        }
     }
 
     #[test]

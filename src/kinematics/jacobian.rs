@@ -7,7 +7,7 @@
 use nalgebra::{DMatrix, IsometryMatrix3, Vector3};
 
 use super::chain::{Chain, Motion, Source};
-use super::fk::{rotate_z, translate_z};
+use super::fk::{rotate_z, translate_z, without_negative_zeros};
 
 /// The frame a Jacobian's rows are expressed in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -58,6 +58,7 @@ pub fn tip_pose_and_jacobian(chain: &Chain, q: &[f64], columns: &mut [[f64; 6]])
         }
     }
     chain.tail.post_multiply(&mut t);
+    without_negative_zeros(&mut t);
     let p = t.translation.vector;
     for c in columns.iter_mut() {
         c[0] += c[4] * p[2] - c[5] * p[1];
