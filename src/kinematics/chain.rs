@@ -78,8 +78,8 @@ enum TranslationShape {
 /// entries it has exactly 0 or 1, found once at construction.
 ///
 /// Most URDF origins turn about one coordinate axis or none and move along one, so
-/// [`FixedTransform::post_multiply`] skips the products with those entries: a third of the
-/// full product's multiplications for a typical step. Derefs to the isometry; it cannot be
+/// [`FixedTransform::post_multiply`] skips the products with those entries, and a typical
+/// step takes under half of the full product's multiplications. Derefs to the isometry; it cannot be
 /// changed in place, so the shape always matches it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FixedTransform {
