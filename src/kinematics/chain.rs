@@ -79,8 +79,8 @@ enum TranslationShape {
 ///
 /// Most URDF origins turn about one coordinate axis or none and move along one, so
 /// [`FixedTransform::post_multiply`] skips the products with those entries, and a typical
-/// step takes under half of the full product's multiplications. Derefs to the isometry; it cannot be
-/// changed in place, so the shape always matches it.
+/// step takes under half of the full product's multiplications. Derefs to the isometry; it
+/// cannot be changed in place, so the shape always matches it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FixedTransform {
     transform: IsometryMatrix3<f64>,
@@ -472,8 +472,8 @@ mod tests {
                 "{turns} {moves}"
             );
         }
-        // The course robot: joint origins that move along one axis, three of them turned
-        // about X by a rounded π/2, and no tool offset.
+        // The course robot: joint origins that move along one axis (joint_3's along two),
+        // three of them turned about X by a rounded π/2, and no tool offset.
         let robot = urdf::parse(include_bytes!("../store/Cobot.urdf"), &ScanLimits::default()).unwrap();
         let (base, tip) = (robot.link_id("base_link").unwrap(), robot.link_id("link_6").unwrap());
         let chain = Chain::between(&robot, base, tip).unwrap();
