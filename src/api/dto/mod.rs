@@ -261,17 +261,21 @@ impl Pose {
         let q = UnitQuaternion::from_rotation_matrix(&t.rotation);
         let sign = if q.w < 0.0 { -1.0 } else { 1.0 };
         let (roll, pitch, yaw) = t.rotation.euler_angles();
+        // `+ 0.0` turns a −0 into 0 (and leaves every other number as it is): nalgebra's
+        // pitch is `-asin(r₂₀)`, so `r₂₀ = 0` gave `"rpy": [.., -0.0, ..]`, and the sign
+        // flip gave −0 quaternion parts. The pose itself never has −0 (FK clears them).
+        let z = |v: f64| v + 0.0;
         let p = t.translation.vector;
         Pose {
             pose,
             position: [p.x, p.y, p.z],
             quaternion: Quaternion {
-                w: sign * q.w,
-                x: sign * q.i,
-                y: sign * q.j,
-                z: sign * q.k,
+                w: z(sign * q.w),
+                x: z(sign * q.i),
+                y: z(sign * q.j),
+                z: z(sign * q.k),
             },
-            rpy: [unit.from_rad(roll), unit.from_rad(pitch), unit.from_rad(yaw)],
+            rpy: [z(unit.from_rad(roll)), z(unit.from_rad(pitch)), z(unit.from_rad(yaw))],
         }
     }
 
@@ -299,4 +303,35 @@ pub struct Ready {
     pub status: &'static str,
     /// Number of robots loaded (including the built-in and preloaded ones).
     pub robots: usize,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, Translation3, Vector3};
+
+    /// No part of a pose is −0: clients that compare text, or print signs, see `0.0`.
+    /// Rotations where nalgebra's RPY or the quaternion's sign flip gave −0 are among them.
+    #[test]
+    fn poses_have_no_negative_zero() {
+        let rotations = [
+            Rotation3::identity(),
+            Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
+            Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            Rotation3::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI),
+            Rotation3::from_axis_angle(&Vector3::z_axis(), -std::f64::consts::PI),
+            Rotation3::from_axis_angle(&Vector3::z_axis(), -2.5),
+        ];
+        for rotation in rotations {
+            for unit in [AngleUnit::Rad, AngleUnit::Deg] {
+                let t = IsometryMatrix3::from_parts(Translation3::new(0.0, 1.0, 0.0), rotation);
+                let pose = Pose::new(&t, unit);
+                let q = &pose.quaternion;
+                let numbers = pose.pose.iter().flatten().chain(&pose.position).chain(&pose.rpy);
+                for v in numbers.chain([&q.w, &q.x, &q.y, &q.z]) {
+                    assert!(!(*v == 0.0 && v.is_sign_negative()), "−0 in {pose:?}");
+                }
+            }
+        }
+    }
 }
