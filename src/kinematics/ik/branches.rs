@@ -139,8 +139,10 @@ impl<A: Copy> Solutions<A> {
 
     /// The absent branches, in canonical order, with the reason for each.
     pub fn absent(&self) -> impl Iterator<Item = (Choices, A)> + '_ {
-        (0..8).filter_map(|i| {
-            let present = self.as_slice().iter().any(|s| s.branch.index() == i);
+        // One pass over the solutions, not one per branch: every closed-form answer asks.
+        let present = self.as_slice().iter().fold(0u8, |bits, s| bits | 1 << s.branch.index());
+        (0..8).filter_map(move |i| {
+            let present = present & (1 << i) != 0;
             match self.absent[i] {
                 Some(a) if !present => Some((Choices::from_index(i), a)),
                 _ => None,
@@ -243,5 +245,27 @@ mod tests {
             }
             assert_eq!(index_of_labels(&T, labels), i);
         }
+    }
+
+    /// A branch is absent when it was marked so and no solution has it; reasons keep the
+    /// first one recorded; the order is the index's.
+    #[test]
+    fn absent_branches_are_those_marked_and_not_found() {
+        let mut solutions = Solutions::<&str>::default();
+        for index in [5, 0] {
+            solutions.push(RawSolution {
+                q: [0.0; 6],
+                branch: Choices::from_index(index),
+                singular: None,
+            });
+        }
+        solutions.mark_absent([Some(false), None, None], "far");
+        solutions.mark_absent([None, None, None], "any");
+        let absent: Vec<(usize, &str)> = solutions.absent().map(|(c, why)| (c.index(), why)).collect();
+        assert_eq!(
+            absent,
+            [(1, "any"), (2, "any"), (3, "any"), (4, "far"), (6, "far"), (7, "far")]
+        );
+        assert_eq!(solutions.unreachable(), None);
     }
 }
