@@ -83,6 +83,66 @@ impl Chain {
     }
 }
 
+/// What [`Chain::tip_pose_sharing`] keeps of the configuration it posed last: each step's
+/// value, and the sine and cosine of it. For one chain of at most [`SIN_COS_AHEAD`] steps;
+/// start each series of configurations with a new one.
+#[derive(Debug, Clone)]
+pub(crate) struct SharedSteps {
+    /// Steps recorded (0 before the first configuration).
+    len: usize,
+    values: [f64; SIN_COS_AHEAD],
+    sin_cos: [(f64, f64); SIN_COS_AHEAD],
+}
+
+impl SharedSteps {
+    pub(crate) fn new() -> Self {
+        SharedSteps {
+            len: 0,
+            values: [0.0; SIN_COS_AHEAD],
+            sin_cos: [(0.0, 1.0); SIN_COS_AHEAD],
+        }
+    }
+}
+
+impl Chain {
+    /// [`Chain::tip_pose`], the same doubles, with the sines and cosines this `q` shares
+    /// with the one `shared` saw last computed once: a step whose value is the same double
+    /// reuses them. Closed-form IK checks its solutions in branch order, where neighbours
+    /// share joints: a UR-type arm's eight share q1 by fours and q5 and q6 by pairs, 14 of
+    /// their 48 sines and cosines. (Reusing the products before the first step that differs
+    /// too cost more in stores than the few it saved.) `shared` must have seen this chain
+    /// only; chains of more steps than it holds take [`Chain::tip_pose`].
+    pub(crate) fn tip_pose_sharing(&self, q: &[f64], shared: &mut SharedSteps) -> IsometryMatrix3<f64> {
+        let steps = &self.steps[..];
+        if steps.is_empty() || steps.len() > SIN_COS_AHEAD {
+            return self.tip_pose(q);
+        }
+        let seen = shared.len == steps.len();
+        for (k, step) in steps.iter().enumerate() {
+            let value = step.source.value(q);
+            if step.motion == Motion::Rotation && !(seen && value.to_bits() == shared.values[k].to_bits()) {
+                shared.sin_cos[k] = super::geometry::sin_cos(value);
+            }
+            shared.values[k] = value;
+        }
+        shared.len = steps.len();
+        // As `apply_steps`, from the sines and cosines kept.
+        let mut t = *steps[0].pre;
+        for (k, (step, &(s, c))) in steps.iter().zip(&shared.sin_cos).enumerate() {
+            if k > 0 {
+                step.pre.post_multiply(&mut t);
+            }
+            match step.motion {
+                Motion::Rotation => rotate_z_cos_sin(&mut t, c, s),
+                Motion::Translation => translate_z(&mut t, shared.values[k]),
+            }
+        }
+        self.tail.post_multiply(&mut t);
+        without_negative_zeros(&mut t);
+        t
+    }
+}
+
 /// Turns every −0 entry of `t` into 0 (adding 0 changes no other double). The full product
 /// of two transforms adds its zero terms, and so seldom leaves a −0; [`FixedTransform`]'s
 /// skips them, and FK answers would otherwise show `-0.0` where they showed `0.0`.
@@ -418,5 +478,61 @@ mod tests {
             kin.chain(Some("nope"), None),
             Err(crate::kinematics::KinematicsError::UnknownLink { .. })
         ));
+    }
+
+    /// Sharing the sines and cosines of the configuration before gives the doubles [`Chain::tip_pose`]
+    /// gives, whatever neighbours share: runs of configurations that copy some of the one
+    /// before's values (a prefix, or joints here and there, as IK's branches do), on arms
+    /// with rotations only, with a prismatic mimic of a mimic, with 7 joints; 0 and −0 differ.
+    #[test]
+    fn sharing_steps_gives_the_doubles_of_a_whole_product() {
+        let chains = [
+            (load(COBOT), None, None),
+            (
+                crate::kinematics::testing::load("tests/fixtures/ur5_robot.urdf"),
+                Some("base"),
+                Some("tool0"),
+            ),
+            (
+                crate::kinematics::testing::load("tests/fixtures/panda.urdf"),
+                None,
+                None,
+            ),
+            (
+                crate::kinematics::testing::load("tests/fixtures/dynamics/mimic_arm.urdf"),
+                None,
+                None,
+            ),
+        ];
+        let mut random = crate::kinematics::testing::XorShift(0x9e37_79b9_7f4a_7c15);
+        let mut shared_prefixes = 0;
+        for (kin, base, tip) in &chains {
+            let chain = kin.chain(*base, *tip).unwrap();
+            assert!((1..=SIN_COS_AHEAD).contains(&chain.steps.len()));
+            for _ in 0..300 {
+                let mut shared = SharedSteps::new();
+                let mut q: Vec<f64> = (0..chain.dof()).map(|_| 6.0 * random.unit() - 3.0).collect();
+                for _ in 0..8 {
+                    let prefix = (random.unit() * (chain.dof() + 1) as f64) as usize;
+                    for (i, v) in q.iter_mut().enumerate() {
+                        let draw = random.unit();
+                        if i >= prefix && draw < 0.5 {
+                            *v = match (draw * 16.0) as u32 {
+                                0 => -*v,
+                                1 => 0.0,
+                                2 => -0.0,
+                                _ => 6.0 * random.unit() - 3.0,
+                            };
+                        }
+                    }
+                    shared_prefixes += usize::from(prefix > 0);
+                    let want = chain.tip_pose(&q).to_homogeneous();
+                    let got = chain.tip_pose_sharing(&q, &mut shared).to_homogeneous();
+                    let bits = |m: &Matrix4<f64>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&got), bits(&want), "at {q:?}:\ngot {got}want {want}");
+                }
+            }
+        }
+        assert!(shared_prefixes > 4000, "{shared_prefixes}");
     }
 }

@@ -23,6 +23,7 @@ use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Quaternion, Rotation3, Transla
 pub use smallvec::SmallVec;
 
 use super::chain::{Chain, Motion};
+use super::fk::SharedSteps;
 use super::geometry::{rotation_distance, wrap};
 use super::KinematicsError;
 use branches::{Choices, LabelTable, Solutions};
@@ -459,6 +460,7 @@ fn finish<A: Copy + std::fmt::Display>(
 ) -> IkAnswer {
     let mut solutions = SmallVec::new();
     let mut missing: Vec<(usize, MissingBranch)> = Vec::new();
+    let mut shared = SharedSteps::new();
     for s in raw.as_slice() {
         let mut q = JointVector::from_slice(&s.q);
         let mut within_limits = true;
@@ -505,7 +507,7 @@ fn finish<A: Copy + std::fmt::Display>(
             continue;
         }
         let residual = if options.residual {
-            let pose = chain.tip_pose(&q);
+            let pose = chain.tip_pose_sharing(&q, &mut shared);
             let residual = Residual {
                 position_m: (pose.translation.vector - target.translation.vector).norm(),
                 rotation_rad: rotation_distance(&pose.rotation, &target.rotation),
