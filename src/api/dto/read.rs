@@ -48,6 +48,8 @@ pub enum FlatValue<'a> {
     String(&'a str),
     /// An array of numbers.
     Numbers(Vec<f64>),
+    /// An object, whose members [`object_in_object`] gives.
+    Object,
 }
 
 /// The object `{…}` that `text` is, by its members' values in the order of `keys`, when
@@ -57,37 +59,30 @@ pub enum FlatValue<'a> {
 /// request's commonest shape, `{"robot": "…", "q": […]}`.
 pub fn flat_object<'a, const N: usize>(text: &'a str, keys: [&str; N]) -> Option<[Option<FlatValue<'a>>; N]> {
     let mut reader = Reader { text, at: 0 };
-    let mut values = [const { None }; N];
-    reader.expect(b'{')?;
-    reader.skip_whitespace();
-    if text.as_bytes().get(reader.at) == Some(&b'}') {
-        reader.at += 1;
-    } else {
-        loop {
-            let key = reader.plain_string()?;
-            let slot = &mut values[keys.iter().position(|k| *k == key)?];
-            if slot.is_some() {
-                return None;
-            }
-            reader.expect(b':')?;
-            reader.skip_whitespace();
-            *slot = Some(match text.as_bytes().get(reader.at)? {
-                b'"' => FlatValue::String(reader.plain_string()?),
-                _ => FlatValue::Numbers(reader.numbers(8)?),
-            });
-            reader.skip_whitespace();
-            match text.as_bytes().get(reader.at)? {
-                b',' => reader.at += 1,
-                b'}' => {
-                    reader.at += 1;
-                    break;
-                }
-                _ => return None,
-            }
-        }
-    }
+    let values = reader.members(keys, &mut |_| None)?;
     reader.skip_whitespace();
     (reader.at == text.len()).then_some(values)
+}
+
+/// An object's members by their values in the order of its keys, as [`flat_object`] gives them.
+pub type Members<'a, const N: usize> = [Option<FlatValue<'a>>; N];
+
+/// [`flat_object`] with one member's value an object, itself a [`flat_object`] of `inner`
+/// keys: the outer members (that one [`FlatValue::Object`]) and the inner ones. For
+/// `{"robot": "…", "target": {"position": […], "rpy": […]}}`.
+pub fn object_in_object<'a, const N: usize, const M: usize>(
+    text: &'a str,
+    keys: [&str; N],
+    inner: [&str; M],
+) -> Option<(Members<'a, N>, Members<'a, M>)> {
+    let mut reader = Reader { text, at: 0 };
+    let mut nested = None;
+    let values = reader.members(keys, &mut |reader| {
+        let members = reader.members(inner, &mut |_| None)?;
+        nested.replace(members).is_none().then_some(())
+    })?;
+    reader.skip_whitespace();
+    (reader.at == text.len()).then_some((values, nested?))
 }
 
 /// An optional member of a [`flat_object`] that is a string where given: `Some(None)` when
@@ -96,7 +91,7 @@ pub fn optional_string(value: Option<FlatValue<'_>>) -> Option<Option<String>> {
     match value {
         None => Some(None),
         Some(FlatValue::String(s)) => Some(Some(s.to_string())),
-        Some(FlatValue::Numbers(_)) => None,
+        Some(_) => None,
     }
 }
 
@@ -121,6 +116,49 @@ impl<'a> Reader<'a> {
             match self.text.as_bytes().get(self.at)? {
                 b',' => self.at += 1,
                 b']' => {
+                    self.at += 1;
+                    return Some(values);
+                }
+                _ => return None,
+            }
+        }
+    }
+
+    /// The members of the object `{…}` that starts here (after any whitespace), by their
+    /// values in the order of `keys`, as [`flat_object`] takes them; a value that is an
+    /// object is read by `object`.
+    fn members<const N: usize>(
+        &mut self,
+        keys: [&str; N],
+        object: &mut impl FnMut(&mut Self) -> Option<()>,
+    ) -> Option<[Option<FlatValue<'a>>; N]> {
+        let mut values = [const { None }; N];
+        self.expect(b'{')?;
+        self.skip_whitespace();
+        if self.text.as_bytes().get(self.at) == Some(&b'}') {
+            self.at += 1;
+            return Some(values);
+        }
+        loop {
+            let key = self.plain_string()?;
+            let slot = &mut values[keys.iter().position(|k| *k == key)?];
+            if slot.is_some() {
+                return None;
+            }
+            self.expect(b':')?;
+            self.skip_whitespace();
+            *slot = Some(match self.text.as_bytes().get(self.at)? {
+                b'"' => FlatValue::String(self.plain_string()?),
+                b'{' => {
+                    object(self)?;
+                    FlatValue::Object
+                }
+                _ => FlatValue::Numbers(self.numbers(8)?),
+            });
+            self.skip_whitespace();
+            match self.text.as_bytes().get(self.at)? {
+                b',' => self.at += 1,
+                b'}' => {
                     self.at += 1;
                     return Some(values);
                 }

@@ -27,6 +27,36 @@ impl RequestHints for IkRequest {
     fn set_batch_entries(&mut self, entries: Entries) {
         self.targets = Some(entries);
     }
+
+    /// `{"target": {"position": […], "rpy": […]}}`, with or without `"robot": "…"`.
+    fn read_plain(body: &[u8]) -> Option<Self> {
+        let text = std::str::from_utf8(body).ok()?;
+        let (
+            [Some(read::FlatValue::Object), robot],
+            [Some(read::FlatValue::Numbers(position)), Some(read::FlatValue::Numbers(rpy))],
+        ) = read::object_in_object(text, ["target", "robot"], ["position", "rpy"])?
+        else {
+            return None;
+        };
+        Some(IkRequest {
+            robot: read::optional_string(robot)?,
+            target: Some(Target::PositionRpy {
+                position: position.try_into().ok()?,
+                rpy: rpy.try_into().ok()?,
+            }),
+            targets: None,
+            base: None,
+            tip: None,
+            seed: None,
+            limits: LimitsModeDto::default(),
+            angle_unit: AngleUnit::default(),
+            method: MethodDto::default(),
+            max_solutions: None,
+            weights: None,
+            numeric: None,
+            details: true,
+        })
+    }
 }
 
 /// Bytes of one target's answer in JSON (8 solutions with details and reasons), roughly.
@@ -455,4 +485,160 @@ pub async fn solve_ik(
         }
     }
     Reply::written(SINGLE_ANSWER_BYTES, |out| write::ik_response(out, &response))
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// What a reader read: the robot, and the target's form and its numbers' bits.
+    type Read = Option<(Option<String>, (&'static str, Vec<u64>))>;
+
+    /// A target as what to compare: its form, and its numbers' bits.
+    fn target_bits(target: &Target) -> (&'static str, Vec<u64>) {
+        let bits = |numbers: &[f64]| numbers.iter().map(|v| v.to_bits()).collect();
+        match target {
+            Target::PositionRpy { position, rpy } => ("position_rpy", bits(&[&position[..], &rpy[..]].concat())),
+            other => ("other", bits(&[serde_json::to_string(other).unwrap().len() as f64])),
+        }
+    }
+
+    /// What serde reads: the robot and the target, when every other field is its default.
+    fn by_serde(body: &str) -> Read {
+        let request: IkRequest = serde_json::from_str(body).ok()?;
+        let plain = request.targets.is_none()
+            && request.base.is_none()
+            && request.tip.is_none()
+            && request.seed.is_none()
+            && request.limits == LimitsModeDto::default()
+            && request.angle_unit == AngleUnit::default()
+            && request.method == MethodDto::default()
+            && request.max_solutions.is_none()
+            && request.weights.is_none()
+            && request.numeric.is_none()
+            && request.details;
+        plain.then(|| {
+            (
+                request.robot,
+                request.target.as_ref().map_or(("none", Vec::new()), target_bits),
+            )
+        })
+    }
+
+    fn by_plain_reader(body: &str) -> Read {
+        let request = IkRequest::read_plain(body.as_bytes())?;
+        assert!(request.targets.is_none() && request.seed.is_none() && request.details);
+        Some((request.robot, target_bits(&request.target?)))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4_096))]
+
+        /// The plain reader of `/ik` bodies takes `{"target": {"position": […], "rpy": […]}}`
+        /// with or without a robot, in any order, in any JSON whitespace, and reads what serde
+        /// reads, to the bit; with one byte replaced, whatever it still takes is what serde
+        /// reads too.
+        #[test]
+        fn the_plain_reader_reads_what_serde_reads(
+            numbers in proptest::collection::vec(
+                prop_oneof![
+                    any::<f64>().prop_filter_map("finite", |v| v.is_finite().then(|| serde_json::to_string(&v).unwrap())),
+                    "-?(0|[1-9][0-9]{0,3})(\\.[0-9]{1,18})?([eE][+-]?[0-9]{1,3})?",
+                ],
+                6,
+            ),
+            counts in (prop_oneof![Just(3usize), 0..5usize], prop_oneof![Just(3usize), 0..5usize]),
+            robot in prop_oneof![Just(None), "[a-z0-9_-]{0,12}".prop_map(Some), "[^\"]{0,6}".prop_map(Some)],
+            (robot_first, rpy_first) in (any::<bool>(), any::<bool>()),
+            inner_extra in prop_oneof![Just(""), Just(r#""axis": [0, 0, 1]"#), Just(r#""rpy": [0, 0, 0]"#), Just(r#""quaternion": {"w": 1}"#)],
+            extra in prop_oneof![Just(""), Just(r#""tip": "x""#), Just(r#""details": false"#), Just(r#""details": true"#), Just(r#""target": {}"#)],
+            space in proptest::collection::vec("[ \t\n\r]{0,2}", 16),
+            replace in (any::<prop::sample::Index>(), prop::sample::select(
+                b"\"\\,:[]{} e-0.\tx\x01\xc3".to_vec()
+            )),
+        ) {
+            let s = |i: usize| space[i].as_str();
+            let array = |name: &str, values: &[String], at: usize| {
+                format!(r#""{name}"{}:{}[{}{}]"#, s(at), s(at + 1), s(at + 2), values.join(&format!("{},{}", s(at + 3), s(at + 4))))
+            };
+            let mut position = array("position", &numbers[..counts.0.min(3)], 0);
+            let mut rpy = array("rpy", &numbers[3..3 + counts.1.min(3)], 5);
+            // A fourth number where the count is 4.
+            for (text, count) in [(&mut position, counts.0), (&mut rpy, counts.1)] {
+                if count > 3 {
+                    text.insert_str(text.len() - 1, ",7");
+                }
+            }
+            let mut inner = if rpy_first { vec![rpy, position] } else { vec![position, rpy] };
+            if !inner_extra.is_empty() {
+                inner.push(inner_extra.to_string());
+            }
+            let target = format!(r#""target"{}:{}{{{}}}"#, s(10), s(11), inner.join(&format!("{},{}", s(12), s(13))));
+            let mut members = vec![target];
+            if let Some(robot) = &robot {
+                let robot = format!(r#""robot"{}:{}"{robot}""#, s(14), s(15));
+                if robot_first { members.insert(0, robot) } else { members.push(robot) }
+            }
+            if !extra.is_empty() {
+                members.push(extra.to_string());
+            }
+            let body = format!("{}{{{}{}{}}}{}", s(7), s(8), members.join(&format!("{},{}", s(9), s(10))), s(11), s(0));
+            let serde = by_serde(&body);
+            match by_plain_reader(&body) {
+                Some(plain) => prop_assert_eq!(Some(plain), serde.clone(), "{}", body),
+                // The plain shape (a robot id of plain characters, three numbers each, no other
+                // field) is taken whenever serde takes it.
+                None => prop_assert!(
+                    serde.is_none()
+                        || !extra.is_empty()
+                        || !inner_extra.is_empty()
+                        || counts != (3, 3)
+                        || robot.as_deref().is_some_and(|r| r.contains(|c: char| c == '\\' || c < ' ')),
+                    "not taken: {}", body
+                ),
+            }
+            let mut bytes = body.clone().into_bytes();
+            bytes[replace.0.index(body.len())] = replace.1;
+            if let Ok(mutated) = std::str::from_utf8(&bytes) {
+                if let Some(plain) = by_plain_reader(mutated) {
+                    prop_assert_eq!(Some(plain), by_serde(mutated), "{}", mutated);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn only_the_plain_shape_is_taken() {
+        for body in [
+            r#"{"target": {"position": [1.0555, 0.3742, 0.7578], "rpy": [1.3053, -0.9546, 1.0897]}}"#,
+            r#" {"robot":"ur5-1a2b","target":{"rpy":[0,0,0],"position":[1,2,3e-1]}} "#,
+            r#"{"target":{"position":[0,0,0],"rpy":[0,0,0]},"robot":"é"}"#,
+        ] {
+            assert!(IkRequest::read_plain(body.as_bytes()).is_some(), "{body}");
+            assert_eq!(by_plain_reader(body), by_serde(body), "{body}");
+        }
+        for body in [
+            r#"{}"#,
+            r#"{"target": {"position": [0, 0, 0]}}"#,
+            r#"{"target": {"position": [0, 0], "rpy": [0, 0, 0]}}"#,
+            r#"{"target": {"position": [0, 0, 0], "rpy": [0, 0, 0, 0]}}"#,
+            r#"{"target": {"position": [0, 0, 0], "rpy": [0, 0, 0], "rpy": [0, 0, 0]}}"#,
+            r#"{"target": {"position": [0, 0, 0], "rpy": [0, 0, 0]}, "target": {}}"#,
+            r#"{"target": {"position": [0, 0, 0], "quaternion": {"w": 1, "x": 0, "y": 0, "z": 0}}}"#,
+            r#"{"target": {"position": [0, 0, 0], "rpy": [0, 0, 0], "x": "}"}}"#,
+            r#"{"target": {"position": [0, 0, 0], "rpy": [0, 0, 0], "x": "\"}"}}"#,
+            r#"{"target": {"position": [0, 0, 0], "r\u0070y": [0, 0, 0]}}"#,
+            r#"{"target": {"position": [0, 0, 0], "rpy": [0, 0, 0]}"#,
+            r#"{"target": {"position": [0, 0, 0], "rpy": [0, 0, 1e400]}}"#,
+            r#"{"target": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}"#,
+            r#"{"target": {"position": [0, 0, 0], "rpy": [0, 0, 0]}, "angle_unit": "deg"}"#,
+            r#"{"robot": "a\"b", "target": {"position": [0, 0, 0], "rpy": [0, 0, 0]}}"#,
+            r#"{"target": {"position": [0, 0, 0], "rpy": [0, 0, 0]}} x"#,
+            "\u{feff}{\"target\": {\"position\": [0, 0, 0], \"rpy\": [0, 0, 0]}}",
+        ] {
+            assert!(IkRequest::read_plain(body.as_bytes()).is_none(), "{body}");
+        }
+    }
 }
