@@ -57,7 +57,7 @@ pub enum FlatValue<'a> {
 /// no escape or an array of numbers; `None` when it is anything else (another key or value,
 /// a key twice, an escape anywhere), which serde reads, with its messages. For a single
 /// request's commonest shape, `{"robot": "…", "q": […]}`.
-pub fn flat_object<'a, const N: usize>(text: &'a str, keys: [&str; N]) -> Option<[Option<FlatValue<'a>>; N]> {
+pub fn flat_object<'a, const N: usize>(text: &'a str, keys: [&str; N]) -> Option<Members<'a, N>> {
     let mut reader = Reader { text, at: 0 };
     let values = reader.members(keys, &mut |_| None)?;
     reader.skip_whitespace();
@@ -131,7 +131,7 @@ impl<'a> Reader<'a> {
         &mut self,
         keys: [&str; N],
         object: &mut impl FnMut(&mut Self) -> Option<()>,
-    ) -> Option<[Option<FlatValue<'a>>; N]> {
+    ) -> Option<Members<'a, N>> {
         let mut values = [const { None }; N];
         self.expect(b'{')?;
         self.skip_whitespace();
