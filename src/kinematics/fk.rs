@@ -127,7 +127,8 @@ impl Chain {
         }
         shared.len = steps.len();
         // As `apply_steps`, from the sines and cosines kept. (One loop for both, taking the
-        // sines and cosines as a slice, made the IK bench's checks 3–7% slower.)
+        // sines and cosines as a slice, made the IK bench's checks slower,
+        // by up to 11% in alternated runs.)
         let mut t = *steps[0].pre;
         for (k, (step, &(s, c))) in steps.iter().zip(&shared.sin_cos).enumerate() {
             if k > 0 {
