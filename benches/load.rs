@@ -33,8 +33,13 @@ fn main() {
     println!("scenario {scenario:?}, {seconds} s after a 5 s warm-up");
     println!("{}", outcome.report);
     println!(
-        "RSS after warm-up {} KiB, at the end {} KiB; slowloris connections closed: {}; unexpected answers: {}",
-        outcome.rss_after_warm_up_kib, outcome.rss_at_end_kib, outcome.slowloris_closed, outcome.unexpected
+        "RSS after warm-up {} KiB, at the end {} KiB; heap in use {:?} → {:?} bytes; slowloris connections closed: {}; unexpected answers: {}",
+        outcome.rss_after_warm_up_kib,
+        outcome.rss_at_end_kib,
+        outcome.heap_after_warm_up_bytes,
+        outcome.heap_at_end_bytes,
+        outcome.slowloris_closed,
+        outcome.unexpected
     );
     if outcome.unexpected > 0 || !outcome.alive {
         std::process::exit(1);

@@ -1,5 +1,5 @@
 //! Prometheus metrics at `/metrics`: requests, latency and errors per route, robots stored,
-//! the pool's saturation and rejected requests by reason.
+//! the pool's saturation, rejected requests by reason, and the process's memory.
 //!
 //! One recorder per process (the `metrics` crate's is global); servers in one process (the
 //! tests') share it.
@@ -111,9 +111,92 @@ pub async fn get_metrics(State(state): State<AppState>) -> Response {
         metrics::gauge!("urdfkin_pool_permits_free", "pool" => kind.name()).set(pool.free() as f64);
         metrics::gauge!("urdfkin_pool_queued", "pool" => kind.name()).set(pool.queued() as f64);
     }
+    if let Some(bytes) = resident_bytes() {
+        metrics::gauge!("process_resident_memory_bytes").set(bytes as f64);
+    }
+    if let Some(bytes) = heap_in_use_bytes() {
+        metrics::gauge!("urdfkin_heap_in_use_bytes").set(bytes as f64);
+    }
     (
         [(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")],
         handle().render(),
     )
         .into_response()
+}
+
+/// The process's resident set size (`VmRSS` in Linux's `/proc/self/status`), or `None`
+/// elsewhere.
+fn resident_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kib: u64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()?;
+    Some(kib * 1024)
+}
+
+/// The bytes the allocator has handed out and not yet had back (from glibc's `malloc_info`:
+/// what the arenas took from the system less what is free in them, plus mmapped blocks), or
+/// `None` with another allocator.
+///
+/// Unlike the resident size, this does not count memory the allocator keeps for reuse, so it
+/// is what shows a leak: it stays level when a load repeats, where the resident size can move
+/// by a tenth as arenas grow and give memory back.
+fn heap_in_use_bytes() -> Option<u64> {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        use malloc_info::info::{SystemType, TotalType};
+        // It locks each arena while it walks its free lists, and writes XML: per scrape,
+        // never per request.
+        let info = malloc_info::malloc_info().ok()?;
+        let system: usize = info
+            .system
+            .iter()
+            .filter(|s| s.r#type == SystemType::Current)
+            .map(|s| s.size)
+            .sum();
+        let total = |kind: TotalType| -> usize { info.total.iter().filter(|t| t.r#type == kind).map(|t| t.size).sum() };
+        // `rest` includes each arena's top chunk, so this is what live allocations hold.
+        let in_use = system.checked_sub(total(TotalType::Fast) + total(TotalType::Rest))?;
+        Some((in_use + total(TotalType::Mmap)) as u64)
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    fn heap_in_use_follows_what_is_held() {
+        const HELD: usize = 64 << 20;
+        let before = heap_in_use_bytes().expect("glibc's statistics");
+        let block = vec![1u8; HELD];
+        let with = heap_in_use_bytes().expect("glibc's statistics");
+        drop(std::hint::black_box(block));
+        let after = heap_in_use_bytes().expect("glibc's statistics");
+        // Other tests allocate and free on their threads meanwhile: a margin of a quarter.
+        let margin = (HELD / 4) as u64;
+        assert!(with > before + HELD as u64 - margin, "{before} → {with} holding {HELD}");
+        assert!(
+            with > after + HELD as u64 - margin,
+            "{with} → {after} after freeing {HELD}"
+        );
+    }
+
+    #[test]
+    fn resident_size_is_read_in_bytes() {
+        if cfg!(target_os = "linux") {
+            let bytes = resident_bytes().expect("/proc/self/status");
+            // More than a megabyte, less than a terabyte: KiB taken for bytes would fail one.
+            assert!((1 << 20..1 << 40).contains(&bytes), "{bytes}");
+        }
+    }
 }

@@ -511,6 +511,22 @@ async fn metrics_count_requests_by_route_and_rejections_by_reason() {
     }
     // Robot ids never become labels.
     assert!(!text.contains("cobot"), "{text}");
+    // The memory gauges (this process's: the test's servers run in it).
+    let gauge = |name: &str| -> f64 {
+        text.lines()
+            .find_map(|l| l.strip_prefix(name)?.strip_prefix(' '))
+            .unwrap_or_else(|| panic!("{name} in:\n{text}"))
+            .parse()
+            .unwrap()
+    };
+    let resident = gauge("process_resident_memory_bytes");
+    let heap = gauge("urdfkin_heap_in_use_bytes");
+    assert!(resident > 1e6, "resident {resident} bytes");
+    // (Mmapped blocks count whole in the heap but only their touched pages are resident.)
+    assert!(
+        heap > 1e5 && heap < 2.0 * resident,
+        "heap in use {heap} bytes, resident {resident}"
+    );
     app.stop().await;
 }
 

@@ -86,6 +86,28 @@ impl Server {
             .unwrap_or(0)
     }
 
+    /// The bytes the server's allocator has handed out and not had back, from its `/metrics`
+    /// (`urdfkin_heap_in_use_bytes`), or `None` where the server does not report it.
+    pub async fn heap_in_use_bytes(&self) -> Option<u64> {
+        let mut bytes = None;
+        // Twice: a scrape folds the latency samples kept since the last one, after it has read
+        // the gauge, so the second reading is of the folded state.
+        for _ in 0..2 {
+            let text = reqwest::get(format!("{}/metrics", self.base))
+                .await
+                .ok()?
+                .text()
+                .await
+                .ok()?;
+            bytes = text
+                .lines()
+                .find_map(|l| l.strip_prefix("urdfkin_heap_in_use_bytes "))
+                .and_then(|v| v.trim().parse::<f64>().ok())
+                .map(|v| v as u64);
+        }
+        bytes
+    }
+
     /// Whether the process is still running.
     pub fn alive(&mut self) -> bool {
         matches!(self.child.try_wait(), Ok(None))
@@ -149,6 +171,16 @@ impl Recorder {
     /// Total unexpected answers, all routes.
     pub fn unexpected(&self) -> u64 {
         self.0.lock().unwrap().values().map(|s| s.unexpected).sum()
+    }
+
+    /// Requests answered since the last [`Recorder::reset_latencies`], all routes.
+    pub fn requests(&self) -> u64 {
+        self.0
+            .lock()
+            .unwrap()
+            .values()
+            .map(|s| s.latencies_us.len() as u64)
+            .sum()
     }
 
     /// Forgets the latencies so far (after the warm-up), keeping the unexpected answers.
@@ -459,6 +491,12 @@ pub struct Outcome {
     pub unexpected: u64,
     pub rss_after_warm_up_kib: u64,
     pub rss_at_end_kib: u64,
+    /// The server's heap in use at the same two quiet moments (see
+    /// [`Server::heap_in_use_bytes`]).
+    pub heap_after_warm_up_bytes: Option<u64>,
+    pub heap_at_end_bytes: Option<u64>,
+    /// Requests answered in the measured run (after the warm-up).
+    pub requests: u64,
     pub slowloris_closed: u64,
     pub alive: bool,
 }
@@ -523,6 +561,7 @@ pub async fn run(binary: &str, scenario: Scenario, warm_up: Duration, duration: 
     // its last answer: memory is compared at those two quiet moments, not while batches
     // happen to be in flight.
     let mut rss_after_warm_up_kib = 0;
+    let mut heap_after_warm_up_bytes = None;
     let mut slowloris_closed = 0;
     for (phase, length) in [warm_up, duration].into_iter().enumerate() {
         let until = Instant::now() + length;
@@ -606,9 +645,12 @@ pub async fn run(binary: &str, scenario: Scenario, warm_up: Duration, duration: 
         if phase == 0 {
             recorder.reset_latencies();
             rss_after_warm_up_kib = server.rss_kib();
+            heap_after_warm_up_bytes = server.heap_in_use_bytes().await;
         }
     }
     let rss_at_end_kib = server.rss_kib();
+    let heap_at_end_bytes = server.heap_in_use_bytes().await;
+    let requests = recorder.requests();
     // The server must still answer once the load is gone.
     let healthz = reqwest::get(format!("{base}/healthz"))
         .await
@@ -624,6 +666,9 @@ pub async fn run(binary: &str, scenario: Scenario, warm_up: Duration, duration: 
         unexpected: recorder.unexpected(),
         rss_after_warm_up_kib,
         rss_at_end_kib,
+        heap_after_warm_up_bytes,
+        heap_at_end_bytes,
+        requests,
         slowloris_closed,
         alive: server.alive(),
     }

@@ -1,8 +1,9 @@
 //! The load test: for a minute, many clients mix single FK and IK, batches, uploads and
 //! deletes, bad requests and slowloris connections against the real binary. Every answer
 //! must be one its request may get (a bad request its 4xx, a batch 200 or 503 `busy`), the
-//! server must survive, slowloris connections must be closed, and its resident memory at the
-//! end must be within 10% of what it was after the warm-up. p99 per route is printed.
+//! server must survive, slowloris connections must be closed, and its memory must not grow:
+//! the heap in use by under 512 KiB from the warm-up's end to the run's, the resident size by
+//! under half. p99 per route is printed.
 //!
 //! Ignored by a plain `cargo test` (it takes 80 s); CI runs it with `--include-ignored`.
 //! `cargo bench --bench load` runs the same generator on a release build.
@@ -28,16 +29,43 @@ async fn a_minute_of_mixed_load_gets_only_expected_answers_and_memory_stays_flat
     .await;
     println!("{}", outcome.report);
     println!(
-        "RSS after warm-up {} KiB, at the end {} KiB; slowloris connections closed by the server: {}",
-        outcome.rss_after_warm_up_kib, outcome.rss_at_end_kib, outcome.slowloris_closed
+        "RSS after warm-up {} KiB, at the end {} KiB; heap in use after warm-up {:?} bytes, at the end {:?} bytes, over {} requests; slowloris connections closed by the server: {}",
+        outcome.rss_after_warm_up_kib,
+        outcome.rss_at_end_kib,
+        outcome.heap_after_warm_up_bytes,
+        outcome.heap_at_end_bytes,
+        outcome.requests,
+        outcome.slowloris_closed
     );
     assert!(outcome.alive, "the server died under load");
     assert_eq!(outcome.unexpected, 0, "unexpected answers:\n{}", outcome.report);
     assert!(outcome.slowloris_closed > 0, "no slowloris connection was closed");
+    // A leak shows in the heap in use: what live allocations hold, which the server reports
+    // where glibc is its allocator. Over this minute it grew 130–160 KiB (about 1.5 bytes a
+    // request, from buffers that reach a new peak); the 15 bytes a request that histogram
+    // samples once piled up would be 1.4 MB.
+    let heaps = (outcome.heap_after_warm_up_bytes, outcome.heap_at_end_bytes);
+    if cfg!(all(target_os = "linux", target_env = "gnu")) {
+        assert!(
+            matches!(heaps, (Some(_), Some(_))),
+            "no heap in use at /metrics: {heaps:?}"
+        );
+    }
+    if let (Some(before), Some(after)) = heaps {
+        let growth = after as i64 - before as i64;
+        assert!(
+            growth < 512 << 10,
+            "the heap in use grew {growth} bytes after the warm-up ({before} → {after}), {:.1} bytes a request",
+            growth as f64 / outcome.requests.max(1) as f64
+        );
+    }
+    // The resident size also counts what the allocator keeps for reuse, which moves with how
+    // the arenas happened to fill: from −16% to +18% with the heap level. A bound on it
+    // catches memory outside the heap (thread stacks, mappings) running away.
     if outcome.rss_after_warm_up_kib > 0 {
         let growth = outcome.rss_at_end_kib as f64 / outcome.rss_after_warm_up_kib as f64 - 1.0;
         assert!(
-            growth <= 0.10,
+            growth <= 0.5,
             "resident memory grew {:.1}% after the warm-up ({} → {} KiB)",
             growth * 100.0,
             outcome.rss_after_warm_up_kib,
