@@ -482,11 +482,11 @@ pub fn json_log_subscriber<W>(
 where
     W: for<'w> tracing_subscriber::fmt::MakeWriter<'w> + Send + Sync + 'static,
 {
+    // The lines of `.json().flatten_event(true).with_current_span(true).with_span_list(false)`,
+    // written directly (see `log_format`).
     tracing_subscriber::fmt()
-        .json()
-        .flatten_event(true)
-        .with_current_span(true)
-        .with_span_list(false)
+        .fmt_fields(crate::log_format::JsonSpanFields)
+        .event_format(crate::log_format::JsonLine::<tracing_subscriber::fmt::time::SystemTime>::default())
         .with_env_filter(filter)
         .with_writer(writer)
         .finish()

@@ -16,6 +16,7 @@
 //! - [`api`]: HTTP handlers, wire types, RFC 9457 errors and the OpenAPI document.
 //! - [`web`]: the dashboard's static files, embedded in the binary.
 //! - [`app`]: configuration, the router with its layers, and `serve`.
+//! - [`log_writer`] and [`log_format`]: the log's batched writer and its JSON lines.
 //!
 //! Dependencies point inward: `app → api, web → store, grading → dynamics → kinematics → model`.
 
@@ -25,6 +26,7 @@ pub mod connections;
 pub mod dynamics;
 pub mod grading;
 pub mod kinematics;
+pub mod log_format;
 pub mod log_writer;
 pub mod model;
 pub mod store;
