@@ -75,6 +75,23 @@ struct Client(Option<IpAddr>);
 impl std::fmt::Display for Client {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self.0 {
+            // Dotted decimal in one piece: `Ipv4Addr`'s own formatting goes through the
+            // formatter for each octet and dot, about 1,500 instructions a line.
+            Some(IpAddr::V4(ip)) => {
+                let mut text = [0u8; 15];
+                let mut len = 0;
+                for (i, octet) in ip.octets().into_iter().enumerate() {
+                    if i > 0 {
+                        text[len] = b'.';
+                        len += 1;
+                    }
+                    let mut buffer = itoa::Buffer::new();
+                    let digits = buffer.format(octet).as_bytes();
+                    text[len..len + digits.len()].copy_from_slice(digits);
+                    len += digits.len();
+                }
+                f.pad(std::str::from_utf8(&text[..len]).map_err(|_| std::fmt::Error)?)
+            }
             Some(ip) => ip.fmt(f),
             None => f.write_str("-"),
         }
@@ -147,5 +164,32 @@ where
             );
         }
         Poll::Ready(Ok(response))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::net::{Ipv4Addr, Ipv6Addr};
+
+    use proptest::prelude::*;
+
+    use super::*;
+
+    proptest! {
+        #[test]
+        fn a_client_is_shown_as_its_address_is(v4 in any::<u32>(), v6 in any::<u128>()) {
+            for ip in [IpAddr::V4(Ipv4Addr::from(v4)), IpAddr::V6(Ipv6Addr::from(v6))] {
+                prop_assert_eq!(Client(Some(ip)).to_string(), ip.to_string());
+                prop_assert_eq!(format!("{:>40}", Client(Some(ip))), format!("{ip:>40}"));
+            }
+        }
+    }
+
+    #[test]
+    fn a_client_is_shown_whole_at_the_extremes() {
+        for ip in [Ipv4Addr::UNSPECIFIED, Ipv4Addr::BROADCAST, Ipv4Addr::LOCALHOST] {
+            assert_eq!(Client(Some(IpAddr::V4(ip))).to_string(), ip.to_string());
+        }
+        assert_eq!(Client(None).to_string(), "-");
     }
 }
