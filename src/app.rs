@@ -486,7 +486,7 @@ where
     // written directly (see `log_format`).
     tracing_subscriber::fmt()
         .fmt_fields(crate::log_format::JsonSpanFields)
-        .event_format(crate::log_format::JsonLine::<tracing_subscriber::fmt::time::SystemTime>::default())
+        .event_format(crate::log_format::JsonLine::<crate::log_format::UtcMicros>::default())
         .with_env_filter(filter)
         .with_writer(writer)
         .finish()

@@ -6,7 +6,8 @@
 //! `String`, which checks each piece it is given for UTF-8 (about 35 pieces a line), and
 //! formats each `Debug` field into a `String` of its own first. For the access log's line,
 //! written once per request, that came to about 25,000 instructions, 40% of a `GET /healthz`.
-//! Here each piece is escaped as it is written, straight into the line.
+//! Here each piece is escaped as it is written, straight into the line, and the timestamp is
+//! written in one piece ([`UtcMicros`]).
 //!
 //! One difference, in spans with several fields: their fields are written in the order they
 //! were recorded, where `tracing_subscriber` sorts them by name (it reads them back into a
@@ -28,7 +29,7 @@ use tracing_subscriber::registry::LookupSpan;
 /// An event as one JSON object on a line: `timestamp`, `level`, the event's fields, `target`,
 /// and `span` (the current span's fields and its `name`) when there is one.
 #[derive(Debug, Default, Clone, Copy)]
-pub struct JsonLine<T = SystemTime> {
+pub struct JsonLine<T = UtcMicros> {
     timer: T,
 }
 
@@ -129,6 +130,72 @@ impl<T: FormatTime> JsonLine<T> {
         line.push_str("}\n");
         Ok(())
     }
+}
+
+/// The time now as `tracing_subscriber`'s `SystemTime` writes it (RFC 3339 in UTC, to the
+/// microsecond: `2026-12-24T13:28:38.821045Z`), in one piece: its formatter writes each of
+/// the seven numbers through `fmt`'s padding, about 1,300 instructions a line.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct UtcMicros;
+
+impl FormatTime for UtcMicros {
+    fn format_time(&self, w: &mut Writer<'_>) -> fmt::Result {
+        let now = std::time::SystemTime::now();
+        match now
+            .duration_since(std::time::UNIX_EPOCH)
+            .ok()
+            .and_then(|since| rfc3339_micros(since.as_secs(), since.subsec_micros()))
+        {
+            Some(text) => w.write_str(std::str::from_utf8(&text).map_err(|_| fmt::Error)?),
+            // A clock before 1970 or after 9999: as the crate writes it.
+            None => SystemTime.format_time(w),
+        }
+    }
+}
+
+/// `seconds` after the Unix epoch and `micros` more as `YYYY-MM-DDTHH:MM:SS.ffffffZ`, or
+/// `None` past the year 9999.
+fn rfc3339_micros(seconds: u64, micros: u32) -> Option<[u8; 27]> {
+    let (days, time) = (seconds / 86_400, seconds % 86_400);
+    let (year, month, day) = civil_from_days(days);
+    if year > 9999 {
+        return None;
+    }
+    let mut text = *b"0000-00-00T00:00:00.000000Z";
+    let mut put = |at: usize, value: u64, width: usize| {
+        let mut value = value;
+        for i in (at..at + width).rev() {
+            text[i] = b'0' + (value % 10) as u8;
+            value /= 10;
+        }
+    };
+    put(0, year, 4);
+    put(5, month, 2);
+    put(8, day, 2);
+    put(11, time / 3600, 2);
+    put(14, time / 60 % 60, 2);
+    put(17, time % 60, 2);
+    put(20, u64::from(micros), 6);
+    Some(text)
+}
+
+/// The proleptic Gregorian year, month and day of `days` after 1970-01-01 (Hinnant's
+/// `civil_from_days`, with years counted from March so that the leap day comes last).
+fn civil_from_days(days: u64) -> (u64, u64, u64) {
+    let z = days + 719_468;
+    let era = z / 146_097;
+    let day_of_era = z % 146_097;
+    let year_of_era = (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
+    let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
+    let march_month = (5 * day_of_year + 2) / 153;
+    let day = day_of_year - (153 * march_month + 2) / 5 + 1;
+    let month = if march_month < 10 {
+        march_month + 3
+    } else {
+        march_month - 9
+    };
+    let year = year_of_era + era * 400 + u64::from(month <= 2);
+    (year, month, day)
 }
 
 /// A span's fields as a JSON object, `{"key":value,…}`, kept for [`JsonLine`] to copy into
@@ -547,6 +614,78 @@ mod tests {
             "{reference}"
         );
         assert!(ours.contains(r#""span":{"z":1,"a":2,"name":"request"}"#), "{ours}");
+    }
+
+    /// Year, month and day of `days` after 1970-01-01, counted a day at a time.
+    fn civil_by_counting(mut days: u64) -> (u64, u64, u64) {
+        let leap = |y: u64| (y.is_multiple_of(4) && !y.is_multiple_of(100)) || y.is_multiple_of(400);
+        let mut year = 1970;
+        loop {
+            let length = if leap(year) { 366 } else { 365 };
+            if days < length {
+                break;
+            }
+            days -= length;
+            year += 1;
+        }
+        let lengths = [
+            31,
+            if leap(year) { 29 } else { 28 },
+            31,
+            30,
+            31,
+            30,
+            31,
+            31,
+            30,
+            31,
+            30,
+            31,
+        ];
+        let mut month = 0;
+        while days >= lengths[month] {
+            days -= lengths[month];
+            month += 1;
+        }
+        (year, month as u64 + 1, days + 1)
+    }
+
+    #[test]
+    fn dates_are_those_counted_a_day_at_a_time() {
+        // Every day from 1970 to 2500: leap years, centuries and 2000 among them.
+        let mut counted = (1970, 1, 1);
+        for days in 0..(530 * 366) {
+            if days > 0 {
+                let (y, m, d) = counted;
+                let next = civil_by_counting(days);
+                assert!(next > (y, m, d), "{days}");
+                counted = next;
+            }
+            assert_eq!(civil_from_days(days), counted, "{days} days");
+        }
+        let text = |s, us| String::from_utf8(rfc3339_micros(s, us).unwrap().to_vec()).unwrap();
+        assert_eq!(text(0, 0), "1970-01-01T00:00:00.000000Z");
+        assert_eq!(text(951_782_400 + 86_399, 999_999), "2000-02-29T23:59:59.999999Z");
+        assert_eq!(text(1_798_118_918, 821_045), "2026-12-24T13:28:38.821045Z");
+        assert_eq!(text(253_402_300_799, 7), "9999-12-31T23:59:59.000007Z");
+        assert_eq!(rfc3339_micros(253_402_300_800, 0), None, "the year 10000");
+    }
+
+    #[test]
+    fn the_time_now_is_written_as_tracing_subscriber_writes_it() {
+        // The two clocks are read a moment apart: compared to the second, retried when a
+        // second turns between them.
+        for _ in 0..5 {
+            let (mut ours, mut reference) = (String::new(), String::new());
+            UtcMicros.format_time(&mut Writer::new(&mut ours)).unwrap();
+            SystemTime.format_time(&mut Writer::new(&mut reference)).unwrap();
+            assert_eq!(ours.len(), reference.len(), "{ours} {reference}");
+            if ours[..19] == reference[..19] {
+                assert!(ours[19..].starts_with('.') && ours.ends_with('Z'), "{ours}");
+                return;
+            }
+        }
+        panic!("the seconds never agreed");
     }
 
     proptest! {
