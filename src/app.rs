@@ -560,23 +560,9 @@ mod tests {
         assert_eq!(response.status(), StatusCode::OK);
     }
 
-    /// A log written into memory.
-    #[derive(Clone, Default)]
-    struct Captured(Arc<std::sync::Mutex<Vec<u8>>>);
-
-    impl std::io::Write for Captured {
-        fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
-            self.0.lock().unwrap().extend_from_slice(bytes);
-            Ok(bytes.len())
-        }
-        fn flush(&mut self) -> std::io::Result<()> {
-            Ok(())
-        }
-    }
-
     #[tokio::test]
     async fn every_answer_is_logged_once_as_one_flat_line_and_a_panic_names_its_request() {
-        let log = Captured::default();
+        let log = crate::log_format::Captured::default();
         let writer = log.clone();
         let subscriber = json_log_subscriber(tracing_subscriber::EnvFilter::new("info"), move || writer.clone());
         let _default = tracing::subscriber::set_default(subscriber);
@@ -593,7 +579,7 @@ mod tests {
             assert_eq!(response.status().as_u16(), status, "{path}");
             ids.push(response.headers()["x-request-id"].to_str().unwrap().to_string());
         }
-        let text = String::from_utf8(log.0.lock().unwrap().clone()).unwrap();
+        let text = log.text();
         let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
         let answered: Vec<_> = lines.iter().filter(|l| l["message"] == "answered").collect();
         assert_eq!(answered.len(), sent.len(), "{text}");

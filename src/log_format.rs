@@ -95,12 +95,7 @@ impl<T: FormatTime> JsonLine<T> {
         line.push_str("\",\"level\":\"");
         line.push_str(meta.level().as_str());
         line.push('"');
-        let mut fields = FieldWriter {
-            out: line,
-            separator: ",\"",
-            span: false,
-            result: Ok(()),
-        };
+        let mut fields = FieldWriter::new(line, ",\"", false);
         event.record(&mut fields);
         fields.result?;
         line.push_str(",\"target\":");
@@ -208,12 +203,7 @@ impl<'writer> FormatFields<'writer> for JsonSpanFields {
         // Room for a request's id without growing.
         let mut object = String::with_capacity(48);
         object.push('{');
-        let mut visitor = FieldWriter {
-            out: &mut object,
-            separator: "\"",
-            span: true,
-            result: Ok(()),
-        };
+        let mut visitor = FieldWriter::new(&mut object, "\"", true);
         fields.record(&mut visitor);
         visitor.result?;
         object.push('}');
@@ -232,12 +222,7 @@ impl<'writer> FormatFields<'writer> for JsonSpanFields {
         // Reopen the object: drop its `}`, and add the new fields after the old.
         current.fields.pop();
         let separator = if current.fields.len() > 1 { ",\"" } else { "\"" };
-        let mut visitor = FieldWriter {
-            out: &mut current.fields,
-            separator,
-            span: true,
-            result: Ok(()),
-        };
+        let mut visitor = FieldWriter::new(&mut current.fields, separator, true);
         fields.record(&mut visitor);
         let result = visitor.result;
         current.fields.push('}');
@@ -259,7 +244,17 @@ struct FieldWriter<'a> {
     result: fmt::Result,
 }
 
-impl FieldWriter<'_> {
+impl<'a> FieldWriter<'a> {
+    /// Fields written into `out`, the first after `separator`; a span's when `span`.
+    fn new(out: &'a mut String, separator: &'static str, span: bool) -> Self {
+        FieldWriter {
+            out,
+            separator,
+            span,
+            result: Ok(()),
+        }
+    }
+
     /// Writes the separator and `"name":`, or returns `false` when the field is skipped.
     fn key(&mut self, field: &Field) -> bool {
         let mut name = field.name();
@@ -437,10 +432,32 @@ impl Write for Escaping<'_> {
     }
 }
 
+/// A log written into memory, for tests of what is logged.
+#[cfg(test)]
+#[derive(Clone, Default)]
+pub(crate) struct Captured(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+
+#[cfg(test)]
+impl std::io::Write for Captured {
+    fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().unwrap().extend_from_slice(bytes);
+        Ok(bytes.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+impl Captured {
+    /// What has been written so far.
+    pub(crate) fn text(&self) -> String {
+        String::from_utf8(self.0.lock().unwrap().clone()).unwrap()
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use std::sync::{Arc, Mutex};
-
     use proptest::prelude::*;
     use tracing::subscriber::with_default;
 
@@ -451,26 +468,6 @@ mod tests {
     impl FormatTime for FixedTime {
         fn format_time(&self, w: &mut Writer<'_>) -> fmt::Result {
             w.write_str("2026-12-24T13:28:38.821045Z")
-        }
-    }
-
-    /// A log written into memory.
-    #[derive(Clone, Default)]
-    struct Captured(Arc<Mutex<Vec<u8>>>);
-
-    impl std::io::Write for Captured {
-        fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
-            self.0.lock().unwrap().extend_from_slice(bytes);
-            Ok(bytes.len())
-        }
-        fn flush(&mut self) -> std::io::Result<()> {
-            Ok(())
-        }
-    }
-
-    impl Captured {
-        fn text(&self) -> String {
-            String::from_utf8(self.0.lock().unwrap().clone()).unwrap()
         }
     }
 
