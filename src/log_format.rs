@@ -66,7 +66,8 @@ where
                 }
                 result
             }
-            // A value that logs while it is being formatted for this line.
+            // The thread is already writing a line: a value whose formatting logs, where the
+            // dispatcher lets that event through (`tracing`'s own drops it).
             Err(_) => {
                 let mut line = String::new();
                 self.line(ctx, &mut line, event)?;
