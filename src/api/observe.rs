@@ -69,6 +69,27 @@ impl Seen {
     }
 }
 
+/// The most bytes of a path the line shows: a request line can be tens of kilobytes, and
+/// each would otherwise be copied whole into the log.
+const LOGGED_PATH_BYTES: usize = 512;
+
+/// A path as the line shows it: its first [`LOGGED_PATH_BYTES`], then `…` when longer.
+struct Clipped<'a>(&'a str);
+
+impl std::fmt::Display for Clipped<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.0.len() <= LOGGED_PATH_BYTES {
+            return f.write_str(self.0);
+        }
+        let mut end = LOGGED_PATH_BYTES;
+        while !self.0.is_char_boundary(end) {
+            end -= 1;
+        }
+        f.write_str(&self.0[..end])?;
+        f.write_str("…")
+    }
+}
+
 /// A client's address as the line shows it: `-` when unknown.
 struct Client(Option<IpAddr>);
 
@@ -155,7 +176,7 @@ where
             tracing::info!(
                 target: "urdfkin::access",
                 method = %seen.method,
-                path = %seen.uri.path(),
+                path = %Clipped(seen.uri.path()),
                 status = status.as_u16(),
                 latency_us = latency.as_micros() as u64,
                 client = %Client(seen.client),
@@ -183,6 +204,22 @@ mod tests {
                 prop_assert_eq!(format!("{:>40}", Client(Some(ip))), format!("{ip:>40}"));
             }
         }
+    }
+
+    #[test]
+    fn a_long_path_is_clipped_on_a_character() {
+        let short = "/robots/abc";
+        assert_eq!(Clipped(short).to_string(), short);
+        let exact = "a".repeat(LOGGED_PATH_BYTES);
+        assert_eq!(Clipped(&exact).to_string(), exact);
+        let long = format!("/{}", "é".repeat(LOGGED_PATH_BYTES));
+        let shown = Clipped(&long).to_string();
+        assert!(
+            shown.ends_with('…') && shown.len() <= LOGGED_PATH_BYTES + '…'.len_utf8(),
+            "{}",
+            shown.len()
+        );
+        assert!(long.starts_with(shown.trim_end_matches('…')));
     }
 
     #[test]
