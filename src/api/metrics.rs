@@ -177,18 +177,22 @@ mod tests {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     fn heap_in_use_follows_what_is_held() {
         const HELD: usize = 64 << 20;
-        let before = heap_in_use_bytes().expect("glibc's statistics");
-        let block = vec![1u8; HELD];
-        let with = heap_in_use_bytes().expect("glibc's statistics");
-        drop(std::hint::black_box(block));
-        let after = heap_in_use_bytes().expect("glibc's statistics");
-        // Other tests allocate and free on their threads meanwhile: a margin of a quarter.
+        // Other tests allocate and free on their threads meanwhile: a margin of a quarter,
+        // and three tries, of which one must see the block come and go.
         let margin = (HELD / 4) as u64;
-        assert!(with > before + HELD as u64 - margin, "{before} → {with} holding {HELD}");
-        assert!(
-            with > after + HELD as u64 - margin,
-            "{with} → {after} after freeing {HELD}"
-        );
+        let mut seen = Vec::new();
+        for _ in 0..3 {
+            let before = heap_in_use_bytes().expect("glibc's statistics");
+            let block = vec![1u8; HELD];
+            let with = heap_in_use_bytes().expect("glibc's statistics");
+            drop(std::hint::black_box(block));
+            let after = heap_in_use_bytes().expect("glibc's statistics");
+            if with > before + HELD as u64 - margin && with > after + HELD as u64 - margin {
+                return;
+            }
+            seen.push((before, with, after));
+        }
+        panic!("holding {HELD} bytes, the heap in use went (before, with, after): {seen:?}");
     }
 
     #[test]
