@@ -30,6 +30,7 @@ pub fn handle() -> &'static PrometheusHandle {
         let handle = recorder.handle();
         // Another recorder already installed (an embedding program's) keeps its place.
         let _ = metrics::set_global_recorder(recorder);
+        describe();
         // Histogram samples are kept raw until folded into their buckets, which a scrape
         // does; without scrapes they would pile up (about 15 bytes a request). Fold them
         // every few seconds whoever scrapes.
@@ -42,6 +43,50 @@ pub fn handle() -> &'static PrometheusHandle {
             });
         handle
     })
+}
+
+/// Each metric's `# HELP` line.
+fn describe() {
+    use metrics::{describe_counter, describe_gauge, describe_histogram, Unit};
+    describe_counter!(
+        "urdfkin_requests_total",
+        "Requests answered, by route template, method and status class."
+    );
+    describe_histogram!(
+        "urdfkin_request_duration_seconds",
+        Unit::Seconds,
+        "Time from a request's head to its answer's head, by route template."
+    );
+    describe_counter!(
+        "urdfkin_rejected_total",
+        "Requests refused by a limit or a check, by reason."
+    );
+    describe_gauge!(
+        "urdfkin_robots_stored",
+        "Robots in the store, the built-in ones included."
+    );
+    describe_gauge!(
+        "urdfkin_robots_parsed",
+        "Uploaded robots held parsed in this process's memory."
+    );
+    describe_gauge!(
+        "urdfkin_robots_parsed_bytes",
+        Unit::Bytes,
+        "Memory held by the uploaded robots held parsed in this process."
+    );
+    describe_gauge!("urdfkin_pool_threads", "Threads of a worker pool.");
+    describe_gauge!("urdfkin_pool_permits_free", "Tasks a worker pool could start now.");
+    describe_gauge!("urdfkin_pool_queued", "Tasks waiting for a worker pool.");
+    describe_gauge!(
+        "process_resident_memory_bytes",
+        Unit::Bytes,
+        "The process's resident set size."
+    );
+    describe_gauge!(
+        "urdfkin_heap_in_use_bytes",
+        Unit::Bytes,
+        "Bytes the allocator has handed out and not had back (glibc only); a leak shows here."
+    );
 }
 
 /// The route a path belongs to, as a bounded label (never the raw path: ids would make a

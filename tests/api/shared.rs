@@ -511,6 +511,8 @@ async fn metrics_count_requests_by_route_and_rejections_by_reason() {
     }
     // Robot ids never become labels.
     assert!(!text.contains("cobot"), "{text}");
+    assert!(text.contains("# HELP urdfkin_requests_total "), "{text}");
+    assert!(text.contains("# HELP urdfkin_heap_in_use_bytes "), "{text}");
     // The memory gauges (this process's: the test's servers run in it).
     let gauge = |name: &str| -> f64 {
         text.lines()
