@@ -26,6 +26,8 @@ use tracing_subscriber::fmt::time::{FormatTime, SystemTime};
 use tracing_subscriber::fmt::{FmtContext, FormatEvent, FormatFields, FormattedFields};
 use tracing_subscriber::registry::LookupSpan;
 
+use crate::api::word::first_json_escape;
+
 /// An event as one JSON object on a line: `timestamp`, `level`, the event's fields, `target`,
 /// and `span` (the current span's fields and its `name`) when there is one.
 #[derive(Debug, Default, Clone, Copy)]
@@ -89,7 +91,7 @@ impl<T: FormatTime> JsonLine<T> {
         line.push_str("{\"timestamp\":\"");
         let at = line.len();
         self.timer.format_time(&mut Writer::new(line))?;
-        if needs_escape(&line.as_bytes()[at..]) {
+        if first_json_escape(&line.as_bytes()[at..]).is_some() {
             let timestamp = line.split_off(at);
             escaped(line, &timestamp);
         }
@@ -358,48 +360,10 @@ fn string(out: &mut String, s: &str) {
     out.push('"');
 }
 
-/// The bytes of `word` that JSON strings escape (a quote, a backslash, a control character),
-/// as the high bit of each; the lowest one set is the first such byte.
-#[inline]
-fn special(word: [u8; 8]) -> u64 {
-    use crate::api::word::{bytes_below, zero_bytes, ONES};
-    let v = u64::from_le_bytes(word);
-    // Each mask's lowest set bit is exact, so their union's is too.
-    bytes_below(v, 0x20) | zero_bytes(v ^ (u64::from(b'"') * ONES)) | zero_bytes(v ^ (u64::from(b'\\') * ONES))
-}
-
-/// The offset of the first byte of `bytes` that JSON strings escape, eight at a time (a
-/// shorter tail padded with spaces).
-#[inline]
-fn first_special(bytes: &[u8]) -> Option<usize> {
-    let mut at = 0;
-    while at < bytes.len() {
-        let rest = &bytes[at..];
-        let word = match rest.first_chunk::<8>() {
-            Some(word) => *word,
-            None => {
-                let mut padded = [b' '; 8];
-                padded[..rest.len()].copy_from_slice(rest);
-                padded
-            }
-        };
-        let found = special(word);
-        if found != 0 {
-            return Some(at + (found.trailing_zeros() / 8) as usize);
-        }
-        at += 8;
-    }
-    None
-}
-
-fn needs_escape(bytes: &[u8]) -> bool {
-    first_special(bytes).is_some()
-}
-
 /// Appends `s` with a quote, a backslash and the control characters escaped as serde_json
 /// escapes them (`\n`, `\t`, …, else `\u00XX`); runs without one are copied whole.
 fn escaped(out: &mut String, mut s: &str) {
-    while let Some(at) = first_special(s.as_bytes()) {
+    while let Some(at) = first_json_escape(s.as_bytes()) {
         // The bytes before `at` end a character: the escaped ones are ASCII.
         out.push_str(&s[..at]);
         let byte = s.as_bytes()[at];

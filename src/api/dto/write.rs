@@ -56,16 +56,7 @@ fn numbers(out: &mut Vec<u8>, values: &[f64]) {
 /// Whether `s` has a byte serde_json escapes: a quote, a backslash or a control character.
 /// Eight bytes at a time: IK answers carry sentences (`missing` branches' reasons).
 fn needs_escape(s: &[u8]) -> bool {
-    use crate::api::word::{bytes_below, zero_bytes, ONES};
-    let (words, rest) = s.as_chunks::<8>();
-    for &word in words {
-        let v = u64::from_le_bytes(word);
-        let control = bytes_below(v, 0x20);
-        if control | zero_bytes(v ^ (u64::from(b'"') * ONES)) | zero_bytes(v ^ (u64::from(b'\\') * ONES)) != 0 {
-            return true;
-        }
-    }
-    rest.iter().any(|&b| b < 0x20 || b == b'"' || b == b'\\')
+    crate::api::word::first_json_escape(s).is_some()
 }
 
 /// A string as serde_json writes it: as is unless it has a quote, a backslash or a control
