@@ -370,18 +370,19 @@ fn detail(out: &mut Vec<u8>, d: &IkDetail) -> serde_json::Result<()> {
     Ok(())
 }
 
-/// Rows and columns of a solution table whose numbers are remembered for [`solutions`].
-const SEEN_ROWS: usize = 8;
+/// Columns of a solution table whose numbers are remembered for [`solutions`].
 const SEEN_COLUMNS: usize = 8;
 
-/// The joint vectors. A closed form's branches share values (q1 in four of eight solutions,
-/// q5 and q3 up to their sign): a magnitude already written in the same column is copied
-/// from where it was written instead of formatted again (shortest round-trip digits depend
-/// on the value alone, and a negative number is its magnitude's digits after a `-`).
+/// The joint vectors. A closed form's branches share values, and in branch order the
+/// solutions that share one are next to each other (q1 in fours, the wrist's and the
+/// elbow's angles in pairs up to their sign): a magnitude equal to the one in the row
+/// above is copied from where it was written instead of formatted again (shortest
+/// round-trip digits depend on the value alone, and a negative number is its magnitude's
+/// digits after a `-`).
 fn solutions(out: &mut Vec<u8>, solutions: &[JointVector]) {
-    // Per column, the first magnitudes written: their bits, and their digits' place in
-    // `out`; and how many there are.
-    let mut seen = [([(0u64, 0usize, 0usize); SEEN_ROWS], 0usize); SEEN_COLUMNS];
+    // Per column, the magnitude in the row above: its bits (a NaN's, never a finite
+    // magnitude's, before the first row), and its digits' place in `out`.
+    let mut above = [(u64::MAX, 0usize, 0usize); SEEN_COLUMNS];
     let Ok(()) = array::<_, Infallible>(out, solutions, |out, q| {
         out.push(b'[');
         for (j, &v) in q.iter().enumerate() {
@@ -397,17 +398,13 @@ fn solutions(out: &mut Vec<u8>, solutions: &[JointVector]) {
             }
             let magnitude = v.abs();
             let bits = magnitude.to_bits();
-            let (written, count) = &mut seen[j];
-            match written[..*count].iter().find(|(b, _, _)| *b == bits) {
-                Some(&(_, start, end)) => out.extend_from_within(start..end),
-                None => {
-                    let start = out.len();
-                    number(out, magnitude);
-                    if *count < SEEN_ROWS {
-                        written[*count] = (bits, start, out.len());
-                        *count += 1;
-                    }
-                }
+            let (above_bits, start, end) = above[j];
+            if bits == above_bits {
+                out.extend_from_within(start..end);
+            } else {
+                let start = out.len();
+                number(out, magnitude);
+                above[j] = (bits, start, out.len());
             }
         }
         out.push(b']');

@@ -180,15 +180,26 @@ impl<A: Copy> Solutions<A> {
 
     /// Puts the solutions in branch order (stable).
     pub fn sort(&mut self) {
-        // At most eight items, so an insertion sort.
-        let key = |s: &RawSolution| s.branch.index();
-        for i in 1..self.len {
-            let mut j = i;
-            while j > 0 && key(&self.items[j - 1]) > key(&self.items[j]) {
-                self.items.swap(j - 1, j);
-                j -= 1;
-            }
+        // At most eight items with keys 0 to 7: a counting sort, each key computed once and
+        // each item moved once, rather than swapped along an insertion sort.
+        let mut keys = [0usize; 8];
+        let mut starts = [0usize; 9];
+        for (key, s) in keys.iter_mut().zip(self.as_slice()) {
+            *key = s.branch.index();
+            starts[*key + 1] += 1;
         }
+        if keys[..self.len].is_sorted() {
+            return;
+        }
+        for k in 1..starts.len() {
+            starts[k] += starts[k - 1];
+        }
+        let mut sorted = self.items;
+        for (&key, s) in keys.iter().zip(&self.items[..self.len]) {
+            sorted[starts[key]] = *s;
+            starts[key] += 1;
+        }
+        self.items = sorted;
     }
 }
 
@@ -267,5 +278,25 @@ mod tests {
             [(1, "any"), (2, "any"), (3, "any"), (4, "far"), (6, "far"), (7, "far")]
         );
         assert_eq!(solutions.unreachable(), None);
+    }
+
+    proptest! {
+        /// Sorting puts solutions in branch order and keeps the order of equal branches (a
+        /// degenerate solve can give two of one branch), as a stable sort does.
+        #[test]
+        fn sorting_is_a_stable_sort_by_branch(branches in proptest::collection::vec(0usize..8, 0..=8)) {
+            let mut solutions = Solutions::<()>::default();
+            for (n, &index) in branches.iter().enumerate() {
+                solutions.push(RawSolution {
+                    q: [n as f64; 6],
+                    branch: Choices::from_index(index),
+                    singular: None,
+                });
+            }
+            let mut expected: Vec<RawSolution> = solutions.as_slice().to_vec();
+            expected.sort_by_key(|s| s.branch.index());
+            solutions.sort();
+            prop_assert_eq!(solutions.as_slice(), &expected[..]);
+        }
     }
 }
