@@ -565,6 +565,12 @@ mod tests {
         let log = crate::log_format::Captured::default();
         let writer = log.clone();
         let subscriber = json_log_subscriber(tracing_subscriber::EnvFilter::new("info"), move || writer.clone());
+        // While one dispatcher exists, tracing-core takes a callsite's interest from the
+        // registering thread's own subscriber alone: a test on another thread, without one,
+        // that panics first would register `panic_response`'s event as never wanted, and this
+        // test would miss its line. With a second dispatcher alive it asks every live one
+        // (and the one this test sets makes it ask again about callsites registered before).
+        let _second = tracing::Dispatch::new(tracing_subscriber::registry());
         let _default = tracing::subscriber::set_default(subscriber);
         let app = faulty_app();
         let sent = [
