@@ -81,11 +81,8 @@ impl std::fmt::Display for Clipped<'_> {
         if self.0.len() <= LOGGED_PATH_BYTES {
             return f.write_str(self.0);
         }
-        let mut end = LOGGED_PATH_BYTES;
-        while !self.0.is_char_boundary(end) {
-            end -= 1;
-        }
-        f.write_str(&self.0[..end])?;
+        // As `model::clip` clips, without a `String` of its own.
+        f.write_str(crate::model::prefix_on_char(self.0, LOGGED_PATH_BYTES))?;
         f.write_str("…")
     }
 }

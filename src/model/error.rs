@@ -58,11 +58,16 @@ pub fn clip(s: &str, max: usize) -> String {
     if s.len() <= max {
         return s.to_string();
     }
-    let mut end = max;
+    format!("{}…", prefix_on_char(s, max))
+}
+
+/// The longest start of `s` of at most `max` bytes that ends on a character.
+pub fn prefix_on_char(s: &str, max: usize) -> &str {
+    let mut end = max.min(s.len());
     while !s.is_char_boundary(end) {
         end -= 1;
     }
-    format!("{}…", &s[..end])
+    &s[..end]
 }
 
 /// How messages name an element of a robot: `joint 'elbow'`, the name clipped.

@@ -26,7 +26,7 @@ pub mod inertia;
 pub mod prescan;
 pub mod urdf;
 
-pub use error::{clip, UrdfError};
+pub use error::{clip, prefix_on_char, UrdfError};
 pub use inertia::RigidBodyInertia;
 pub use prescan::ScanLimits;
 
