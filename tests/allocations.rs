@@ -178,7 +178,7 @@ fn a_request_through_every_layer_allocates_within_its_budget() {
             .insert(ConnectInfo(std::net::SocketAddr::from(([127, 0, 0, 1], 40_000))));
         request
     };
-    // Budgets about a third over today's counts (56, 59 and 60), so that a dependency's
+    // Budgets about a half over today's counts (50, 53 and 54), so that a dependency's
     // update passes and a layer boxed per request again does not.
     let cases = [
         ("/healthz", None, 75),
@@ -209,6 +209,8 @@ fn a_request_through_every_layer_allocates_within_its_budget() {
             }
         });
         let per_request = counted.count_total as f64 / 100.0;
+        // What the README's table reports (`-- --nocapture` shows it).
+        eprintln!("{path}: {per_request} allocations per request (budget {budget})");
         assert!(
             per_request <= budget as f64,
             "{path}: {per_request} allocations per request, over its budget of {budget}"

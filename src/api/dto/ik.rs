@@ -1,5 +1,6 @@
 //! `POST /ik`, and the IK part of a chain's summary.
 
+use std::borrow::Cow;
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize, Serializer};
@@ -10,7 +11,7 @@ use utoipa::ToSchema;
 use super::batch::ItemError;
 use super::input::{JointValues, Target};
 use super::{whole, AngleUnit};
-use crate::kinematics::ik::{BranchLabels, IkAnswer, IkSolution, JointVector, OutsideLimits, Solver};
+use crate::kinematics::ik::{BranchLabels, IkAnswer, IkSolution, JointVector, MissingBranch, OutsideLimits, Solver};
 use crate::kinematics::prepared::ChainNames;
 use crate::kinematics::{Chain, PreparedChain};
 use crate::model::Robot;
@@ -215,6 +216,14 @@ pub struct ResidualDto {
     pub rotation_rad: f64,
 }
 
+impl ResidualDto {
+    /// What a solution without a computed residual reports.
+    pub const ZERO: ResidualDto = ResidualDto {
+        position_m: 0.0,
+        rotation_rad: 0.0,
+    };
+}
+
 impl From<crate::kinematics::ik::Residual> for ResidualDto {
     fn from(r: crate::kinematics::ik::Residual) -> Self {
         ResidualDto {
@@ -253,6 +262,8 @@ pub struct MissingBranchDto {
     pub reason: String,
 }
 
+// The service writes this form's bytes from an `IkOutcome` without building one (the doc
+// comment below is the OpenAPI document's description).
 /// Solutions for one target.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct IkResult {
@@ -286,74 +297,118 @@ pub struct IkResult {
 }
 
 impl IkResult {
-    /// Adds the closest configuration of a numeric answer without solutions.
-    pub fn with_closest(mut self, closest: Option<IkSolution>, chain: &Chain, unit: AngleUnit) -> Self {
-        self.least_squares = closest.and_then(|c| {
-            let residual = c.residual?.into();
-            let mut q = c.q.into_vec();
-            unit.q_from_rad(chain, &mut q);
-            Some(LeastSquaresDto { q, residual })
-        });
-        self
-    }
-
-    /// The wire form of `answer`, angles in `unit`, joints named from `robot`; with each
-    /// solution's details when `with_details`.
-    pub fn new(answer: IkAnswer, robot: &Robot, chain: &Chain, unit: AngleUnit, with_details: bool) -> Self {
-        let details = with_details.then(|| {
-            answer
-                .solutions
-                .iter()
-                .map(|s| IkDetail {
-                    branch: s.branch.map(BranchDto),
-                    within_limits: s.within_limits,
-                    outside_limits: if s.within_limits {
-                        Vec::new()
-                    } else {
-                        crate::kinematics::ik::joints_outside_limits(chain, &s.q)
-                            .into_iter()
-                            .map(|i| crate::api::error::clip(&robot.joints[chain.joints[i]].name, 80))
-                            .collect()
-                    },
-                    singular: s.singular,
-                    residual: s.residual.map_or(
-                        ResidualDto {
-                            position_m: 0.0,
-                            rotation_rad: 0.0,
-                        },
-                        ResidualDto::from,
-                    ),
-                })
-                .collect()
-        });
-        let solutions = answer
-            .solutions
-            .into_iter()
-            .map(|mut s| {
-                unit.q_from_rad(chain, &mut s.q);
-                s.q
-            })
-            .collect();
+    /// The wire form of `outcome` in `form`.
+    pub fn new(outcome: &IkOutcome, form: IkWireForm<'_>) -> Self {
+        let answer = &outcome.answer;
+        let numeric = outcome.numeric.as_ref();
         IkResult {
-            method: None,
-            attempts: None,
-            budget_exhausted: None,
-            solutions,
-            details,
-            reason: answer.reason,
+            method: Some(outcome.method),
+            attempts: numeric.map(|n| n.attempts),
+            budget_exhausted: numeric.map(|n| n.budget_exhausted),
+            solutions: answer.solutions.iter().map(|s| form.q(&s.q)).collect(),
+            details: form
+                .details
+                .then(|| answer.solutions.iter().map(|s| form.detail(s)).collect()),
+            reason: answer.reason.clone(),
             missing: answer
                 .missing
-                .into_iter()
+                .iter()
                 .map(|m| MissingBranchDto {
                     branch: BranchDto(m.branch),
-                    reason: match m.outside_limits {
-                        Some(outside) => outside_limits_reason(robot, chain, unit, outside),
-                        None => m.reason,
-                    },
+                    reason: form.missing_reason(m).into_owned(),
                 })
                 .collect(),
-            least_squares: None,
+            least_squares: numeric.and_then(|n| form.least_squares(n.closest.as_ref())),
         }
+    }
+}
+
+/// What a numeric solve tells beyond its answer.
+#[derive(Debug, Clone)]
+pub struct NumericRun {
+    /// Starts tried: the seed, then restarts.
+    pub attempts: usize,
+    /// Whether the time budget stopped the restarts.
+    pub budget_exhausted: bool,
+    /// No solution: the closest configuration found, with its residual.
+    pub closest: Option<IkSolution>,
+}
+
+/// One target's answer as the solver gave it (radians), and the method that found it.
+/// Answers are written from it directly ([`super::write::ik_outcome`]) rather than through
+/// an [`IkResult`], which is the same answer as a value: what the OpenAPI document
+/// describes, and what tests compare the writer's bytes with.
+#[derive(Debug, Clone)]
+pub struct IkOutcome {
+    /// `analytic` or `numeric`.
+    pub method: &'static str,
+    pub answer: IkAnswer,
+    /// For the numeric method.
+    pub numeric: Option<NumericRun>,
+}
+
+/// What the wire form of an [`IkOutcome`] needs besides it.
+#[derive(Debug, Clone, Copy)]
+pub struct IkWireForm<'a> {
+    /// The robot, for the names of joints outside their limits.
+    pub robot: &'a Robot,
+    /// The chain solved: its limits, and which of its joints rotate.
+    pub chain: &'a Chain,
+    /// The unit of the answer's angles.
+    pub unit: AngleUnit,
+    /// Whether each solution's details are included.
+    pub details: bool,
+}
+
+impl IkWireForm<'_> {
+    /// Joint values `q` (rad) in the answer's unit.
+    pub fn q(&self, q: &[f64]) -> JointVector {
+        let mut q = JointVector::from_slice(q);
+        self.unit.q_from_rad(self.chain, &mut q);
+        q
+    }
+
+    /// A solution's details.
+    pub fn detail(&self, s: &IkSolution) -> IkDetail {
+        IkDetail {
+            branch: s.branch.map(BranchDto),
+            within_limits: s.within_limits,
+            outside_limits: if s.within_limits {
+                Vec::new()
+            } else {
+                self.outside_limits(&s.q)
+            },
+            singular: s.singular,
+            residual: s.residual.map_or(ResidualDto::ZERO, ResidualDto::from),
+        }
+    }
+
+    /// The joints of `q` (rad) outside their limits even with turns of 2π, by name.
+    pub fn outside_limits(&self, q: &[f64]) -> Vec<String> {
+        crate::kinematics::ik::joints_outside_limits(self.chain, q)
+            .into_iter()
+            .map(|i| crate::api::error::clip(&self.robot.joints[self.chain.joints[i]].name, 80))
+            .collect()
+    }
+
+    /// Why a branch is missing: the solver's words, or the joint outside its limits named
+    /// with its value in the answer's unit.
+    pub fn missing_reason<'m>(&self, m: &'m MissingBranch) -> Cow<'m, str> {
+        match m.outside_limits {
+            Some(outside) => Cow::Owned(outside_limits_reason(self.robot, self.chain, self.unit, outside)),
+            None => Cow::Borrowed(&m.reason),
+        }
+    }
+
+    /// The closest configuration of a numeric answer without solutions, when it has one
+    /// with a residual.
+    pub fn least_squares(&self, closest: Option<&IkSolution>) -> Option<LeastSquaresDto> {
+        closest.and_then(|c| {
+            Some(LeastSquaresDto {
+                residual: c.residual?.into(),
+                q: self.q(&c.q).into_vec(),
+            })
+        })
     }
 }
 
@@ -382,17 +437,28 @@ pub enum IkItem {
     Error(ItemError),
 }
 
-impl crate::api::batch::BatchItem<IkResult> for IkItem {
-    fn ok(result: IkResult) -> Self {
-        IkItem::Result(result)
+/// An item of `results` as it is written: [`IkItem`]'s bytes, from the outcome.
+#[derive(Debug)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "each item is made and written at once, one at a time: a box would be an allocation per target"
+)]
+pub enum IkBatchItem<'a> {
+    Result(IkOutcome, IkWireForm<'a>),
+    Error(ItemError),
+}
+
+impl<'a> crate::api::batch::BatchItem<(IkOutcome, IkWireForm<'a>)> for IkBatchItem<'a> {
+    fn ok((outcome, form): (IkOutcome, IkWireForm<'a>)) -> Self {
+        IkBatchItem::Result(outcome, form)
     }
     fn failed(error: ItemError) -> Self {
-        IkItem::Error(error)
+        IkBatchItem::Error(error)
     }
     fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
         match self {
-            IkItem::Result(result) => super::write::ik_result(out, result),
-            IkItem::Error(e) => serde_json::to_writer(out, e),
+            IkBatchItem::Result(outcome, form) => super::write::ik_outcome(out, outcome, *form),
+            IkBatchItem::Error(e) => serde_json::to_writer(out, e),
         }
     }
 }
@@ -483,7 +549,7 @@ impl IkResponse {
         }
     }
 
-    /// Sets the single target's answer.
+    /// Sets the single target's answer (the answer [`super::write::ik_response`] writes).
     pub fn set_single(&mut self, result: IkResult) {
         self.solutions = Some(result.solutions);
         self.details = result.details;

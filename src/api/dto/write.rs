@@ -11,9 +11,9 @@ use std::sync::{Arc, LazyLock};
 use serde_json::ser::{CompactFormatter, Formatter};
 
 use super::fk::{FkPose, FkResponse};
-use super::ik::{BranchDto, IkDetail, IkResponse, IkResult, LeastSquaresDto, MissingBranchDto, ResidualDto};
+use super::ik::{BranchDto, IkOutcome, IkResponse, IkWireForm, LeastSquaresDto, NumericRun, ResidualDto};
 use super::{AngleUnit, Pose, Quaternion};
-use crate::kinematics::ik::{BranchLabels, JointVector, FAMILY_BRANCH_LABELS};
+use crate::kinematics::ik::{BranchLabels, IkSolution, MissingBranch, FAMILY_BRANCH_LABELS};
 use crate::kinematics::prepared::ChainNames;
 use crate::kinematics::PreparedChain;
 
@@ -349,23 +349,27 @@ fn residual(out: &mut Vec<u8>, r: &ResidualDto) {
     out.push(b'}');
 }
 
-fn detail(out: &mut Vec<u8>, d: &IkDetail) -> serde_json::Result<()> {
+/// A solution's [`IkDetail`], as its `Serialize` writes it.
+fn detail(out: &mut Vec<u8>, s: &IkSolution, form: IkWireForm<'_>) -> serde_json::Result<()> {
     out.push(b'{');
-    if let Some(b) = &d.branch {
+    if let Some(labels) = s.branch {
         out.extend_from_slice(b"\"branch\":");
-        branch(out, b)?;
+        branch(out, &BranchDto(labels))?;
         out.push(b',');
     }
     out.extend_from_slice(b"\"within_limits\":");
-    boolean(out, d.within_limits);
-    if !d.outside_limits.is_empty() {
-        out.extend_from_slice(b",\"outside_limits\":");
-        strings(out, &d.outside_limits)?;
+    boolean(out, s.within_limits);
+    if !s.within_limits {
+        let outside = form.outside_limits(&s.q);
+        if !outside.is_empty() {
+            out.extend_from_slice(b",\"outside_limits\":");
+            strings(out, &outside)?;
+        }
     }
     out.extend_from_slice(b",\"singular\":");
-    string_or_null(out, d.singular)?;
+    string_or_null(out, s.singular)?;
     out.extend_from_slice(b",\"residual\":");
-    residual(out, &d.residual);
+    residual(out, &s.residual.map_or(ResidualDto::ZERO, ResidualDto::from));
     out.push(b'}');
     Ok(())
 }
@@ -373,18 +377,26 @@ fn detail(out: &mut Vec<u8>, d: &IkDetail) -> serde_json::Result<()> {
 /// Columns of a solution table whose numbers are remembered for [`solutions`].
 const SEEN_COLUMNS: usize = 8;
 
-/// The joint vectors. A closed form's branches share values, and in branch order the
-/// solutions that share one are next to each other (q1 in fours, the wrist's and the
-/// elbow's angles in pairs up to their sign): a magnitude equal to the one in the row
-/// above is copied from where it was written instead of formatted again (shortest
-/// round-trip digits depend on the value alone, and a negative number is its magnitude's
-/// digits after a `-`).
-fn solutions(out: &mut Vec<u8>, solutions: &[JointVector]) {
+/// The joint vectors of `rows`, in `form`'s unit. A closed form's branches share values,
+/// and in branch order the solutions that share one are next to each other (q1 in fours,
+/// the wrist's and the elbow's angles in pairs up to their sign): a magnitude equal to the
+/// one in the row above is copied from where it was written instead of formatted again
+/// (shortest round-trip digits depend on the value alone, and a negative number is its
+/// magnitude's digits after a `-`).
+fn solutions(out: &mut Vec<u8>, rows: &[IkSolution], form: IkWireForm<'_>) {
     // Per column, the magnitude in the row above: its bits (a NaN's, never a finite
     // magnitude's, before the first row), and its digits' place in `out`.
     let mut above = [(u64::MAX, 0usize, 0usize); SEEN_COLUMNS];
-    let Ok(()) = array::<_, Infallible>(out, solutions, |out, q| {
+    let Ok(()) = array::<_, Infallible>(out, rows, |out, row| {
         out.push(b'[');
+        let converted;
+        let q = match form.unit {
+            AngleUnit::Rad => &row.q,
+            AngleUnit::Deg => {
+                converted = form.q(&row.q);
+                &converted
+            }
+        };
         for (j, &v) in q.iter().enumerate() {
             if j > 0 {
                 out.push(b',');
@@ -412,20 +424,20 @@ fn solutions(out: &mut Vec<u8>, solutions: &[JointVector]) {
     });
 }
 
-/// `,"details":[…]`.
-fn details_field(out: &mut Vec<u8>, details: &[IkDetail]) -> serde_json::Result<()> {
+/// `,"details":[…]`: each solution's.
+fn details_field(out: &mut Vec<u8>, rows: &[IkSolution], form: IkWireForm<'_>) -> serde_json::Result<()> {
     out.extend_from_slice(b",\"details\":");
-    array(out, details, detail)
+    array(out, rows, |out, s| detail(out, s, form))
 }
 
 /// `,"missing":[…]`.
-fn missing_field(out: &mut Vec<u8>, missing: &[MissingBranchDto]) -> serde_json::Result<()> {
+fn missing_field(out: &mut Vec<u8>, missing: &[MissingBranch], form: IkWireForm<'_>) -> serde_json::Result<()> {
     out.extend_from_slice(b",\"missing\":");
     array(out, missing, |out, m| {
         out.extend_from_slice(b"{\"branch\":");
-        branch(out, &m.branch)?;
+        branch(out, &BranchDto(m.branch))?;
         out.extend_from_slice(b",\"reason\":");
-        string(out, &m.reason)?;
+        string(out, &form.missing_reason(m))?;
         out.push(b'}');
         Ok(())
     })
@@ -446,79 +458,88 @@ fn reason_field(out: &mut Vec<u8>, reason: &str) -> serde_json::Result<()> {
     string(out, reason)
 }
 
-/// `result` as its `Serialize` writes it.
-pub fn ik_result(out: &mut Vec<u8>, result: &IkResult) -> serde_json::Result<()> {
-    out.push(b'{');
-    if let Some(method) = result.method {
-        out.extend_from_slice(b"\"method\":");
-        string(out, method)?;
-        out.push(b',');
-    }
-    if let Some(attempts) = result.attempts {
-        out.extend_from_slice(b"\"attempts\":");
-        serde_json::to_writer(&mut *out, &attempts)?;
-        out.push(b',');
-    }
-    if let Some(exhausted) = result.budget_exhausted {
-        out.extend_from_slice(b"\"budget_exhausted\":");
-        boolean(out, exhausted);
+/// `outcome` in `form` as [`IkResult`]'s `Serialize` writes it.
+///
+/// [`IkResult`]: super::ik::IkResult
+pub fn ik_outcome(out: &mut Vec<u8>, outcome: &IkOutcome, form: IkWireForm<'_>) -> serde_json::Result<()> {
+    let answer = &outcome.answer;
+    out.extend_from_slice(b"{\"method\":");
+    string(out, outcome.method)?;
+    out.push(b',');
+    if let Some(numeric) = &outcome.numeric {
+        numeric_run_fields(out, numeric)?;
         out.push(b',');
     }
     out.extend_from_slice(b"\"solutions\":");
-    solutions(out, &result.solutions);
-    if let Some(details) = &result.details {
-        details_field(out, details)?;
+    solutions(out, &answer.solutions, form);
+    if form.details {
+        details_field(out, &answer.solutions, form)?;
     }
-    if let Some(reason) = &result.reason {
+    if let Some(reason) = &answer.reason {
         reason_field(out, reason)?;
     }
-    if !result.missing.is_empty() {
-        missing_field(out, &result.missing)?;
+    if !answer.missing.is_empty() {
+        missing_field(out, &answer.missing, form)?;
     }
-    if let Some(least) = &result.least_squares {
-        least_squares_field(out, least);
+    if let Some(least) = outcome
+        .numeric
+        .as_ref()
+        .and_then(|n| form.least_squares(n.closest.as_ref()))
+    {
+        least_squares_field(out, &least);
     }
     out.push(b'}');
     Ok(())
 }
 
-/// `response` as its `Serialize` writes it (a batch's `results`, which batches send in
-/// parts, by serde).
-pub fn ik_response(out: &mut Vec<u8>, r: &IkResponse) -> serde_json::Result<()> {
+/// `"attempts":…,"budget_exhausted":…`.
+fn numeric_run_fields(out: &mut Vec<u8>, numeric: &NumericRun) -> serde_json::Result<()> {
+    out.extend_from_slice(b"\"attempts\":");
+    serde_json::to_writer(&mut *out, &numeric.attempts)?;
+    out.extend_from_slice(b",\"budget_exhausted\":");
+    boolean(out, numeric.budget_exhausted);
+    Ok(())
+}
+
+/// A single target's answer: `response` with `outcome`, as `response`'s `Serialize` writes it
+/// once [`IkResponse::set_single`] has given it `outcome`'s [`IkResult`]. (`response`'s own
+/// fields for a single target, and `results`, are not read; a batch's answer is written in
+/// parts.)
+///
+/// [`IkResult`]: super::ik::IkResult
+pub fn ik_response(
+    out: &mut Vec<u8>,
+    r: &IkResponse,
+    outcome: &IkOutcome,
+    form: IkWireForm<'_>,
+) -> serde_json::Result<()> {
+    let answer = &outcome.answer;
     out.push(b'{');
     head_fields(out, r.head.as_deref(), (&r.robot, &r.base, &r.tip, &r.joints))?;
     out.extend_from_slice(b",\"method\":");
     string(out, r.method)?;
     out.extend_from_slice(b",\"family\":");
     string_or_null(out, r.family)?;
-    if let Some(attempts) = r.attempts {
-        out.extend_from_slice(b",\"attempts\":");
-        serde_json::to_writer(&mut *out, &attempts)?;
-    }
-    if let Some(exhausted) = r.budget_exhausted {
-        out.extend_from_slice(b",\"budget_exhausted\":");
-        boolean(out, exhausted);
+    if let Some(numeric) = &outcome.numeric {
+        out.push(b',');
+        numeric_run_fields(out, numeric)?;
     }
     angle_unit_field(out, r.angle_unit);
-    if let Some(q) = &r.solutions {
-        out.extend_from_slice(b",\"solutions\":");
-        solutions(out, q);
+    out.extend_from_slice(b",\"solutions\":");
+    solutions(out, &answer.solutions, form);
+    if form.details {
+        details_field(out, &answer.solutions, form)?;
     }
-    if let Some(details) = &r.details {
-        details_field(out, details)?;
-    }
-    if let Some(reason) = &r.reason {
+    if let Some(reason) = &answer.reason {
         reason_field(out, reason)?;
     }
-    if let Some(missing) = &r.missing {
-        missing_field(out, missing)?;
-    }
-    if let Some(least) = &r.least_squares {
-        least_squares_field(out, least);
-    }
-    if let Some(results) = &r.results {
-        out.extend_from_slice(b",\"results\":");
-        serde_json::to_writer(&mut *out, results)?;
+    missing_field(out, &answer.missing, form)?;
+    if let Some(least) = outcome
+        .numeric
+        .as_ref()
+        .and_then(|n| form.least_squares(n.closest.as_ref()))
+    {
+        least_squares_field(out, &least);
     }
     warnings_field(out, &r.warnings)?;
     out.push(b'}');
@@ -531,9 +552,11 @@ mod tests {
 
     use super::super::batch::ItemError;
     use super::super::fk::{FkItem, LinkFrame};
-    use super::super::ik::IkItem;
+    use super::super::ik::{IkBatchItem, IkItem, IkResult};
     use super::*;
+    use crate::api::batch::BatchItem;
     use crate::kinematics::ik::three_parallel;
+    use crate::kinematics::ik::{IkAnswer, JointVector, OutsideLimits};
     use crate::kinematics::prepared::ChainNames;
 
     /// Numbers of every class serde_json writes differently: non-finite (`null`), zeros of
@@ -621,24 +644,6 @@ mod tests {
         })
     }
 
-    fn a_detail() -> BoxedStrategy<IkDetail> {
-        (
-            prop::option::of(a_branch()),
-            any::<bool>(),
-            prop::collection::vec(a_string(), 0..3),
-            prop::option::of(prop::sample::select(vec!["wrist", "shoulder", "elbow"])),
-            a_residual(),
-        )
-            .prop_map(|(branch, within_limits, outside_limits, singular, residual)| IkDetail {
-                branch,
-                within_limits,
-                outside_limits,
-                singular,
-                residual,
-            })
-            .boxed()
-    }
-
     /// Joint vectors of any numbers, or of a few values and their negatives, as closed forms
     /// repeat them, in tables wider and longer than the writer remembers.
     fn a_solution_table() -> impl Strategy<Value = Vec<Vec<f64>>> {
@@ -667,42 +672,107 @@ mod tests {
         ]
     }
 
-    fn an_ik_result() -> BoxedStrategy<IkResult> {
+    /// A solution of any joint values, branch, flags and residual.
+    fn a_solution(q: Vec<f64>) -> impl Strategy<Value = IkSolution> {
         (
-            (
-                prop::option::of(prop::sample::select(vec!["analytic", "numeric"])),
-                prop::option::of(any::<usize>()),
-                prop::option::of(any::<bool>()),
-                a_solution_table(),
-            ),
-            (
-                prop::option::of(prop::collection::vec(a_detail(), 0..9)),
-                prop::option::of(a_string()),
-                prop::collection::vec(
-                    (a_branch(), a_string()).prop_map(|(branch, reason)| MissingBranchDto { branch, reason }),
-                    0..4,
-                ),
-                prop::option::of(
-                    (prop::collection::vec(a_number(), 0..8), a_residual())
-                        .prop_map(|(q, residual)| LeastSquaresDto { q, residual }),
-                ),
-            ),
+            prop::option::of(a_branch()),
+            any::<bool>(),
+            prop::option::of(prop::sample::select(vec!["wrist", "shoulder", "elbow"])),
+            prop::option::of(a_residual()),
         )
-            .prop_map(
-                |((method, attempts, budget_exhausted, solutions), (details, reason, missing, least_squares))| {
-                    IkResult {
-                        method,
-                        attempts,
-                        budget_exhausted,
-                        solutions: solutions.into_iter().map(JointVector::from_vec).collect(),
-                        details,
-                        reason,
-                        missing,
-                        least_squares,
-                    }
+            .prop_map(move |(branch, within_limits, singular, residual)| IkSolution {
+                q: JointVector::from_slice(&q),
+                branch: branch.map(|b| b.0),
+                within_limits,
+                singular,
+                residual: residual.map(|r| crate::kinematics::ik::Residual {
+                    position_m: r.position_m,
+                    rotation_rad: r.rotation_rad,
+                }),
+            })
+    }
+
+    fn a_missing_branch() -> impl Strategy<Value = MissingBranch> {
+        (
+            a_branch(),
+            a_string(),
+            prop::option::of((0..6usize, a_number(), a_number(), a_number())),
+        )
+            .prop_map(|(branch, reason, outside)| MissingBranch {
+                branch: branch.0,
+                reason,
+                outside_limits: outside.map(|(index, value, lower, upper)| OutsideLimits {
+                    index,
+                    value,
+                    lower,
+                    upper,
+                }),
+            })
+    }
+
+    /// Outcomes of every shape, for [`FORM_ROBOT`]'s chain (six joints).
+    fn an_ik_outcome() -> BoxedStrategy<IkOutcome> {
+        (
+            prop::sample::select(vec!["analytic", "numeric"]),
+            a_solution_table().prop_flat_map(|rows| rows.into_iter().map(a_solution).collect::<Vec<_>>()),
+            prop::option::of(a_string()),
+            prop::collection::vec(a_missing_branch(), 0..4),
+            prop::option::of((
+                any::<usize>(),
+                any::<bool>(),
+                prop::option::of(prop::collection::vec(a_number(), 0..8).prop_flat_map(a_solution)),
+            )),
+        )
+            .prop_map(|(method, solutions, reason, missing, numeric)| IkOutcome {
+                method,
+                answer: IkAnswer {
+                    solutions: solutions.into_iter().collect(),
+                    reason,
+                    missing,
                 },
-            )
+                numeric: numeric.map(|(attempts, budget_exhausted, closest)| NumericRun {
+                    attempts,
+                    budget_exhausted,
+                    closest,
+                }),
+            })
             .boxed()
+    }
+
+    /// A robot whose joints are revolute, continuous and prismatic, named with characters
+    /// JSON escapes and one name longer than a reason quotes.
+    static FORM_ROBOT: LazyLock<crate::kinematics::RobotKinematics> = LazyLock::new(|| {
+        let joint = |i: usize, name: &str, kind: &str, limit: &str| {
+            format!(
+                r#"<joint name="{name}" type="{kind}"><parent link="l{i}"/><child link="l{}"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>{limit}</joint>"#,
+                i + 1
+            )
+        };
+        let limit =
+            |lower: f64, upper: f64| format!(r#"<limit lower="{lower}" upper="{upper}" effort="1" velocity="1"/>"#);
+        let long = format!("x{}", "é".repeat(45));
+        let joints = [
+            joint(0, "j&quot;1", "revolute", &limit(-1.0, 1.0)),
+            joint(1, "tab&#9;\\", "continuous", ""),
+            joint(2, "slide", "prismatic", &limit(0.0, 0.5)),
+            joint(3, &long, "revolute", &limit(-3.0, 3.0)),
+            joint(4, "&lt;script&gt;", "revolute", &limit(-2.0, 2.0)),
+            joint(5, "j6", "revolute", &limit(-3.1, 3.1)),
+        ];
+        let links: String = (0..7).map(|i| format!(r#"<link name="l{i}"/>"#)).collect();
+        let text = format!(r#"<robot name="form">{links}{}</robot>"#, joints.concat());
+        crate::kinematics::RobotKinematics::new(
+            crate::model::urdf::parse(text.as_bytes(), &crate::model::ScanLimits::default()).unwrap(),
+        )
+    });
+
+    fn a_form() -> impl Strategy<Value = IkWireForm<'static>> {
+        (a_unit(), any::<bool>()).prop_map(|(unit, details)| IkWireForm {
+            robot: FORM_ROBOT.robot(),
+            chain: FORM_ROBOT.default_chain().unwrap(),
+            unit,
+            details,
+        })
     }
 
     /// Poses of any numbers, and poses as FK gives them: the position is the last column
@@ -788,6 +858,8 @@ mod tests {
         prop::sample::select(vec![AngleUnit::Rad, AngleUnit::Deg])
     }
 
+    /// An answer's fields before its single target's (a batch's `results` are written in
+    /// parts, not by [`ik_response`]).
     fn an_ik_response() -> impl Strategy<Value = IkResponse> {
         (
             (
@@ -799,50 +871,27 @@ mod tests {
                 ])),
                 a_unit(),
             ),
-            // A single answer's fields, from a result (a batch item) of any shape.
-            (prop::option::of(an_ik_result()), any::<bool>()),
-            prop::option::of(prop::collection::vec(
-                prop_oneof![
-                    an_ik_result().prop_map(IkItem::Result),
-                    (any::<usize>(), a_string()).prop_map(|(index, message)| IkItem::Error(item_error(index, message))),
-                ],
-                0..3,
-            )),
             prop::collection::vec(a_string(), 0..3),
         )
             .prop_map(
-                |(
-                    ((robot, ChainNames { base, tip, joints }), method, family, angle_unit),
-                    (single, missing_absent),
-                    results,
+                |(((robot, ChainNames { base, tip, joints }), method, family, angle_unit), warnings)| IkResponse {
+                    robot,
+                    base,
+                    tip,
+                    joints,
+                    method,
+                    family,
+                    attempts: None,
+                    budget_exhausted: None,
+                    angle_unit,
+                    solutions: None,
+                    details: None,
+                    reason: None,
+                    missing: None,
+                    least_squares: None,
+                    results: None,
                     warnings,
-                )| {
-                    let mut response = IkResponse {
-                        robot,
-                        base,
-                        tip,
-                        joints,
-                        method,
-                        family,
-                        attempts: None,
-                        budget_exhausted: None,
-                        angle_unit,
-                        solutions: None,
-                        details: None,
-                        reason: None,
-                        missing: None,
-                        least_squares: None,
-                        results,
-                        warnings,
-                        head: None,
-                    };
-                    if let Some(result) = single {
-                        response.set_single(result);
-                        if missing_absent {
-                            response.missing = None;
-                        }
-                    }
-                    response
+                    head: None,
                 },
             )
     }
@@ -959,11 +1008,17 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(2_000))]
 
-        /// The writer is the derived `Serialize`, byte for byte, on every combination of
-        /// optional fields, numbers and strings.
+        /// The writer is the derived `Serialize` of the outcome's [`IkResult`], byte for
+        /// byte, on every combination of optional fields, numbers, strings, units and
+        /// joints outside their limits; and so is a batch item.
         #[test]
-        fn ik_results_are_written_as_serde_writes_them(result in an_ik_result()) {
-            prop_assert_eq!(written(|out| ik_result(out, &result)), serde_json::to_string(&result).unwrap());
+        fn ik_outcomes_are_written_as_serde_writes_their_results(outcome in an_ik_outcome(), form in a_form()) {
+            let result = IkResult::new(&outcome, form);
+            let expected = serde_json::to_string(&result).unwrap();
+            prop_assert_eq!(written(|out| ik_outcome(out, &outcome, form)), expected.clone());
+            let item = IkBatchItem::Result(outcome, form);
+            prop_assert_eq!(written(|out| item.write_json(out)), expected.clone());
+            prop_assert_eq!(serde_json::to_string(&IkItem::Result(result)).unwrap(), expected);
         }
 
         #[test]
@@ -978,11 +1033,21 @@ mod tests {
 
         /// With the chain's names written now, and from a kept [`ChainHead`].
         #[test]
-        fn ik_answers_are_written_as_serde_writes_them(mut response in an_ik_response(), kept in any::<bool>()) {
+        fn ik_answers_are_written_as_serde_writes_them(
+            mut response in an_ik_response(),
+            kept in any::<bool>(),
+            outcome in an_ik_outcome(),
+            form in a_form(),
+        ) {
             if kept {
                 response.head = head_of(&response.robot, &response.base, &response.tip, &response.joints);
             }
-            prop_assert_eq!(written(|out| ik_response(out, &response)), serde_json::to_string(&response).unwrap());
+            let mut answered = response.clone();
+            answered.set_single(IkResult::new(&outcome, form));
+            prop_assert_eq!(
+                written(|out| ik_response(out, &response, &outcome, form)),
+                serde_json::to_string(&answered).unwrap()
+            );
         }
 
         #[test]

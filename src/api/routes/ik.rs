@@ -4,7 +4,9 @@ use crate::api::batch::{
     check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, read_entry, serialized_with,
     threads_for, Entries, OneOrBatch, Reply,
 };
-use crate::api::dto::ik::{IkItem, IkRequest, IkResponse, IkResult, LimitsModeDto, MethodDto};
+use crate::api::dto::ik::{
+    IkBatchItem, IkOutcome, IkRequest, IkResponse, IkWireForm, LimitsModeDto, MethodDto, NumericRun,
+};
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
 use crate::api::dto::{read, write, AngleUnit};
 use crate::api::error::{ApiError, Problem};
@@ -13,7 +15,7 @@ use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::{AppState, IkMethod, IkMethodChoice};
 use crate::kinematics::ik::numeric::{self, NumericOptions, Orientation};
 use crate::kinematics::ik::{self, IkOptions, LimitsMode};
-use crate::kinematics::PreparedChain;
+use crate::kinematics::{Chain, PreparedChain};
 use crate::model::Robot;
 
 impl RequestHints for IkRequest {
@@ -267,30 +269,43 @@ const NUMERIC_BATCH_BUDGET: std::time::Duration = std::time::Duration::from_secs
 /// One target's answer, naming its method (numeric: with the attempts it took and whether the
 /// time budget ran out).
 fn solve_one(
-    robot: &Robot,
     chain: &PreparedChain,
     target: &nalgebra::IsometryMatrix3<f64>,
     seed: Option<&[f64]>,
     how: Solve,
-) -> Result<IkResult, ApiError> {
-    let result = match how.method {
-        IkMethodChoice::Analytic { .. } => {
-            let answer = chain.solve_ik(target, seed, how.limits, &IkOptions::default())?;
-            IkResult::new(answer, robot, chain, how.unit, how.details)
-        }
+) -> Result<IkOutcome, ApiError> {
+    let method = how.method.names().0;
+    Ok(match how.method {
+        IkMethodChoice::Analytic { .. } => IkOutcome {
+            method,
+            answer: chain.solve_ik(target, seed, how.limits, &IkOptions::default())?,
+            numeric: None,
+        },
         IkMethodChoice::Numeric => {
             let n = numeric::solve(chain, target, seed, &how.numeric);
-            IkResult {
-                attempts: Some(n.attempts),
-                budget_exhausted: Some(n.budget_exhausted),
-                ..IkResult::new(n.answer, robot, chain, how.unit, how.details).with_closest(n.closest, chain, how.unit)
+            IkOutcome {
+                method,
+                answer: n.answer,
+                numeric: Some(NumericRun {
+                    attempts: n.attempts,
+                    budget_exhausted: n.budget_exhausted,
+                    closest: n.closest,
+                }),
             }
         }
-    };
-    Ok(IkResult {
-        method: Some(how.method.names().0),
-        ..result
     })
+}
+
+impl Solve {
+    /// How an answer of `robot`'s `chain` solved this way is written.
+    fn wire_form<'a>(&self, robot: &'a Robot, chain: &'a Chain) -> IkWireForm<'a> {
+        IkWireForm {
+            robot,
+            chain,
+            unit: self.unit,
+            details: self.details,
+        }
+    }
 }
 
 /// Inverse kinematics: every closed-form solution for a tip pose, or numeric solutions.
@@ -421,19 +436,16 @@ pub async fn solve_ik(
             }
             let (target, how) = for_target(&target, || "target".into(), request_how, requested)?;
             (response.method, response.family) = how.method.names();
-            let result = match how.method {
+            let outcome = match how.method {
                 // Microseconds: answered on the async runtime.
-                IkMethodChoice::Analytic { .. } => {
-                    solve_one(stored.kinematics.robot(), &chain, &target, seed.as_deref(), how)?
-                }
+                IkMethodChoice::Analytic { .. } => solve_one(&chain, &target, seed.as_deref(), how)?,
                 // Restarts may take milliseconds: off the runtime, with bounded concurrency.
                 IkMethodChoice::Numeric => {
-                    let robot = stored.kinematics.robot().clone();
                     let chain = chain.clone();
                     state
                         .pools
                         .singles
-                        .run(move || solve_one(&robot, &chain, &target, seed.as_deref(), how))
+                        .run(move || solve_one(&chain, &target, seed.as_deref(), how))
                         .await??
                 }
             };
@@ -444,7 +456,10 @@ pub async fn solve_ik(
                     numeric_only.join(", ")
                 ));
             }
-            response.set_single(result);
+            let form = how.wire_form(stored.kinematics.robot(), &chain);
+            Reply::written(SINGLE_ANSWER_BYTES, |out| {
+                write::ik_response(out, &response, &outcome, form)
+            })
         }
         OneOrBatch::Batch(values) => {
             let targets = batch_targets(values);
@@ -461,7 +476,7 @@ pub async fn solve_ik(
             let budget = NUMERIC_BATCH_BUDGET.min(state.limits.request_timeout);
             // Solved and serialised in one task on the pool, on as many of its threads as
             // are free.
-            return state
+            state
                 .pools
                 .batches
                 .run_on_free_threads(move |width| {
@@ -472,19 +487,20 @@ pub async fn solve_ik(
                     if let Some(warning) = degrees_warning(&targets, unit) {
                         response.warnings.push(warning);
                     }
-                    let results = per_item_serialized::<_, _, IkItem>(&targets, width, per_target, |i, target| {
-                        let (target, how) = for_target(target, || format!("targets[{i}]"), request_how, requested)?;
-                        if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
-                            return Err(ApiError::Timeout);
-                        }
-                        solve_one(&robot, &chain, &target, seed.as_deref(), how)
-                    })?;
+                    let results =
+                        per_item_serialized::<_, _, IkBatchItem>(&targets, width, per_target, |i, target| {
+                            let (target, how) = for_target(target, || format!("targets[{i}]"), request_how, requested)?;
+                            if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
+                                return Err(ApiError::Timeout);
+                            }
+                            let outcome = solve_one(&chain, &target, seed.as_deref(), how)?;
+                            Ok((outcome, how.wire_form(&robot, &chain)))
+                        })?;
                     serialized_with(&response, "results", results)
                 })
-                .await?;
+                .await?
         }
     }
-    Reply::written(SINGLE_ANSWER_BYTES, |out| write::ik_response(out, &response))
 }
 
 #[cfg(test)]
