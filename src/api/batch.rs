@@ -4,6 +4,7 @@
 
 use std::collections::VecDeque;
 use std::convert::Infallible;
+use std::future::Future;
 use std::ops::Range;
 use std::pin::Pin;
 use std::task::{Context, Poll};
@@ -206,6 +207,17 @@ pub enum Reply<T> {
     Serialized(Vec<u8>),
     /// A batch's answer in the parts its threads wrote.
     Chunks(Vec<Bytes>),
+}
+
+/// An answer once the handler has found the robot: ready, or work still to wait for (on a
+/// pool), boxed. Handlers hand the rest of their work to a plain function that returns
+/// this, so that its locals are not part of the handler's future: the router boxes that future
+/// for every request, and kept small (under about 1 KiB) it comes from the allocator's
+/// per-thread cache rather than its general path (about 500 instructions a request for
+/// `POST /fk`, README, Performance).
+pub enum Answer<'a, T> {
+    Ready(Reply<T>),
+    OnPool(Pin<Box<dyn Future<Output = Result<Reply<T>, ApiError>> + Send + 'a>>),
 }
 
 /// A body already in memory, in parts, sent one after the other with its exact length.

@@ -8,7 +8,12 @@ use axum::extract::{FromRequest, Request};
 use axum::http::{header, HeaderMap, StatusCode};
 use serde::de::DeserializeOwned;
 use std::future::Future;
-use std::task::Poll;
+use std::pin::Pin;
+use std::task::{Context, Poll};
+use std::time::Duration;
+
+use futures_util::future::{ready, Either};
+use futures_util::FutureExt;
 
 use super::error::{clip, ApiError};
 use super::AppState;
@@ -377,20 +382,31 @@ where
 {
     type Rejection = ApiError;
 
-    async fn from_request(req: Request, state: &AppState) -> Result<Self, Self::Rejection> {
-        batch_room(state, req.headers())?;
-        let JsonBody(body) = JsonBody::from_request(req, state).await?;
-        if body.len() <= INLINE_PARSE_BYTES {
-            return parse_json(&body).map(ApiJson);
+    // These extractors are not `async fn`s, whose futures keep their arguments (the request)
+    // twice (rust-lang/rust#62958), and what they rarely wait for is boxed: their futures are
+    // part of each handler's, which the router boxes for every request (see `batch::Answer`).
+    fn from_request(req: Request, state: &AppState) -> impl Future<Output = Result<Self, Self::Rejection>> + Send {
+        let room = batch_room(state, req.headers());
+        let read = JsonBody::from_request(req, state);
+        match room {
+            Err(e) => Either::Left(ready(Err(e))),
+            Ok(()) => Either::Right(read.then(move |read| match read {
+                Err(e) => Either::Left(ready(Err(e))),
+                Ok(JsonBody(body)) if body.len() <= INLINE_PARSE_BYTES => {
+                    Either::Left(ready(parse_json(&body).map(ApiJson)))
+                }
+                // A batch's body takes milliseconds to read: on the batch pool, not on the
+                // threads that answer everyone else.
+                Ok(JsonBody(body)) => Either::Right(Box::pin(async move {
+                    state
+                        .pools
+                        .batches
+                        .run(move || parse_batch_json(body))
+                        .await?
+                        .map(ApiJson)
+                })),
+            })),
         }
-        // A batch's body takes milliseconds to read: on the batch pool, not on the threads
-        // that answer everyone else.
-        state
-            .pools
-            .batches
-            .run(move || parse_batch_json(body))
-            .await?
-            .map(ApiJson)
     }
 }
 
@@ -423,13 +439,12 @@ pub struct JsonBody(pub Bytes);
 impl<S: Send + Sync> FromRequest<S> for JsonBody {
     type Rejection = ApiError;
 
-    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+    fn from_request(req: Request, state: &S) -> impl Future<Output = Result<Self, Self::Rejection>> + Send {
         let received = media_type(req.headers());
         if !received.as_deref().is_some_and(is_json) {
-            return Err(not_json(received.as_deref()));
+            return Either::Left(ready(Err(not_json(received.as_deref()))));
         }
-        let RawBody(body) = RawBody::from_request(req, state).await?;
-        Ok(JsonBody(body))
+        Either::Right(RawBody::from_request(req, state).map(|read| read.map(|RawBody(body)| JsonBody(body))))
     }
 }
 
@@ -440,30 +455,60 @@ pub struct RawBody(pub Bytes);
 impl<S: Send + Sync> FromRequest<S> for RawBody {
     type Rejection = ApiError;
 
-    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+    fn from_request(req: Request, state: &S) -> impl Future<Output = Result<Self, Self::Rejection>> + Send {
         let limit = limit_of(&req);
         // A declared length over the limit is refused before a byte is read (a client that
         // announces more than it sends would otherwise hold the request until the timeout).
         let declared = declared_length(req.headers());
-        if limit > 0 && declared.is_some_and(|n| n > limit as u64) {
-            return Err(ApiError::BodyTooLarge { limit });
+        let refused =
+            (limit > 0 && declared.is_some_and(|n| n > limit as u64)).then_some(ApiError::BodyTooLarge { limit });
+        ReadBody {
+            refused,
+            limit,
+            timeout: req.extensions().get::<BodyTimeout>().map(|t| t.0),
+            timer: None,
+            read: Bytes::from_request(req, state),
+        }
+    }
+}
+
+pin_project_lite::pin_project! {
+    /// A body read by `read`, within the body timeout: a small body usually came in with the
+    /// headers and is read at the first poll, without a timer (a timer's start and stop take
+    /// the runtime's timer wheel, per request); the timer starts when the body is not there.
+    struct ReadBody<F> {
+        // Refused before a byte is read.
+        refused: Option<ApiError>,
+        limit: usize,
+        timeout: Option<Duration>,
+        timer: Option<Pin<Box<tokio::time::Sleep>>>,
+        #[pin]
+        read: F,
+    }
+}
+
+impl<F: Future<Output = Result<Bytes, BytesRejection>>> Future for ReadBody<F> {
+    type Output = Result<RawBody, ApiError>;
+
+    fn poll(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<Self::Output> {
+        let this = self.project();
+        if let Some(refused) = this.refused.take() {
+            return Poll::Ready(Err(refused));
+        }
+        if let Poll::Ready(read) = this.read.poll(cx) {
+            let limit = *this.limit;
+            return Poll::Ready(read.map(RawBody).map_err(|e| body_error(e, limit)));
         }
         // A client that stops sending mid-body is its own fault: 408, not the 503 of work
         // that took too long.
-        let timeout = req.extensions().get::<BodyTimeout>().map(|t| t.0);
-        let mut read = std::pin::pin!(Bytes::from_request(req, state));
-        // A small body usually came in with the headers: read at once, it needs no timer (a
-        // timer's start and stop take the runtime's timer wheel, per request).
-        let bytes = match std::future::poll_fn(|cx| Poll::Ready(read.as_mut().poll(cx))).await {
-            Poll::Ready(bytes) => bytes,
-            Poll::Pending => match timeout {
-                Some(timeout) => tokio::time::timeout(timeout, read)
-                    .await
-                    .map_err(|_| ApiError::BodyTimeout(timeout.as_secs()))?,
-                None => read.await,
-            },
+        let Some(timeout) = *this.timeout else {
+            return Poll::Pending;
         };
-        bytes.map(RawBody).map_err(|e| body_error(e, limit))
+        let timer = this.timer.get_or_insert_with(|| Box::pin(tokio::time::sleep(timeout)));
+        match timer.as_mut().poll(cx) {
+            Poll::Ready(()) => Poll::Ready(Err(ApiError::BodyTimeout(timeout.as_secs()))),
+            Poll::Pending => Poll::Pending,
+        }
     }
 }
 

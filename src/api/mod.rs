@@ -122,7 +122,9 @@ impl AppState {
             Some(robot) => Some(robot),
             None if self.store.might_hold(id) => {
                 let (store, key) = (self.store.clone(), id.to_string());
-                self.pools.uploads.run(move || store.get(&key)).await??
+                // Boxed: the wait is rare, and left inline it would make the future of every
+                // handler that looks a robot up larger (see `batch::Answer`).
+                Box::pin(self.pools.uploads.run(move || store.get(&key))).await??
             }
             None => None,
         };

@@ -1,8 +1,11 @@
 use axum::extract::State;
 
+use std::future::Future;
+use std::sync::Arc;
+
 use crate::api::batch::{
     check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, serialized_with, threads_for,
-    Entries, OneOrBatch, Reply, SerializedItems,
+    Answer, Entries, OneOrBatch, Reply, SerializedItems,
 };
 use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
 use crate::api::dto::input::{JointRows, JointValues};
@@ -11,8 +14,9 @@ use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{parse_json, ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
-use crate::kinematics::{fk, Chain};
+use crate::kinematics::{fk, Chain, PreparedChain};
 use crate::model::Robot;
+use crate::store::StoredRobot;
 
 impl RequestHints for FkRequest {
     fn unknown_field_hint(field: &str) -> Option<&'static str> {
@@ -221,17 +225,41 @@ fn batch_poses(
         BodyProblems,
         BusyProblems,
     ))]
-pub async fn compute_fk(
+#[expect(
+    clippy::manual_async_fn,
+    reason = "an `async fn` keeps its arguments twice in its future"
+)]
+pub fn compute_fk(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<FkRequest>,
-) -> Result<Reply<FkResponse>, ApiError> {
-    let (stored, chain) = state
-        .robot_chain(
-            request.robot.as_deref(),
-            request.base.as_deref(),
-            request.tip.as_deref(),
-        )
-        .await?;
+) -> impl Future<Output = Result<Reply<FkResponse>, ApiError>> {
+    // Not an `async fn`, which keeps its arguments twice in its future (rust-lang/rust#62958):
+    // the router boxes this future for every request (see [`Answer`]).
+    async move {
+        let (stored, chain) = state
+            .robot_chain(
+                request.robot.as_deref(),
+                request.base.as_deref(),
+                request.tip.as_deref(),
+            )
+            .await?;
+        let on_pool = match answer_fk(&state, &stored, chain, request)? {
+            Answer::Ready(reply) => return Ok(reply),
+            Answer::OnPool(work) => work,
+        };
+        on_pool.await
+    }
+}
+
+/// [`compute_fk`] once the robot is found: a single pose at once, a batch as work for the
+/// batch pool. (Outside the handler, so that its locals are not part of the handler's
+/// future, which the router boxes for every request: see [`Answer`].)
+fn answer_fk<'a>(
+    state: &'a AppState,
+    stored: &StoredRobot,
+    chain: Arc<PreparedChain>,
+    request: FkRequest,
+) -> Result<Answer<'a, FkResponse>, ApiError> {
     let robot = stored.kinematics.robot().clone();
     let (unit, frames) = (request.angle_unit, request.frames);
     let mut response = FkResponse::new(&stored.id, &chain, unit);
@@ -246,25 +274,28 @@ pub async fn compute_fk(
             unit.q_to_rad(&chain, &mut q);
             response.set_single(evaluate(&robot, &chain, (|| "q".into(), &q), frames, unit)?);
             limit_warnings(&robot, &chain, &q, unit, "q", &mut response.warnings);
-            // The names come on top of the pose.
-            Reply::written(per_pose + 512, |out| write::fk_response(out, &response))
+            // The names come on top of the pose: 1 KiB in all without frames, within the
+            // allocator's per-thread cache (answers with longer names grow it).
+            Reply::written(per_pose + 384, |out| write::fk_response(out, &response)).map(Answer::Ready)
         }
         OneOrBatch::Batch(qs) => {
-            check_batch_len(&state, "qs", qs.len())?;
+            check_batch_len(state, "qs", qs.len())?;
             let what = if frames { "this batch with frames" } else { "this batch" };
             let estimate = qs.rows(chain.dof()).saturating_mul(per_pose);
-            check_response_bytes(&state, "qs", estimate, what)?;
+            check_response_bytes(state, "qs", estimate, what)?;
             // Computed and serialised in one task on the pool, on as many of its threads as
             // are free.
-            state
-                .pools
-                .batches
-                .run_on_free_threads(move |width| {
-                    let (poses, warnings) = batch_poses(&robot, &chain, qs, (frames, unit), width, per_pose)?;
-                    response.warnings = warnings;
-                    serialized_with(&response, "poses", poses)
-                })
-                .await?
+            Ok(Answer::OnPool(Box::pin(async move {
+                state
+                    .pools
+                    .batches
+                    .run_on_free_threads(move |width| {
+                        let (poses, warnings) = batch_poses(&robot, &chain, qs, (frames, unit), width, per_pose)?;
+                        response.warnings = warnings;
+                        serialized_with(&response, "poses", poses)
+                    })
+                    .await?
+            })))
         }
     }
 }

@@ -1,8 +1,11 @@
+use std::future::Future;
+use std::sync::Arc;
+
 use axum::extract::State;
 
 use crate::api::batch::{
     check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, read_entry, serialized_with,
-    threads_for, Entries, OneOrBatch, Reply,
+    threads_for, Answer, Entries, OneOrBatch, Reply,
 };
 use crate::api::dto::ik::{
     IkBatchItem, IkOutcome, IkRequest, IkResponse, IkWireForm, LimitsModeDto, MethodDto, NumericRun,
@@ -17,6 +20,7 @@ use crate::kinematics::ik::numeric::{self, NumericOptions, Orientation};
 use crate::kinematics::ik::{self, IkOptions, LimitsMode};
 use crate::kinematics::{Chain, PreparedChain};
 use crate::model::Robot;
+use crate::store::StoredRobot;
 
 impl RequestHints for IkRequest {
     fn unknown_field_hint(field: &str) -> Option<&'static str> {
@@ -360,24 +364,48 @@ impl Solve {
         BodyProblems,
         BusyProblems,
     ))]
-pub async fn solve_ik(
+#[expect(
+    clippy::manual_async_fn,
+    reason = "an `async fn` keeps its arguments twice in its future"
+)]
+pub fn solve_ik(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<IkRequest>,
-) -> Result<Reply<IkResponse>, ApiError> {
-    let (stored, chain) = state
-        .robot_chain(
-            request.robot.as_deref(),
-            request.base.as_deref(),
-            request.tip.as_deref(),
-        )
-        .await?;
+) -> impl Future<Output = Result<Reply<IkResponse>, ApiError>> {
+    // Not an `async fn`, which keeps its arguments twice in its future (rust-lang/rust#62958):
+    // the router boxes this future for every request (see [`Answer`]).
+    async move {
+        let (stored, chain) = state
+            .robot_chain(
+                request.robot.as_deref(),
+                request.base.as_deref(),
+                request.tip.as_deref(),
+            )
+            .await?;
+        let on_pool = match answer_ik(&state, &stored, chain, request)? {
+            Answer::Ready(reply) => return Ok(reply),
+            Answer::OnPool(work) => work,
+        };
+        on_pool.await
+    }
+}
+
+/// [`solve_ik`] once the robot is found: a closed-form single target at once, a numeric one
+/// and a batch as work for a pool. (Outside the handler, so that its locals are not part of
+/// the handler's future, which the router boxes for every request: see [`Answer`].)
+fn answer_ik<'a>(
+    state: &'a AppState,
+    stored: &StoredRobot,
+    chain: Arc<PreparedChain>,
+    request: IkRequest,
+) -> Result<Answer<'a, IkResponse>, ApiError> {
     // An explicit `analytic` on a chain outside every family is refused before any target is read.
     let requested = match request.method {
         MethodDto::Auto => IkMethod::Auto,
         MethodDto::Analytic => IkMethod::Analytic,
         MethodDto::Numeric => IkMethod::Numeric,
     };
-    let method = state.ik_method(&stored, &chain, requested)?;
+    let method = state.ik_method(stored, &chain, requested)?;
     let max_solutions = match request.max_solutions {
         None => NumericOptions::default().max_solutions,
         Some(n @ 1..=64) => n,
@@ -417,7 +445,7 @@ pub async fn solve_ik(
     .filter_map(|(name, given)| given.then_some(*name))
     .collect::<Vec<_>>();
     let numeric = numeric_options(
-        &state,
+        state,
         request.numeric.unwrap_or_default(),
         max_solutions,
         request.weights,
@@ -436,71 +464,89 @@ pub async fn solve_ik(
             }
             let (target, how) = for_target(&target, || "target".into(), request_how, requested)?;
             (response.method, response.family) = how.method.names();
-            let outcome = match how.method {
+            match how.method {
                 // Microseconds: answered on the async runtime.
-                IkMethodChoice::Analytic { .. } => solve_one(&chain, &target, seed.as_deref(), how)?,
+                IkMethodChoice::Analytic { .. } => {
+                    let outcome = solve_one(&chain, &target, seed.as_deref(), how)?;
+                    if !numeric_only.is_empty() {
+                        response.warnings.push(format!(
+                            "ignored: {} apply to the numeric method, and this target was solved in closed form \
+                             (every solution is returned); send \"method\": \"numeric\" to use them",
+                            numeric_only.join(", ")
+                        ));
+                    }
+                    single_answer(&response, &outcome, how.wire_form(stored.kinematics.robot(), &chain))
+                        .map(Answer::Ready)
+                }
                 // Restarts may take milliseconds: off the runtime, with bounded concurrency.
                 IkMethodChoice::Numeric => {
-                    let chain = chain.clone();
-                    state
-                        .pools
-                        .singles
-                        .run(move || solve_one(&chain, &target, seed.as_deref(), how))
-                        .await??
+                    let robot = stored.kinematics.robot().clone();
+                    Ok(Answer::OnPool(Box::pin(async move {
+                        let solving = chain.clone();
+                        let outcome = state
+                            .pools
+                            .singles
+                            .run(move || solve_one(&solving, &target, seed.as_deref(), how))
+                            .await??;
+                        single_answer(&response, &outcome, how.wire_form(&robot, &chain))
+                    })))
                 }
-            };
-            if matches!(how.method, IkMethodChoice::Analytic { .. }) && !numeric_only.is_empty() {
-                response.warnings.push(format!(
-                    "ignored: {} apply to the numeric method, and this target was solved in closed form (every \
-                     solution is returned); send \"method\": \"numeric\" to use them",
-                    numeric_only.join(", ")
-                ));
             }
-            let form = how.wire_form(stored.kinematics.robot(), &chain);
-            Reply::written(SINGLE_ANSWER_BYTES, |out| {
-                write::ik_response(out, &response, &outcome, form)
-            })
         }
         OneOrBatch::Batch(values) => {
             let targets = batch_targets(values);
-            check_batch_len(&state, "targets", targets.len())?;
+            check_batch_len(state, "targets", targets.len())?;
             let per_target = if request_how.details {
                 ANSWER_JSON_BYTES
             } else {
                 ANSWER_JSON_BYTES / 2
             };
             let estimate = targets.len().saturating_mul(per_target);
-            check_response_bytes(&state, "targets", estimate, "this batch")?;
+            check_response_bytes(state, "targets", estimate, "this batch")?;
             let robot = stored.kinematics.robot().clone();
             // Past the request's timeout its client has had a 503: stop starting targets.
             let budget = NUMERIC_BATCH_BUDGET.min(state.limits.request_timeout);
             // Solved and serialised in one task on the pool, on as many of its threads as
             // are free.
-            state
-                .pools
-                .batches
-                .run_on_free_threads(move |width| {
-                    let deadline = std::time::Instant::now() + budget;
-                    // A target of the wrong shape is the client's programming error: it fails
-                    // the request, named by its path; a pose no arm can take is its own answer.
-                    let targets = read_targets(&targets, width)?;
-                    if let Some(warning) = degrees_warning(&targets, unit) {
-                        response.warnings.push(warning);
-                    }
-                    let results =
-                        per_item_serialized::<_, _, IkBatchItem>(&targets, width, per_target, |i, target| {
-                            let (target, how) = for_target(target, || format!("targets[{i}]"), request_how, requested)?;
-                            if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
-                                return Err(ApiError::Timeout);
-                            }
-                            let outcome = solve_one(&chain, &target, seed.as_deref(), how)?;
-                            Ok((outcome, how.wire_form(&robot, &chain)))
-                        })?;
-                    serialized_with(&response, "results", results)
-                })
-                .await?
+            Ok(Answer::OnPool(Box::pin(async move {
+                state
+                    .pools
+                    .batches
+                    .run_on_free_threads(move |width| {
+                        let deadline = std::time::Instant::now() + budget;
+                        // A target of the wrong shape is the client's programming error: it fails
+                        // the request, named by its path; a pose no arm can take is its own answer.
+                        let targets = read_targets(&targets, width)?;
+                        if let Some(warning) = degrees_warning(&targets, unit) {
+                            response.warnings.push(warning);
+                        }
+                        let results =
+                            per_item_serialized::<_, _, IkBatchItem>(&targets, width, per_target, |i, target| {
+                                let (target, how) =
+                                    for_target(target, || format!("targets[{i}]"), request_how, requested)?;
+                                if how.method == IkMethodChoice::Numeric && std::time::Instant::now() > deadline {
+                                    return Err(ApiError::Timeout);
+                                }
+                                let outcome = solve_one(&chain, &target, seed.as_deref(), how)?;
+                                Ok((outcome, how.wire_form(&robot, &chain)))
+                            })?;
+                        serialized_with(&response, "results", results)
+                    })
+                    .await?
+            })))
         }
     }
+}
+
+/// A single target's answer.
+fn single_answer(
+    response: &IkResponse,
+    outcome: &IkOutcome,
+    form: IkWireForm<'_>,
+) -> Result<Reply<IkResponse>, ApiError> {
+    Reply::written(SINGLE_ANSWER_BYTES, |out| {
+        write::ik_response(out, response, outcome, form)
+    })
 }
 
 #[cfg(test)]

@@ -47,3 +47,38 @@ pub(crate) enum BusyProblems {
     )]
     Unavailable(Problem),
 }
+
+#[cfg(test)]
+mod tests {
+    use axum::extract::{FromRequest, Request};
+
+    use crate::api::dto::ik::IkRequest;
+    use crate::api::extract::ApiJson;
+
+    fn future_size<A, B, Fut, F: Fn(A, B) -> Fut>(_: &F) -> usize {
+        std::mem::size_of::<Fut>()
+    }
+
+    /// The router boxes each request's handler future, its extractors' included: kept under
+    /// about 1 KiB, the box comes from the allocator's per-thread cache (README,
+    /// Performance). Built as they are, an `async fn` handler of `/ik` and its JSON
+    /// extractor took 3,512 and 1,744 bytes.
+    #[test]
+    fn the_fk_and_ik_handlers_and_the_json_extractor_have_small_futures() {
+        assert!(
+            future_size(&super::fk::compute_fk) <= 512,
+            "{}",
+            future_size(&super::fk::compute_fk)
+        );
+        assert!(
+            future_size(&super::ik::solve_ik) <= 768,
+            "{}",
+            future_size(&super::ik::solve_ik)
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let state = crate::app::build_state(&crate::app::Config::with_data_dir(dir.path())).unwrap();
+        let extracting = ApiJson::<IkRequest>::from_request(Request::new(axum::body::Body::empty()), &state);
+        let size = std::mem::size_of_val(&extracting);
+        assert!(size <= 640, "{size}");
+    }
+}
