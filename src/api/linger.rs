@@ -8,6 +8,7 @@
 //! lingering close). A client waiting for `100 Continue` has not sent its body and need
 //! not; one too slow to send it (408) is not waited for again.
 
+use std::future::Future;
 use std::pin::Pin;
 use std::sync::{Arc, Mutex};
 use std::task::{Context, Poll};
@@ -19,6 +20,7 @@ use axum::http::{header, HeaderValue, StatusCode};
 use axum::middleware::Next;
 use axum::response::Response;
 use http_body::{Body as _, Frame, SizeHint};
+use tower::Service;
 
 /// How much of an unread body is read before an early answer.
 #[derive(Debug, Clone, Copy)]
@@ -89,7 +91,9 @@ async fn drain(mut body: Body, bounds: Linger) -> bool {
 
 /// The middleware: answers as the inner service does; after an early answer, reads what the
 /// client still sends and closes the connection.
-pub async fn linger(State(bounds): State<Linger>, request: Request, next: Next) -> Response {
+// Not an `async fn`, which keeps its arguments (the request) twice in its future
+// (rust-lang/rust#62958): that future is boxed for every request.
+pub fn linger(State(bounds): State<Linger>, request: Request, mut next: Next) -> impl Future<Output = Response> + Send {
     let waits_for_continue = request
         .headers()
         .get(header::EXPECT)
@@ -100,18 +104,22 @@ pub async fn linger(State(bounds): State<Linger>, request: Request, next: Next) 
         inner: Some(body),
         unread: unread.clone(),
     };
-    let mut response = next.run(Request::from_parts(parts, Body::new(tracked))).await;
-    let rest = unread.lock().ok().and_then(|mut u| u.take());
-    if let Some(rest) = rest {
-        response
-            .headers_mut()
-            .insert(header::CONNECTION, HeaderValue::from_static("close"));
-        if !waits_for_continue && response.status() != StatusCode::REQUEST_TIMEOUT {
-            // While this task holds the body, the connection goes on reading it.
-            tokio::spawn(async move {
-                drain(rest, bounds).await;
-            });
+    // `Next::call` rather than `Next::run`, an `async fn` too.
+    let answering = next.call(Request::from_parts(parts, Body::new(tracked)));
+    async move {
+        let Ok(mut response) = answering.await;
+        let rest = unread.lock().ok().and_then(|mut u| u.take());
+        if let Some(rest) = rest {
+            response
+                .headers_mut()
+                .insert(header::CONNECTION, HeaderValue::from_static("close"));
+            if !waits_for_continue && response.status() != StatusCode::REQUEST_TIMEOUT {
+                // While this task holds the body, the connection goes on reading it.
+                tokio::spawn(async move {
+                    drain(rest, bounds).await;
+                });
+            }
         }
+        response
     }
-    response
 }

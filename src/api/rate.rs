@@ -5,6 +5,7 @@
 //! `X-Forwarded-For` (only behind a proxy that sets it: otherwise any client could pick its
 //! own key). Every upload counts, refused or not: guessing a token is rate-limited too.
 
+use std::future::Future;
 use std::net::{IpAddr, SocketAddr};
 use std::num::NonZeroU32;
 use std::sync::Arc;
@@ -14,8 +15,11 @@ use axum::extract::{ConnectInfo, Request, State};
 use axum::http::{header, HeaderValue, Method};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
+use futures_util::future::{ready, Either};
+use futures_util::FutureExt;
 use governor::clock::{Clock, DefaultClock};
 use governor::{DefaultKeyedRateLimiter, Quota, RateLimiter};
+use tower::Service;
 
 use super::ApiError;
 
@@ -76,7 +80,13 @@ pub fn client_address(request: &Request, trust_proxy: bool) -> Option<IpAddr> {
 }
 
 /// The middleware: checks the request's bucket, if it has one.
-pub async fn limit(State(limits): State<RateLimits>, request: Request, next: Next) -> Response {
+// Not an `async fn`, which keeps its arguments (the request) twice in its future
+// (rust-lang/rust#62958): that future is boxed for every request.
+pub fn limit(
+    State(limits): State<RateLimits>,
+    request: Request,
+    mut next: Next,
+) -> impl Future<Output = Response> + Send {
     let upload = request.method() == Method::POST && request.uri().path() == "/robots";
     // A body of unknown length (chunked) counts as large: its size is not known before it
     // is read, and it must not pass the limit by hiding its length.
@@ -107,10 +117,14 @@ pub async fn limit(State(limits): State<RateLimits>, request: Request, next: Nex
             if let Ok(value) = HeaderValue::from_str(&seconds.to_string()) {
                 response.headers_mut().insert(header::RETRY_AFTER, value);
             }
-            return response;
+            return Either::Left(ready(response));
         }
     }
-    next.run(request).await
+    // `Next::call` rather than `Next::run`, an `async fn` too.
+    Either::Right(next.call(request).map(|answered| match answered {
+        Ok(response) => response,
+        Err(never) => match never {},
+    }))
 }
 
 #[cfg(test)]
