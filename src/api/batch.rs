@@ -7,6 +7,7 @@ use std::convert::Infallible;
 use std::future::Future;
 use std::ops::Range;
 use std::pin::Pin;
+use std::sync::Arc;
 use std::task::{Context, Poll};
 
 use axum::body::{Body, Bytes};
@@ -17,6 +18,8 @@ use serde::Serialize;
 
 use super::dto::batch::ItemError;
 use super::{pools, ApiError, AppState};
+use crate::kinematics::PreparedChain;
+use crate::store::StoredRobot;
 
 /// A request's single input or its batch.
 pub enum OneOrBatch<S, B> {
@@ -218,6 +221,39 @@ pub enum Reply<T> {
 pub enum Answer<'a, T> {
     Ready(Reply<T>),
     OnPool(Pin<Box<dyn Future<Output = Result<Reply<T>, ApiError>> + Send + 'a>>),
+}
+
+/// A request that names a robot and, optionally, the base and tip of its chain.
+pub trait NamesChain {
+    /// The robot's id (`None`: the course cobot), the base and the tip.
+    fn chain_names(&self) -> (Option<&str>, Option<&str>, Option<&str>);
+}
+
+/// What a handler needs to do after the lookup: the answer from the robot and its chain.
+pub type AnswerAfterLookup<R, T> =
+    for<'a> fn(&'a AppState, &StoredRobot, Arc<PreparedChain>, R) -> Result<Answer<'a, T>, ApiError>;
+
+/// A handler's future: the robot and chain `request` names, looked up, then `answer`'s
+/// work. Not an `async fn`, which keeps its arguments twice in its future
+/// (rust-lang/rust#62958); this future holds the request once, and the lookup's.
+#[expect(
+    clippy::manual_async_fn,
+    reason = "an `async fn` keeps its arguments twice in its future"
+)]
+pub fn after_lookup<R: NamesChain + Send + Sync, T>(
+    state: AppState,
+    request: R,
+    answer: AnswerAfterLookup<R, T>,
+) -> impl Future<Output = Result<Reply<T>, ApiError>> + Send {
+    async move {
+        let (robot, base, tip) = request.chain_names();
+        let (stored, chain) = state.robot_chain(robot, base, tip).await?;
+        let on_pool = match answer(&state, &stored, chain, request)? {
+            Answer::Ready(reply) => return Ok(reply),
+            Answer::OnPool(work) => work,
+        };
+        on_pool.await
+    }
 }
 
 /// A body already in memory, in parts, sent one after the other with its exact length.

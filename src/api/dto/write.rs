@@ -462,7 +462,6 @@ fn reason_field(out: &mut Vec<u8>, reason: &str) -> serde_json::Result<()> {
 ///
 /// [`IkResult`]: super::ik::IkResult
 pub fn ik_outcome(out: &mut Vec<u8>, outcome: &IkOutcome, form: IkWireForm<'_>) -> serde_json::Result<()> {
-    let answer = &outcome.answer;
     out.extend_from_slice(b"{\"method\":");
     string(out, outcome.method)?;
     out.push(b',');
@@ -470,6 +469,21 @@ pub fn ik_outcome(out: &mut Vec<u8>, outcome: &IkOutcome, form: IkWireForm<'_>) 
         numeric_run_fields(out, numeric)?;
         out.push(b',');
     }
+    answer_fields(out, outcome, form, false)?;
+    out.push(b'}');
+    Ok(())
+}
+
+/// `"solutions":…` and the fields after it, of `outcome` in `form`: `missing` when it is
+/// empty too if `missing_always` (a single target's answer has it always, a batch item only
+/// when some branch is missing).
+fn answer_fields(
+    out: &mut Vec<u8>,
+    outcome: &IkOutcome,
+    form: IkWireForm<'_>,
+    missing_always: bool,
+) -> serde_json::Result<()> {
+    let answer = &outcome.answer;
     out.extend_from_slice(b"\"solutions\":");
     solutions(out, &answer.solutions, form);
     if form.details {
@@ -478,7 +492,7 @@ pub fn ik_outcome(out: &mut Vec<u8>, outcome: &IkOutcome, form: IkWireForm<'_>) 
     if let Some(reason) = &answer.reason {
         reason_field(out, reason)?;
     }
-    if !answer.missing.is_empty() {
+    if missing_always || !answer.missing.is_empty() {
         missing_field(out, &answer.missing, form)?;
     }
     if let Some(least) = outcome
@@ -488,7 +502,6 @@ pub fn ik_outcome(out: &mut Vec<u8>, outcome: &IkOutcome, form: IkWireForm<'_>) 
     {
         least_squares_field(out, &least);
     }
-    out.push(b'}');
     Ok(())
 }
 
@@ -513,7 +526,6 @@ pub fn ik_response(
     outcome: &IkOutcome,
     form: IkWireForm<'_>,
 ) -> serde_json::Result<()> {
-    let answer = &outcome.answer;
     out.push(b'{');
     head_fields(out, r.head.as_deref(), (&r.robot, &r.base, &r.tip, &r.joints))?;
     out.extend_from_slice(b",\"method\":");
@@ -525,22 +537,8 @@ pub fn ik_response(
         numeric_run_fields(out, numeric)?;
     }
     angle_unit_field(out, r.angle_unit);
-    out.extend_from_slice(b",\"solutions\":");
-    solutions(out, &answer.solutions, form);
-    if form.details {
-        details_field(out, &answer.solutions, form)?;
-    }
-    if let Some(reason) = &answer.reason {
-        reason_field(out, reason)?;
-    }
-    missing_field(out, &answer.missing, form)?;
-    if let Some(least) = outcome
-        .numeric
-        .as_ref()
-        .and_then(|n| form.least_squares(n.closest.as_ref()))
-    {
-        least_squares_field(out, &least);
-    }
+    out.push(b',');
+    answer_fields(out, outcome, form, true)?;
     warnings_field(out, &r.warnings)?;
     out.push(b'}');
     Ok(())

@@ -4,8 +4,8 @@ use std::future::Future;
 use std::sync::Arc;
 
 use crate::api::batch::{
-    check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, serialized_with, threads_for,
-    Answer, Entries, OneOrBatch, Reply, SerializedItems,
+    after_lookup, check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, serialized_with,
+    threads_for, Answer, Entries, NamesChain, OneOrBatch, Reply, SerializedItems,
 };
 use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
 use crate::api::dto::input::{JointRows, JointValues};
@@ -225,29 +225,17 @@ fn batch_poses(
         BodyProblems,
         BusyProblems,
     ))]
-#[expect(
-    clippy::manual_async_fn,
-    reason = "an `async fn` keeps its arguments twice in its future"
-)]
 pub fn compute_fk(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<FkRequest>,
 ) -> impl Future<Output = Result<Reply<FkResponse>, ApiError>> {
-    // Not an `async fn`, which keeps its arguments twice in its future (rust-lang/rust#62958):
-    // the router boxes this future for every request (see [`Answer`]).
-    async move {
-        let (stored, chain) = state
-            .robot_chain(
-                request.robot.as_deref(),
-                request.base.as_deref(),
-                request.tip.as_deref(),
-            )
-            .await?;
-        let on_pool = match answer_fk(&state, &stored, chain, request)? {
-            Answer::Ready(reply) => return Ok(reply),
-            Answer::OnPool(work) => work,
-        };
-        on_pool.await
+    // Not an `async fn`: the router boxes this future for every request (see [`Answer`]).
+    after_lookup(state, request, answer_fk)
+}
+
+impl NamesChain for FkRequest {
+    fn chain_names(&self) -> (Option<&str>, Option<&str>, Option<&str>) {
+        (self.robot.as_deref(), self.base.as_deref(), self.tip.as_deref())
     }
 }
 

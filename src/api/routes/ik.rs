@@ -4,8 +4,8 @@ use std::sync::Arc;
 use axum::extract::State;
 
 use crate::api::batch::{
-    check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, read_entry, serialized_with,
-    threads_for, Answer, Entries, OneOrBatch, Reply,
+    after_lookup, check_batch_len, check_response_bytes, in_parts, one_or_batch, per_item_serialized, read_entry,
+    serialized_with, threads_for, Answer, Entries, NamesChain, OneOrBatch, Reply,
 };
 use crate::api::dto::ik::{
     IkBatchItem, IkOutcome, IkRequest, IkResponse, IkWireForm, LimitsModeDto, MethodDto, NumericRun,
@@ -364,29 +364,17 @@ impl Solve {
         BodyProblems,
         BusyProblems,
     ))]
-#[expect(
-    clippy::manual_async_fn,
-    reason = "an `async fn` keeps its arguments twice in its future"
-)]
 pub fn solve_ik(
     State(state): State<AppState>,
     ApiJson(request): ApiJson<IkRequest>,
 ) -> impl Future<Output = Result<Reply<IkResponse>, ApiError>> {
-    // Not an `async fn`, which keeps its arguments twice in its future (rust-lang/rust#62958):
-    // the router boxes this future for every request (see [`Answer`]).
-    async move {
-        let (stored, chain) = state
-            .robot_chain(
-                request.robot.as_deref(),
-                request.base.as_deref(),
-                request.tip.as_deref(),
-            )
-            .await?;
-        let on_pool = match answer_ik(&state, &stored, chain, request)? {
-            Answer::Ready(reply) => return Ok(reply),
-            Answer::OnPool(work) => work,
-        };
-        on_pool.await
+    // Not an `async fn`: the router boxes this future for every request (see [`Answer`]).
+    after_lookup(state, request, answer_ik)
+}
+
+impl NamesChain for IkRequest {
+    fn chain_names(&self) -> (Option<&str>, Option<&str>, Option<&str>) {
+        (self.robot.as_deref(), self.base.as_deref(), self.tip.as_deref())
     }
 }
 
