@@ -476,7 +476,8 @@ pub fn ik_outcome(out: &mut Vec<u8>, outcome: &IkOutcome, form: IkWireForm<'_>) 
 
 /// `"solutions":…` and the fields after it, of `outcome` in `form`: `missing` when it is
 /// empty too if `missing_always` (a single target's answer has it always, a batch item only
-/// when some branch is missing).
+/// when some branch is missing). Inlined: a batch writes one per target.
+#[inline(always)]
 fn answer_fields(
     out: &mut Vec<u8>,
     outcome: &IkOutcome,
