@@ -216,7 +216,7 @@ pub enum Reply<T> {
 /// pool), boxed. Handlers hand the rest of their work to a plain function that returns
 /// this, so that its locals are not part of the handler's future: the router boxes that future
 /// for every request, and kept small (under about 1 KiB) it comes from the allocator's
-/// per-thread cache rather than its general path (about 500 instructions a request for
+/// per-thread cache rather than its general path (about 900 instructions a request for
 /// `POST /fk`, README, Performance).
 pub enum Answer<'a, T> {
     Ready(Reply<T>),
