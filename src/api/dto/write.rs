@@ -349,7 +349,7 @@ fn residual(out: &mut Vec<u8>, r: &ResidualDto) {
     out.push(b'}');
 }
 
-/// A solution's [`IkDetail`], as its `Serialize` writes it.
+/// A solution's [`IkDetail`](super::ik::IkDetail), as its `Serialize` writes it.
 fn detail(out: &mut Vec<u8>, s: &IkSolution, form: IkWireForm<'_>) -> serde_json::Result<()> {
     out.push(b'{');
     if let Some(labels) = s.branch {
