@@ -7,7 +7,10 @@
 # Needs wrk (apt-get install wrk). Prints, per round, requests/s, p50 and p99 of GET /healthz,
 # POST /fk and POST /ik (single requests, 16 connections, one wrk thread; each endpoint's
 # SECONDS in 4 slices taken in turn with the others'), each with its ratio to /healthz in the
-# same round; then, per round, the latency of POST /fk and POST /ik at half
+# same round and the CPU time per request, user + system, of the server (all its threads,
+# from /proc) and of wrk (bash's `time`): wrk shares the cores, so with both busy a ratio
+# follows the sum of the two, the kernel's share included, which instruction counts leave
+# out; then, per round, the latency of POST /fk and POST /ik at half
 # the rate wrk reached on them in that round (benches/rate.rs, an open-loop generator: it
 # sends on schedule, so a stall counts in every request it delays); then the end-to-end time
 # of a 10,000-configuration FK batch and a 10,000-target IK batch, with and without details
@@ -44,34 +47,49 @@ BASE="http://$ADDR"
 . scripts/load/bodies.sh
 write_bodies "$DIR" "$BASE"
 
-# One wrk run of $SLICE s → "requests seconds p50_ms p99_ms"
+# The server's CPU time so far, in clock ticks: "user system" (/proc/PID/stat, fields 14 and 15).
+server_ticks() { awk '{ print $14, $15 }' "/proc/$PID/stat"; }
+TICKS_PER_SECOND=$(getconf CLK_TCK)
+
+# One wrk run of $SLICE s → "requests seconds p50_ms p99_ms server_user_ticks
+# server_system_ticks wrk_user_s wrk_system_s": the server's CPU time over the run, and wrk's
 run_wrk() {
   local path=$1 body=${2:-}
-  local out
+  local out user0 system0 user1 system1 wrk_user wrk_system
+  read -r user0 system0 < <(server_ticks)
+  # bash's `time` writes wrk's CPU time to the braces' stderr, after anything wrk wrote there.
   if [ -n "$body" ]; then
-    out=$(BODY="$body" wrk -t1 -c16 -d"${SLICE}s" --latency -s scripts/load/post.lua "$BASE$path")
+    out=$( { TIMEFORMAT='%U %S'; time BODY="$body" wrk -t1 -c16 -d"${SLICE}s" --latency -s scripts/load/post.lua "$BASE$path"; } 2>"$DIR/wrk.cpu")
   else
-    out=$(wrk -t1 -c16 -d"${SLICE}s" --latency "$BASE$path")
+    out=$( { TIMEFORMAT='%U %S'; time wrk -t1 -c16 -d"${SLICE}s" --latency "$BASE$path"; } 2>"$DIR/wrk.cpu")
   fi
+  read -r user1 system1 < <(server_ticks)
+  read -r wrk_user wrk_system < <(tail -n 1 "$DIR/wrk.cpu")
   if echo "$out" | grep "Non-2xx" >/dev/null; then
     echo "error: $path answered non-2xx under load:" >&2
     echo "$out" >&2
     exit 1
   fi
-  echo "$out" | awk '
+  echo "$out" | awk -v user=$((user1 - user0)) -v kernel=$((system1 - system0)) -v wrk_user="$wrk_user" -v wrk_kernel="$wrk_system" '
     function ms(v) { if (v ~ /us$/) return v / 1000; if (v ~ /ms$/) return v + 0; if (v ~ /s$/) return v * 1000; return v }
     function s(v) { if (v ~ /ms$/) return v / 1000; if (v ~ /us$/) return v / 1e6; if (v ~ /m$/) return v * 60; return v + 0 }
     /^ +50%/ { p50 = ms($2) } /^ +99%/ { p99 = ms($2) }
     / requests in / { n = $1; t = s(substr($4, 1, length($4) - 1)) }
-    END { printf "%d %.6f %.3f %.3f\n", n, t, p50, p99 }'
+    END { printf "%d %.6f %.3f %.3f %d %d %s %s\n", n, t, p50, p99, user, kernel, wrk_user, wrk_kernel }'
 }
 
 # An endpoint's share of a round: its slices' requests over their time, the median of their
-# p50 and the worst of their p99. "requests/s p50_ms p99_ms"
+# p50, the worst of their p99, and the CPU time per request in microseconds, user and system,
+# of the server (all its threads) and of wrk. "requests/s p50_ms p99_ms server_user_us
+# server_system_us wrk_user_us wrk_system_us"
 summarise() {
   # Sorted by p50, so that the middle line's is the median.
-  sort -k3,3g | awk '{ n += $1; t += $2; p50[NR] = $3; if ($4 > p99) p99 = $4 }
-    END { printf "%.0f %.3f %.3f\n", n / t, p50[int((NR + 1) / 2)], p99 }'
+  sort -k3,3g | awk -v tick="$TICKS_PER_SECOND" '
+    { n += $1; t += $2; p50[NR] = $3; if ($4 > p99) p99 = $4; user += $5; kernel += $6; wrk_user += $7; wrk_kernel += $8 }
+    END {
+      printf "%.0f %.3f %.3f %.1f %.1f %.1f %.1f\n", n / t, p50[int((NR + 1) / 2)], p99,
+        user * 1e6 / tick / n, kernel * 1e6 / tick / n, wrk_user * 1e6 / n, wrk_kernel * 1e6 / n
+    }'
 }
 
 # Median of 15 requests after 3 untimed ones (the first answers of a size touch fresh memory).
@@ -99,7 +117,8 @@ half_load() {
 SLICES=4
 SLICE=$(awk -v s="$SECONDS_EACH" -v k="$SLICES" 'BEGIN { v = s / k; if (v < 1) v = 1; printf "%d", v + 0.5 }')
 echo "server $URDFKIN_BIN on $ADDR; $SECONDS_EACH s per endpoint in $SLICES slices of $SLICE s taken in turn, $ROUNDS rounds; wrk -t1 -c16"
-printf '%-6s %-14s %10s %9s %9s %9s\n' round endpoint "req/s" "p50 ms" "p99 ms" "vs healthz"
+printf '%-6s %-14s %10s %9s %9s %9s %13s %13s\n' round endpoint "req/s" "p50 ms" "p99 ms" "vs healthz" \
+  "server us/req" "wrk us/req"
 HALF=()
 for round in $(seq 1 "$ROUNDS"); do
   : >"$DIR/healthz.slices" && : >"$DIR/fk.slices" && : >"$DIR/ik.slices"
@@ -108,12 +127,14 @@ for round in $(seq 1 "$ROUNDS"); do
     run_wrk /fk "$DIR/fk.json" >>"$DIR/fk.slices"
     run_wrk /ik "$DIR/ik.json" >>"$DIR/ik.slices"
   done
-  read -r h_rps h_p50 h_p99 < <(summarise <"$DIR/healthz.slices")
-  read -r f_rps f_p50 f_p99 < <(summarise <"$DIR/fk.slices")
-  read -r i_rps i_p50 i_p99 < <(summarise <"$DIR/ik.slices")
-  for row in "GET_/healthz $h_rps $h_p50 $h_p99" "POST_/fk $f_rps $f_p50 $f_p99" "POST_/ik $i_rps $i_p50 $i_p99"; do
+  read -r h_rps h_p50 h_p99 h_cpu < <(summarise <"$DIR/healthz.slices")
+  read -r f_rps f_p50 f_p99 f_cpu < <(summarise <"$DIR/fk.slices")
+  read -r i_rps i_p50 i_p99 i_cpu < <(summarise <"$DIR/ik.slices")
+  for row in "GET_/healthz $h_rps $h_p50 $h_p99 $h_cpu" "POST_/fk $f_rps $f_p50 $f_p99 $f_cpu" \
+    "POST_/ik $i_rps $i_p50 $i_p99 $i_cpu"; do
     set -- $row
-    printf '%-6s %-14s %10s %9s %9s %9.2f\n' "$round" "${1/_/ }" "$2" "$3" "$4" "$(echo "$2 / $h_rps" | bc -l)"
+    printf '%-6s %-14s %10s %9s %9s %9.2f %13s %13s\n' "$round" "${1/_/ }" "$2" "$3" "$4" "$(echo "$2 / $h_rps" | bc -l)" \
+      "$5 + $6" "$7 + $8"
   done
   f_half=$((f_rps / 2)) i_half=$((i_rps / 2))
   HALF+=("$round POST_/fk $f_half $(half_load /fk "$f_half" "$DIR/fk.json")")

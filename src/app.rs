@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
-use axum::extract::{DefaultBodyLimit, Request};
+use axum::extract::Request;
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::{Extension, Router};
@@ -355,8 +355,7 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
         .layer(Extension(BodyTimeout(Duration::from_secs(
             config.body_timeout_secs.max(1),
         ))))
-        .layer(Extension(BodyLimit(config.max_json_bytes)))
-        .layer(DefaultBodyLimit::max(config.max_json_bytes));
+        .layer(Extension(BodyLimit(config.max_json_bytes)));
     routes
         .merge(
             Router::from(SwaggerUi::new("/docs").url("/openapi.json", doc))

@@ -3,9 +3,8 @@
 //! "0.5"`), and hints for the usual mistakes.
 
 use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
 use axum::extract::{FromRequest, Request};
-use axum::http::{header, HeaderMap, StatusCode};
+use axum::http::{header, HeaderMap};
 use serde::de::DeserializeOwned;
 use std::future::Future;
 use std::pin::Pin;
@@ -14,17 +13,10 @@ use std::time::Duration;
 
 use futures_util::future::{ready, Either};
 use futures_util::FutureExt;
+use http_body::Body as _;
 
 use super::error::{clip, ApiError};
 use super::AppState;
-
-fn body_error(rejection: BytesRejection, limit: usize) -> ApiError {
-    if rejection.status() == StatusCode::PAYLOAD_TOO_LARGE {
-        ApiError::BodyTooLarge { limit }
-    } else {
-        ApiError::BadBody(clip(&rejection.body_text(), 300))
-    }
-}
 
 /// The body limit in force for JSON requests, set by the app as a request extension.
 #[derive(Debug, Clone, Copy)]
@@ -79,7 +71,12 @@ pub struct ApiJson<T>(pub T);
 /// The request's media type, lower-cased, without parameters (borrowed from the header when
 /// it is lower case already, as clients write it).
 pub fn media_type(headers: &HeaderMap) -> Option<std::borrow::Cow<'_, str>> {
-    let value = headers.get(header::CONTENT_TYPE)?.to_str().ok()?;
+    let value = headers.get(header::CONTENT_TYPE)?;
+    // What clients send, answered without the general path's splitting and scans.
+    if value.as_bytes() == b"application/json" {
+        return Some("application/json".into());
+    }
+    let value = value.to_str().ok()?;
     let media_type = value.split(';').next().unwrap_or("").trim();
     Some(if media_type.bytes().any(|b| b.is_ascii_uppercase()) {
         media_type.to_ascii_lowercase().into()
@@ -455,7 +452,7 @@ pub struct RawBody(pub Bytes);
 impl<S: Send + Sync> FromRequest<S> for RawBody {
     type Rejection = ApiError;
 
-    fn from_request(req: Request, state: &S) -> impl Future<Output = Result<Self, Self::Rejection>> + Send {
+    fn from_request(req: Request, _state: &S) -> impl Future<Output = Result<Self, Self::Rejection>> + Send {
         let limit = limit_of(&req);
         // A declared length over the limit is refused before a byte is read (a client that
         // announces more than it sends would otherwise hold the request until the timeout).
@@ -467,41 +464,79 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
             limit,
             timeout: req.extensions().get::<BodyTimeout>().map(|t| t.0),
             timer: None,
-            read: Bytes::from_request(req, state),
+            body: req.into_body(),
+            first: None,
+            more: Vec::new(),
+            received: 0,
         }
     }
 }
 
-pin_project_lite::pin_project! {
-    /// A body read by `read`, within the body timeout: a small body usually came in with the
-    /// headers and is read at the first poll, without a timer (a timer's start and stop take
-    /// the runtime's timer wheel, per request); the timer starts when the body is not there.
-    struct ReadBody<F> {
-        // Refused before a byte is read.
-        refused: Option<ApiError>,
-        limit: usize,
-        timeout: Option<Duration>,
-        timer: Option<Pin<Box<tokio::time::Sleep>>>,
-        #[pin]
-        read: F,
-    }
+/// A body read to its end within the body limit and the body timeout: a small body usually
+/// came in with the headers and is read at the first poll, without a timer (a timer's start
+/// and stop take the runtime's timer wheel, per request); the timer starts when the body is
+/// not there. A body of one frame (hyper's usual, for a body that came in with its headers)
+/// is kept as it came, without a copy or a list of its frames.
+struct ReadBody {
+    // Refused before a byte is read.
+    refused: Option<ApiError>,
+    limit: usize,
+    timeout: Option<Duration>,
+    timer: Option<Pin<Box<tokio::time::Sleep>>>,
+    body: axum::body::Body,
+    // The first frame's data, while it is the only one.
+    first: Option<Bytes>,
+    // Every frame's data, once there is a second.
+    more: Vec<u8>,
+    received: usize,
 }
 
-impl<F: Future<Output = Result<Bytes, BytesRejection>>> Future for ReadBody<F> {
+impl Future for ReadBody {
     type Output = Result<RawBody, ApiError>;
 
     fn poll(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<Self::Output> {
-        let this = self.project();
+        let this = self.get_mut();
         if let Some(refused) = this.refused.take() {
             return Poll::Ready(Err(refused));
         }
-        if let Poll::Ready(read) = this.read.poll(cx) {
-            let limit = *this.limit;
-            return Poll::Ready(read.map(RawBody).map_err(|e| body_error(e, limit)));
+        loop {
+            match Pin::new(&mut this.body).poll_frame(cx) {
+                Poll::Ready(Some(Ok(frame))) => {
+                    // Trailers say nothing of the body.
+                    let Ok(data) = frame.into_data() else { continue };
+                    this.received = this.received.saturating_add(data.len());
+                    if this.limit > 0 && this.received > this.limit {
+                        return Poll::Ready(Err(ApiError::BodyTooLarge { limit: this.limit }));
+                    }
+                    match this.first.take() {
+                        None if this.more.is_empty() => this.first = Some(data),
+                        first => {
+                            if let Some(first) = first {
+                                this.more.extend_from_slice(&first);
+                            }
+                            this.more.extend_from_slice(&data);
+                        }
+                    }
+                }
+                Poll::Ready(Some(Err(e))) => {
+                    return Poll::Ready(Err(ApiError::BadBody(clip(
+                        &format!("Failed to buffer the request body: {e}"),
+                        300,
+                    ))))
+                }
+                Poll::Ready(None) => {
+                    let body = match this.first.take() {
+                        Some(first) => first,
+                        None => Bytes::from(std::mem::take(&mut this.more)),
+                    };
+                    return Poll::Ready(Ok(RawBody(body)));
+                }
+                Poll::Pending => break,
+            }
         }
         // A client that stops sending mid-body is its own fault: 408, not the 503 of work
         // that took too long.
-        let Some(timeout) = *this.timeout else {
+        let Some(timeout) = this.timeout else {
             return Poll::Pending;
         };
         let timer = this.timer.get_or_insert_with(|| Box::pin(tokio::time::sleep(timeout)));

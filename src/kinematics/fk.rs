@@ -19,6 +19,9 @@ pub(crate) fn rotate_z(t: &mut IsometryMatrix3<f64>, angle: f64) {
 /// How many steps' sines and cosines [`Chain::tip_pose`] computes before their products.
 const SIN_COS_AHEAD: usize = 8;
 
+/// An f64's sign bit.
+const SIGN_BIT: u64 = 1 << 63;
+
 /// Post-multiplies `t` by `steps` (at most [`SIN_COS_AHEAD`]), the first one's fixed
 /// transform left out when `t` already is it. Every rotation's sine and cosine come first:
 /// they depend on nothing but `q`, so computed together they overlap one another instead of
@@ -107,11 +110,15 @@ impl SharedSteps {
 impl Chain {
     /// [`Chain::tip_pose`], the same doubles, with the sines and cosines this `q` shares
     /// with the one `shared` saw last computed once: a step whose value is the same double
-    /// reuses them. Closed-form IK checks its solutions in branch order, where neighbours
-    /// share joints: a UR-type arm's eight share q1 by fours and q5 and q6 by pairs, 14 of
-    /// their 48 sines and cosines. (Reusing the products before the first step that differs
-    /// too cost more in stores than the few it saved.) `shared` must have seen this chain
-    /// only; chains of more steps than it holds take [`Chain::tip_pose`].
+    /// reuses them, and one whose value is that double negated reuses them with the sine's sign
+    /// turned (within [`SIN_COS_ODD`]). Closed-form IK checks its solutions in branch order,
+    /// where neighbours share joints: a UR-type arm's eight share q1 by fours, q6 by pairs, q5
+    /// by fours up to its sign and q3 by pairs up to its sign, 20 of their 48 sines and
+    /// cosines. (Reusing the products before the first step that differs too cost more in
+    /// stores than the few it saved.) `shared` must have seen this chain only; chains of more
+    /// steps than it holds take [`Chain::tip_pose`].
+    ///
+    /// [`SIN_COS_ODD`]: super::geometry::SIN_COS_ODD
     pub(crate) fn tip_pose_sharing(&self, q: &[f64], shared: &mut SharedSteps) -> IsometryMatrix3<f64> {
         let steps = &self.steps[..];
         if steps.is_empty() || steps.len() > SIN_COS_AHEAD {
@@ -120,8 +127,18 @@ impl Chain {
         let seen = shared.len == steps.len();
         for (k, step) in steps.iter().enumerate() {
             let value = step.source.value(q);
-            if step.motion == Motion::Rotation && !(seen && value.to_bits() == shared.values[k].to_bits()) {
-                shared.sin_cos[k] = super::geometry::sin_cos(value);
+            if step.motion == Motion::Rotation {
+                let flipped = value.to_bits() ^ shared.values[k].to_bits();
+                if !seen || flipped & !SIGN_BIT != 0 {
+                    shared.sin_cos[k] = super::geometry::sin_cos(value);
+                } else if flipped == SIGN_BIT {
+                    // The value before, negated (IK's wrist and elbow pairs).
+                    shared.sin_cos[k] = if super::geometry::SIN_COS_ODD.contains(&value) {
+                        (-shared.sin_cos[k].0, shared.sin_cos[k].1)
+                    } else {
+                        super::geometry::sin_cos(value)
+                    };
+                }
             }
             shared.values[k] = value;
         }

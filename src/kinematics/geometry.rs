@@ -99,6 +99,12 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     }
 }
 
+/// The arguments [`sin_cos`] reduces itself (beyond, and for NaN, it takes the standard
+/// library's): on them it is odd and even to the bit, `sin_cos(-x) == (-sin x, cos x)`, since
+/// every step of it is a correctly rounded operation that commutes with negation (the
+/// nearest multiple of π/2 included, rounded half to even). A unit test checks it.
+pub const SIN_COS_ODD: std::ops::RangeInclusive<f64> = -1e6..=1e6;
+
 /// `(sin x, cos x)` within one unit in the last place of the standard library's, and the same
 /// double about 94% of the time, for FK, which takes one per joint (the closed-form IK's check
 /// of its solutions takes 48 per target), and the IK solvers. It has no branch on the
@@ -145,8 +151,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         (s, (a - (s - b_part)) + (b - b_part))
     };
     // NaN is outside too.
-    const REDUCIBLE: std::ops::RangeInclusive<f64> = -1e6..=1e6;
-    if !REDUCIBLE.contains(&x) {
+    if !SIN_COS_ODD.contains(&x) {
         return x.sin_cos();
     }
     // sin x = x and cos x = 1 once rounded (x²/2 is under half an ulp of 1), and −0 stays −0.
@@ -357,6 +362,12 @@ mod tests {
             }
             let (s, c) = sin_cos(x);
             let (std_s, std_c) = x.sin_cos();
+            // Odd and even to the bit (`SIN_COS_ODD`: FK's checks of IK rely on it).
+            let (minus_s, minus_c) = sin_cos(-x);
+            assert!(
+                minus_s.to_bits() == (-s).to_bits() && minus_c.to_bits() == c.to_bits(),
+                "sin_cos(−{x:e}) = ({minus_s:e}, {minus_c:e}), sin_cos({x:e}) = ({s:e}, {c:e})"
+            );
             let d = ulps(s, std_s).max(ulps(c, std_c));
             if d > worst.0 {
                 worst = (d, x);
@@ -366,6 +377,15 @@ mod tests {
         assert!(worst.0 <= 1, "{} ulps at sin_cos({:e})", worst.0, worst.1);
         // Most results are the very same double, so answers barely move.
         assert!(same as f64 > 0.9 * n as f64, "{same} of {n} the same");
+        for x in [0.0, 5e-324, 1.0 / 134_217_728.0, FRAC_PI_4, 1e6] {
+            assert!(SIN_COS_ODD.contains(&x) && SIN_COS_ODD.contains(&-x));
+            let ((s, c), (minus_s, minus_c)) = (sin_cos(x), sin_cos(-x));
+            assert_eq!(
+                (minus_s.to_bits(), minus_c.to_bits()),
+                ((-s).to_bits(), c.to_bits()),
+                "at ±{x:e}"
+            );
+        }
         // Signed zeros, tiny numbers, the limit, beyond it, infinities and NaN.
         for x in [
             0.0,
