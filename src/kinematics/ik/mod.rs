@@ -449,7 +449,7 @@ pub fn solve(
 
 /// A closed-form family's raw solutions made into an answer: turns toward the seed, limits,
 /// residuals, and the reasons of absent branches.
-fn finish<A: Copy + std::fmt::Display>(
+fn finish<A: Copy + PartialEq + std::fmt::Display>(
     chain: &Chain,
     raw: &Solutions<A>,
     labels: &'static LabelTable,
@@ -538,16 +538,24 @@ fn finish<A: Copy + std::fmt::Display>(
             residual,
         });
     }
+    // Absent branches often share one reason (a shoulder out of reach takes its four), and
+    // formatting one with its numbers costs about twenty times a copy: the last one is kept.
+    let mut last_reason: Option<(A, &str)> = None;
     for (choices, absence) in raw.absent() {
         let index = Choices::index(choices);
+        let reason = match last_reason {
+            Some((last, reason)) if last == absence => reason.to_owned(),
+            _ => absence.to_string(),
+        };
         missing.push((
             index,
             MissingBranch {
                 branch: &labels[index],
-                reason: absence.to_string(),
+                reason,
                 outside_limits: None,
             },
         ));
+        last_reason = missing.last().map(|(_, m)| (absence, m.reason.as_str()));
     }
     missing.sort_by_key(|(index, _)| *index);
     let reason = solutions.is_empty().then(|| match raw.unreachable() {
