@@ -383,8 +383,10 @@ where
     // twice (rust-lang/rust#62958), and what they rarely wait for is boxed: their futures are
     // part of each handler's, which the router boxes for every request (see `batch::Answer`).
     fn from_request(req: Request, state: &AppState) -> impl Future<Output = Result<Self, Self::Rejection>> + Send {
-        let room = batch_room(state, req.headers());
-        let read = JsonBody::from_request(req, state);
+        // `Content-Length` read once, for the pool's room and the body's limit.
+        let declared = declared_length(req.headers());
+        let room = batch_room_for(state, req.headers(), declared);
+        let read = json_body(req, declared);
         match room {
             Err(e) => Either::Left(ready(Err(e))),
             Ok(()) => Either::Right(read.then(move |read| match read {
@@ -412,7 +414,12 @@ where
 /// hears `busy` without sending megabytes first, and bodies held while waiting for the pool
 /// stay bounded by its queue.
 pub fn batch_room(state: &AppState, headers: &HeaderMap) -> Result<(), ApiError> {
-    let large = match declared_length(headers) {
+    batch_room_for(state, headers, declared_length(headers))
+}
+
+/// [`batch_room`], with the length `headers` declare already read.
+fn batch_room_for(state: &AppState, headers: &HeaderMap, declared: Option<u64>) -> Result<(), ApiError> {
+    let large = match declared {
         Some(length) => length > INLINE_PARSE_BYTES as u64,
         None => headers.contains_key(header::TRANSFER_ENCODING),
     };
@@ -436,13 +443,19 @@ pub struct JsonBody(pub Bytes);
 impl<S: Send + Sync> FromRequest<S> for JsonBody {
     type Rejection = ApiError;
 
-    fn from_request(req: Request, state: &S) -> impl Future<Output = Result<Self, Self::Rejection>> + Send {
-        let received = media_type(req.headers());
-        if !received.as_deref().is_some_and(is_json) {
-            return Either::Left(ready(Err(not_json(received.as_deref()))));
-        }
-        Either::Right(RawBody::from_request(req, state).map(|read| read.map(|RawBody(body)| JsonBody(body))))
+    fn from_request(req: Request, _state: &S) -> impl Future<Output = Result<Self, Self::Rejection>> + Send {
+        let declared = declared_length(req.headers());
+        json_body(req, declared)
     }
+}
+
+/// [`JsonBody`] of `req`, whose declared length is `declared`.
+fn json_body(req: Request, declared: Option<u64>) -> impl Future<Output = Result<JsonBody, ApiError>> + Send {
+    let received = media_type(req.headers());
+    if !received.as_deref().is_some_and(is_json) {
+        return Either::Left(ready(Err(not_json(received.as_deref()))));
+    }
+    Either::Right(read_body(req, declared).map(|read| read.map(|RawBody(body)| JsonBody(body))))
 }
 
 /// The raw body, with problem-document rejections.
@@ -453,22 +466,26 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
     type Rejection = ApiError;
 
     fn from_request(req: Request, _state: &S) -> impl Future<Output = Result<Self, Self::Rejection>> + Send {
-        let limit = limit_of(&req);
-        // A declared length over the limit is refused before a byte is read (a client that
-        // announces more than it sends would otherwise hold the request until the timeout).
         let declared = declared_length(req.headers());
-        let refused =
-            (limit > 0 && declared.is_some_and(|n| n > limit as u64)).then_some(ApiError::BodyTooLarge { limit });
-        ReadBody {
-            refused,
-            limit,
-            timeout: req.extensions().get::<BodyTimeout>().map(|t| t.0),
-            timer: None,
-            body: req.into_body(),
-            first: None,
-            more: Vec::new(),
-            received: 0,
-        }
+        read_body(req, declared)
+    }
+}
+
+/// The body of `req`, whose declared length is `declared`.
+fn read_body(req: Request, declared: Option<u64>) -> ReadBody {
+    let limit = limit_of(&req);
+    // A declared length over the limit is refused before a byte is read (a client that
+    // announces more than it sends would otherwise hold the request until the timeout).
+    let refused = (limit > 0 && declared.is_some_and(|n| n > limit as u64)).then_some(ApiError::BodyTooLarge { limit });
+    ReadBody {
+        refused,
+        limit,
+        timeout: req.extensions().get::<BodyTimeout>().map(|t| t.0),
+        timer: None,
+        body: req.into_body(),
+        first: None,
+        more: Vec::new(),
+        received: 0,
     }
 }
 

@@ -527,9 +527,25 @@ impl IkResponse {
         (method, family): (&'static str, Option<&'static str>),
         angle_unit: AngleUnit,
     ) -> Self {
-        let ChainNames { base, tip, joints } = chain.names().clone();
+        IkResponse::named(
+            id.to_string(),
+            chain.names().clone(),
+            (method, family),
+            angle_unit,
+            super::write::chain_head(id, chain),
+        )
+    }
+
+    /// [`IkResponse::new`] from the names themselves, and the writer's head of them if any.
+    pub(crate) fn named(
+        robot: String,
+        ChainNames { base, tip, joints }: ChainNames,
+        (method, family): (&'static str, Option<&'static str>),
+        angle_unit: AngleUnit,
+        head: Option<Arc<super::write::ChainHead>>,
+    ) -> Self {
         IkResponse {
-            robot: id.to_string(),
+            robot,
             base,
             tip,
             joints,
@@ -545,7 +561,7 @@ impl IkResponse {
             least_squares: None,
             results: None,
             warnings: Vec::new(),
-            head: super::write::chain_head(id, chain),
+            head,
         }
     }
 

@@ -872,27 +872,10 @@ mod tests {
             ),
             prop::collection::vec(a_string(), 0..3),
         )
-            .prop_map(
-                |(((robot, ChainNames { base, tip, joints }), method, family, angle_unit), warnings)| IkResponse {
-                    robot,
-                    base,
-                    tip,
-                    joints,
-                    method,
-                    family,
-                    attempts: None,
-                    budget_exhausted: None,
-                    angle_unit,
-                    solutions: None,
-                    details: None,
-                    reason: None,
-                    missing: None,
-                    least_squares: None,
-                    results: None,
-                    warnings,
-                    head: None,
-                },
-            )
+            .prop_map(|(((robot, names), method, family, angle_unit), warnings)| IkResponse {
+                warnings,
+                ..IkResponse::named(robot, names, (method, family), angle_unit, None)
+            })
     }
 
     fn an_fk_response() -> impl Strategy<Value = FkResponse> {
