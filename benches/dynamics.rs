@@ -1,5 +1,6 @@
 //! Rigid-body dynamics per call on the course cobot's 6-joint chain and Panda's 7: RNEA
-//! (inverse dynamics), gravity torques, CRBA (the mass matrix) and forward dynamics.
+//! (inverse dynamics), gravity torques, CRBA (the mass matrix), and forward dynamics by ABA,
+//! by CRBA and Cholesky, and as `/fd` chooses.
 //!
 //! Run with `cargo bench --bench dynamics`.
 
@@ -56,6 +57,28 @@ fn bench_dynamics(c: &mut Criterion) {
             })
         });
         let tau = out.clone();
+        // The two routes on their own, then what `/fd` runs (ABA here: no mimic joint).
+        group.bench_function(format!("aba/{name}"), |b| {
+            b.iter(|| {
+                dynamics::aba(&d, &mut data, black_box(&q), black_box(&qd), black_box(&tau), &mut out)
+                    .expect("regular");
+                black_box(&out);
+            })
+        });
+        group.bench_function(format!("forward_dynamics_crba/{name}"), |b| {
+            b.iter(|| {
+                dynamics::forward_dynamics_crba(
+                    &d,
+                    &mut data,
+                    black_box(&q),
+                    black_box(&qd),
+                    black_box(&tau),
+                    &mut out,
+                )
+                .expect("regular");
+                black_box(&out);
+            })
+        });
         group.bench_function(format!("forward_dynamics/{name}"), |b| {
             b.iter(|| {
                 dynamics::forward_dynamics(&d, &mut data, black_box(&q), black_box(&qd), black_box(&tau), &mut out)

@@ -124,6 +124,10 @@ fn no_algorithm_allocates_per_call() {
                 dynamics::gravity_torques(&d, &mut data, &q, &mut out);
                 dynamics::nonlinear_effects(&d, &mut data, &q, &qd, &mut out);
                 dynamics::crba(&d, &mut data, &q);
+                dynamics::forward_dynamics_crba(&d, &mut data, &q, &qd, &tau, &mut out).unwrap();
+                if dynamics::aba::applies(&d) {
+                    dynamics::aba(&d, &mut data, &q, &qd, &tau, &mut out).unwrap();
+                }
                 dynamics::forward_dynamics(&d, &mut data, &q, &qd, &tau, &mut out).unwrap();
                 std::hint::black_box(dynamics::kinetic_energy(&d, &mut data, &q, &qd));
                 std::hint::black_box(dynamics::potential_energy(&d, &mut data, &q));

@@ -5,7 +5,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 use urdfkin::dynamics::{
-    crba, forward_dynamics, gravity_torques, kinetic_energy, nonlinear_effects, potential_energy, rnea,
+    aba, crba, forward_dynamics, forward_dynamics_crba, gravity_torques, kinetic_energy, nonlinear_effects,
+    potential_energy, rnea,
 };
 use urdfkin::dynamics::{Data, Dynamics, JointState, Payload};
 use urdfkin::kinematics::RobotKinematics;
@@ -42,6 +43,7 @@ fn every_case_agrees_with_pinocchio() {
     // root origin and it counts bodies that do not move).
     let mut offsets: std::collections::HashMap<String, f64> = std::collections::HashMap::new();
     let mut robots: std::collections::HashMap<String, RobotKinematics> = std::collections::HashMap::new();
+    let mut by_aba = 0;
     for case in cases {
         let name = case["name"].as_str().unwrap();
         let file = case["urdf"].as_str().unwrap();
@@ -91,8 +93,18 @@ fn every_case_agrees_with_pinocchio() {
             &format!("{name} M"),
         );
         let mut qdd_fd = vec![0.0; chain.dof()];
-        forward_dynamics(&d, &mut data, &q, &qd, &numbers(&case["fd_tau"]), &mut qdd_fd).unwrap();
+        let fd_tau = numbers(&case["fd_tau"]);
+        forward_dynamics(&d, &mut data, &q, &qd, &fd_tau, &mut qdd_fd).unwrap();
         assert_close(&qdd_fd, &numbers(&case["fd_qdd"]), 1e-9, &format!("{name} fd"));
+        // Each route on its own: CRBA and Cholesky on every chain, ABA where no joint mimics.
+        forward_dynamics_crba(&d, &mut data, &q, &qd, &fd_tau, &mut qdd_fd).unwrap();
+        assert_close(&qdd_fd, &numbers(&case["fd_qdd"]), 1e-9, &format!("{name} fd by CRBA"));
+        if urdfkin::dynamics::aba::applies(&d) {
+            qdd_fd.fill(f64::NAN);
+            aba(&d, &mut data, &q, &qd, &fd_tau, &mut qdd_fd).unwrap();
+            assert_close(&qdd_fd, &numbers(&case["fd_qdd"]), 1e-9, &format!("{name} fd by ABA"));
+            by_aba += 1;
+        }
         let kinetic = kinetic_energy(&d, &mut data, &q, &qd);
         assert_close(
             &[kinetic],
@@ -108,4 +120,6 @@ fn every_case_agrees_with_pinocchio() {
             "{name} V offset {offset} vs {first}"
         );
     }
+    println!("{by_aba} of {} cases by ABA too", cases.len());
+    assert!(by_aba >= 50, "{by_aba} of {} cases have no mimic joint", cases.len());
 }

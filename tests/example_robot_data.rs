@@ -1,7 +1,8 @@
 //! Every URDF of example-robot-data 6.0.0 (tests/fixtures/example-robot-data): each file
 //! that Pinocchio loads loads here too, the leniencies that take are reported as warnings,
-//! and forward kinematics matches Pinocchio's on one long chain per robot
-//! (`reference.json`, written by `make_reference.py`).
+//! forward kinematics matches Pinocchio's on one long chain per robot (`reference.json`,
+//! written by `make_reference.py`), and on those chains forward dynamics by ABA matches the
+//! CRBA-and-Cholesky route.
 
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -275,4 +276,77 @@ fn forward_kinematics_matches_pinocchio() {
     // The reference covers every robot, and long chains.
     assert_eq!(chains, 68 + 3);
     assert!(moving_joints > 400, "{moving_joints}");
+}
+
+/// Forward dynamics by ABA against the CRBA-and-Cholesky route on every reference chain
+/// without mimic joints (real inertias, axes and origins of every kind), and against RNEA:
+/// `rnea(q, q̇, ABA's q̈)` gives back `τ`.
+#[test]
+fn forward_dynamics_by_aba_agrees_with_the_crba_route_on_every_robot() {
+    use urdfkin::dynamics::{self, Data, Dynamics, JointState};
+    let reference = reference();
+    let (mut compared, mut singular, mut worst) = (0, 0, 0.0f64);
+    let mut failures = Vec::new();
+    for (file, entry) in robots(&reference) {
+        let robot = load(file).unwrap_or_else(|e| panic!("{file}: {e}"));
+        let extra = entry["extra_chains"].as_array().unwrap();
+        for chain_ref in std::iter::once(entry).chain(extra) {
+            let link = |key: &str| robot.link_id(chain_ref[key].as_str().unwrap()).unwrap();
+            let chain = Chain::between(&robot, link("root"), link("tip")).unwrap();
+            let d = Dynamics::new(&chain, nalgebra::Vector3::new(0.0, 0.0, -9.81), None);
+            if !dynamics::aba::applies(&d) || !d.moves_mass() {
+                continue;
+            }
+            let n = chain.dof();
+            let q: Vec<f64> = chain
+                .joints
+                .iter()
+                .map(|&j| chain_ref["q"][&robot.joints[j].name].as_f64().unwrap())
+                .collect();
+            let qd: Vec<f64> = (0..n).map(|i| 0.5 * (1.3 * i as f64).sin()).collect();
+            let tau: Vec<f64> = (0..n).map(|i| (0.7 * i as f64).cos()).collect();
+            let mut data = Data::new(&chain);
+            let (mut by_aba, mut by_crba) = (vec![0.0; n], vec![0.0; n]);
+            let crba = dynamics::forward_dynamics_crba(&d, &mut data, &q, &qd, &tau, &mut by_crba);
+            let aba = dynamics::aba(&d, &mut data, &q, &qd, &tau, &mut by_aba);
+            let name = format!("{file} {} → {}", chain_ref["root"], chain_ref["tip"]);
+            match (crba, aba) {
+                (Ok(()), Ok(())) => {}
+                // A finger that moves nothing: both name it.
+                (Err(a), Err(b)) if a == b => {
+                    singular += 1;
+                    continue;
+                }
+                (crba, aba) => {
+                    failures.push(format!("{name}: CRBA route {crba:?}, ABA {aba:?}"));
+                    continue;
+                }
+            }
+            compared += 1;
+            let scale = by_crba.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            let difference = by_aba
+                .iter()
+                .zip(&by_crba)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+                / scale;
+            worst = worst.max(difference);
+            if difference > 1e-9 {
+                failures.push(format!("{name}: ABA {by_aba:?}, CRBA route {by_crba:?}"));
+            }
+            let mut back = vec![0.0; n];
+            let state = JointState {
+                q: &q,
+                qd: Some(&qd),
+                qdd: Some(&by_aba),
+            };
+            dynamics::rnea(&d, &mut data, state, &mut back);
+            let residual = back.iter().zip(&tau).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            if residual > 1e-9 {
+                failures.push(format!("{name}: rnea(ABA's q̈) is off τ by {residual:e}"));
+            }
+        }
+    }
+    println!("{compared} chains compared, largest relative difference {worst:e}; {singular} singular by both");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    assert!(compared >= 40, "{compared}");
 }

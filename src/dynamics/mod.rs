@@ -3,8 +3,9 @@
 //!
 //! Names and structure follow Featherstone's *Rigid Body Dynamics Algorithms* (RBDA) and
 //! Pinocchio: [`rnea`] is the recursive Newton–Euler algorithm, [`crba`] the
-//! composite-rigid-body algorithm, [`forward_dynamics`] solves `M(q)·q̈ = τ − h(q, q̇)` by a
-//! Cholesky factorisation of `M`. As in Pinocchio, the model (a [`Chain`] with the
+//! composite-rigid-body algorithm, [`aba`] the articulated-body algorithm, and
+//! [`forward_dynamics`] takes ABA where it applies, else solves `M(q)·q̈ = τ − h(q, q̇)` by a
+//! Cholesky factorisation of `M` ([`forward_dynamics_crba`]). As in Pinocchio, the model (a [`Chain`] with the
 //! inertias it carries, precomputed when it is built; see [`crate::kinematics::bodies`]) is
 //! immutable and shared, and everything an algorithm writes lives in a [`Data`] the caller
 //! owns and reuses, so a call allocates nothing.
@@ -19,6 +20,7 @@
 //!   its leader's entry times its multiplier (virtual work), its inertia likewise to `M`.
 //! - A [`Payload`] is a rigid body attached to the tip frame.
 
+pub mod aba;
 mod crba;
 mod rnea;
 #[cfg(test)]
@@ -27,6 +29,7 @@ mod tests;
 use nalgebra::{DMatrix, IsometryMatrix3, Matrix3, Vector3};
 use thiserror::Error;
 
+pub use aba::aba;
 pub use crba::crba;
 pub use rnea::{rnea, JointState};
 
@@ -158,6 +161,7 @@ pub(crate) fn step_transform(step: &Step, q: &[f64]) -> IsometryMatrix3<f64> {
 pub struct Data {
     pub(crate) bodies: Vec<rnea::BodyState>,
     pub(crate) composite: Vec<RigidBodyInertia>,
+    pub(crate) articulated: Vec<aba::ArticulatedBody>,
     /// Each body's pose in the base frame (for the potential energy).
     poses: Vec<IsometryMatrix3<f64>>,
     /// `M(q)` after [`crba`] (n×n, symmetric).
@@ -175,6 +179,7 @@ impl Data {
         Data {
             bodies: vec![rnea::BodyState::default(); bodies],
             composite: vec![RigidBodyInertia::zero(); bodies],
+            articulated: vec![aba::ArticulatedBody::default(); bodies],
             poses: vec![IsometryMatrix3::identity(); bodies],
             mass_matrix: DMatrix::zeros(n, n),
             factor: DMatrix::zeros(n, n),
@@ -203,12 +208,34 @@ pub fn nonlinear_effects(dynamics: &Dynamics, data: &mut Data, q: &[f64], qd: &[
     );
 }
 
-/// Forward dynamics: the joint accelerations `q̈` that `τ` produces at `(q, q̇)`, solving
-/// `M(q)·q̈ = τ − h(q, q̇)` by Cholesky. `qdd` receives the answer.
+/// Forward dynamics: the joint accelerations `q̈` that `τ` produces at `(q, q̇)`, written to
+/// `qdd`. By [`aba`] (O(n)) on a chain without mimic joints whose every joint moves mass
+/// with the joints outboard of it free; otherwise, and for its diagnosis when ABA finds a
+/// joint that moves (almost) nothing, by [`forward_dynamics_crba`].
+///
+/// Fails when `M(q)` is singular (a Cholesky pivot at most 1e-13 of the largest diagonal
+/// entry): some joint moves no mass, or none that earlier joints do not already move.
+pub fn forward_dynamics(
+    dynamics: &Dynamics,
+    data: &mut Data,
+    q: &[f64],
+    qd: &[f64],
+    tau: &[f64],
+    qdd: &mut [f64],
+) -> Result<(), DynamicsError> {
+    if aba::applies(dynamics) && aba::sweeps(dynamics, data, (q, qd, tau), qdd).is_ok() {
+        return Ok(());
+    }
+    forward_dynamics_crba(dynamics, data, q, qd, tau, qdd)
+}
+
+/// Forward dynamics by the composite-rigid-body route: `h(q, q̇)` by [`rnea`], `M(q)` by
+/// [`crba`], then `M(q)·q̈ = τ − h(q, q̇)` solved by Cholesky. Any chain, mimic joints
+/// included. `qdd` receives the answer.
 ///
 /// Fails when `M(q)` is singular (a pivot at most 1e-13 of the largest diagonal entry):
 /// some joint moves no mass.
-pub fn forward_dynamics(
+pub fn forward_dynamics_crba(
     dynamics: &Dynamics,
     data: &mut Data,
     q: &[f64],

@@ -264,6 +264,24 @@ fn a_chain_without_mass_is_told_apart_and_forward_dynamics_names_the_singular_jo
             moves_nothing: false
         })
     );
+    // ABA finds the same joints on the first two chains; on the coaxial pair it names the
+    // first joint (with the second free, the first moves nothing), where Cholesky, which
+    // eliminates from the base, names the second.
+    let d1 = Dynamics::new(&chain, gravity_z(), None);
+    assert_eq!(
+        aba(&d1, &mut data, &[0.0; 2], &[0.0; 2], &[1.0; 2], &mut qdd),
+        Err(DynamicsError::SingularMassMatrix {
+            index: 1,
+            moves_nothing: true
+        })
+    );
+    assert_eq!(
+        aba(&d2, &mut data2, &[0.3, -0.2], &[0.0; 2], &[1.0; 2], &mut qdd),
+        Err(DynamicsError::SingularMassMatrix {
+            index: 0,
+            moves_nothing: false
+        })
+    );
     // A payload on the tip makes it determined again.
     let payload = Payload {
         mass: 0.5,
@@ -540,6 +558,24 @@ fn check_identities(name: &str, chain: &Chain, q: &[f64], qd: &[f64], qdd: &[f64
     let mut back = vec![0.0; n];
     forward_dynamics(&d, &mut data, q, qd, &a.tau, &mut back).unwrap();
     assert_close(&back, qdd, 1e-9, &format!("{name} fd(rnea) = q̈"));
+    // Both routes, each on its own: ABA wherever no joint is a mimic, CRBA and Cholesky
+    // everywhere.
+    let mut by_crba = vec![0.0; n];
+    forward_dynamics_crba(&d, &mut data, q, qd, &a.tau, &mut by_crba).unwrap();
+    assert_close(&by_crba, qdd, 1e-9, &format!("{name} CRBA route: fd(rnea) = q̈"));
+    let mimics = chain.branches.len()
+        + chain
+            .steps
+            .iter()
+            .filter(|s| matches!(s.source, Source::Mimic { .. }))
+            .count();
+    assert_eq!(aba::applies(&d), mimics == 0, "{name}");
+    if mimics == 0 {
+        let mut by_aba = vec![f64::NAN; n];
+        aba(&d, &mut data, q, qd, &a.tau, &mut by_aba).unwrap();
+        assert_close(&by_aba, qdd, 1e-9, &format!("{name} ABA: fd(rnea) = q̈"));
+        assert_close(&by_aba, &by_crba, 1e-9, &format!("{name} ABA = CRBA route"));
+    }
     let v = DVector::from_column_slice(qd);
     let kinetic = 0.5 * (v.transpose() * &a.mass * &v)[0];
     let t = kinetic_energy(&d, &mut data, q, qd);
@@ -626,6 +662,61 @@ fn power_balances_the_rate_of_energy_along_a_trajectory() {
     });
 }
 
+/// An arm with axes off the coordinate axes, tilted origins, a prismatic joint between
+/// revolute ones and a fixed tool: ABA, the CRBA route and RNEA agree, with a payload too.
+const TILTED: &str = r#"<robot name="tilted">
+  <link name="base"/>
+  <link name="a"><inertial><origin xyz="0.1 0.02 0.3" rpy="0.2 0 0.1"/><mass value="3"/>
+    <inertia ixx="0.05" ixy="0.001" ixz="0" iyy="0.04" iyz="0.002" izz="0.03"/></inertial></link>
+  <link name="b"><inertial><origin xyz="0 0.05 0.2"/><mass value="2"/>
+    <inertia ixx="0.02" ixy="0" ixz="0.001" iyy="0.03" iyz="0" izz="0.01"/></inertial></link>
+  <link name="c"><inertial><origin xyz="0.15 0 0"/><mass value="1.2"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.012" iyz="0" izz="0.008"/></inertial></link>
+  <link name="tool"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="a"/>
+    <origin xyz="0 0 0.2" rpy="0.1 -0.2 0.3"/><axis xyz="0 0.6 0.8"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="prismatic"><parent link="a"/><child link="b"/>
+    <origin xyz="0.1 0 0.4" rpy="0 0.5 0"/><axis xyz="1 0 0"/><limit lower="-0.5" upper="0.5" effort="1" velocity="1"/></joint>
+  <joint name="j3" type="continuous"><parent link="b"/><child link="c"/>
+    <origin xyz="0 0.1 0.3" rpy="-0.4 0 0.2"/><axis xyz="0.48 0.6 0.64"/></joint>
+  <joint name="t" type="fixed"><parent link="c"/><child link="tool"/><origin xyz="0.2 0 0" rpy="0 0 1"/></joint>
+</robot>"#;
+
+#[test]
+fn aba_agrees_with_the_crba_route_and_rnea_on_a_tilted_arm_with_a_prismatic_joint() {
+    let kin = parse(TILTED);
+    let chain = kin.chain(None, Some("tool")).unwrap();
+    let payload = Payload {
+        mass: 0.7,
+        com: Vector3::new(0.05, -0.02, 0.1),
+        inertia: Matrix3::new(2e-3, 1e-4, 0.0, 1e-4, 3e-3, 0.0, 0.0, 0.0, 1e-3),
+    };
+    let mut rng = XorShift(0x5eed);
+    for payload in [None, Some(&payload)] {
+        for gravity in [gravity_z(), Vector3::new(2.0, 1.0, -9.0)] {
+            let d = Dynamics::new(&chain, gravity, payload);
+            assert!(aba::applies(&d));
+            let mut data = Data::new(&chain);
+            for _ in 0..50 {
+                let (q, qd, tau) = rng.state(&chain);
+                let tau: Vec<f64> = tau.iter().map(|t| 5.0 * t).collect();
+                let (mut x, mut y) = (vec![0.0; 3], vec![0.0; 3]);
+                aba(&d, &mut data, &q, &qd, &tau, &mut x).unwrap();
+                forward_dynamics_crba(&d, &mut data, &q, &qd, &tau, &mut y).unwrap();
+                assert_close(&x, &y, 1e-9, "ABA vs CRBA route");
+                let mut back = vec![0.0; 3];
+                let state = JointState {
+                    q: &q,
+                    qd: Some(&qd),
+                    qdd: Some(&x),
+                };
+                rnea(&d, &mut data, state, &mut back);
+                assert_close(&back, &tau, 1e-9, "rnea(ABA's q̈) = τ");
+            }
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
 
@@ -653,4 +744,16 @@ proptest! {
         q.push(finger);
         check_identities("panda fingers", &chain, &q, &qd, &qdd);
     }
+}
+
+#[test]
+#[should_panic(expected = "aba: the chain has a mimic joint")]
+fn aba_refuses_a_chain_with_a_mimic_joint() {
+    let kin = load("tests/fixtures/panda.urdf");
+    let chain = kin.chain(None, Some("panda_leftfinger")).unwrap();
+    let d = Dynamics::new(&chain, gravity_z(), None);
+    assert!(!aba::applies(&d));
+    let mut data = Data::new(&chain);
+    let mut qdd = [0.0; 8];
+    let _ = aba(&d, &mut data, &[0.1; 8], &[0.0; 8], &[0.0; 8], &mut qdd);
 }

@@ -1,4 +1,4 @@
-// Pinocchio's RNEA and CRBA per call on the course cobot (root → link_6), the state of
+// Pinocchio's RNEA, CRBA and ABA per call on the course cobot (root → link_6), the state of
 // `cargo bench --bench dynamics`; the median of 15 batches of 200,000 calls. Built and run
 // by `run.sh` beside this file.
 #include <algorithm>
@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <vector>
 
+#include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
@@ -47,6 +48,13 @@ int main(int argc, char **argv) {
     pinocchio::crba(model, data, q, pinocchio::Convention::WORLD);
     sink = sink + data.M(0, 0);
   });
-  std::printf("pinocchio %s nv=%d rnea_ns=%.1f crba_ns=%.1f\n", PINOCCHIO_VERSION, model.nv, rnea, crba);
+  // ABA with the gravity torques at q, as the Rust bench's forward dynamics has.
+  Eigen::VectorXd tau = pinocchio::computeGeneralizedGravity(model, data, q);
+  double aba = median_ns([&] {
+    pinocchio::aba(model, data, q, v, tau);
+    sink = sink + data.ddq[0];
+  });
+  std::printf("pinocchio %s nv=%d rnea_ns=%.1f crba_ns=%.1f aba_ns=%.1f\n", PINOCCHIO_VERSION, model.nv, rnea, crba,
+              aba);
   return 0;
 }

@@ -896,7 +896,8 @@ pub async fn nonlinear_effects(
 
 /// Forward dynamics: the joint accelerations that torques `tau` produce at `(q, qd)`.
 ///
-/// Solves `M(q)·q̈ = τ − C(q, q̇)·q̇ − g(q)` (Cholesky of `M`), for simulating a trajectory.
+/// The `q̈` of `M(q)·q̈ = τ − C(q, q̇)·q̇ − g(q)`, for simulating a trajectory: by the
+/// articulated-body algorithm, or on a chain with mimic joints by a Cholesky solve of `M`.
 /// A joint that moves no mass makes `M` singular: the answer is a 422 naming it.
 #[utoipa::path(post, path = "/fd", operation_id = "forward_dynamics", tag = "dynamics",
     request_body(content = DynamicsRequest, content_type = "application/json",
