@@ -19,7 +19,7 @@ use tower_http::timeout::TimeoutLayer;
 use utoipa_swagger_ui::SwaggerUi;
 
 use crate::api::auth::{TokenSources, Tokens};
-use crate::api::extract::{BodyLimit, BodyTimeout};
+use crate::api::extract::BodyRules;
 use crate::api::observe::{ObserveLayer, REQUEST_ID};
 use crate::api::pools::Pools;
 use crate::api::rate::RateLimits;
@@ -292,10 +292,22 @@ struct NextRequestId {
 impl MakeRequestId for NextRequestId {
     fn make_request_id<B>(&mut self, _request: &axum::http::Request<B>) -> Option<RequestId> {
         let n = self.counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        HeaderValue::from_str(&format!("{:08x}-{n:x}", self.prefix))
+        HeaderValue::from_maybe_shared(axum::body::Bytes::from(request_id_text(self.prefix, n)))
             .ok()
             .map(RequestId::new)
     }
+}
+
+/// `{prefix:08x}-{n:x}` in a buffer of exactly its length, which the header then keeps
+/// as it is (a `format!` and `HeaderValue::from_str` allocated and copied it twice).
+fn request_id_text(prefix: u32, n: u64) -> Vec<u8> {
+    const HEX: &[u8; 16] = b"0123456789abcdef";
+    let digits = (64 - n.leading_zeros()).div_ceil(4).max(1) as usize;
+    let mut text = Vec::with_capacity(9 + digits);
+    text.extend((0..8).rev().map(|i| HEX[(prefix >> (4 * i)) as usize & 0xf]));
+    text.push(b'-');
+    text.extend((0..digits).rev().map(|i| HEX[(n >> (4 * i)) as usize & 0xf]));
+    text
 }
 
 /// A panic in a handler: logged once with its request's span, answered as a 500 problem;
@@ -352,10 +364,10 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
             StatusCode::SERVICE_UNAVAILABLE,
             Duration::from_secs(config.request_timeout_secs),
         ))
-        .layer(Extension(BodyTimeout(Duration::from_secs(
-            config.body_timeout_secs.max(1),
-        ))))
-        .layer(Extension(BodyLimit(config.max_json_bytes)));
+        .layer(Extension(BodyRules {
+            limit: config.max_json_bytes,
+            timeout: Some(Duration::from_secs(config.body_timeout_secs.max(1))),
+        }));
     routes
         .merge(
             Router::from(SwaggerUi::new("/docs").url("/openapi.json", doc))
@@ -523,6 +535,17 @@ mod tests {
     use tower::ServiceExt;
 
     use super::*;
+
+    #[test]
+    fn a_request_id_is_the_prefix_and_counter_in_hex_in_a_buffer_of_its_length() {
+        for prefix in [0, 1, 0xabc, 0x6578_9abc, u32::MAX] {
+            for n in [0, 1, 9, 0xf, 0x10, 0xff, 0x100, 123_456_789, 1 << 63, u64::MAX] {
+                let text = request_id_text(prefix, n);
+                assert_eq!(String::from_utf8(text.clone()).unwrap(), format!("{prefix:08x}-{n:x}"));
+                assert_eq!(text.len(), text.capacity(), "{prefix} {n}");
+            }
+        }
+    }
 
     /// The fault hook: a route that panics, compiled only into tests.
     fn faulty_app() -> Router {

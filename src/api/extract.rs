@@ -18,12 +18,13 @@ use http_body::Body as _;
 use super::error::{clip, ApiError};
 use super::AppState;
 
-/// The body limit in force for JSON requests, set by the app as a request extension.
-#[derive(Debug, Clone, Copy)]
-pub struct BodyLimit(pub usize);
-
-fn limit_of(req: &Request) -> usize {
-    req.extensions().get::<BodyLimit>().map_or(0, |l| l.0)
+/// How a request's body is read, set by the app as one request extension (one insert per
+/// request, not one per rule): the byte limit in force (0: none; JSON's, or a route's own)
+/// and how long the body may take to arrive once its headers are in.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BodyRules {
+    pub limit: usize,
+    pub timeout: Option<std::time::Duration>,
 }
 
 /// The length a request's `Content-Length` declares, if it is a number.
@@ -33,10 +34,6 @@ fn declared_length(headers: &HeaderMap) -> Option<u64> {
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.parse::<u64>().ok())
 }
-
-/// How long a request's body may take to arrive once its headers are in (a layer sets it).
-#[derive(Debug, Clone, Copy)]
-pub struct BodyTimeout(pub std::time::Duration);
 
 /// What a request type tells its extractor: words for an unknown field (e.g. `q` sent to
 /// `/ik`), and the batch field whose entries a large body's structural split may find.
@@ -473,14 +470,14 @@ impl<S: Send + Sync> FromRequest<S> for RawBody {
 
 /// The body of `req`, whose declared length is `declared`.
 fn read_body(req: Request, declared: Option<u64>) -> ReadBody {
-    let limit = limit_of(&req);
+    let BodyRules { limit, timeout } = req.extensions().get::<BodyRules>().copied().unwrap_or_default();
     // A declared length over the limit is refused before a byte is read (a client that
     // announces more than it sends would otherwise hold the request until the timeout).
     let refused = (limit > 0 && declared.is_some_and(|n| n > limit as u64)).then_some(ApiError::BodyTooLarge { limit });
     ReadBody {
         refused,
         limit,
-        timeout: req.extensions().get::<BodyTimeout>().map(|t| t.0),
+        timeout,
         timer: None,
         body: req.into_body(),
         first: None,

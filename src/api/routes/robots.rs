@@ -7,7 +7,7 @@ use axum::Json;
 use crate::api::auth::Action;
 use crate::api::dto::robots::{RobotList, RobotListItem, RobotPage, RobotSummary, UploadRobot};
 use crate::api::error::{clip, ApiError, Problem};
-use crate::api::extract::{media_type, parse_json, BodyLimit, RawBody, RequestHints};
+use crate::api::extract::{media_type, parse_json, BodyRules, RawBody, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 
@@ -63,7 +63,8 @@ pub async fn create_robot(State(state): State<AppState>, mut request: Request) -
     if !json {
         // A URDF sent as XML is held to the URDF limit from its first byte, and the 413
         // names that limit, not the larger one of JSON bodies.
-        request.extensions_mut().insert(BodyLimit(limit));
+        let timeout = request.extensions().get::<BodyRules>().and_then(|r| r.timeout);
+        request.extensions_mut().insert(BodyRules { limit, timeout });
     }
     let RawBody(body) = RawBody::from_request(request, &state).await?;
     let urdf: Vec<u8> = if json {
