@@ -373,7 +373,8 @@ impl From<StoreError> for ApiError {
 pub enum SingularCause {
     /// No link the chain moves has mass (nor the payload).
     ChainMovesNoMass,
-    /// The joint itself moves no mass.
+    /// The joint itself moves no mass, or none beside the rest of the chain (13 orders of
+    /// magnitude less).
     JointMovesNoMass,
     /// The joint moves mass, but only as the joints before it can at this configuration.
     Configuration,
@@ -385,8 +386,9 @@ fn singular_cause(cause: SingularCause) -> &'static str {
             "no link this chain moves has an <inertial>; add them to the URDF, or a \"payload\""
         }
         SingularCause::JointMovesNoMass => {
-            "it moves no mass (nor rotational inertia) at all; add <inertial> elements to the links it moves, or a \
-             \"payload\""
+            "it moves no mass (nor rotational inertia), or next to none beside the rest of the chain (its own entry \
+             of M is at most 1e-13 of the largest: masses or inertias 13 orders of magnitude apart); add <inertial> \
+             elements to the links it moves, or a \"payload\""
         }
         SingularCause::Configuration => {
             "what it moves, it moves only as the joints before it can at this configuration (axes aligned around \

@@ -117,7 +117,7 @@ pub fn aba(
     })
 }
 
-/// [`aba`]'s three sweeps; `Err(b)`: body `b` is the first whose `D` is too small.
+/// [`aba`]'s three sweeps; `Err(b)`: body `b`'s `D` is too small (which body: see [`aba`]).
 pub(super) fn sweeps(
     dynamics: &Dynamics,
     data: &mut Data,

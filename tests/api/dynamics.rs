@@ -566,6 +566,27 @@ async fn a_singular_configuration_is_told_apart_from_a_joint_without_mass() {
         "{detail}"
     );
     assert!(!detail.contains("moves no mass"), "{detail}");
+    // A joint whose mass is real but 30 orders of magnitude below what the joint before it
+    // moves: its entry of M is nothing beside the largest, and the answer says so.
+    let lopsided = r#"<robot name="lopsided"><link name="a"/>
+      <link name="b"><inertial><origin xyz="0.5 0 0"/><mass value="1e30"/><inertia ixx="1e30" ixy="0" ixz="0" iyy="1e30" iyz="0" izz="1e30"/></inertial></link>
+      <link name="c"><inertial><origin xyz="0.5 0 0"/><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+      <joint name="j1" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>
+      <joint name="j2" type="revolute"><parent link="b"/><child link="c"/><origin xyz="1 0 0"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+    </robot>"#;
+    let created: Value = app.post_urdf(lopsided).await.json().await.unwrap();
+    let problem = refused(
+        &app,
+        "/fd",
+        json!({"robot": created["id"], "q": [0.3, -0.2], "qd": [0.1, 0.2], "tau": [1, 1]}),
+        "singular_mass_matrix",
+    )
+    .await;
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("'j2'") && detail.contains("13 orders of magnitude"),
+        "{detail}"
+    );
     app.stop().await;
 }
 
