@@ -16,13 +16,13 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::rnea::BodyState;
-use super::{step_transform, Data, Dynamics, DynamicsError};
-use crate::kinematics::chain::{Motion, Source};
+use super::rnea::{cross_z, BodyState};
+use super::{largest_diagonal, negligible, rate_source, step_transform, Data, Dynamics, DynamicsError, SINGULAR_RATIO};
+use crate::kinematics::chain::Motion;
 use crate::model::inertia::skew;
 
 /// One body's articulated-body inertia and its joint's projections of it.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct ArticulatedBody {
     /// The inertia's blocks: moment from angular motion, moment from linear motion, force
     /// from linear motion.
@@ -40,43 +40,15 @@ pub(crate) struct ArticulatedBody {
     u: f64,
 }
 
-impl Default for ArticulatedBody {
-    fn default() -> Self {
-        ArticulatedBody {
-            a: Matrix3::zeros(),
-            b: Matrix3::zeros(),
-            c: Matrix3::zeros(),
-            un: Vector3::zeros(),
-            uf: Vector3::zeros(),
-            d: 0.0,
-            inv_d: 0.0,
-            u: 0.0,
-        }
-    }
-}
-
-/// `v × ẑ`.
-#[inline(always)]
-fn cross_z(v: &Vector3<f64>) -> Vector3<f64> {
-    Vector3::new(v.y, -v.x, 0.0)
-}
-
 /// Whether [`aba`] applies to the chain: no mimic joint on it or off it.
 pub fn applies(dynamics: &Dynamics) -> bool {
-    dynamics.chain.branches.is_empty()
-        && dynamics
-            .chain
-            .steps
-            .iter()
-            .all(|s| matches!(s.source, Source::Independent(_)))
+    dynamics.independent
 }
 
 /// The entry of `q` a step is (chains [`applies`] accepts have no mimic step).
 #[inline(always)]
-fn entry(source: &Source) -> usize {
-    match *source {
-        Source::Independent(i) | Source::Mimic { index: i, .. } => i,
-    }
+fn entry(step: &super::Step) -> usize {
+    rate_source(&step.source).0
 }
 
 /// Forward dynamics by the articulated-body algorithm: the joint accelerations `q̈` that `τ`
@@ -106,13 +78,11 @@ pub fn aba(
     sweeps(dynamics, data, (q, qd, tau), qdd).map_err(|b| {
         // Rare: whether the joint moves any mass at all is its diagonal entry of M.
         super::crba(dynamics, data, q);
-        let index = entry(&dynamics.chain.steps[b].source);
+        let index = entry(&dynamics.chain.steps[b]);
         let m = &data.mass_matrix;
-        let largest = (0..m.nrows()).map(|i| m[(i, i)]).fold(0.0f64, f64::max);
-        let own = m[(index, index)];
         DynamicsError::SingularMassMatrix {
             index,
-            moves_nothing: own.is_nan() || own <= largest * 1e-13 || largest == 0.0,
+            moves_nothing: negligible(m[(index, index)], largest_diagonal(m)),
         }
     })
 }
@@ -131,7 +101,7 @@ pub(super) fn sweeps(
     for b in 0..bodies {
         let (step, parent) = dynamics.body(b);
         let t = step_transform(step, q);
-        let rate = qd[entry(&step.source)];
+        let rate = qd[entry(step)];
         let (rotation, position) = (*t.rotation.matrix(), t.translation.vector);
         let (wp, vp) = match parent {
             Some(p) => (data.bodies[p].w, data.bodies[p].v),
@@ -191,11 +161,11 @@ pub(super) fn sweeps(
                 s.f.z,
             ),
         };
-        let u = tau[entry(&step.source)] - bias;
+        let u = tau[entry(step)] - bias;
         (body.un, body.uf, body.d, body.u) = (un, uf, d, u);
         // Dividing by it would carry no number up to the parent.
         largest = largest.max(d);
-        if d.is_nan() || d <= largest * 1e-13 || largest == 0.0 {
+        if negligible(d, largest) {
             return Err(b);
         }
         // One division per joint; the third sweep multiplies by it too.
@@ -232,7 +202,10 @@ pub(super) fn sweeps(
         sp.f += f;
     }
     // A joint nearer the tip than the largest `D`, checked against it.
-    if let Some(b) = data.articulated[..bodies].iter().position(|x| x.d <= largest * 1e-13) {
+    if let Some(b) = data.articulated[..bodies]
+        .iter()
+        .position(|x| x.d <= largest * SINGULAR_RATIO)
+    {
         return Err(b);
     }
     // Down again: each joint's acceleration from its parent's (gravity as an upward
@@ -253,7 +226,7 @@ pub(super) fn sweeps(
             Motion::Rotation => dw.z += accel,
             Motion::Translation => dv.z += accel,
         }
-        qdd[entry(&step.source)] = accel;
+        qdd[entry(step)] = accel;
         let s = &mut data.bodies[b];
         (s.dw, s.dv) = (dw, dv);
     }

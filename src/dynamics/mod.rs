@@ -5,8 +5,9 @@
 //! Pinocchio: [`rnea`] is the recursive Newton–Euler algorithm, [`crba`] the
 //! composite-rigid-body algorithm, [`aba`] the articulated-body algorithm, and
 //! [`forward_dynamics`] takes ABA where it applies, else solves `M(q)·q̈ = τ − h(q, q̇)` by a
-//! Cholesky factorisation of `M` ([`forward_dynamics_crba`]). As in Pinocchio, the model (a [`Chain`] with the
-//! inertias it carries, precomputed when it is built; see [`crate::kinematics::bodies`]) is
+//! Cholesky factorisation of `M` ([`forward_dynamics_crba`]). As in Pinocchio, the model (a
+//! [`Chain`] with the inertias it carries, precomputed when it is built; see
+//! [`crate::kinematics::bodies`]) is
 //! immutable and shared, and everything an algorithm writes lives in a [`Data`] the caller
 //! owns and reuses, so a call allocates nothing.
 //!
@@ -74,6 +75,8 @@ pub struct Dynamics<'a> {
     pub gravity: Vector3<f64>,
     /// The payload, expressed in the last path step's moving frame.
     payload: Option<RigidBodyInertia>,
+    /// No joint of the chain is a mimic, on its path or off it: [`aba`] applies.
+    independent: bool,
 }
 
 impl<'a> Dynamics<'a> {
@@ -82,10 +85,13 @@ impl<'a> Dynamics<'a> {
         let payload = payload
             .filter(|_| !chain.steps.is_empty())
             .map(|p| RigidBodyInertia::from_com(p.mass, p.com, p.inertia).transformed(&chain.tail));
+        let independent =
+            chain.branches.is_empty() && chain.steps.iter().all(|s| matches!(s.source, Source::Independent(_)));
         Dynamics {
             chain,
             gravity,
             payload,
+            independent,
         }
     }
 
@@ -256,13 +262,27 @@ pub fn forward_dynamics_crba(
     result
 }
 
+/// A pivot (of Cholesky, or ABA's `D`) at most this fraction of the largest is taken as
+/// zero: `M(q)` is singular to double precision.
+pub(crate) const SINGULAR_RATIO: f64 = 1e-13;
+
+/// Whether `x` is nothing beside `largest` (or not a number, or everything is zero).
+#[inline]
+pub(crate) fn negligible(x: f64, largest: f64) -> bool {
+    x.is_nan() || x <= largest * SINGULAR_RATIO || largest == 0.0
+}
+
+/// The largest diagonal entry of `m` (0 for an empty or non-positive one).
+pub(crate) fn largest_diagonal(m: &DMatrix<f64>) -> f64 {
+    (0..m.nrows()).map(|i| m[(i, i)]).fold(0.0f64, f64::max)
+}
+
 /// Solves `M·x = b` in place (`b` becomes `x`) through `M = Uᵀ·U`, `u` receiving the upper
 /// factor `U = Lᵀ`: nalgebra stores columns contiguously, so column `j` of `U` (row `j` of
 /// `L`) is one slice and every inner product below runs over contiguous memory.
 fn cholesky_solve(m: &DMatrix<f64>, u: &mut DMatrix<f64>, b: &mut [f64]) -> Result<(), DynamicsError> {
     let n = m.nrows();
-    let largest = (0..n).map(|i| m[(i, i)]).fold(0.0f64, f64::max);
-    let tolerance = largest * 1e-13;
+    let largest = largest_diagonal(m);
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     let us = u.as_mut_slice();
     for j in 0..n {
@@ -270,11 +290,10 @@ fn cholesky_solve(m: &DMatrix<f64>, u: &mut DMatrix<f64>, b: &mut [f64]) -> Resu
             let column = &us[j * n..j * n + j];
             dot(column, column)
         };
-        if d.is_nan() || d <= tolerance || largest == 0.0 {
-            let own = m[(j, j)];
+        if negligible(d, largest) {
             return Err(DynamicsError::SingularMassMatrix {
                 index: j,
-                moves_nothing: own.is_nan() || own <= tolerance || largest == 0.0,
+                moves_nothing: negligible(m[(j, j)], largest),
             });
         }
         let d = d.sqrt();

@@ -60,7 +60,7 @@ impl Default for BodyState {
 
 /// `v × ẑ`.
 #[inline(always)]
-fn cross_z(v: &Vector3<f64>) -> Vector3<f64> {
+pub(super) fn cross_z(v: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(v.y, -v.x, 0.0)
 }
 

@@ -63,8 +63,8 @@ pub async fn create_robot(State(state): State<AppState>, mut request: Request) -
     if !json {
         // A URDF sent as XML is held to the URDF limit from its first byte, and the 413
         // names that limit, not the larger one of JSON bodies.
-        let timeout = request.extensions().get::<BodyRules>().and_then(|r| r.timeout);
-        request.extensions_mut().insert(BodyRules { limit, timeout });
+        let rules = request.extensions().get::<BodyRules>().copied().unwrap_or_default();
+        request.extensions_mut().insert(BodyRules { limit, ..rules });
     }
     let RawBody(body) = RawBody::from_request(request, &state).await?;
     let urdf: Vec<u8> = if json {
