@@ -20,6 +20,15 @@ pub fn wrap(x: f64) -> f64 {
     if -3.0 * PI < x && x <= -PI {
         return x + TAU;
     }
+    wrap_turns(x)
+}
+
+/// [`wrap`] of an angle more than a turn out. A call of its own: the remainder is a pure
+/// operation, and inlined the compiler computed it ahead of the tests above, on every
+/// solution of a closed-form solve (about 60 instructions each), to spare a branch.
+#[cold]
+#[inline(never)]
+fn wrap_turns(x: f64) -> f64 {
     let y = x.rem_euclid(TAU);
     if y > PI {
         y - TAU

@@ -447,11 +447,14 @@ impl ThreeParallel {
                 return out;
             }
         };
+        // Each pair of roots is taken in branch order (front, positive first) where its two
+        // differ, so that the solutions come out sorted and `sort` has nothing to move.
+        let r1 = q1_roots.map(|q1| q1.rotation(&self.h1));
+        let r1t_w = r1.map(|r1| r1.transpose() * w);
+        let fronts = r1t_w.map(|r1t_w| self.front.dot(&r1t_w) >= 0.0);
         let mut fronts_seen = [false; 2];
-        for q1 in &q1_roots[..shoulder_singular] {
-            let r1 = q1.rotation(&self.h1);
-            let r1t_w = r1.transpose() * w;
-            let front = self.front.dot(&r1t_w) >= 0.0;
+        for &k in &in_branch_order(fronts, shoulder_singular)[..shoulder_singular] {
+            let (q1, r1, r1t_w, front) = (&q1_roots[k], &r1[k], r1t_w[k], fronts[k]);
             fronts_seen[usize::from(front)] = true;
             let r1t_r06 = r1.transpose() * r06;
             let (q5_roots, n5) = match self.wrist_roots(&(r1t_r06 * self.h6), tol) {
@@ -463,8 +466,9 @@ impl ThreeParallel {
                 }
             };
             let r06t_r1_h = r1t_r06.transpose() * self.h;
-            for q5 in &q5_roots[..n5] {
-                let wrist_positive = q5.sin_minus(&self.q5_singular) >= 0.0;
+            let positive = q5_roots.map(|q5| q5.sin_minus(&self.q5_singular) >= 0.0);
+            for &k in &in_branch_order(positive, n5)[..n5] {
+                let (q5, wrist_positive) = (&q5_roots[k], positive[k]);
                 if n5 == 1 {
                     out.mark_absent([Some(front), Some(!wrist_positive), None], Absence::WristCoincides);
                 }
@@ -502,8 +506,9 @@ impl ThreeParallel {
                         continue;
                     }
                 };
-                for q3 in &q3_roots[..n3] {
-                    let elbow_positive = q3.sin_minus(&self.q3_straight) >= 0.0;
+                let positive = q3_roots.map(|q3| q3.sin_minus(&self.q3_straight) >= 0.0);
+                for &k in &in_branch_order(positive, n3)[..n3] {
+                    let (q3, elbow_positive) = (&q3_roots[k], positive[k]);
                     if n3 == 1 {
                         out.mark_absent(
                             [Some(front), Some(wrist_positive), Some(!elbow_positive)],
@@ -552,5 +557,16 @@ impl ThreeParallel {
         }
         out.sort();
         out
+    }
+}
+
+/// The order in which to take two roots: the second first when only it is on the branch
+/// that comes first (`first_branch` true: front, positive); one root (`n` 1) alone.
+#[inline(always)]
+fn in_branch_order(first_branch: [bool; 2], n: usize) -> [usize; 2] {
+    if n == 2 && !first_branch[0] && first_branch[1] {
+        [1, 0]
+    } else {
+        [0, 1]
     }
 }
