@@ -353,6 +353,29 @@ impl Chain {
         Ok(chain)
     }
 
+    /// An upper bound of the distance from the base frame's origin to the tip's over every
+    /// configuration (m): the lengths of the constant transforms' moves, plus each prismatic
+    /// joint's longest travel; infinite when a prismatic joint has no limits or follows a
+    /// mimic. Rotations keep lengths, so no pose of the chain is farther.
+    pub fn reach_bound(&self) -> f64 {
+        let moves = self
+            .steps
+            .iter()
+            .map(|s| (*s.pre).translation.vector.norm())
+            .sum::<f64>()
+            + (*self.tail).translation.vector.norm();
+        self.steps
+            .iter()
+            .filter(|s| s.motion == Motion::Translation)
+            .fold(moves, |sum, s| match (s.source, &self.limits[..]) {
+                (Source::Independent(i), limits) => match limits[i] {
+                    Some((lower, upper)) => sum + lower.abs().max(upper.abs()),
+                    None => f64::INFINITY,
+                },
+                (Source::Mimic { .. }, _) => f64::INFINITY,
+            })
+    }
+
     /// Approximate heap and inline size in bytes, for memory budgets and cache weights.
     pub fn size_bytes(&self) -> usize {
         std::mem::size_of::<Chain>()
@@ -449,6 +472,41 @@ mod tests {
             prop_assert!(
                 got.to_homogeneous() == want.to_homogeneous(),
                 "{fixed:?}: {got} is not {want}"
+            );
+        }
+    }
+
+    /// No configuration of a fixture arm puts its tip beyond the reach bound, and some reach
+    /// more than half of it (a bound, but not a loose one).
+    #[test]
+    fn the_reach_bound_bounds_every_pose() {
+        let mut random = crate::kinematics::testing::XorShift(0x51a7_e5c0_ffee_0001);
+        for (path, ends) in [
+            ("tests/fixtures/ur5_robot.urdf", Some(("base_link", "tool0"))),
+            ("tests/fixtures/panda.urdf", None),
+            ("tests/fixtures/puma560.urdf", None),
+        ] {
+            let kin = crate::kinematics::testing::load(path);
+            let chain = match ends {
+                Some((base, tip)) => kin.chain(Some(base), Some(tip)).unwrap(),
+                None => kin.default_chain().unwrap().clone(),
+            };
+            let bound = chain.reach_bound();
+            let mut farthest = 0.0f64;
+            for _ in 0..2000 {
+                let q: Vec<f64> = chain
+                    .limits
+                    .iter()
+                    .map(|l| {
+                        let (lower, upper) = l.unwrap_or((-std::f64::consts::PI, std::f64::consts::PI));
+                        lower + (upper - lower) * random.unit()
+                    })
+                    .collect();
+                farthest = farthest.max(chain.tip_pose(&q).translation.vector.norm());
+            }
+            assert!(
+                farthest <= bound && farthest > 0.5 * bound,
+                "{path}: {farthest} of {bound}"
             );
         }
     }

@@ -314,6 +314,43 @@ async fn degrees_are_opt_in_and_stated_and_limits_are_warned() {
     app.stop().await;
 }
 
+/// A target in millimetres sent as metres is out of any reach, and the answer says so and
+/// asks whether it is in millimetres; a target merely out of reach, or within it, is not
+/// told that.
+#[tokio::test]
+async fn a_target_in_millimetres_is_warned() {
+    let (app, _dir) = spawn_app().await;
+    let ik = |position: Value| {
+        let app = &app;
+        async move {
+            let body = json!({"target": {"position": position, "rpy": [0.0, 0.0, 0.0]}});
+            let answer = app.post_json("/ik", &body).await;
+            assert_eq!(answer.status(), 200);
+            answer.json::<Value>().await.unwrap()
+        }
+    };
+    let millimetres = ik(json!([400.0, 200.0, 500.0])).await;
+    assert_eq!(millimetres["solutions"].as_array().unwrap().len(), 0, "{millimetres}");
+    let warnings = millimetres["warnings"].as_array().expect("warnings");
+    assert!(
+        warnings.iter().any(|w| {
+            let w = w.as_str().unwrap();
+            w.starts_with("target.position is 670.8 m from the base") && w.contains("is it in millimetres?")
+        }),
+        "{millimetres}"
+    );
+    // Out of reach in metres and in millimetres alike (5 km), and within reach: no such hint.
+    for position in [
+        json!([5000.0, 0.0, 0.0]),
+        json!([5.0, 0.0, 0.0]),
+        json!([0.4, 0.2, 0.5]),
+    ] {
+        let answer = ik(position).await;
+        assert!(answer.get("warnings").is_none(), "{answer}");
+    }
+    app.stop().await;
+}
+
 #[tokio::test]
 async fn matlab_shapes_are_accepted() {
     let (app, _dir) = spawn_app().await;

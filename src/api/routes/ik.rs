@@ -90,6 +90,22 @@ const TARGETS_PER_READER: usize = 1024;
 /// The warning for an RPY beyond 2π read as radians.
 const DEGREES_HINT: &str = "{field} has an angle beyond 2π rad: is it in degrees? send \"angle_unit\": \"deg\"";
 
+/// The warning for a target position that no configuration of `chain` reaches in metres but
+/// that would be within its reach in millimetres (only beyond 10 m, where no arm reaches).
+fn millimetres_warning(field: &str, target: &nalgebra::IsometryMatrix3<f64>, chain: &Chain) -> Option<String> {
+    let distance = target.translation.vector.norm();
+    if distance <= 10.0 {
+        return None;
+    }
+    let reach = chain.reach_bound();
+    (distance > reach && distance / 1000.0 <= reach).then(|| {
+        format!(
+            "{field} is {distance:.1} m from the base, and no configuration of this chain reaches beyond \
+             {reach:.3} m: is it in millimetres? positions are in metres"
+        )
+    })
+}
+
 /// Reads `targets[index]`, naming the field path of any defect.
 pub fn read_target(index: usize, raw: &str) -> Result<Target, ApiError> {
     // Most batches send matrices: read by hand, else by serde (which explains a mistake).
@@ -451,6 +467,9 @@ fn answer_ik<'a>(
                 response.warnings.push(DEGREES_HINT.replace("{field}", "target.rpy"));
             }
             let (target, how) = for_target(&target, || "target".into(), request_how, requested)?;
+            response
+                .warnings
+                .extend(millimetres_warning("target.position", &target, &chain));
             (response.method, response.family) = how.method.names();
             match how.method {
                 // Microseconds: answered on the async runtime.
