@@ -315,8 +315,8 @@ async fn degrees_are_opt_in_and_stated_and_limits_are_warned() {
 }
 
 /// A target in millimetres sent as metres is out of any reach, and the answer says so and
-/// asks whether it is in millimetres; a target merely out of reach, or within it, is not
-/// told that.
+/// asks whether it is in millimetres (a batch's, naming the first such target); a target
+/// merely out of reach, or within it, is not told that.
 #[tokio::test]
 async fn a_target_in_millimetres_is_warned() {
     let (app, _dir) = spawn_app().await;
@@ -348,6 +348,24 @@ async fn a_target_in_millimetres_is_warned() {
         let answer = ik(position).await;
         assert!(answer.get("warnings").is_none(), "{answer}");
     }
+    // A batch names its first such target and counts the others.
+    let target = |x: f64| json!({"position": [x, 200.0, 500.0], "rpy": [0.0, 0.0, 0.0]});
+    let reachable = json!({"position": [0.4, 0.2, 0.5], "rpy": [0.0, 0.0, 0.0]});
+    let targets = json!([reachable, target(400.0), target(300.0), target(350.0)]);
+    let batch: Value = app
+        .post_json("/ik", &json!({"targets": targets}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    let warnings = batch["warnings"].as_array().expect("warnings");
+    assert_eq!(warnings.len(), 1, "{batch}");
+    let warning = warnings[0].as_str().unwrap();
+    assert!(
+        warning.starts_with("targets[1].position (and 2 more targets) is 670.8 m from the base")
+            && warning.contains("is it in millimetres?"),
+        "{warning}"
+    );
     app.stop().await;
 }
 

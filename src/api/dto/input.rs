@@ -409,6 +409,17 @@ impl Target {
         })
     }
 
+    /// The position asked for (m), in any of the forms.
+    pub fn position(&self) -> [f64; 3] {
+        match self {
+            Target::Matrix(rows) => [rows[0][3], rows[1][3], rows[2][3]],
+            Target::PositionQuaternion { position, .. }
+            | Target::PositionRpy { position, .. }
+            | Target::PositionDirection { position, .. }
+            | Target::Position { position } => *position,
+        }
+    }
+
     /// The rigid transform, with RPY read in `unit`; the error names the defect.
     pub fn to_isometry(&self, unit: AngleUnit) -> Result<IsometryMatrix3<f64>, KinematicsError> {
         let pose = self.to_isometry_unchecked(unit)?;

@@ -90,20 +90,26 @@ const TARGETS_PER_READER: usize = 1024;
 /// The warning for an RPY beyond 2π read as radians.
 const DEGREES_HINT: &str = "{field} has an angle beyond 2π rad: is it in degrees? send \"angle_unit\": \"deg\"";
 
-/// The warning for a target position that no configuration of `chain` reaches in metres but
-/// that would be within its reach in millimetres (only beyond 10 m, where no arm reaches).
-fn millimetres_warning(field: &str, target: &nalgebra::IsometryMatrix3<f64>, chain: &Chain) -> Option<String> {
-    let distance = target.translation.vector.norm();
-    if distance <= 10.0 {
-        return None;
-    }
+/// The warning for target positions that no configuration of `chain` reaches in metres but
+/// that would be within its reach in millimetres (only beyond 10 m, where no arm reaches):
+/// `field` names the first (`{i}` its index in a batch), `distances` give each one's
+/// distance from the base (m).
+fn millimetres_warning(field: &str, distances: impl Iterator<Item = f64>, chain: &Chain) -> Option<String> {
+    let mut far = distances.enumerate().filter(|(_, d)| *d > 10.0).peekable();
+    far.peek()?;
     let reach = chain.reach_bound();
-    (distance > reach && distance / 1000.0 <= reach).then(|| {
-        format!(
-            "{field} is {distance:.1} m from the base, and no configuration of this chain reaches beyond \
-             {reach:.3} m: is it in millimetres? positions are in metres"
-        )
-    })
+    let mut flagged = far.filter(|(_, d)| *d > reach && *d / 1000.0 <= reach);
+    let (first, distance) = flagged.next()?;
+    let first = field.replace("{i}", &first.to_string());
+    let field = match flagged.count() {
+        0 => first,
+        1 => format!("{first} (and 1 more target)"),
+        more => format!("{first} (and {more} more targets)"),
+    };
+    Some(format!(
+        "{field} is {distance:.1} m from the base, and no configuration of this chain reaches beyond {reach:.3} m: \
+         is it in millimetres? positions are in metres"
+    ))
 }
 
 /// Reads `targets[index]`, naming the field path of any defect.
@@ -467,9 +473,11 @@ fn answer_ik<'a>(
                 response.warnings.push(DEGREES_HINT.replace("{field}", "target.rpy"));
             }
             let (target, how) = for_target(&target, || "target".into(), request_how, requested)?;
-            response
-                .warnings
-                .extend(millimetres_warning("target.position", &target, &chain));
+            response.warnings.extend(millimetres_warning(
+                "target.position",
+                std::iter::once(target.translation.vector.norm()),
+                &chain,
+            ));
             (response.method, response.family) = how.method.names();
             match how.method {
                 // Microseconds: answered on the async runtime.
@@ -527,6 +535,10 @@ fn answer_ik<'a>(
                         if let Some(warning) = degrees_warning(&targets, unit) {
                             response.warnings.push(warning);
                         }
+                        let distances = targets.iter().map(|t| nalgebra::Vector3::from(t.position()).norm());
+                        response
+                            .warnings
+                            .extend(millimetres_warning("targets[{i}].position", distances, &chain));
                         let results =
                             per_item_serialized::<_, _, IkBatchItem>(&targets, width, per_target, |i, target| {
                                 let (target, how) =
