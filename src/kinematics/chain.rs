@@ -367,12 +367,12 @@ impl Chain {
         self.steps
             .iter()
             .filter(|s| s.motion == Motion::Translation)
-            .fold(moves, |sum, s| match (s.source, &self.limits[..]) {
-                (Source::Independent(i), limits) => match limits[i] {
+            .fold(moves, |sum, s| match s.source {
+                Source::Independent(i) => match self.limits[i] {
                     Some((lower, upper)) => sum + lower.abs().max(upper.abs()),
                     None => f64::INFINITY,
                 },
-                (Source::Mimic { .. }, _) => f64::INFINITY,
+                Source::Mimic { .. } => f64::INFINITY,
             })
     }
 

@@ -100,12 +100,7 @@ fn millimetres_warning(field: &str, distances: impl Iterator<Item = f64>, chain:
     let reach = chain.reach_bound();
     let mut flagged = far.filter(|(_, d)| *d > reach && *d / 1000.0 <= reach);
     let (first, distance) = flagged.next()?;
-    let first = field.replace("{i}", &first.to_string());
-    let field = match flagged.count() {
-        0 => first,
-        1 => format!("{first} (and 1 more target)"),
-        more => format!("{first} (and {more} more targets)"),
-    };
+    let field = and_more_targets(field.replace("{i}", &first.to_string()), flagged.count());
     Some(format!(
         "{field} is {distance:.1} m from the base, and no configuration of this chain reaches beyond {reach:.3} m: \
          is it in millimetres? positions are in metres"
@@ -269,12 +264,17 @@ fn numeric_options(
 fn degrees_warning(targets: &[Target], unit: AngleUnit) -> Option<String> {
     let mut flagged = (0..targets.len()).filter(|&i| targets[i].rpy_looks_like_degrees(unit));
     let first = flagged.next()?;
-    let field = match flagged.count() {
-        0 => format!("targets[{first}].rpy"),
-        1 => format!("targets[{first}].rpy (and 1 more target)"),
-        more => format!("targets[{first}].rpy (and {more} more targets)"),
-    };
+    let field = and_more_targets(format!("targets[{first}].rpy"), flagged.count());
     Some(DEGREES_HINT.replace("{field}", &field))
+}
+
+/// A batch warning's field, the first target's, with how many more targets it applies to.
+fn and_more_targets(first: String, more: usize) -> String {
+    match more {
+        0 => first,
+        1 => format!("{first} (and 1 more target)"),
+        more => format!("{first} (and {more} more targets)"),
+    }
 }
 
 /// How one request solves each of its targets (with its seed).
