@@ -7,6 +7,7 @@ use std::convert::Infallible;
 use std::future::Future;
 use std::ops::Range;
 use std::pin::Pin;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::task::{Context, Poll};
 
@@ -97,15 +98,26 @@ pub fn threads_for(width: usize, items: usize, per_thread: usize) -> usize {
 /// A batch's answers written as JSON, part by part as its threads wrote them (each part its
 /// items separated by commas), and whether each answered item succeeded.
 pub struct SerializedItems {
-    parts: Vec<Vec<u8>>,
+    parts: Vec<Bytes>,
     /// Per answered item (every item, unless the request went away), in item order.
     pub succeeded: Vec<bool>,
 }
 
+/// Runs of a batch's items that its threads claim one at a time, per thread: small enough
+/// that the threads finish within a run's time of each other (items differ in cost: an
+/// unreachable IK target is answered in a fraction of a reachable one's time, and with two
+/// halves fixed in advance one thread finished 3–4 ms after the other in a 45 ms batch).
+const RUNS_PER_THREAD: usize = 64;
+
+/// Items below which a run is not worth its claim.
+const MIN_RUN: usize = 16;
+
 /// Every item's answer or problem, as [`per_item`] gives them, each written as JSON as soon
 /// as it is computed, on up to `width` threads (the batch pool's permits the work holds, see
-/// [`pools::Pool::run_wide`]): each thread answers and writes one contiguous part, so that
-/// the writing, often the larger cost, is spread too. `bytes_per_item` sizes the buffers.
+/// [`pools::Pool::run_wide`]), so that the writing, often the larger cost, is spread too.
+/// Each thread claims runs of items in turn (the next run not yet claimed) and writes their
+/// answers into a buffer of its own, where each run's bytes stay contiguous: the answer is
+/// the runs' bytes in item order, without a copy. `bytes_per_item` sizes the buffers.
 pub fn per_item_serialized<I: Sync, T, O: BatchItem<T>>(
     items: &[I],
     width: usize,
@@ -113,34 +125,93 @@ pub fn per_item_serialized<I: Sync, T, O: BatchItem<T>>(
     answer: impl Fn(usize, &I) -> Result<T, ApiError> + Sync,
 ) -> Result<SerializedItems, ApiError> {
     let threads = threads_for(width, items.len(), ITEMS_PER_THREAD);
-    let parts = in_parts(items, threads, |first, part| {
-        let mut bytes = Vec::with_capacity(part.len().saturating_mul(bytes_per_item));
-        let mut succeeded = Vec::with_capacity(part.len());
-        for (offset, item) in part.iter().enumerate() {
-            if pools::cancelled() {
+    let run = items.len().div_ceil(threads * RUNS_PER_THREAD).max(MIN_RUN);
+    let next_run = AtomicUsize::new(0);
+    let written = on_threads(threads, || {
+        let mut bytes = Vec::with_capacity((items.len() / threads + run).saturating_mul(bytes_per_item));
+        let mut succeeded = Vec::with_capacity(items.len() / threads + run);
+        // Per run this thread answered: its number, and where its bytes end.
+        let mut runs = Vec::new();
+        'runs: loop {
+            let k = next_run.fetch_add(1, Ordering::Relaxed);
+            let first = k.saturating_mul(run);
+            let Some(part) = items.get(first..items.len().min(first + run)).filter(|p| !p.is_empty()) else {
                 break;
+            };
+            for (offset, item) in part.iter().enumerate() {
+                if pools::cancelled() {
+                    // Nobody will read the answer; a run left unfinished ends it below.
+                    runs.push((k, bytes.len(), offset));
+                    break 'runs;
+                }
+                let result = answer(first + offset, item);
+                succeeded.push(result.is_ok());
+                if offset > 0 {
+                    bytes.push(b',');
+                }
+                item_answer::<T, O>(first + offset, result).write_json(&mut bytes)?;
             }
-            let result = answer(first + offset, item);
-            succeeded.push(result.is_ok());
-            if offset > 0 {
-                bytes.push(b',');
-            }
-            if let Err(e) = item_answer::<T, O>(first + offset, result).write_json(&mut bytes) {
-                return vec![Err(e)];
-            }
+            runs.push((k, bytes.len(), part.len()));
         }
-        vec![Ok((bytes, succeeded))]
+        Ok((bytes, succeeded, runs))
     });
+    let internal = |e: serde_json::Error| ApiError::Internal(format!("serialising the answer: {e}"));
+    // Every run answered, by number: the thread's bytes and flags it is in, and its ranges.
+    let mut pieces = Vec::new();
+    for thread in written {
+        let (bytes, succeeded, runs) = thread.map_err(internal)?;
+        let (bytes, succeeded) = (Bytes::from(bytes), Arc::new(succeeded));
+        let (mut byte, mut item) = (0, 0);
+        for (k, end, answered) in runs {
+            pieces.push((k, bytes.slice(byte..end), succeeded.clone(), item..item + answered));
+            (byte, item) = (end, item + answered);
+        }
+    }
+    pieces.sort_unstable_by_key(|(k, ..)| *k);
     let mut out = SerializedItems {
-        parts: Vec::with_capacity(parts.len()),
+        parts: Vec::with_capacity(pieces.len()),
         succeeded: Vec::with_capacity(items.len()),
     };
-    for part in parts {
-        let (bytes, succeeded) = part.map_err(|e| ApiError::Internal(format!("serialising the answer: {e}")))?;
+    // In item order, up to the first run that is missing or unfinished (a cancelled batch).
+    for (expected, (k, bytes, succeeded, answered)) in pieces.into_iter().enumerate() {
+        if k != expected {
+            break;
+        }
+        let complete = answered.len() == run.min(items.len() - k * run);
         out.parts.push(bytes);
-        out.succeeded.extend(succeeded);
+        out.succeeded.extend_from_slice(&succeeded[answered]);
+        if !complete {
+            break;
+        }
     }
     Ok(out)
+}
+
+/// `work()` on `threads` threads (this one among them), each with the pool task's
+/// cancellation flag, their results in thread order.
+fn on_threads<O: Send>(threads: usize, work: impl Fn() -> O + Sync) -> Vec<O> {
+    if threads <= 1 {
+        return vec![work()];
+    }
+    let cancel = pools::cancel_flag();
+    std::thread::scope(|scope| {
+        let work = &work;
+        let handles: Vec<_> = (1..threads)
+            .map(|_| {
+                let cancel = cancel.clone();
+                scope.spawn(move || pools::with_cancel_flag(cancel, work))
+            })
+            .collect();
+        let mut out = Vec::with_capacity(threads);
+        out.push(work());
+        for handle in handles {
+            match handle.join() {
+                Ok(result) => out.push(result),
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        }
+        out
+    })
 }
 
 /// The answer `head` (a JSON object without the field `field`) with `items` as its array
@@ -162,7 +233,7 @@ pub fn serialized_with<H: Serialize>(head: &H, field: &str, items: SerializedIte
         if chunks.len() > 1 {
             chunks.push(Bytes::from_static(b","));
         }
-        chunks.push(Bytes::from(part));
+        chunks.push(part);
     }
     chunks.push(Bytes::from_static(b"]}"));
     Ok(Reply::Chunks(chunks))
@@ -492,10 +563,105 @@ mod tests {
         String::from_utf8(chunks.concat()).unwrap()
     }
 
+    /// A test item: its number, or the index of an item that failed.
+    struct Numbered(Result<usize, usize>);
+
+    impl BatchItem<usize> for Numbered {
+        fn ok(result: usize) -> Self {
+            Numbered(Ok(result))
+        }
+        fn failed(error: ItemError) -> Self {
+            Numbered(Err(error.index))
+        }
+        fn write_json(&self, out: &mut Vec<u8>) -> serde_json::Result<()> {
+            match self.0 {
+                Ok(v) => out.extend_from_slice(v.to_string().as_bytes()),
+                Err(i) => out.extend_from_slice(format!("\"failed {i}\"").as_bytes()),
+            }
+            Ok(())
+        }
+    }
+
+    /// Item `i` answers `10 i`, or fails when `i % 7 == 3`; the expected answer and flags.
+    fn numbered(i: usize) -> Result<usize, ApiError> {
+        if i % 7 == 3 {
+            Err(ApiError::invalid("items", "a seventh of them fail"))
+        } else {
+            Ok(10 * i)
+        }
+    }
+
+    fn expected(n: usize) -> (serde_json::Value, Vec<bool>) {
+        let items = (0..n).map(|i| match numbered(i) {
+            Ok(v) => serde_json::json!(v),
+            Err(_) => serde_json::json!(format!("failed {i}")),
+        });
+        (
+            serde_json::json!({ "results": items.collect::<Vec<_>>() }),
+            (0..n).map(|i| i % 7 != 3).collect(),
+        )
+    }
+
+    fn answered(items: SerializedItems) -> (serde_json::Value, Vec<bool>) {
+        let succeeded = items.succeeded.clone();
+        let json = serde_json::from_str(&body(
+            serialized_with(&serde_json::json!({}), "results", items).unwrap(),
+        ));
+        (json.unwrap(), succeeded)
+    }
+
+    /// Every item once, in item order, with its flag, whatever the threads and the runs they
+    /// claim (items costing from nothing to much more: every 16th sleeps).
+    #[test]
+    fn items_are_answered_once_each_in_order_on_any_number_of_threads() {
+        for n in [0, 1, 15, 16, 17, 255, 256, 257, 1000, 4097] {
+            let items: Vec<usize> = (0..n).collect();
+            for width in 1..=4 {
+                let serialized = per_item_serialized::<_, _, Numbered>(&items, width, 4, |i, &item| {
+                    assert_eq!(i, item);
+                    if i % 16 == 0 {
+                        std::thread::sleep(std::time::Duration::from_micros(50));
+                    }
+                    numbered(i)
+                })
+                .unwrap();
+                assert_eq!(answered(serialized), expected(n), "{n} items on {width} threads");
+            }
+        }
+    }
+
+    /// A batch whose request went away mid-way answers a prefix of its items, each with its
+    /// flag (the items after it are not computed).
+    #[test]
+    fn a_cancelled_batch_answers_a_prefix_of_its_items() {
+        let n = 4000;
+        let items: Vec<usize> = (0..n).collect();
+        let flag = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let serialized = pools::with_cancel_flag(Some(flag.clone()), || {
+            per_item_serialized::<_, _, Numbered>(&items, 2, 4, |i, _| {
+                if i == 1234 {
+                    flag.store(true, Ordering::Relaxed);
+                }
+                numbered(i)
+            })
+            .unwrap()
+        });
+        let (json, succeeded) = answered(serialized);
+        let results = json["results"].as_array().unwrap();
+        assert!(
+            results.len() <= 1235 && results.len() == succeeded.len(),
+            "{}",
+            results.len()
+        );
+        let (all, flags) = expected(n);
+        assert_eq!(results[..], all["results"].as_array().unwrap()[..results.len()]);
+        assert_eq!(succeeded, flags[..results.len()]);
+    }
+
     #[test]
     fn parts_are_joined_into_one_array_of_the_head_object() {
         let items = SerializedItems {
-            parts: vec![b"1,2".to_vec(), Vec::new(), b"3".to_vec(), Vec::new()],
+            parts: ["1,2", "", "3", ""].map(Bytes::from).into(),
             succeeded: vec![true; 3],
         };
         let head = serde_json::json!({"robot": "cobot"});
@@ -504,7 +670,7 @@ mod tests {
             r#"{"robot":"cobot","poses":[1,2,3]}"#
         );
         let none = SerializedItems {
-            parts: vec![Vec::new(), Vec::new()],
+            parts: vec![Bytes::new(), Bytes::new()],
             succeeded: Vec::new(),
         };
         assert_eq!(
