@@ -18,6 +18,7 @@ pub mod subproblems;
 pub mod three_parallel;
 
 use std::f64::consts::TAU;
+use std::fmt::Write as _;
 
 use nalgebra::{IsometryMatrix3, Matrix3, Matrix4, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
 pub use smallvec::SmallVec;
@@ -447,6 +448,9 @@ pub fn solve(
     }
 }
 
+/// Room for an absent branch's reason: the longest take about 150 bytes.
+const REASON_CAPACITY: usize = 192;
+
 /// A closed-form family's raw solutions made into an answer: turns toward the seed, limits,
 /// residuals, and the reasons of absent branches.
 fn finish<A: Copy + PartialEq + std::fmt::Display>(
@@ -545,7 +549,14 @@ fn finish<A: Copy + PartialEq + std::fmt::Display>(
         let index = Choices::index(choices);
         let reason = match last_reason {
             Some((last, reason)) if last == absence => reason.to_owned(),
-            _ => absence.to_string(),
+            _ => {
+                // A reason takes 80 to 150 bytes, which `to_string` reaches by growing its
+                // string three or four times.
+                let mut text = String::with_capacity(REASON_CAPACITY);
+                // Writing to a String cannot fail.
+                let _ = write!(text, "{absence}");
+                text
+            }
         };
         missing.push((
             index,
