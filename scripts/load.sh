@@ -92,15 +92,26 @@ summarise() {
     }'
 }
 
-# Median of 15 requests after 3 untimed ones (the first answers of a size touch fresh memory).
+# Median of 15 requests after 3 untimed ones (the first answers of a size touch fresh memory),
+# then the CPU time per request over the 15, in ms: the server's user and system (all its
+# threads), and curl's user and system. With both cores busy, a batch's time is about their
+# sum over the cores. "median_ms server_user_ms server_system_ms curl_user_ms curl_system_ms"
 batch_ms() {
-  local path=$1 body=$2
+  local path=$1 body=$2 user0 system0 user1 system1 median curl_user curl_system
   for _ in 1 2 3; do
     curl -fsS -o /dev/null "$BASE$path" -H 'content-type: application/json' --data-binary @"$body"
   done
-  for _ in $(seq 15); do
+  read -r user0 system0 < <(server_ticks)
+  # bash's `time` writes the loop's CPU time (its curls') to the braces' stderr.
+  median=$( { TIMEFORMAT='%U %S'; time for _ in $(seq 15); do
     curl -fsS -o /dev/null -w '%{time_total}\n' "$BASE$path" -H 'content-type: application/json' --data-binary @"$body"
-  done | sort -n | sed -n 8p | awk '{ printf "%.1f", $1 * 1000 }'
+  done | sort -n | sed -n 8p; } 2>"$DIR/curl.cpu")
+  read -r user1 system1 < <(server_ticks)
+  read -r curl_user curl_system < <(tail -n 1 "$DIR/curl.cpu")
+  awk -v t="$median" -v u=$((user1 - user0)) -v k=$((system1 - system0)) -v tick="$TICKS_PER_SECOND" \
+    -v cu="$curl_user" -v ck="$curl_system" 'BEGIN {
+      printf "%.1f ms (CPU per request: server %.1f ms user, %.1f system; curl %.1f user, %.1f system)",
+        t * 1000, u * 1000 / tick / 15, k * 1000 / tick / 15, cu * 1000 / 15, ck * 1000 / 15 }'
 }
 
 # The open-loop generator, built once (release).
@@ -151,6 +162,6 @@ for row in "${HALF[@]}"; do
   printf '%-6s %-14s %10s %9s %9s %9s %9s\n' "$1" "${2/_/ }" "$5" "$6" "$7" "$8" "$9"
 done
 echo "batches (median of 15 after 3 untimed, end to end with JSON in and out):"
-echo "  POST /fk, 10,000 configurations: $(batch_ms /fk "$DIR/fk_batch.json") ms"
-echo "  POST /ik, 10,000 targets:        $(batch_ms /ik "$DIR/ik_batch.json") ms"
-echo "  the same, \"details\": false:     $(batch_ms /ik "$DIR/ik_batch_lean.json") ms"
+echo "  POST /fk, 10,000 configurations: $(batch_ms /fk "$DIR/fk_batch.json")"
+echo "  POST /ik, 10,000 targets:        $(batch_ms /ik "$DIR/ik_batch.json")"
+echo "  the same, \"details\": false:     $(batch_ms /ik "$DIR/ik_batch_lean.json")"
