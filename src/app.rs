@@ -551,6 +551,7 @@ mod tests {
     fn faulty_app() -> Router {
         let routes = Router::new()
             .route("/fault/panic", get(|| async { panic!("fault hook") as &'static str }))
+            .route("/fault/hang", get(std::future::pending::<&'static str>))
             .route("/ok", get(|| async { "ok" }));
         let config = Config::with_data_dir(std::env::temp_dir());
         with_layers(routes, utoipa::openapi::OpenApi::default(), &config)
@@ -629,6 +630,38 @@ mod tests {
         let panics: Vec<_> = lines.iter().filter(|l| l["message"] == "handler panicked").collect();
         assert_eq!(panics.len(), 1, "{text}");
         assert_eq!(panics[0]["span"]["request_id"], "lb-2", "{}", panics[0]);
+    }
+
+    /// A request dropped before its answer (the client went away) is logged once, as
+    /// abandoned with status 499, its id and its latency; one answered is not.
+    #[tokio::test]
+    async fn a_request_whose_client_went_away_is_logged_as_abandoned() {
+        let log = crate::log_format::Captured::default();
+        let writer = log.clone();
+        let subscriber = json_log_subscriber(tracing_subscriber::EnvFilter::new("info"), move || writer.clone());
+        let _second = tracing::Dispatch::new(tracing_subscriber::registry());
+        let _default = tracing::subscriber::set_default(subscriber);
+        let app = faulty_app();
+        let hang = axum::http::Request::get("/fault/hang").header("x-request-id", "gone-1");
+        let pending = app.clone().oneshot(hang.body(Body::empty()).unwrap());
+        let waited = tokio::time::timeout(std::time::Duration::from_millis(20), pending).await;
+        assert!(waited.is_err(), "the route never answers");
+        assert_eq!(call(&app, "/ok", Some("here-1")).await.status(), StatusCode::OK);
+        let text = log.text();
+        let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+        let access: Vec<_> = lines.iter().filter(|l| l["target"] == "urdfkin::access").collect();
+        assert_eq!(access.len(), 2, "{text}");
+        let (gone, answered) = (access[0], access[1]);
+        assert_eq!(
+            gone["message"], "abandoned: the client went away before the answer",
+            "{gone}"
+        );
+        assert_eq!(gone["status"], 499, "{gone}");
+        assert_eq!(gone["path"], "/fault/hang", "{gone}");
+        assert_eq!(gone["request_id"], "gone-1", "{gone}");
+        assert!(gone["latency_us"].as_u64().unwrap() >= 20_000, "{gone}");
+        assert_eq!(answered["message"], "answered", "{answered}");
+        assert_eq!(answered["request_id"], "here-1", "{answered}");
     }
 
     #[tokio::test]

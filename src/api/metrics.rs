@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use axum::extract::State;
-use axum::http::{header, Method, StatusCode};
+use axum::http::{header, Method};
 use axum::response::{IntoResponse, Response};
 use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
 
@@ -120,9 +120,9 @@ pub fn rejected(reason: &'static str) {
     metrics::counter!("urdfkin_rejected_total", "reason" => reason).increment(1);
 }
 
-/// Counts an answered request by route, method and status class, and records its latency
-/// (called by [`super::observe`]).
-pub fn record(path: &str, method: &Method, status: StatusCode, latency: Duration) {
+/// Counts a request by route, method and status class (an abandoned one's, 499, is 4xx),
+/// and records its latency (called by [`super::observe`]).
+pub fn record(path: &str, method: &Method, status: u16, latency: Duration) {
     let route = route(path);
     // A bounded label without an allocation per request.
     let method = match *method {
@@ -132,7 +132,7 @@ pub fn record(path: &str, method: &Method, status: StatusCode, latency: Duration
         Method::HEAD => "HEAD",
         _ => "other",
     };
-    let class = match status.as_u16() {
+    let class = match status {
         200..=299 => "2xx",
         300..=399 => "3xx",
         400..=499 => "4xx",

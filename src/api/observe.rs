@@ -148,12 +148,54 @@ where
 
 pin_project_lite::pin_project! {
     /// The inner service's answer, polled inside the request's span; logged and counted
-    /// once ready.
+    /// once ready, or as abandoned if dropped before (the client went away).
     pub struct Observed<F> {
         #[pin]
         future: F,
         span: tracing::Span,
         seen: Option<Seen>,
+    }
+
+    impl<F> PinnedDrop for Observed<F> {
+        fn drop(this: Pin<&mut Self>) {
+            if let Some(seen) = this.project().seen.take() {
+                seen.log(ABANDONED);
+            }
+        }
+    }
+}
+
+/// The status an abandoned request is logged and counted with: nginx's "client closed
+/// request" (no answer was sent).
+pub const ABANDONED: u16 = 499;
+
+impl Seen {
+    /// The request's access-log line and metrics, with `status` (its answer's, or
+    /// [`ABANDONED`]).
+    fn log(self, status: u16) {
+        let latency = self.started.elapsed();
+        metrics::record(self.uri.path(), &self.method, status, latency);
+        // One field list for both lines, each with its message as a literal (a formatted
+        // message costs every request a formatter).
+        macro_rules! line {
+            ($message:literal) => {
+                tracing::info!(
+                    target: "urdfkin::access",
+                    method = %self.method,
+                    path = %Clipped(self.uri.path()),
+                    status,
+                    latency_us = latency.as_micros() as u64,
+                    client = %Client(self.client),
+                    request_id = %self.request_id(),
+                    $message
+                )
+            };
+        }
+        if status == ABANDONED {
+            line!("abandoned: the client went away before the answer");
+        } else {
+            line!("answered");
+        }
     }
 }
 
@@ -167,19 +209,7 @@ where
         let this = self.project();
         let Ok(response) = ready!(this.span.in_scope(|| this.future.poll(cx)));
         if let Some(seen) = this.seen.take() {
-            let latency = seen.started.elapsed();
-            let status = response.status();
-            metrics::record(seen.uri.path(), &seen.method, status, latency);
-            tracing::info!(
-                target: "urdfkin::access",
-                method = %seen.method,
-                path = %Clipped(seen.uri.path()),
-                status = status.as_u16(),
-                latency_us = latency.as_micros() as u64,
-                client = %Client(seen.client),
-                request_id = %seen.request_id(),
-                "answered"
-            );
+            seen.log(response.status().as_u16());
         }
         Poll::Ready(Ok(response))
     }
