@@ -583,18 +583,34 @@ mod tests {
         assert_eq!(response.status(), StatusCode::OK);
     }
 
-    #[tokio::test]
-    async fn every_answer_is_logged_once_as_one_flat_line_and_a_panic_names_its_request() {
+    /// This thread's JSON log, captured at `info` while it lives.
+    struct CapturedLog {
+        log: crate::log_format::Captured,
+        _default: tracing::subscriber::DefaultGuard,
+        _second: tracing::Dispatch,
+    }
+
+    fn capture_log() -> CapturedLog {
         let log = crate::log_format::Captured::default();
         let writer = log.clone();
         let subscriber = json_log_subscriber(tracing_subscriber::EnvFilter::new("info"), move || writer.clone());
         // While one dispatcher exists, tracing-core takes a callsite's interest from the
         // registering thread's own subscriber alone: a test on another thread, without one,
-        // that panics first would register `panic_response`'s event as never wanted, and this
-        // test would miss its line. With a second dispatcher alive it asks every live one
-        // (and the one this test sets makes it ask again about callsites registered before).
-        let _second = tracing::Dispatch::new(tracing_subscriber::registry());
-        let _default = tracing::subscriber::set_default(subscriber);
+        // that panics first would register `panic_response`'s event as never wanted, and a
+        // test here would miss its line. With a second dispatcher alive it asks every live one
+        // (and the one set here makes it ask again about callsites registered before).
+        let second = tracing::Dispatch::new(tracing_subscriber::registry());
+        CapturedLog {
+            log,
+            _default: tracing::subscriber::set_default(subscriber),
+            _second: second,
+        }
+    }
+
+    #[tokio::test]
+    async fn every_answer_is_logged_once_as_one_flat_line_and_a_panic_names_its_request() {
+        let captured = capture_log();
+        let log = &captured.log;
         let app = faulty_app();
         let sent = [
             ("/ok", "lb-1", 200),
@@ -636,11 +652,8 @@ mod tests {
     /// abandoned with status 499, its id and its latency; one answered is not.
     #[tokio::test]
     async fn a_request_whose_client_went_away_is_logged_as_abandoned() {
-        let log = crate::log_format::Captured::default();
-        let writer = log.clone();
-        let subscriber = json_log_subscriber(tracing_subscriber::EnvFilter::new("info"), move || writer.clone());
-        let _second = tracing::Dispatch::new(tracing_subscriber::registry());
-        let _default = tracing::subscriber::set_default(subscriber);
+        let captured = capture_log();
+        let log = &captured.log;
         let app = faulty_app();
         let hang = axum::http::Request::get("/fault/hang").header("x-request-id", "gone-1");
         let pending = app.clone().oneshot(hang.body(Body::empty()).unwrap());
