@@ -106,7 +106,7 @@ pub struct SerializedItems {
 /// Runs of a batch's items that its threads claim one at a time, per thread: small enough
 /// that the threads finish within a run's time of each other (items differ in cost: an
 /// unreachable IK target is answered in a fraction of a reachable one's time, and with two
-/// halves fixed in advance one thread finished 3–4 ms after the other in a 45 ms batch).
+/// halves fixed in advance one thread finished 3.1–4.2 ms after the other in a 45 ms batch).
 const RUNS_PER_THREAD: usize = 64;
 
 /// Items below which a run is not worth its claim.
@@ -127,7 +127,7 @@ pub fn per_item_serialized<I: Sync, T, O: BatchItem<T>>(
     let threads = threads_for(width, items.len(), ITEMS_PER_THREAD);
     let run = items.len().div_ceil(threads * RUNS_PER_THREAD).max(MIN_RUN);
     let next_run = AtomicUsize::new(0);
-    let written = on_threads(threads, || {
+    let written = on_threads(threads, |_| {
         let mut bytes = Vec::with_capacity((items.len() / threads + run).saturating_mul(bytes_per_item));
         let mut succeeded = Vec::with_capacity(items.len() / threads + run);
         // Per run this thread answered: its number, and where its bytes end.
@@ -156,16 +156,18 @@ pub fn per_item_serialized<I: Sync, T, O: BatchItem<T>>(
         Ok((bytes, succeeded, runs))
     });
     let internal = |e: serde_json::Error| ApiError::Internal(format!("serialising the answer: {e}"));
-    // Every run answered, by number: the thread's bytes and flags it is in, and its ranges.
+    // Per thread, its bytes and flags; per run answered, its number, its thread and its
+    // ranges in them.
+    let mut threads_out = Vec::with_capacity(written.len());
     let mut pieces = Vec::new();
-    for thread in written {
+    for (t, thread) in written.into_iter().enumerate() {
         let (bytes, succeeded, runs) = thread.map_err(internal)?;
-        let (bytes, succeeded) = (Bytes::from(bytes), Arc::new(succeeded));
         let (mut byte, mut item) = (0, 0);
         for (k, end, answered) in runs {
-            pieces.push((k, bytes.slice(byte..end), succeeded.clone(), item..item + answered));
+            pieces.push((k, t, byte..end, item..item + answered));
             (byte, item) = (end, item + answered);
         }
+        threads_out.push((Bytes::from(bytes), succeeded));
     }
     pieces.sort_unstable_by_key(|(k, ..)| *k);
     let mut out = SerializedItems {
@@ -173,13 +175,13 @@ pub fn per_item_serialized<I: Sync, T, O: BatchItem<T>>(
         succeeded: Vec::with_capacity(items.len()),
     };
     // In item order, up to the first run that is missing or unfinished (a cancelled batch).
-    for (expected, (k, bytes, succeeded, answered)) in pieces.into_iter().enumerate() {
+    for (expected, (k, t, bytes, answered)) in pieces.into_iter().enumerate() {
         if k != expected {
             break;
         }
         let complete = answered.len() == run.min(items.len() - k * run);
-        out.parts.push(bytes);
-        out.succeeded.extend_from_slice(&succeeded[answered]);
+        out.parts.push(threads_out[t].0.slice(bytes));
+        out.succeeded.extend_from_slice(&threads_out[t].1[answered]);
         if !complete {
             break;
         }
@@ -187,23 +189,23 @@ pub fn per_item_serialized<I: Sync, T, O: BatchItem<T>>(
     Ok(out)
 }
 
-/// `work()` on `threads` threads (this one among them), each with the pool task's
-/// cancellation flag, their results in thread order.
-fn on_threads<O: Send>(threads: usize, work: impl Fn() -> O + Sync) -> Vec<O> {
+/// `work(k)` for each `k` below `threads`, on a thread each (`k = 0` on this one), each with
+/// the pool task's cancellation flag; their results in the order of `k`.
+fn on_threads<O: Send>(threads: usize, work: impl Fn(usize) -> O + Sync) -> Vec<O> {
     if threads <= 1 {
-        return vec![work()];
+        return vec![work(0)];
     }
     let cancel = pools::cancel_flag();
     std::thread::scope(|scope| {
         let work = &work;
         let handles: Vec<_> = (1..threads)
-            .map(|_| {
+            .map(|k| {
                 let cancel = cancel.clone();
-                scope.spawn(move || pools::with_cancel_flag(cancel, work))
+                scope.spawn(move || pools::with_cancel_flag(cancel, || work(k)))
             })
             .collect();
         let mut out = Vec::with_capacity(threads);
-        out.push(work());
+        out.push(work(0));
         for handle in handles {
             match handle.join() {
                 Ok(result) => out.push(result),
@@ -240,37 +242,22 @@ pub fn serialized_with<H: Serialize>(head: &H, field: &str, items: SerializedIte
 }
 
 /// `answer_part(index of its first item, part)` on `threads` contiguous parts of `items`,
-/// each on a thread of its own with the pool task's cancellation flag, joined back in item
-/// order.
+/// each on a thread of its own (this one among them) with the pool task's cancellation
+/// flag, joined back in item order.
 pub fn in_parts<I: Sync, O: Send>(
     items: &[I],
     threads: usize,
     answer_part: impl Fn(usize, &[I]) -> Vec<O> + Sync,
 ) -> Vec<O> {
-    if threads <= 1 {
+    let size = items.len().div_ceil(threads.max(1)).max(1);
+    let parts: Vec<&[I]> = items.chunks(size).collect();
+    if parts.len() <= 1 {
         return answer_part(0, items);
     }
-    let size = items.len().div_ceil(threads).max(1);
-    let cancel = pools::cancel_flag();
-    std::thread::scope(|scope| {
-        let answer_part = &answer_part;
-        let handles: Vec<_> = items
-            .chunks(size)
-            .enumerate()
-            .map(|(k, part)| {
-                let cancel = cancel.clone();
-                scope.spawn(move || pools::with_cancel_flag(cancel, || answer_part(k * size, part)))
-            })
-            .collect();
-        let mut out = Vec::with_capacity(items.len());
-        for handle in handles {
-            match handle.join() {
-                Ok(part) => out.extend(part),
-                Err(panic) => std::panic::resume_unwind(panic),
-            }
-        }
-        out
-    })
+    on_threads(parts.len(), |k| answer_part(k * size, parts[k]))
+        .into_iter()
+        .flatten()
+        .collect()
 }
 
 /// A JSON answer: a single one serialised on the async runtime, a batch's already
