@@ -617,6 +617,30 @@ mod tests {
         }
     }
 
+    /// Parts that together are the items, in order, each told where it starts, whatever the
+    /// number of threads (more than the items too).
+    #[test]
+    fn parts_cover_the_items_in_order_and_know_where_they_start() {
+        for n in [0, 1, 2, 7, 64, 1000] {
+            let items: Vec<usize> = (0..n).collect();
+            for threads in 0..=5 {
+                let answered = in_parts(&items, threads, |first, part| {
+                    assert_eq!(
+                        part.first().map_or(first, |&i| i),
+                        first,
+                        "{n} items, {threads} threads"
+                    );
+                    part.iter().map(|&i| 2 * i).collect()
+                });
+                assert_eq!(
+                    answered,
+                    (0..n).map(|i| 2 * i).collect::<Vec<_>>(),
+                    "{n} items, {threads} threads"
+                );
+            }
+        }
+    }
+
     /// A batch whose request went away mid-way answers a prefix of its items, each with its
     /// flag (the items after it are not computed).
     #[test]
