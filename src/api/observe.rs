@@ -159,7 +159,7 @@ pin_project_lite::pin_project! {
     impl<F> PinnedDrop for Observed<F> {
         fn drop(this: Pin<&mut Self>) {
             if let Some(seen) = this.project().seen.take() {
-                seen.log(ABANDONED);
+                seen.log(Ending::Abandoned);
             }
         }
     }
@@ -169,10 +169,19 @@ pin_project_lite::pin_project! {
 /// request" (no answer was sent).
 pub const ABANDONED: u16 = 499;
 
+/// How a request ended: answered with a status, or dropped first.
+enum Ending {
+    Answered(u16),
+    Abandoned,
+}
+
 impl Seen {
-    /// The request's access-log line and metrics, with `status` (its answer's, or
-    /// [`ABANDONED`]).
-    fn log(self, status: u16) {
+    /// The request's access-log line and metrics.
+    fn log(self, ending: Ending) {
+        let status = match ending {
+            Ending::Answered(status) => status,
+            Ending::Abandoned => ABANDONED,
+        };
         let latency = self.started.elapsed();
         metrics::record(self.uri.path(), &self.method, status, latency);
         // One field list for both lines, each with its message as a literal (a formatted
@@ -191,10 +200,9 @@ impl Seen {
                 )
             };
         }
-        if status == ABANDONED {
-            line!("abandoned: the client went away before the answer");
-        } else {
-            line!("answered");
+        match ending {
+            Ending::Answered(_) => line!("answered"),
+            Ending::Abandoned => line!("abandoned: the client went away before the answer"),
         }
     }
 }
@@ -209,7 +217,7 @@ where
         let this = self.project();
         let Ok(response) = ready!(this.span.in_scope(|| this.future.poll(cx)));
         if let Some(seen) = this.seen.take() {
-            seen.log(response.status().as_u16());
+            seen.log(Ending::Answered(response.status().as_u16()));
         }
         Poll::Ready(Ok(response))
     }
