@@ -3,7 +3,9 @@
 //! instructions each, 16 a target); these readers take the plain shape only, RFC 8259's
 //! number grammar exactly, and give each number its nearest double: by Clinger's exact fast
 //! path when its digits and power of ten are exact doubles (joint values of a few decimals),
-//! else by the standard library's correctly rounded parse (Eisel–Lemire). Either way it is
+//! by an integer quotient rounded once when up to 19 digits are divided by a power of ten
+//! (shortest round-trip digits, often 17), else by the standard library's correctly rounded
+//! parse (Eisel–Lemire). Either way it is
 //! the double serde_json's `float_roundtrip` parse gives (the tests compare the two, bit for
 //! bit). Anything else (another shape, a number out of range, a comment) is `None`, and
 //! serde reads it, with its messages.
@@ -271,6 +273,12 @@ impl<'a> Reader<'a> {
             };
             return Some(if negative { -value } else { value });
         }
+        // Seventeen significant digits, what shortest round-trip digits often take: more
+        // than a double holds, and a quotient exactly rounded in integers.
+        if digits <= 19 && mantissa != 0 && exponent < 0 && exponent.unsigned_abs() <= MAX_EXACT_DIVISOR_EXPONENT {
+            let value = nearest_quotient(mantissa, exponent.unsigned_abs() as usize);
+            return Some(if negative { -value } else { value });
+        }
         // Long or extreme numbers: the standard library's parse (Eisel–Lemire). The slice
         // is ASCII, so on character boundaries.
         let value: f64 = self.text[start..i].parse().ok()?;
@@ -296,6 +304,50 @@ fn eight_digits(word: u64) -> Option<u64> {
     let first = (pairs & LANES).wrapping_mul(100 + (1_000_000 << 32));
     let second = ((pairs >> 16) & LANES).wrapping_mul(1 + (10_000 << 32));
     Some(u64::from(((first.wrapping_add(second)) >> 32) as u32))
+}
+
+/// The largest `k` that [`nearest_quotient`] divides by 10^k for: 10²² < 2⁷⁴ keeps its
+/// shifted dividend within 128 bits.
+const MAX_EXACT_DIVISOR_EXPONENT: u64 = 22;
+
+/// 10⁰ to 10²² as integers.
+const INTEGER_POWERS_OF_TEN: [u128; 23] = {
+    let mut powers = [1u128; 23];
+    let mut k = 1;
+    while k < powers.len() {
+        powers[k] = powers[k - 1] * 10;
+        k += 1;
+    }
+    powers
+};
+
+/// The double nearest `mantissa / 10^k` (ties to even), for a `mantissa` of 1 to 2⁶⁴ − 1 and
+/// `k` of 1 to 22: the quotient is taken in integers with at least 54 bits (53 and a
+/// rounding bit), its remainder saying whether a half-way case is exact, so no step rounds
+/// but the last. The standard library's parse gets the same double by Eisel–Lemire after
+/// reading the digits again, in about three times the instructions.
+fn nearest_quotient(mantissa: u64, k: usize) -> f64 {
+    let divisor = INTEGER_POWERS_OF_TEN[k];
+    let mantissa_bits = 64 - mantissa.leading_zeros();
+    let divisor_bits = 128 - divisor.leading_zeros();
+    // mantissa ≥ 2^(mantissa_bits − 1) and divisor < 2^divisor_bits, so the quotient of the
+    // shifted mantissa is at least 2^53; the shifted mantissa takes at most
+    // max(mantissa_bits, 54 + divisor_bits) ≤ 128 bits.
+    let shift = (54 + divisor_bits).saturating_sub(mantissa_bits);
+    let dividend = u128::from(mantissa) << shift;
+    let quotient = dividend / divisor;
+    let exact = dividend == quotient * divisor;
+    let dropped_bits = (128 - quotient.leading_zeros()) - 53;
+    let mut significand = (quotient >> dropped_bits) as u64;
+    let dropped = quotient & ((1 << dropped_bits) - 1);
+    let half = 1u128 << (dropped_bits - 1);
+    if dropped > half || (dropped == half && (!exact || significand & 1 == 1)) {
+        significand += 1;
+    }
+    // At most 2^53, a double; scaled by a power of two, which is exact for the normal
+    // numbers these are (at least 2^53 / 10^22).
+    let scale = f64::from_bits(((1023 + i64::from(dropped_bits) - i64::from(shift)) as u64) << 52);
+    significand as f64 * scale
 }
 
 /// 10⁰ to 10²², every power of ten a double holds exactly.
@@ -350,6 +402,9 @@ mod tests {
             (-4.0f64..4.0).prop_map(|v| serde_json::to_string(&v).unwrap()),
             ((-4.0f64..4.0), 0usize..16).prop_map(|(v, places)| format!("{v:.places$}")),
             (0u64..1 << 54, 0usize..24).prop_map(|(m, places)| format!("{}.{:0>places$}", m / 1000, m % 1000)),
+            // Up to 19 digits with up to 22 decimals: the integer quotient's domain and its ends.
+            (any::<u64>(), 1usize..=22).prop_map(|(m, k)| with_decimals(m, k)),
+            ((1u64 << 53)..(1 << 54), 15usize..=17).prop_map(|(m, k)| with_decimals(m, k)),
             // Around the fast path's ends: 2^53 and the powers of ten a double holds exactly.
             ((1u64 << 53) - 4..(1 << 53) + 4, -25i32..25).prop_map(|(m, e)| format!("{m}e{e}")),
             (0u64..1 << 20, -25i32..25).prop_map(|(m, e)| format!("{m}e{e}")),
@@ -363,6 +418,64 @@ mod tests {
             Just("1e-400".to_string()),
             Just("123456789012345678901234567890e-20".to_string()),
         ]
+    }
+
+    /// `m / 10^k` written with `k` decimals (`0.` and zeros before digits that are fewer).
+    fn with_decimals(m: u64, k: usize) -> String {
+        let digits = format!("{m:0>width$}", width = k + 1);
+        let (whole, decimals) = digits.split_at(digits.len() - k);
+        format!("{whole}.{decimals}")
+    }
+
+    /// The standard library's parse of `m / 10^k`, which is correctly rounded.
+    fn parsed_quotient(m: u64, k: usize) -> u64 {
+        format!("{m}e-{k}").parse::<f64>().unwrap().to_bits()
+    }
+
+    #[test]
+    fn quotients_are_rounded_as_the_standard_parse_rounds_them() {
+        // Exact half-way cases: m / 10^k = t / 2^k with 5^k dividing m, and t of 54 to 64
+        // bits whose bits past the 53rd are exactly one half, or just off it.
+        let mut half_way = 0;
+        for k in 1..=22u32 {
+            let five = 5u64.pow(k);
+            for bits in 54..=64u32 {
+                let dropped = bits - 53;
+                let half = 1u64 << (dropped - 1);
+                for pattern in [0x5555_5555_5555_5555u64, 0xAAAA_AAAA_AAAA_AAAA, 0, u64::MAX] {
+                    // 53 bits (the first set), an odd or even last one, then the dropped bits.
+                    let top = (1u64 << 52) | (pattern & ((1u64 << 52) - 1));
+                    for tail in [half, half - 1, half + 1, 0, (1u64 << dropped) - 1] {
+                        let Some(m) = (top << dropped | tail).checked_mul(five) else {
+                            continue;
+                        };
+                        assert_eq!(
+                            nearest_quotient(m, k as usize).to_bits(),
+                            parsed_quotient(m, k as usize),
+                            "{m}e-{k}"
+                        );
+                        half_way += usize::from(tail == half);
+                    }
+                }
+            }
+        }
+        // 5^k × 2^53 stays below 2^64 up to k = 4 only: that many powers, each with its
+        // lengths and patterns.
+        assert!(half_way >= 64, "only {half_way} half-way cases were checked");
+        for k in 1..=22 {
+            for m in [
+                1,
+                9,
+                10,
+                (1 << 53) + 1,
+                12_345_678_901_234_567,
+                u64::MAX,
+                u64::MAX - 1,
+                1 << 63,
+            ] {
+                assert_eq!(nearest_quotient(m, k).to_bits(), parsed_quotient(m, k), "{m}e-{k}");
+            }
+        }
     }
 
     fn whitespace() -> impl Strategy<Value = String> {
@@ -401,6 +514,11 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(4096))]
+
+        #[test]
+        fn any_quotient_is_the_nearest_double(m in 1u64.., k in 1usize..=22) {
+            prop_assert_eq!(nearest_quotient(m, k).to_bits(), parsed_quotient(m, k), "{}e-{}", m, k);
+        }
 
         #[test]
         fn a_matrix_reads_as_serde_reads_it(text in a_matrix_text()) {
