@@ -81,6 +81,16 @@ fn finite3(element: &str, what: &str, v: &[f64; 3]) -> Result<[f64; 3], UrdfErro
     }
 }
 
+/// The unit vector along `axis`, or `None` when it is shorter than [`MIN_AXIS_NORM`]. The
+/// components are divided by the largest magnitude first, so an axis such as `1e200 0 0`
+/// (whose squared norm overflows) is the x axis rather than the zero vector.
+fn unit_axis(axis: Vector3<f64>) -> Option<Unit<Vector3<f64>>> {
+    if axis.norm() <= MIN_AXIS_NORM {
+        return None;
+    }
+    Some(Unit::new_normalize(axis / axis.amax()))
+}
+
 fn origin(element: &str, pose: &urdf_rs::Pose) -> Result<Origin, UrdfError> {
     Ok(Origin::new(
         finite3(element, "origin xyz", &pose.xyz)?,
@@ -355,7 +365,7 @@ fn convert(raw: urdf_rs::Robot, report: &ScanReport) -> Result<Robot, UrdfError>
         }
         let kind = joint_kind(&j.joint_type);
         let axis_raw = Vector3::from(finite3(&element, "axis", &j.axis.xyz)?);
-        let axis = match Unit::try_new(axis_raw, MIN_AXIS_NORM) {
+        let axis = match unit_axis(axis_raw) {
             Some(a) => a,
             None if kind == JointKind::Fixed => Vector3::x_axis(),
             None => {
@@ -607,6 +617,17 @@ mod tests {
         let axis = robot.joints[0].axis;
         assert!((axis.y - 0.6).abs() < 1e-15 && (axis.z - 0.8).abs() < 1e-15);
         assert!(parse_str(&one_joint("fixed", r#"<axis xyz="0 0 0"/>"#)).is_ok());
+        // Huge magnitudes (whose squares overflow) and small ones are still directions.
+        for (xyz, expected) in [
+            ("1e200 0 0", Vector3::x()),
+            ("0 -1.7976931348623157e308 0", -Vector3::y()),
+            ("3e300 4e300 0", Vector3::new(0.6, 0.8, 0.0)),
+            ("0 3e-11 4e-11", Vector3::new(0.0, 0.6, 0.8)),
+        ] {
+            let robot = parse_str(&one_joint("continuous", &format!(r#"<axis xyz="{xyz}"/>"#))).unwrap();
+            let axis = robot.joints[0].axis.into_inner();
+            assert!((axis - expected).amax() < 1e-15, "{xyz}: {axis:?}");
+        }
         let (element, message) = invalid_message(&one_joint("continuous", r#"<axis xyz="0 0 0"/>"#));
         assert_eq!(element, "joint 'j'");
         assert!(message.contains("non-zero axis"), "{message}");
