@@ -132,6 +132,10 @@ pub struct Config {
     /// connection stays open.
     #[arg(long, env = "URDFKIN_HEADER_TIMEOUT_SECS", default_value_t = 10)]
     pub header_timeout_secs: u64,
+    /// Seconds a response waits for its client to read any of it; beyond, the connection is
+    /// closed (a client that asks for a large answer and never reads it holds its memory).
+    #[arg(long, env = "URDFKIN_SEND_TIMEOUT_SECS", default_value_t = 20)]
+    pub send_timeout_secs: u64,
     /// Seconds a client has to send a request's body once its headers are in; beyond, 408.
     #[arg(long, env = "URDFKIN_BODY_TIMEOUT_SECS", default_value_t = 20)]
     pub body_timeout_secs: u64,
@@ -213,6 +217,7 @@ impl Config {
             max_connections: self.max_connections.max(1),
             max_per_client: self.max_connections_per_client.max(1),
             header_timeout: Duration::from_secs(self.header_timeout_secs.max(1)),
+            send_timeout: Duration::from_secs(self.send_timeout_secs.max(1)),
             shutdown_grace: Duration::from_secs(self.shutdown_grace_secs),
         }
     }

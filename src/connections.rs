@@ -1,14 +1,18 @@
 //! Accepting connections within bounds: a cap on open connections (all clients, and per
 //! client address), a deadline for each request's headers (which also closes idle keep-alive
-//! connections), and a bounded grace for in-flight requests at shutdown.
+//! connections), a deadline for a client to read any of a response it has asked for, and a
+//! bounded grace for in-flight requests at shutdown.
 //!
 //! `axum::serve` has none of these: 200 slowloris connections were never closed, and 1,030
 //! idle ones locked every other client out.
 
 use std::collections::HashMap;
 use std::future::Future;
+use std::io;
 use std::net::{IpAddr, SocketAddr};
+use std::pin::Pin;
 use std::sync::{Arc, Mutex};
+use std::task::{Context, Poll};
 use std::time::Duration;
 
 use axum::extract::ConnectInfo;
@@ -16,6 +20,7 @@ use axum::Router;
 use hyper::body::Incoming;
 use hyper_util::rt::{TokioIo, TokioTimer};
 use hyper_util::server::graceful::GracefulShutdown;
+use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::TcpListener;
 use tokio::sync::Semaphore;
 use tower::ServiceExt;
@@ -29,6 +34,9 @@ pub struct ConnectionLimits {
     pub max_per_client: usize,
     /// Time to send a request's headers, and the most a keep-alive connection idles.
     pub header_timeout: Duration,
+    /// The most a response waits for its client to take any of it; then the connection is
+    /// closed.
+    pub send_timeout: Duration,
     /// Time in-flight requests get after shutdown begins.
     pub shutdown_grace: Duration,
 }
@@ -68,6 +76,101 @@ impl Drop for ClientSlot {
             }
         }
     }
+}
+
+/// A connection's stream whose writes fail with [`io::ErrorKind::TimedOut`] once one has
+/// made no progress for `timeout`: a client that asks for a large answer and never reads it
+/// would otherwise hold the answer's memory, and the connection, for as long as it likes.
+struct SendDeadline<S> {
+    inner: S,
+    timeout: Duration,
+    /// Started when a write first finds the socket full; cleared by any progress. Boxed
+    /// because a `Sleep` is not `Unpin`; only a stalled write pays for it.
+    stalled: Option<Pin<Box<tokio::time::Sleep>>>,
+}
+
+impl<S> SendDeadline<S> {
+    fn new(inner: S, timeout: Duration) -> Self {
+        SendDeadline {
+            inner,
+            timeout,
+            stalled: None,
+        }
+    }
+
+    /// `poll` (a write, flush or shutdown) bounded by the deadline.
+    fn bounded<T>(
+        &mut self,
+        cx: &mut Context<'_>,
+        poll: impl FnOnce(Pin<&mut S>, &mut Context<'_>) -> Poll<io::Result<T>>,
+    ) -> Poll<io::Result<T>>
+    where
+        S: Unpin,
+    {
+        match poll(Pin::new(&mut self.inner), cx) {
+            Poll::Ready(result) => {
+                self.stalled = None;
+                Poll::Ready(result)
+            }
+            Poll::Pending => {
+                let timeout = self.timeout;
+                let stalled = self
+                    .stalled
+                    .get_or_insert_with(|| Box::pin(tokio::time::sleep(timeout)));
+                match stalled.as_mut().poll(cx) {
+                    Poll::Ready(()) => Poll::Ready(Err(io::Error::new(
+                        io::ErrorKind::TimedOut,
+                        "the client read none of the response in time",
+                    ))),
+                    Poll::Pending => Poll::Pending,
+                }
+            }
+        }
+    }
+}
+
+impl<S: AsyncRead + Unpin> AsyncRead for SendDeadline<S> {
+    fn poll_read(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &mut ReadBuf<'_>) -> Poll<io::Result<()>> {
+        Pin::new(&mut self.inner).poll_read(cx, buf)
+    }
+}
+
+impl<S: AsyncWrite + Unpin> AsyncWrite for SendDeadline<S> {
+    fn poll_write(mut self: Pin<&mut Self>, cx: &mut Context<'_>, buf: &[u8]) -> Poll<io::Result<usize>> {
+        self.bounded(cx, |inner, cx| inner.poll_write(cx, buf))
+    }
+
+    fn poll_write_vectored(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        bufs: &[io::IoSlice<'_>],
+    ) -> Poll<io::Result<usize>> {
+        self.bounded(cx, |inner, cx| inner.poll_write_vectored(cx, bufs))
+    }
+
+    fn is_write_vectored(&self) -> bool {
+        self.inner.is_write_vectored()
+    }
+
+    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
+        self.bounded(cx, |inner, cx| inner.poll_flush(cx))
+    }
+
+    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
+        self.bounded(cx, |inner, cx| inner.poll_shutdown(cx))
+    }
+}
+
+/// Whether `error` is a write given up by [`SendDeadline`].
+fn is_send_timeout(error: &hyper::Error) -> bool {
+    let mut source = std::error::Error::source(error);
+    while let Some(e) = source {
+        if let Some(io) = e.downcast_ref::<io::Error>() {
+            return io.kind() == io::ErrorKind::TimedOut;
+        }
+        source = e.source();
+    }
+    false
 }
 
 /// Serves `app` on `listener` within `limits` until `shutdown` completes; then stops
@@ -119,7 +222,11 @@ pub async fn serve(
         builder
             .timer(TokioTimer::new())
             .header_read_timeout(limits.header_timeout)
-            .keep_alive(true);
+            .keep_alive(true)
+            // A client that sends its request and then shuts down its side (`curl` does
+            // not, but `nc -N` and scripts do) still gets its answer.
+            .half_close(true);
+        let stream = SendDeadline::new(stream, limits.send_timeout);
         let connection = graceful.watch(builder.serve_connection(TokioIo::new(stream), service));
         tokio::spawn(async move {
             if let Err(e) = connection.await {
@@ -130,6 +237,9 @@ pub async fn serve(
                 } else if e.is_timeout() {
                     crate::api::metrics::rejected("header_timeout");
                     tracing::info!(client = %peer.ip(), "connection closed: headers not received in time");
+                } else if is_send_timeout(&e) {
+                    crate::api::metrics::rejected("send_timeout");
+                    tracing::info!(client = %peer.ip(), "connection closed: the client read none of its answer in time");
                 } else {
                     tracing::debug!(client = %peer, error = %e, "connection ended with an error");
                 }

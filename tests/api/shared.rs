@@ -386,6 +386,105 @@ async fn slow_and_idle_clients_are_cut_off_and_none_takes_every_connection() {
 }
 
 #[tokio::test]
+async fn a_client_that_reads_none_of_a_large_answer_is_cut_off() {
+    use std::time::Duration;
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::with_data_dir(dir.path());
+    config.send_timeout_secs = 1;
+    let app = spawn_app_with(config).await;
+    let addr: std::net::SocketAddr = app.base.trim_start_matches("http://").parse().unwrap();
+    // 10,000 configurations with every frame: tens of megabytes, far more than the socket
+    // buffers hold, asked for by a client with a small receive buffer that does not read.
+    let rows = vec!["[0.1,0.2,0.3,0.4,0.5,0.6]"; 10_000].join(",");
+    let body = format!(r#"{{"qs":[{rows}],"frames":true}}"#);
+    let socket = tokio::net::TcpSocket::new_v4().unwrap();
+    socket.set_recv_buffer_size(4096).unwrap();
+    let mut stream = socket.connect(addr).await.unwrap();
+    let head = format!(
+        "POST /fk HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n",
+        body.len()
+    );
+    stream.write_all(head.as_bytes()).await.unwrap();
+    stream.write_all(body.as_bytes()).await.unwrap();
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    // By now the server has given up: what was buffered arrives, then the end.
+    let mut answer = Vec::new();
+    let read = tokio::time::timeout(Duration::from_secs(10), stream.read_to_end(&mut answer)).await;
+    assert!(read.is_ok(), "still open after {} bytes", answer.len());
+    let text = String::from_utf8_lossy(&answer[..answer.len().min(4096)]).into_owned();
+    assert!(text.starts_with("HTTP/1.1 200"), "{text}");
+    let length: usize = text
+        .lines()
+        .find_map(|l| {
+            l.to_ascii_lowercase()
+                .strip_prefix("content-length: ")
+                .map(|v| v.parse().unwrap())
+        })
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(length > 10_000_000, "{length}");
+    assert!(answer.len() < length, "the whole answer ({length} bytes) was sent");
+    let metrics = app.get("/metrics").await.text().await.unwrap();
+    assert!(
+        metrics.contains("urdfkin_rejected_total{reason=\"send_timeout\"}"),
+        "{metrics}"
+    );
+    // A client that reads gets the same answer whole.
+    let answer = app
+        .client
+        .post(app.url("/fk"))
+        .header("content-type", "application/json")
+        .body(body)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(answer.status(), 200);
+    assert_eq!(answer.bytes().await.unwrap().len(), length);
+    app.stop().await;
+}
+
+/// Against the binary in its own process: in-process, the answer was written before the
+/// server read on and saw the end of the request, so the test passed either way.
+#[test]
+fn a_request_followed_by_a_half_close_is_answered() {
+    use std::io::{Read, Write};
+    let dir = tempfile::tempdir().unwrap();
+    let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_urdfkin"));
+    command.args(["--addr", "127.0.0.1:0", "--data-dir"]).arg(dir.path());
+    let server = crate::helpers::start_binary_with(command);
+    let addr = server.base.trim_start_matches("http://").to_string();
+    let requests = [
+        "GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n".to_string(),
+        format!(
+            "POST /fk HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 29\r\n\r\n{}",
+            r#"{"q":[0.5,1,-0.8,0.2,-0.4,0]}"#
+        ),
+        // Pipelined, then the end of the client's side: every request is answered.
+        "GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n".repeat(5),
+    ];
+    // Without half-closes allowed, about half of these went unanswered.
+    for round in 0..20 {
+        for request in &requests {
+            let mut stream = std::net::TcpStream::connect(&addr).unwrap();
+            stream
+                .set_read_timeout(Some(std::time::Duration::from_secs(5)))
+                .unwrap();
+            stream.write_all(request.as_bytes()).unwrap();
+            stream.shutdown(std::net::Shutdown::Write).unwrap();
+            let mut answer = Vec::new();
+            stream.read_to_end(&mut answer).expect("closed after answering");
+            let text = String::from_utf8_lossy(&answer);
+            let expected = request.matches("HTTP/1.1\r\n").count();
+            assert_eq!(
+                text.matches("HTTP/1.1 200 OK").count(),
+                expected,
+                "round {round}, {request:?}:\n{text}"
+            );
+        }
+    }
+}
+
+#[tokio::test]
 async fn a_client_over_its_upload_rate_gets_429_and_others_do_not() {
     let dir = tempfile::tempdir().unwrap();
     let mut config = Config::with_data_dir(dir.path());
