@@ -75,8 +75,8 @@ fn bench_grade(c: &mut Criterion) {
                 |b| {
                     b.iter(|| {
                         let request = parse_json::<GradeRequest>(text.as_bytes()).expect("parsed");
-                        let response =
-                            grade_request(kin.robot(), chain, "cobot", request, None, workers).expect("graded");
+                        let response = grade_request(kin.robot(), chain, "cobot", request, None, usize::MAX, workers)
+                            .expect("graded");
                         black_box(urdfkin::api::grade_formats::json(response, workers))
                     })
                 },

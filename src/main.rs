@@ -212,11 +212,18 @@ fn grade(args: GradeArgs) -> ExitCode {
         Err(e) => return fail(e.to_string()),
     };
     let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let response =
-        match urdfkin::api::routes::grade::grade_request(robot.robot(), &chain, &name, request, None, workers) {
-            Ok(response) => response,
-            Err(e) => return fail(problem(e)),
-        };
+    let response = match urdfkin::api::routes::grade::grade_request(
+        robot.robot(),
+        &chain,
+        &name,
+        request,
+        None,
+        usize::MAX,
+        workers,
+    ) {
+        Ok(response) => response,
+        Err(e) => return fail(problem(e)),
+    };
     let written = match format {
         None => emit(&grade_formats::table(&response)),
         Some(format) => emit(&(grade_formats::render(&response, format) + "\n")),

@@ -398,15 +398,9 @@ pub fn check_batch_len(state: &AppState, field: &'static str, len: usize) -> Res
     Ok(())
 }
 
-/// Refuses a request whose answer would exceed the configured response size, before any
-/// work is done.
-pub fn check_response_bytes(
-    state: &AppState,
-    field: &'static str,
-    estimate: usize,
-    what: &str,
-) -> Result<(), ApiError> {
-    let max = state.limits.max_response_bytes;
+/// Refuses a request whose answer would exceed `max` bytes (the configured response size),
+/// before any work is done.
+pub fn check_response_bytes(max: usize, field: &'static str, estimate: usize, what: &str) -> Result<(), ApiError> {
     if estimate > max {
         return Err(ApiError::ResponseTooLarge {
             field,

@@ -103,6 +103,93 @@ async fn answers_that_would_be_huge_are_refused_before_the_work() {
     app.stop().await;
 }
 
+/// A chain of `joints` revolute joints limited to ±0.1 rad, each named with `name_len`
+/// characters, each link of 1 kg.
+fn long_named_chain(joints: usize, name_len: usize) -> String {
+    let name = |prefix: &str, i: usize| format!("{prefix}{i}_{}", "n".repeat(name_len));
+    let mut urdf = format!(r#"<robot name="long_names"><link name="{}"/>"#, name("l", 0));
+    for i in 0..joints {
+        urdf.push_str(&format!(
+            r#"<link name="{child}"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="{joint}" type="revolute"><parent link="{parent}"/><child link="{child}"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-0.1" upper="0.1" effort="1" velocity="1"/></joint>"#,
+            child = name("l", i + 1),
+            parent = name("l", i),
+            joint = name("j", i),
+        ));
+    }
+    urdf.push_str("</robot>");
+    urdf
+}
+
+/// Verdicts list the joints at fault by name, per submission and per IK row: the answer a
+/// small body asks for grows with the robot's names, beyond any estimate made before
+/// grading. Whatever the kind, the answer stays within `--max-response-bytes`.
+#[tokio::test]
+async fn verdicts_and_exercise_sets_stay_within_the_response_limit() {
+    use serde_json::{json, Value};
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = urdfkin::app::Config::with_data_dir(dir.path());
+    config.max_response_bytes = 2 << 20;
+    let app = crate::helpers::spawn_app_with(config).await;
+    let response = app.post_urdf(long_named_chain(60, 400)).await;
+    assert_eq!(response.status(), 201);
+    let id = response.json::<Value>().await.unwrap()["id"].clone();
+    // Every torque wrong: each verdict names all 60 joints (about 27 KB).
+    let zeros = vec![0.0; 60];
+    let submissions = |count: usize| -> Value {
+        (0..count)
+            .map(|i| json!({"id": i.to_string(), "q": zeros, "qd": zeros, "qdd": zeros, "submitted": vec![1.0; 60]}))
+            .collect()
+    };
+    let body = json!({"robot": id, "kind": "id", "submissions": submissions(100)});
+    let problem = crate::helpers::expect_problem(app.post_json("/grade", &body).await, 422, "response_too_large").await;
+    assert_eq!(problem["errors"][0]["name"], "submissions", "{problem}");
+    assert!(problem["detail"].as_str().unwrap().contains("2048 KiB"), "{problem}");
+    // Half as many fit, and are all there.
+    let body = json!({"robot": id, "kind": "id", "submissions": submissions(50)});
+    let response = app.post_json("/grade", &body).await;
+    assert_eq!(response.status(), 200);
+    let answer = response.bytes().await.unwrap();
+    assert!(
+        answer.len() > 1 << 20 && answer.len() <= 2 << 20,
+        "{} bytes",
+        answer.len()
+    );
+    let answer: Value = serde_json::from_slice(&answer).unwrap();
+    let results = answer["results"].as_array().unwrap();
+    assert_eq!(results.len(), 50);
+    assert_eq!(results[49]["wrong"].as_array().unwrap().len(), 60, "{}", results[49]);
+    // An exercise set whose answer would be too large is refused before it is made.
+    let body = json!({"robot": id, "kind": "id", "seed": 1, "count": 1000});
+    let problem =
+        crate::helpers::expect_problem(app.post_json("/exercises", &body).await, 422, "response_too_large").await;
+    assert_eq!(problem["errors"][0]["name"], "count", "{problem}");
+    let body = json!({"robot": id, "kind": "id", "seed": 1, "count": 100});
+    let response = app.post_json("/exercises", &body).await;
+    assert_eq!(response.status(), 200);
+    let set: Value = response.json().await.unwrap();
+    assert_eq!(set["exercises"].as_array().unwrap().len(), 100);
+    // One IK submission of 256 rows, each outside every limit: 256 verdict rows naming 60
+    // joints each, about 6 MB; 8 rows fit.
+    let fk: Value = app
+        .post_json("/fk", &json!({"robot": id, "q": zeros}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    let grade =
+        |rows: usize| json!({"robot": id, "kind": "ik", "target": fk["pose"], "submitted": vec![vec![0.5; 60]; rows]});
+    let problem =
+        crate::helpers::expect_problem(app.post_json("/grade", &grade(256)).await, 422, "response_too_large").await;
+    assert_eq!(problem["errors"][0]["name"], "submitted", "{problem}");
+    let response = app.post_json("/grade", &grade(8)).await;
+    assert_eq!(response.status(), 200);
+    let verdict: Value = response.json().await.unwrap();
+    let rows = verdict["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 8);
+    assert_eq!(rows[0]["outside_limits"].as_array().unwrap().len(), 60, "{verdict}");
+    app.stop().await;
+}
+
 #[tokio::test]
 async fn a_robot_over_its_memory_budget_is_a_422_naming_the_limit() {
     let dir = tempfile::tempdir().unwrap();

@@ -678,7 +678,12 @@ async fn answer(
     let batch = request.samples.is_some();
     match request.samples {
         None => {
-            check_response_bytes(&state, "q", quantity.answer_bytes(n), "this answer")?;
+            check_response_bytes(
+                state.limits.max_response_bytes,
+                "q",
+                quantity.answer_bytes(n),
+                "this answer",
+            )?;
             let mut warnings = std::mem::take(&mut response.warnings);
             check_work(&chain, quantity, 1)?;
             let single = move || {
@@ -710,7 +715,7 @@ async fn answer(
             }
             check_batch_len(&state, "samples", samples.len())?;
             check_response_bytes(
-                &state,
+                state.limits.max_response_bytes,
                 "samples",
                 samples.len().saturating_mul(quantity.answer_bytes(n)),
                 "this batch",

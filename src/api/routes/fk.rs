@@ -270,7 +270,7 @@ fn answer_fk<'a>(
             check_batch_len(state, "qs", qs.len())?;
             let what = if frames { "this batch with frames" } else { "this batch" };
             let estimate = qs.rows(chain.dof()).saturating_mul(per_pose);
-            check_response_bytes(state, "qs", estimate, what)?;
+            check_response_bytes(state.limits.max_response_bytes, "qs", estimate, what)?;
             // Computed and serialised in one task on the pool, on as many of its threads as
             // are free.
             Ok(Answer::OnPool(Box::pin(async move {

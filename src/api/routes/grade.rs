@@ -43,8 +43,60 @@ impl RequestHints for GradeRequest {
     }
 }
 
-/// Bytes of one verdict in JSON, roughly (an IK verdict with 8 rows and 8 references).
+/// Bytes of one verdict in JSON, roughly (an IK verdict with 8 rows and 8 references): the
+/// estimate that refuses a batch before any work.
 const VERDICT_JSON_BYTES: usize = 4096;
+
+/// Bytes a number takes in JSON, at most (`-1.2345678901234567e-300` and a comma).
+const NUMBER_JSON_BYTES: usize = 26;
+
+/// Bytes of a verdict's fixed fields (`pass`, the error summaries, key names and braces).
+const VERDICT_FIXED_JSON_BYTES: usize = 320;
+
+/// The bytes a request's answer may take, spent by its verdicts as each is made (on any
+/// thread, before the names a verdict lists are copied): the up-front estimate cannot bound
+/// an answer whose size follows the rows submitted and the robot's names (an IK answer of 256
+/// rows on a 400-joint arm with long joint names lists megabytes of names), so a request
+/// whose verdicts outgrow the limit stops there and is refused.
+struct AnswerBudget {
+    max: usize,
+    spent: std::sync::atomic::AtomicUsize,
+}
+
+impl AnswerBudget {
+    fn new(max: usize) -> Self {
+        AnswerBudget {
+            max,
+            spent: std::sync::atomic::AtomicUsize::new(0),
+        }
+    }
+
+    /// Takes `bytes`, or says the answer is over the limit (and leaves the budget spent).
+    fn spend(&self, field: &str, bytes: usize) -> Result<(), ApiError> {
+        use std::sync::atomic::Ordering::Relaxed;
+        let before = self.spent.fetch_add(bytes, Relaxed);
+        if before.saturating_add(bytes) <= self.max {
+            return Ok(());
+        }
+        self.spent.store(usize::MAX, Relaxed);
+        Err(self.too_large(field))
+    }
+
+    /// Whether a verdict has found the answer over the limit.
+    fn is_spent(&self) -> bool {
+        self.spent.load(std::sync::atomic::Ordering::Relaxed) > self.max
+    }
+
+    fn too_large(&self, field: &str) -> ApiError {
+        ApiError::ResponseTooLarge {
+            field: if field.starts_with("submissions") { "submissions" } else { "submitted" },
+            detail: format!(
+                "the verdicts would answer more than {} KiB, the limit per response (they list the joints at fault by name, for every row submitted); split the request",
+                self.max >> 10
+            ),
+        }
+    }
+}
 
 /// What a request asks, before it is bound to its chain.
 #[derive(Debug, Clone, Copy)]
@@ -58,10 +110,17 @@ struct Settings {
 }
 
 impl Settings {
-    fn context<'a>(self, robot: &'a Robot, chain: &'a PreparedChain, payload: Option<&Payload>) -> Context<'a> {
+    fn context<'a>(
+        self,
+        robot: &'a Robot,
+        chain: &'a PreparedChain,
+        payload: Option<&Payload>,
+        budget: &'a AnswerBudget,
+    ) -> Context<'a> {
         Context {
             robot,
             chain,
+            budget,
             kind: self.kind,
             unit: self.unit,
             tolerance: self.tolerance,
@@ -76,6 +135,7 @@ impl Settings {
 struct Context<'a> {
     robot: &'a Robot,
     chain: &'a PreparedChain,
+    budget: &'a AnswerBudget,
     kind: GradeKind,
     unit: AngleUnit,
     tolerance: Tolerance,
@@ -87,6 +147,14 @@ struct Context<'a> {
 impl Context<'_> {
     fn joint_name(&self, i: usize) -> String {
         self.robot.joints[self.chain.joints[i]].name.clone()
+    }
+
+    /// Bytes the names of the chain's joints `indices` take in a JSON list.
+    fn names_json_bytes(&self, indices: &[usize]) -> usize {
+        indices
+            .iter()
+            .map(|&i| self.robot.joints[self.chain.joints[i]].name.len() + 3)
+            .sum()
     }
 
     /// Joint values of a question, in radians, checked.
@@ -131,21 +199,29 @@ fn unused(prefix: &str, kind: GradeKind, s: &Submission) -> Result<(), ApiError>
     }
 }
 
-/// A vector answer's verdict: errors per entry, the wrong ones named.
+/// A vector answer's verdict: errors per entry, the wrong ones named (`name`, in
+/// `name_bytes` bytes), the expected answer still to add.
 fn vector_verdict(
+    ctx: &Context,
+    prefix: &str,
     expected: &[f64],
     submitted: &[f64],
-    tolerance: &Tolerance,
     name: impl Fn(usize) -> String,
-) -> Verdict {
-    let v = grading::grade_vector(expected, submitted, tolerance.torque, tolerance.relative);
-    Verdict {
+    name_bytes: impl Fn(usize) -> usize,
+) -> Result<Verdict, ApiError> {
+    let v = grading::grade_vector(expected, submitted, ctx.tolerance.torque, ctx.tolerance.relative);
+    let names: usize = v.wrong.iter().map(|&i| name_bytes(i) + 3).sum();
+    ctx.budget.spend(
+        prefix,
+        VERDICT_FIXED_JSON_BYTES + 2 * expected.len() * NUMBER_JSON_BYTES + names,
+    )?;
+    Ok(Verdict {
         pass: v.pass,
         max_error: Some(v.max_error),
         wrong: Some(v.wrong.iter().map(|&i| name(i)).collect()),
         errors: Some(v.errors),
         ..Verdict::default()
-    }
+    })
 }
 
 /// One grading thread's reusable state.
@@ -184,6 +260,10 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
             let rows = matrix(&field("submitted"), s.submitted, 4, 4)?;
             let m = Matrix4::from_fn(|r, c| rows[r][c]);
             let v = grading::fk::grade(ctx.chain, &q, &m, &ctx.tolerance);
+            ctx.budget.spend(
+                prefix,
+                VERDICT_FIXED_JSON_BYTES + 16 * NUMBER_JSON_BYTES + strings_json_bytes(&v.findings),
+            )?;
             Verdict {
                 pass: v.pass,
                 position_error_m: Some(v.position_error_m),
@@ -234,6 +314,24 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
             }
             let reference = ws.references.get(ctx.chain, &pose, &ctx.tolerance);
             let v = grading::ik::grade_against(ctx.chain, &pose, reference, &rows, &ctx.tolerance, ctx.require_all);
+            let rows_bytes: usize = v
+                .rows
+                .iter()
+                .map(|r| 160 + ctx.names_json_bytes(&r.outside_limits))
+                .sum();
+            let references_bytes = if ctx.with_reference {
+                v.reference.len() * (60 + n * NUMBER_JSON_BYTES)
+            } else {
+                0
+            };
+            ctx.budget.spend(
+                prefix,
+                VERDICT_FIXED_JSON_BYTES
+                    + rows_bytes
+                    + references_bytes
+                    + (v.missing.len() + v.duplicates.len()) * 40
+                    + strings_json_bytes(&v.notes),
+            )?;
             let to_unit = |q: &[f64]| {
                 let mut q = q.to_vec();
                 ctx.unit.q_from_rad(ctx.chain, &mut q);
@@ -317,7 +415,14 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
             ctx.chain
                 .check_q(&submitted)
                 .map_err(|e| ApiError::joint_values(field("submitted"), ctx.robot, ctx.chain, e))?;
-            let mut v = vector_verdict(&expected, &submitted, &ctx.tolerance, |i| ctx.joint_name(i));
+            let mut v = vector_verdict(
+                ctx,
+                prefix,
+                &expected,
+                &submitted,
+                |i| ctx.joint_name(i),
+                |i| ctx.robot.joints[ctx.chain.joints[i]].name.len(),
+            )?;
             v.expected = Some(Value::from(expected));
             v
         }
@@ -333,7 +438,14 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
             let rows = matrix(&field("submitted"), s.submitted, n, n)?;
             let expected: Vec<f64> = (0..n * n).map(|k| data.mass_matrix[(k / n, k % n)]).collect();
             let flat: Vec<f64> = rows.into_iter().flatten().collect();
-            let mut v = vector_verdict(&expected, &flat, &ctx.tolerance, |k| format!("{},{}", k / n, k % n));
+            let mut v = vector_verdict(
+                ctx,
+                prefix,
+                &expected,
+                &flat,
+                |k| format!("{},{}", k / n, k % n),
+                |k| format!("{},{}", k / n, k % n).len(),
+            )?;
             v.expected = Some(Value::from(
                 (0..n)
                     .map(|r| expected[r * n..(r + 1) * n].to_vec())
@@ -344,6 +456,11 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
     };
     verdict.id = s.id;
     Ok(verdict)
+}
+
+/// Bytes `strings` take in a JSON list (before any escaping).
+fn strings_json_bytes(strings: &[String]) -> usize {
+    strings.iter().map(|s| s.len() + 3).sum()
 }
 
 /// The id of a submission that could not be read, when it has one.
@@ -396,7 +513,7 @@ fn read_submission(i: usize, raw: &serde_json::value::RawValue) -> Result<Submis
         (status = 404, description = "Unknown robot or link", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "A field named by its path: missing, unused by the kind, of the wrong shape or length, non-finite; both or neither of one submission and `submissions`; an entry of `submissions` that is not an object",
+        (status = 422, description = "A field named by its path: missing, unused by the kind, of the wrong shape or length, non-finite; both or neither of one submission and `submissions`; an entry of `submissions` that is not an object; verdicts over the answer size limit (`response_too_large`)",
             body = Problem, content_type = "application/problem+json"),
         BodyProblems,
         BusyProblems,
@@ -448,6 +565,7 @@ struct Job {
     chain: std::sync::Arc<PreparedChain>,
     id: String,
     request: GradeRequest,
+    max_answer_bytes: usize,
 }
 
 impl Job {
@@ -466,7 +584,7 @@ impl Job {
         if let Some(submissions) = &request.submissions {
             check_batch_len(state, "submissions", submissions.len())?;
             check_response_bytes(
-                state,
+                state.limits.max_response_bytes,
                 "submissions",
                 submissions.len().saturating_mul(VERDICT_JSON_BYTES),
                 "this batch",
@@ -478,16 +596,21 @@ impl Job {
             chain,
             id: stored.id.clone(),
             request,
+            max_answer_bytes: state.limits.max_response_bytes,
         })
     }
 
     /// Grades on up to `width` threads; the answer's media type and bytes.
     fn run(self, deadline: Option<std::time::Instant>, width: usize) -> Result<(&'static str, Vec<u8>), ApiError> {
-        let response = grade_request(&self.robot, &self.chain, &self.id, self.request, deadline, width)?;
+        let max = self.max_answer_bytes;
+        let response = grade_request(&self.robot, &self.chain, &self.id, self.request, deadline, max, width)?;
         let bytes = match self.format {
             GradeFormat::Json => grade_formats::json(response, width),
             other => render(&response, other).into_bytes(),
         };
+        // The verdicts' estimate bounds what is built; this bounds what is sent, whatever
+        // the format.
+        check_response_bytes(max, "submissions", bytes.len(), "this grading request")?;
         Ok((self.format.content_type(), bytes))
     }
 }
@@ -513,6 +636,10 @@ fn grade_item(
     if gone || deadline.is_some_and(|d| std::time::Instant::now() > d) {
         return failed(None, ApiError::Timeout);
     }
+    if ctx.budget.is_spent() {
+        // The request is refused whole: the rest is not graded.
+        return failed(None, ctx.budget.too_large("submissions"));
+    }
     match read_submission(index, raw) {
         Ok(s) => {
             let id = s.id.clone();
@@ -527,13 +654,15 @@ fn grade_item(
 
 /// Grades a request's submission or submissions on `chain` of `robot` (stored as `id`): the
 /// endpoint's work, and the command line's. A batch is spread over up to `workers` threads
-/// (in order, whatever the count). Past `deadline`, a batch starts no further submissions.
+/// (in order, whatever the count). Past `deadline`, a batch starts no further submissions;
+/// verdicts that would answer more than `max_answer_bytes` (in JSON) refuse the request.
 pub fn grade_request(
     robot: &Robot,
     chain: &PreparedChain,
     id: &str,
     request: GradeRequest,
     deadline: Option<std::time::Instant>,
+    max_answer_bytes: usize,
     workers: usize,
 ) -> Result<GradeResponse, ApiError> {
     let t = request.tolerance.unwrap_or_default();
@@ -607,7 +736,8 @@ pub fn grade_request(
         with_reference: request.with_reference,
         gravity,
     };
-    let ctx = settings.context(robot, chain, payload.as_ref());
+    let budget = AnswerBudget::new(max_answer_bytes);
+    let ctx = settings.context(robot, chain, payload.as_ref(), &budget);
     match request.submissions {
         None => {
             let submitted = request.submitted.ok_or_else(|| {
@@ -666,6 +796,9 @@ pub fn grade_request(
             let threads = threads_for(workers, submissions.len(), SUBMISSIONS_PER_THREAD);
             // Contiguous chunks, one per thread, joined back in order.
             let results = in_parts(&submissions, threads, grade_from);
+            if budget.is_spent() {
+                return Err(budget.too_large("submissions"));
+            }
             response.results = Some(results);
         }
     }
@@ -692,7 +825,7 @@ const MAX_EXERCISES: usize = 1000;
         (status = 403, description = "`with_answers` on a server without grader or admin tokens", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "An unknown kind or category, `unreachable` for a kind other than `ik`, a count out of range, an invalid chain", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "An unknown kind or category, `unreachable` for a kind other than `ik`, a count out of range, an invalid chain, a set whose answer would exceed the size limit (`response_too_large`)", body = Problem, content_type = "application/problem+json"),
         BodyProblems,
         BusyProblems,
     ),
@@ -702,7 +835,7 @@ pub async fn exercises(
     headers: HeaderMap,
     ApiJson(request): ApiJson<ExercisesRequest>,
 ) -> Result<Json<ExercisesResponse>, ApiError> {
-    use crate::grading::exercises::{generate, Category};
+    use crate::grading::exercises::Category;
     if request.with_answers {
         state.tokens.authorize(&headers, Action::Answers)?;
     }
@@ -753,11 +886,43 @@ pub async fn exercises(
             request.tip.as_deref(),
         )
         .await?;
+    let n = chain.dof();
+    let numbers = match (request.kind.as_str(), request.with_answers) {
+        ("fk", answers) => n + if answers { 16 } else { 0 },
+        // A 6R arm has at most 16 solutions; the closed forms here give at most 8.
+        ("ik", answers) => 16 + if answers { 16 * n } else { 0 },
+        (_, answers) => 3 * n + if answers { n } else { 0 },
+    };
+    check_response_bytes(
+        state.limits.max_response_bytes,
+        "count",
+        request.count.saturating_mul(120 + numbers * NUMBER_JSON_BYTES),
+        "this exercise set",
+    )?;
+    // Generating a set (and its answers: IK solutions, inverse dynamics) is the work of a
+    // batch: on the batch pool, off the threads that answer everyone else.
+    let id = stored.id.clone();
+    let set = state
+        .pools
+        .batches
+        .run(move || exercise_set(id, &chain, request, &categories))
+        .await?;
+    Ok(Json(set))
+}
+
+/// The exercise set `request` asks of `chain` (of the robot stored as `id`), in `categories`.
+fn exercise_set(
+    id: String,
+    chain: &PreparedChain,
+    request: ExercisesRequest,
+    categories: &[crate::grading::exercises::Category],
+) -> ExercisesResponse {
+    use crate::grading::exercises::{generate, Category};
     let ChainNames { base, tip, joints } = chain.names().clone();
     let unit = request.angle_unit;
     let in_unit = |q: &[f64]| {
         let mut q = q.to_vec();
-        unit.q_from_rad(&chain, &mut q);
+        unit.q_from_rad(chain, &mut q);
         q
     };
     let rows = |t: &nalgebra::IsometryMatrix3<f64>| {
@@ -780,9 +945,9 @@ pub async fn exercises(
         );
     }
     let gravity = nalgebra::Vector3::from(dynamics::STANDARD_GRAVITY);
-    let d = Dynamics::new(&chain, gravity, None);
-    let mut data = Data::new(&chain);
-    let questions = generate(&chain, &request.kind, request.seed, request.count, &categories);
+    let d = Dynamics::new(chain, gravity, None);
+    let mut data = Data::new(chain);
+    let questions = generate(chain, &request.kind, request.seed, request.count, categories);
     let exercises = questions
         .into_iter()
         .map(|question| {
@@ -838,8 +1003,8 @@ pub async fn exercises(
             }
         })
         .collect();
-    Ok(Json(ExercisesResponse {
-        robot: stored.id.clone(),
+    ExercisesResponse {
+        robot: id,
         base,
         tip,
         joints,
@@ -849,5 +1014,56 @@ pub async fn exercises(
         service_version: env!("CARGO_PKG_VERSION"),
         exercises,
         notes,
-    }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::RobotKinematics;
+    use crate::model::{urdf, ScanLimits};
+
+    fn graded(body: &str, max_answer_bytes: usize) -> Result<GradeResponse, ApiError> {
+        let kin =
+            RobotKinematics::new(urdf::parse(crate::store::COBOT_URDF.as_bytes(), &ScanLimits::default()).unwrap());
+        let chain = kin.default_chain().unwrap();
+        let request: GradeRequest = parse_json(body.as_bytes()).unwrap();
+        grade_request(kin.robot(), chain, COBOT_ID, request, None, max_answer_bytes, 2)
+    }
+
+    #[test]
+    fn verdicts_beyond_the_answer_budget_refuse_the_request() {
+        let pose = "[[1,0,0,0.5],[0,1,0,0.1],[0,0,1,0.4],[0,0,0,1]]";
+        let q = "[0.1,0.2,0.3,0.4,0.5,0.6]";
+        let fk_batch = |count: usize| {
+            let one = format!(r#"{{"q":{q},"submitted":{pose}}}"#);
+            format!(r#"{{"kind":"fk","submissions":[{}]}}"#, vec![one; count].join(","))
+        };
+        // About 740 bytes a verdict: 100 take about 74 KB.
+        let answer = graded(&fk_batch(100), 100_000).unwrap();
+        // The estimate is above what is written, and not far.
+        let written = serde_json::to_vec(&answer.results).unwrap().len();
+        assert!((40_000..=73_600).contains(&written), "{written} bytes");
+        assert_eq!(answer.results.unwrap().len(), 100);
+        let refused = graded(&fk_batch(100), 50_000).unwrap_err();
+        assert!(
+            matches!(
+                refused,
+                ApiError::ResponseTooLarge {
+                    field: "submissions",
+                    ..
+                }
+            ),
+            "{refused:?}"
+        );
+        // One IK answer of 256 rows: each row's verdict counts.
+        let rows = vec![q; 256].join(",");
+        let ik = format!(r#"{{"kind":"ik","target":{pose},"submitted":[{rows}]}}"#);
+        assert!(graded(&ik, 200_000).is_ok());
+        let refused = graded(&ik, 20_000).unwrap_err();
+        assert!(
+            matches!(refused, ApiError::ResponseTooLarge { field: "submitted", .. }),
+            "{refused:?}"
+        );
+    }
 }

@@ -517,7 +517,7 @@ fn answer_ik<'a>(
                 ANSWER_JSON_BYTES / 2
             };
             let estimate = targets.len().saturating_mul(per_target);
-            check_response_bytes(state, "targets", estimate, "this batch")?;
+            check_response_bytes(state.limits.max_response_bytes, "targets", estimate, "this batch")?;
             let robot = stored.kinematics.robot().clone();
             // Past the request's timeout its client has had a 503: stop starting targets.
             let budget = NUMERIC_BATCH_BUDGET.min(state.limits.request_timeout);
