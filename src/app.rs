@@ -132,9 +132,11 @@ pub struct Config {
     /// connection stays open.
     #[arg(long, env = "URDFKIN_HEADER_TIMEOUT_SECS", default_value_t = 10)]
     pub header_timeout_secs: u64,
-    /// Seconds a response waits for its client to read any of it; beyond, the connection is
+    /// Seconds a response waits for the kernel to take more of it; beyond, the connection is
     /// closed (a client that asks for a large answer and never reads it holds its memory).
-    #[arg(long, env = "URDFKIN_SEND_TIMEOUT_SECS", default_value_t = 20)]
+    /// The kernel takes more once about a third of the socket's send buffer (up to a few MB)
+    /// has drained, so a client reading slower than that per timeout is cut off too.
+    #[arg(long, env = "URDFKIN_SEND_TIMEOUT_SECS", default_value_t = 60)]
     pub send_timeout_secs: u64,
     /// Seconds a client has to send a request's body once its headers are in; beyond, 408.
     #[arg(long, env = "URDFKIN_BODY_TIMEOUT_SECS", default_value_t = 20)]

@@ -81,6 +81,8 @@ impl Drop for ClientSlot {
 /// A connection's stream whose writes fail with [`io::ErrorKind::TimedOut`] once one has
 /// made no progress for `timeout`: a client that asks for a large answer and never reads it
 /// would otherwise hold the answer's memory, and the connection, for as long as it likes.
+/// Progress is the kernel taking bytes, which it does again only once about a third of the
+/// send buffer has drained: a client that reads, but slowly, can be cut off too.
 struct SendDeadline<S> {
     inner: S,
     timeout: Duration,
