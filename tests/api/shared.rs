@@ -405,10 +405,24 @@ async fn a_client_that_reads_none_of_a_large_answer_is_cut_off() {
         "POST /fk HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n",
         body.len()
     );
+    let send_timeouts = || async {
+        let metrics = app.get("/metrics").await.text().await.unwrap();
+        metrics
+            .lines()
+            .find_map(|l| l.strip_prefix("urdfkin_rejected_total{reason=\"send_timeout\"} "))
+            .map_or(0, |n| n.parse::<u64>().unwrap())
+    };
+    let before = send_timeouts().await;
     stream.write_all(head.as_bytes()).await.unwrap();
     stream.write_all(body.as_bytes()).await.unwrap();
-    tokio::time::sleep(Duration::from_secs(3)).await;
-    // By now the server has given up: what was buffered arrives, then the end.
+    // The answer takes seconds to make in a debug build on a busy machine: wait for the
+    // server to give up (the only server here with so short a deadline), however long.
+    let waited = std::time::Instant::now();
+    while send_timeouts().await == before {
+        assert!(waited.elapsed() < Duration::from_secs(120), "never cut off");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    // What was buffered arrives, then the end.
     let mut answer = Vec::new();
     let read = tokio::time::timeout(Duration::from_secs(10), stream.read_to_end(&mut answer)).await;
     assert!(read.is_ok(), "still open after {} bytes", answer.len());
@@ -424,11 +438,6 @@ async fn a_client_that_reads_none_of_a_large_answer_is_cut_off() {
         .unwrap_or_else(|| panic!("{text}"));
     assert!(length > 10_000_000, "{length}");
     assert!(answer.len() < length, "the whole answer ({length} bytes) was sent");
-    let metrics = app.get("/metrics").await.text().await.unwrap();
-    assert!(
-        metrics.contains("urdfkin_rejected_total{reason=\"send_timeout\"}"),
-        "{metrics}"
-    );
     // A client that reads gets the same answer whole.
     let answer = app
         .client
