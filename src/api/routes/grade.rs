@@ -71,14 +71,15 @@ impl AnswerBudget {
         }
     }
 
-    /// Takes `bytes`, or says the answer is over the limit (and leaves the budget spent).
+    /// Takes `bytes`, or says the answer is over the limit.
     fn spend(&self, field: &str, bytes: usize) -> Result<(), ApiError> {
         use std::sync::atomic::Ordering::Relaxed;
+        // Only ever added to (verdicts are far smaller than the address space), so once over
+        // the limit it stays over for every thread.
         let before = self.spent.fetch_add(bytes, Relaxed);
-        if before.saturating_add(bytes) <= self.max {
+        if before + bytes <= self.max {
             return Ok(());
         }
-        self.spent.store(usize::MAX, Relaxed);
         Err(self.too_large(field))
     }
 
@@ -149,12 +150,14 @@ impl Context<'_> {
         self.robot.joints[self.chain.joints[i]].name.clone()
     }
 
+    /// Bytes of the name of the chain's joint `i`.
+    fn joint_name_len(&self, i: usize) -> usize {
+        self.robot.joints[self.chain.joints[i]].name.len()
+    }
+
     /// Bytes the names of the chain's joints `indices` take in a JSON list.
     fn names_json_bytes(&self, indices: &[usize]) -> usize {
-        indices
-            .iter()
-            .map(|&i| self.robot.joints[self.chain.joints[i]].name.len() + 3)
-            .sum()
+        indices.iter().map(|&i| self.joint_name_len(i) + 3).sum()
     }
 
     /// Joint values of a question, in radians, checked.
@@ -421,7 +424,7 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
                 &expected,
                 &submitted,
                 |i| ctx.joint_name(i),
-                |i| ctx.robot.joints[ctx.chain.joints[i]].name.len(),
+                |i| ctx.joint_name_len(i),
             )?;
             v.expected = Some(Value::from(expected));
             v
