@@ -1,7 +1,7 @@
 //! Accepting connections within bounds: a cap on open connections (all clients, and per
 //! client address), a deadline for each request's headers (which also closes idle keep-alive
-//! connections), a deadline for a client to read any of a response it has asked for, and a
-//! bounded grace for in-flight requests at shutdown.
+//! connections), a deadline for a response that its client stops reading, and a bounded
+//! grace for in-flight requests at shutdown.
 //!
 //! `axum::serve` has none of these: 200 slowloris connections were never closed, and 1,030
 //! idle ones locked every other client out.
@@ -34,8 +34,8 @@ pub struct ConnectionLimits {
     pub max_per_client: usize,
     /// Time to send a request's headers, and the most a keep-alive connection idles.
     pub header_timeout: Duration,
-    /// The most a response waits for its client to take any of it; then the connection is
-    /// closed.
+    /// The most a response waits for the kernel to take more of it (its client reading);
+    /// then the connection is closed.
     pub send_timeout: Duration,
     /// Time in-flight requests get after shutdown begins.
     pub shutdown_grace: Duration,
@@ -86,9 +86,12 @@ impl Drop for ClientSlot {
 struct SendDeadline<S> {
     inner: S,
     timeout: Duration,
-    /// Started when a write first finds the socket full; cleared by any progress. Boxed
-    /// because a `Sleep` is not `Unpin`; only a stalled write pays for it.
-    stalled: Option<Pin<Box<tokio::time::Sleep>>>,
+    /// The deadline, made when a write first finds the socket full and reset at each later
+    /// stall (a large answer stalls hundreds of times). Boxed because a `Sleep` is not
+    /// `Unpin`; a connection that never stalls never makes it.
+    deadline: Option<Pin<Box<tokio::time::Sleep>>>,
+    /// Whether `deadline` runs for the current stall (any progress ends it).
+    stalled: bool,
 }
 
 impl<S> SendDeadline<S> {
@@ -96,7 +99,8 @@ impl<S> SendDeadline<S> {
         SendDeadline {
             inner,
             timeout,
-            stalled: None,
+            deadline: None,
+            stalled: false,
         }
     }
 
@@ -111,15 +115,21 @@ impl<S> SendDeadline<S> {
     {
         match poll(Pin::new(&mut self.inner), cx) {
             Poll::Ready(result) => {
-                self.stalled = None;
+                self.stalled = false;
                 Poll::Ready(result)
             }
             Poll::Pending => {
                 let timeout = self.timeout;
-                let stalled = self
-                    .stalled
-                    .get_or_insert_with(|| Box::pin(tokio::time::sleep(timeout)));
-                match stalled.as_mut().poll(cx) {
+                let deadline = match &mut self.deadline {
+                    Some(deadline) if !self.stalled => {
+                        deadline.as_mut().reset(tokio::time::Instant::now() + timeout);
+                        deadline
+                    }
+                    Some(deadline) => deadline,
+                    None => self.deadline.insert(Box::pin(tokio::time::sleep(timeout))),
+                };
+                self.stalled = true;
+                match deadline.as_mut().poll(cx) {
                     Poll::Ready(()) => Poll::Ready(Err(io::Error::new(
                         io::ErrorKind::TimedOut,
                         "the client read none of the response in time",

@@ -380,8 +380,12 @@ pub async fn reply<T: Serialize + Send + 'static>(
     if !batch {
         return Ok(Reply::Inline(value));
     }
-    let bytes = state.pools.batches.run(move || serde_json::to_vec(&value)).await?;
-    bytes
+    state.pools.batches.run(move || serialized(&value)).await?
+}
+
+/// `value` written as JSON now (on a pool thread, for an answer of megabytes).
+pub fn serialized<T: Serialize, R>(value: &T) -> Result<Reply<R>, ApiError> {
+    serde_json::to_vec(value)
         .map(Reply::Serialized)
         .map_err(|e| ApiError::Internal(format!("serialising the answer: {e}")))
 }

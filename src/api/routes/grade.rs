@@ -3,13 +3,12 @@
 use axum::extract::{FromRequest, State};
 use axum::http::{header, HeaderMap};
 use axum::response::{IntoResponse, Response};
-use axum::Json;
 use nalgebra::{Matrix4, Vector3};
 use serde_json::value::RawValue;
 use serde_json::Value;
 
 use crate::api::auth::Action;
-use crate::api::batch::{check_batch_len, check_response_bytes, in_parts, read_item, threads_for};
+use crate::api::batch::{check_batch_len, check_response_bytes, in_parts, read_item, serialized, threads_for, Reply};
 use crate::api::dto::batch::ItemError;
 use crate::api::dto::grade::{
     Exercise, ExercisesRequest, ExercisesResponse, GradeItem, GradeKind, GradeRequest, GradeResponse, MissingDto,
@@ -837,7 +836,7 @@ pub async fn exercises(
     State(state): State<AppState>,
     headers: HeaderMap,
     ApiJson(request): ApiJson<ExercisesRequest>,
-) -> Result<Json<ExercisesResponse>, ApiError> {
+) -> Result<Reply<ExercisesResponse>, ApiError> {
     use crate::grading::exercises::Category;
     if request.with_answers {
         state.tokens.authorize(&headers, Action::Answers)?;
@@ -902,15 +901,15 @@ pub async fn exercises(
         request.count.saturating_mul(120 + numbers * NUMBER_JSON_BYTES),
         "this exercise set",
     )?;
-    // Generating a set (and its answers: IK solutions, inverse dynamics) is the work of a
-    // batch: on the batch pool, off the threads that answer everyone else.
+    // Generating a set (and its answers: IK solutions, inverse dynamics) and writing its
+    // megabytes of JSON is the work of a batch: on the batch pool, off the threads that
+    // answer everyone else.
     let id = stored.id.clone();
-    let set = state
+    state
         .pools
         .batches
-        .run(move || exercise_set(id, &chain, request, &categories))
-        .await?;
-    Ok(Json(set))
+        .run(move || serialized(&exercise_set(id, &chain, request, &categories)))
+        .await?
 }
 
 /// The exercise set `request` asks of `chain` (of the robot stored as `id`), in `categories`.
