@@ -138,6 +138,15 @@ pub struct Config {
     /// has drained, so a client reading slower than that per timeout is cut off too.
     #[arg(long, env = "URDFKIN_SEND_TIMEOUT_SECS", default_value_t = 60)]
     pub send_timeout_secs: u64,
+    /// Most bytes of answers the server holds for clients that have not read them yet, all
+    /// clients together (each answer of 64 KiB or more counts until the kernel has taken
+    /// it); an answer beyond gets 503 with `Retry-After`.
+    #[arg(long, env = "URDFKIN_MAX_UNREAD_BYTES", default_value_t = 1 << 30)]
+    pub max_unread_bytes: u64,
+    /// The same, for the answers of one client address; an answer beyond gets 429. A client
+    /// with nothing unread always gets its answer.
+    #[arg(long, env = "URDFKIN_MAX_UNREAD_BYTES_PER_CLIENT", default_value_t = 256 << 20)]
+    pub max_unread_bytes_per_client: u64,
     /// Seconds a client has to send a request's body once its headers are in; beyond, 408.
     #[arg(long, env = "URDFKIN_BODY_TIMEOUT_SECS", default_value_t = 20)]
     pub body_timeout_secs: u64,
@@ -347,6 +356,14 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
         // The access log and metrics: outside everything else but the request id, so that
         // every answer is logged and counted, with the id it goes out with.
         .layer(ObserveLayer {
+            trust_proxy: config.trust_proxy,
+        })
+        // Inside the log, which then shows its refusals.
+        .layer(crate::api::unread::UnreadLayer {
+            answers: crate::api::unread::UnreadAnswers::new(
+                config.max_unread_bytes,
+                config.max_unread_bytes_per_client,
+            ),
             trust_proxy: config.trust_proxy,
         })
         // Outside everything that may answer before reading the body.

@@ -31,7 +31,7 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Serve the API, the dashboard and Swagger UI (the default).
-    Serve(Config),
+    Serve(Box<Config>),
     /// Grade a file of submissions without a server, with the same code as POST /grade.
     Grade(GradeArgs),
     /// Print the OpenAPI document.
@@ -285,7 +285,7 @@ fn main() -> ExitCode {
     let config = match cli.command {
         Some(Command::Grade(args)) => return grade(args),
         Some(Command::Openapi) => return print_openapi(),
-        Some(Command::Serve(config)) => config,
+        Some(Command::Serve(config)) => *config,
         None => cli.serve,
     };
     if config.print_openapi {

@@ -5,6 +5,7 @@ use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use utoipa::ToSchema;
 
+use crate::api::unread::Refusal;
 use crate::kinematics::KinematicsError;
 use crate::model::UrdfError;
 use crate::store::StoreError;
@@ -108,6 +109,9 @@ pub enum ApiError {
     /// A client over its rate limit.
     #[error("{0}")]
     RateLimited(String),
+    /// An answer beyond the bytes the server holds for clients that have not read them.
+    #[error("{0}")]
+    UnreadAnswers(Refusal),
     /// The body did not arrive within the body timeout (seconds).
     #[error("the request body did not arrive within {0} s of its headers; send it whole, at once")]
     BodyTimeout(u64),
@@ -240,6 +244,14 @@ impl ApiError {
             ApiError::Timeout => (S::SERVICE_UNAVAILABLE, "timeout", "Request timed out"),
             ApiError::Busy { .. } => (S::SERVICE_UNAVAILABLE, "busy", "Server busy"),
             ApiError::RateLimited(_) => (S::TOO_MANY_REQUESTS, "rate_limited", "Too many requests"),
+            ApiError::UnreadAnswers(Refusal::Client { .. }) => {
+                (S::TOO_MANY_REQUESTS, "unread_answers", "Earlier answers not read yet")
+            }
+            ApiError::UnreadAnswers(Refusal::Server { .. }) => (
+                S::SERVICE_UNAVAILABLE,
+                "unread_answers",
+                "Server holding too many unread answers",
+            ),
             ApiError::BodyTimeout(_) => (S::REQUEST_TIMEOUT, "request_timeout", "Request body too slow"),
             ApiError::Unauthorized { .. } => (S::UNAUTHORIZED, "unauthorized", "Authentication required"),
             ApiError::Forbidden(_) => (S::FORBIDDEN, "forbidden", "Not allowed on this server"),
@@ -422,6 +434,7 @@ impl IntoResponse for ApiError {
         let reason = match &self {
             ApiError::Busy { .. } => Some("busy"),
             ApiError::RateLimited(_) => Some("rate_limited"),
+            ApiError::UnreadAnswers(_) => Some("unread_answers"),
             ApiError::Unauthorized { .. } => Some("unauthorized"),
             ApiError::Forbidden(_) => Some("forbidden"),
             ApiError::InsufficientScope(_) => Some("insufficient_scope"),
@@ -441,7 +454,7 @@ impl IntoResponse for ApiError {
         let body = serde_json::to_vec(&problem).unwrap_or_else(|_| b"{\"title\":\"Internal error\"}".to_vec());
         let mut response = (status, [(header::CONTENT_TYPE, PROBLEM_JSON)], body).into_response();
         let retry_after = match &self {
-            ApiError::Busy { .. } => Some("1"),
+            ApiError::Busy { .. } | ApiError::UnreadAnswers(_) => Some("1"),
             ApiError::StorageUnavailable(_) => Some("2"),
             _ => None,
         };

@@ -62,6 +62,11 @@ fn describe() {
         "Requests refused by a limit or a check, by reason."
     );
     describe_gauge!(
+        "urdfkin_unread_answer_bytes",
+        Unit::Bytes,
+        "Bytes of answers of 64 KiB or more held for clients that have not read them yet."
+    );
+    describe_gauge!(
         "urdfkin_robots_stored",
         "Robots in the store, the built-in ones included."
     );

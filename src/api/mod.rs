@@ -19,6 +19,7 @@ pub mod pools;
 pub mod rate;
 pub mod routes;
 pub mod split;
+pub mod unread;
 pub mod word;
 
 use std::sync::Arc;

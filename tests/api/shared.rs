@@ -452,6 +452,97 @@ async fn a_client_that_reads_none_of_a_large_answer_is_cut_off() {
     app.stop().await;
 }
 
+#[tokio::test]
+async fn answers_a_client_has_not_read_are_bounded_per_client_and_in_all() {
+    use std::time::Duration;
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::with_data_dir(dir.path());
+    config.max_unread_bytes = 2_000_000;
+    config.max_unread_bytes_per_client = 1_000_000;
+    config.batches_per_minute = 0;
+    let app = spawn_app_with(config).await;
+    let addr: std::net::SocketAddr = app.base.trim_start_matches("http://").parse().unwrap();
+    // Tens of megabytes asked for by a client with a small receive buffer that reads only
+    // the answer's head: most of it stays in the server, counted as unread.
+    let rows = vec!["[0.1,0.2,0.3,0.4,0.5,0.6]"; 10_000].join(",");
+    let huge = format!(r#"{{"qs":[{rows}],"frames":true}}"#);
+    let socket = tokio::net::TcpSocket::new_v4().unwrap();
+    socket.set_recv_buffer_size(4096).unwrap();
+    let mut unread = socket.connect(addr).await.unwrap();
+    let head = format!(
+        "POST /fk HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n",
+        huge.len()
+    );
+    unread.write_all(head.as_bytes()).await.unwrap();
+    unread.write_all(huge.as_bytes()).await.unwrap();
+    let mut start = [0u8; 64];
+    unread.read_exact(&mut start).await.unwrap();
+    assert!(
+        start.starts_with(b"HTTP/1.1 200"),
+        "{}",
+        String::from_utf8_lossy(&start)
+    );
+
+    // About 0.5 MB: counted, where the per-client share is 1 MB and the total 2 MB.
+    let rows = vec!["[0.1,0.2,0.3,0.4,0.5,0.6]"; 1_000].join(",");
+    let batch = format!(r#"{{"qs":[{rows}]}}"#);
+    let refused = app.post_text("/fk", batch.clone()).await;
+    assert_eq!(refused.status(), 429);
+    assert_eq!(refused.headers()["retry-after"], "1");
+    let problem: Value = refused.json().await.unwrap();
+    assert_eq!(problem["code"], "unread_answers", "{problem}");
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(
+        detail.contains("has not yet read") && detail.contains("other clients are not affected"),
+        "{detail}"
+    );
+    // A small answer is not counted.
+    let small = app
+        .post_json("/fk", &json!({"q": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]}))
+        .await;
+    assert_eq!(small.status(), 200);
+
+    // Another client is held to the total, which the first fills alone.
+    let other = reqwest::Client::builder()
+        .local_address(std::net::IpAddr::from([127, 0, 0, 2]))
+        .build()
+        .unwrap();
+    let send_other = || {
+        other
+            .post(app.url("/fk"))
+            .header("content-type", "application/json")
+            .body(batch.clone())
+            .send()
+    };
+    let busy = send_other().await.unwrap();
+    assert_eq!(busy.status(), 503);
+    assert_eq!(busy.headers()["retry-after"], "1");
+    let problem: Value = busy.json().await.unwrap();
+    assert_eq!(problem["code"], "unread_answers", "{problem}");
+    assert!(
+        problem["detail"].as_str().unwrap().contains("try again shortly"),
+        "{problem}"
+    );
+
+    // Once the first client goes away, its answer is no longer held.
+    drop(unread);
+    let waited = std::time::Instant::now();
+    loop {
+        let answer = send_other().await.unwrap();
+        if answer.status() == 200 {
+            let body: Value = answer.json().await.unwrap();
+            assert_eq!(body["poses"].as_array().unwrap().len(), 1_000);
+            break;
+        }
+        assert_eq!(answer.status(), 503);
+        assert!(waited.elapsed() < Duration::from_secs(30), "still held");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert_eq!(app.post_text("/fk", batch).await.status(), 200);
+    app.stop().await;
+}
+
 /// Against the binary in its own process: in-process, the answer was written before the
 /// server read on and saw the end of the request, so the test passed either way.
 #[test]

@@ -24,11 +24,28 @@ pub(crate) enum BodyProblems {
     #[response(
         status = 429,
         description = "`rate_limited`: this client sent too many uploads (`POST /robots`) or bodies over 64 KiB \
-                       (batches) this minute; other clients are not affected",
+                       (batches) this minute; or `unread_answers`: this client has not yet read earlier answers \
+                       that, with this one, would hold more than its share of the server's memory. Other clients \
+                       are not affected",
         content_type = "application/problem+json",
         headers(("Retry-After" = u64, description = "Seconds to wait before trying again"))
     )]
     RateLimited(Problem),
+}
+
+/// The 429 of operations without a body whose answers may be large (for the OpenAPI
+/// document; never built).
+#[derive(utoipa::IntoResponses)]
+#[allow(dead_code)]
+pub(crate) enum UnreadProblems {
+    #[response(
+        status = 429,
+        description = "`unread_answers`: this client has not yet read earlier answers that, with this one, would hold \
+                       more than its share of the server's memory; other clients are not affected",
+        content_type = "application/problem+json",
+        headers(("Retry-After" = u64, description = "Seconds to wait before trying again"))
+    )]
+    UnreadAnswers(Problem),
 }
 
 /// The 503 of operations whose work runs on the server's pools (for the OpenAPI document;
@@ -39,11 +56,12 @@ pub(crate) enum BusyProblems {
     #[response(
         status = 503,
         description = "`busy`: every worker for this kind of work is taken and its queue is full (`Retry-After` says \
-                       when to try again); `timeout`: the request took longer than the configured timeout; or \
+                       when to try again); `timeout`: the request took longer than the configured timeout; \
                        `storage_unavailable`: the robot had to be read from a database that cannot be reached now \
-                       (`Retry-After` too)",
+                       (`Retry-After` too); `unread_answers`: the answers clients have not read yet would pass \
+                       the server's bound with this one (`Retry-After` too)",
         content_type = "application/problem+json",
-        headers(("Retry-After" = u64, description = "With `busy` or `storage_unavailable`: seconds to wait before trying again"))
+        headers(("Retry-After" = u64, description = "With `busy`, `storage_unavailable` or `unread_answers`: seconds to wait before trying again"))
     )]
     Unavailable(Problem),
 }

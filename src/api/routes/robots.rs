@@ -8,7 +8,7 @@ use crate::api::auth::Action;
 use crate::api::dto::robots::{RobotList, RobotListItem, RobotPage, RobotSummary, UploadRobot};
 use crate::api::error::{clip, ApiError, Problem};
 use crate::api::extract::{media_type, parse_json, BodyRules, RawBody, RequestHints};
-use crate::api::routes::{BodyProblems, BusyProblems};
+use crate::api::routes::{BodyProblems, BusyProblems, UnreadProblems};
 use crate::api::AppState;
 
 impl RequestHints for UploadRobot {}
@@ -112,6 +112,8 @@ pub async fn create_robot(State(state): State<AppState>, mut request: Request) -
     responses(
         (status = 200, description = "A page of robots, the built-in and preloaded ones first; `next` links the next page", body = RobotList),
         (status = 422, description = "A limit out of range or not a number, or an `after` that is no robot", body = Problem, content_type = "application/problem+json"),
+        UnreadProblems,
+        BusyProblems,
     ))]
 pub async fn list_robots(
     State(state): State<AppState>,
@@ -207,6 +209,7 @@ pub async fn delete_robot(
         (status = 200, description = "The robot", body = RobotSummary),
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An id that is not UTF-8", body = Problem, content_type = "application/problem+json"),
+        UnreadProblems,
         BusyProblems,
     ))]
 pub async fn get_robot(
@@ -228,6 +231,7 @@ pub async fn get_robot(
         (status = 200, description = "The URDF bytes", body = String, content_type = "text/plain"),
         (status = 404, description = "No such robot", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "An id that is not UTF-8", body = Problem, content_type = "application/problem+json"),
+        UnreadProblems,
         BusyProblems,
     ))]
 pub async fn get_robot_urdf(
@@ -239,7 +243,9 @@ pub async fn get_robot_urdf(
     let disposition = format!("inline; filename=\"{}.urdf\"", stored.id);
     let mut response = (
         [(header::CONTENT_TYPE, "text/plain; charset=utf-8")],
-        stored.urdf.to_vec(),
+        // The stored bytes themselves, not a copy (still counted as unread while sent: they
+        // may be a robot no longer in the cache, kept alive only by this answer).
+        axum::body::Bytes::from_owner(stored.urdf.clone()),
     )
         .into_response();
     if let Ok(value) = HeaderValue::from_str(&disposition) {
