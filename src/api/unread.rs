@@ -297,7 +297,10 @@ where
 /// `response` as it goes out: untouched when small or shared, counted when large, or the
 /// refusal that replaces it.
 fn count(answers: &Arc<UnreadAnswers>, client: Option<IpAddr>, response: Response) -> Response {
-    let bytes = response.body().size_hint().upper().unwrap_or(u64::MAX);
+    // A body of unknown length (none is, today) counts what it is known to hold: counted as
+    // unbounded, it would refuse every other large answer while it is sent.
+    let hint = response.body().size_hint();
+    let bytes = hint.upper().unwrap_or(hint.lower());
     if bytes < COUNTED_FROM || response.extensions().get::<SharedBytes>().is_some() {
         return response;
     }
@@ -425,5 +428,15 @@ mod tests {
         assert_eq!(refused.status(), 429);
         let refused = count(&answers, None, Body::from(vec![b'x'; 200_000]).into_response());
         assert_eq!(refused.status(), 200, "an unknown client has no share of its own");
+        // A body of unknown length is not taken as unbounded (which would refuse all others).
+        let answers = UnreadAnswers::new(1_000_000, 1_000_000);
+        let chunks = vec![Ok::<_, std::io::Error>(Bytes::from(vec![b'x'; 200_000]))];
+        let streamed = count(
+            &answers,
+            ip(1),
+            Body::from_stream(futures_util::stream::iter(chunks)).into_response(),
+        );
+        assert_eq!(streamed.status(), 200);
+        assert_eq!(answers.counted(ip(1)), (0, 0));
     }
 }
