@@ -296,6 +296,38 @@ async fn a_batch_echoes_ids_and_fails_bad_submissions_alone() {
     )
     .await;
     assert_eq!(problem["errors"][0]["name"], "submissions[1]", "{problem}");
+
+    // Whole numbers up to u64 are read exactly; beyond, a number is read rounded, and its
+    // submission fails alone rather than being echoed as another id.
+    let good = serde_json::to_string(&good).unwrap();
+    let q = serde_json::to_string(&json!(COURSE_Q)).unwrap();
+    let body = format!(
+        r#"{{"kind": "fk", "submissions": [
+            {{"id": 18446744073709551615, "q": {q}, "submitted": {good}}},
+            {{"id": 123456789012345678901234, "q": {q}, "submitted": {good}}},
+            {{"id": 1e20, "q": {q}, "submitted": {good}}},
+            {{"id": -9007199254740991.0, "q": {q}, "submitted": {good}}}
+        ]}}"#
+    );
+    let answer = app.post_text("/grade", body).await;
+    assert_eq!(answer.status(), 200);
+    let answer: Value = answer.json().await.unwrap();
+    let results = answer["results"].as_array().unwrap();
+    assert_eq!(results[0]["id"], "18446744073709551615");
+    assert_eq!(results[0]["pass"], true);
+    for rounded in &results[1..3] {
+        assert_eq!(rounded["id"], Value::Null, "{rounded}");
+        let error = &rounded["error"];
+        assert!(
+            error["detail"].as_str().unwrap().contains("send it as a string"),
+            "{error}"
+        );
+        assert_eq!(
+            error["errors"][0]["name"],
+            format!("submissions[{}].id", rounded["index"])
+        );
+    }
+    assert_eq!(results[3]["id"], "-9007199254740991");
     app.stop().await;
 }
 

@@ -131,15 +131,19 @@ pub(crate) fn id_text<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Resu
             Ok(Some(v.to_string()))
         }
         // A whole number written as a float (`1042.0`, as JavaScript may): its integer's text.
+        // Beyond 2^53 a float no longer holds every whole number, and one beyond u64 (which
+        // is read exactly) arrives here rounded: echoing it would name another submission.
         fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Self::Value, E> {
             if v.fract() != 0.0 {
                 return Err(E::invalid_value(serde::de::Unexpected::Float(v), &self));
             }
-            Ok(Some(if v.abs() < 9.0e15 {
-                (v as i64).to_string()
-            } else {
-                format!("{v:.0}")
-            }))
+            if v.abs() >= 9_007_199_254_740_992.0 {
+                return Err(E::custom(format_args!(
+                    "a number id this large is read rounded (to {v:e}), so it could not be echoed as sent: send it \
+                     as a string"
+                )));
+            }
+            Ok(Some((v as i64).to_string()))
         }
         fn visit_unit<E: serde::de::Error>(self) -> Result<Self::Value, E> {
             Ok(None)
