@@ -48,6 +48,10 @@ spec:
             - name: URDFKIN_ADMIN_TOKEN
               valueFrom: { secretKeyRef: { name: urdfkin, key: admin-token } }
             - { name: URDFKIN_LOG_FORMAT, value: json }
+            # Answers held for clients that have not read them yet: well inside the memory
+            # limit below (the default, 1 GiB, is all of it).
+            - { name: URDFKIN_MAX_UNREAD_BYTES, value: "402653184" }
+            - { name: URDFKIN_MAX_UNREAD_BYTES_PER_CLIENT, value: "134217728" }
           # The port opens only once the store is loaded, so the start-up probe is
           # liveness's own endpoint.
           startupProbe:
