@@ -385,19 +385,17 @@ async fn slow_and_idle_clients_are_cut_off_and_none_takes_every_connection() {
     assert!(started.elapsed() < Duration::from_secs(4), "{:?}", started.elapsed());
 }
 
-#[tokio::test]
-async fn a_client_that_reads_none_of_a_large_answer_is_cut_off() {
-    use std::time::Duration;
-    use tokio::io::{AsyncReadExt, AsyncWriteExt};
-    let dir = tempfile::tempdir().unwrap();
-    let mut config = Config::with_data_dir(dir.path());
-    config.send_timeout_secs = 1;
-    let app = spawn_app_with(config).await;
-    let addr: std::net::SocketAddr = app.base.trim_start_matches("http://").parse().unwrap();
-    // 10,000 configurations with every frame: tens of megabytes, far more than the socket
-    // buffers hold, asked for by a client with a small receive buffer that does not read.
+/// 10,000 configurations with every frame: tens of megabytes, far more than the socket
+/// buffers hold.
+fn huge_fk_body() -> String {
     let rows = vec!["[0.1,0.2,0.3,0.4,0.5,0.6]"; 10_000].join(",");
-    let body = format!(r#"{{"qs":[{rows}],"frames":true}}"#);
+    format!(r#"{{"qs":[{rows}],"frames":true}}"#)
+}
+
+/// A connection with a small receive buffer that has sent `body` to `/fk` and read nothing.
+async fn ask_without_reading(app: &TestApp, body: &str) -> tokio::net::TcpStream {
+    use tokio::io::AsyncWriteExt;
+    let addr: std::net::SocketAddr = app.base.trim_start_matches("http://").parse().unwrap();
     let socket = tokio::net::TcpSocket::new_v4().unwrap();
     socket.set_recv_buffer_size(4096).unwrap();
     let mut stream = socket.connect(addr).await.unwrap();
@@ -405,6 +403,19 @@ async fn a_client_that_reads_none_of_a_large_answer_is_cut_off() {
         "POST /fk HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n",
         body.len()
     );
+    stream.write_all(head.as_bytes()).await.unwrap();
+    stream.write_all(body.as_bytes()).await.unwrap();
+    stream
+}
+
+#[tokio::test]
+async fn a_client_that_reads_none_of_a_large_answer_is_cut_off() {
+    use std::time::Duration;
+    use tokio::io::AsyncReadExt;
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::with_data_dir(dir.path());
+    config.send_timeout_secs = 1;
+    let app = spawn_app_with(config).await;
     let send_timeouts = || async {
         let metrics = app.get("/metrics").await.text().await.unwrap();
         metrics
@@ -413,8 +424,8 @@ async fn a_client_that_reads_none_of_a_large_answer_is_cut_off() {
             .map_or(0, |n| n.parse::<u64>().unwrap())
     };
     let before = send_timeouts().await;
-    stream.write_all(head.as_bytes()).await.unwrap();
-    stream.write_all(body.as_bytes()).await.unwrap();
+    let body = huge_fk_body();
+    let mut stream = ask_without_reading(&app, &body).await;
     // The answer takes seconds to make in a debug build on a busy machine: wait for the
     // server to give up (the only server here with so short a deadline), however long.
     let waited = std::time::Instant::now();
@@ -455,27 +466,16 @@ async fn a_client_that_reads_none_of_a_large_answer_is_cut_off() {
 #[tokio::test]
 async fn answers_a_client_has_not_read_are_bounded_per_client_and_in_all() {
     use std::time::Duration;
-    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    use tokio::io::AsyncReadExt;
     let dir = tempfile::tempdir().unwrap();
     let mut config = Config::with_data_dir(dir.path());
     config.max_unread_bytes = 2_000_000;
     config.max_unread_bytes_per_client = 1_000_000;
     config.batches_per_minute = 0;
     let app = spawn_app_with(config).await;
-    let addr: std::net::SocketAddr = app.base.trim_start_matches("http://").parse().unwrap();
-    // Tens of megabytes asked for by a client with a small receive buffer that reads only
-    // the answer's head: most of it stays in the server, counted as unread.
-    let rows = vec!["[0.1,0.2,0.3,0.4,0.5,0.6]"; 10_000].join(",");
-    let huge = format!(r#"{{"qs":[{rows}],"frames":true}}"#);
-    let socket = tokio::net::TcpSocket::new_v4().unwrap();
-    socket.set_recv_buffer_size(4096).unwrap();
-    let mut unread = socket.connect(addr).await.unwrap();
-    let head = format!(
-        "POST /fk HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n",
-        huge.len()
-    );
-    unread.write_all(head.as_bytes()).await.unwrap();
-    unread.write_all(huge.as_bytes()).await.unwrap();
+    // A client that reads only the head of its answer: most of it stays in the server,
+    // counted as unread.
+    let mut unread = ask_without_reading(&app, &huge_fk_body()).await;
     let mut start = [0u8; 64];
     unread.read_exact(&mut start).await.unwrap();
     assert!(
