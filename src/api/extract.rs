@@ -349,6 +349,11 @@ fn json_error_in(
             // serde_json reports these as syntax errors at the value's position.
             reason = if message.starts_with("trailing characters") {
                 "too many values in this array (see the schema at /openapi.json)".into()
+            } else if message.contains("surrogate") || message.contains("hex escape") {
+                // JSON's grammar allows `\ud800` alone; it is half of a pair, no character.
+                "a string with a \\u escape from \\ud800 to \\udfff without its other half, which is no character: \
+                 send the character itself, or both halves of its pair (\\ud83d\\ude00)"
+                    .into()
             } else {
                 "a value of the wrong type here (see the schema at /openapi.json)".into()
             };
@@ -626,6 +631,24 @@ mod tests {
             parse_batch_json::<IkRequest>(Bytes::from(broken)),
             Err(ApiError::MalformedJson(_))
         ));
+    }
+
+    #[test]
+    fn a_lone_surrogate_is_named_as_such_in_its_field() {
+        for text in [r"\ud800", r"a\udc00", r"\ud800\u0041"] {
+            let body = format!(r#"{{"robot": "{text}", "q": [0, 0, 0, 0, 0, 0]}}"#);
+            match parse_json::<crate::api::dto::fk::FkRequest>(body.as_bytes()) {
+                Err(ApiError::InvalidRequest { field, message }) => {
+                    assert_eq!(field, "robot");
+                    assert!(message.contains("without its other half"), "{message}");
+                }
+                other => panic!("{body}: {other:?}"),
+            }
+        }
+        // A pair is one character.
+        let body = r#"{"robot": "\ud83d\ude00", "q": [0, 0, 0, 0, 0, 0]}"#;
+        let request: crate::api::dto::fk::FkRequest = parse_json(body.as_bytes()).unwrap();
+        assert_eq!(request.robot.as_deref(), Some("😀"));
     }
 
     #[test]
