@@ -335,6 +335,38 @@ async fn bad_input_is_a_422_naming_the_field() {
     )
     .await;
     assert!(problem["detail"].as_str().unwrap().contains("overflows"), "{problem}");
+    assert_eq!(problem["errors"][0]["name"], "qd", "{problem}");
+    // With modest values, an overflow is the robot's: masses near f64's largest.
+    let heavy = r#"<robot name="heavy"><link name="a"/>
+      <link name="b"><inertial><mass value="1.7e308"/><origin xyz="0 0 0.5"/>
+        <inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+      <link name="c"><inertial><mass value="1.7e308"/><origin xyz="0 0 0.5"/>
+        <inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+      <joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 1 0"/>
+        <limit lower="-3" upper="3" effort="10" velocity="1"/></joint>
+      <joint name="j2" type="revolute"><parent link="b"/><child link="c"/><origin xyz="0 0 1"/>
+        <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="10" velocity="1"/></joint></robot>"#;
+    let uploaded = app.post_urdf(heavy).await;
+    assert_eq!(uploaded.status(), 201);
+    let id = uploaded.json::<Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    for (path, body) in [
+        (
+            "/id",
+            json!({"robot": id, "q": [0.3, 0.2], "qd": [1, 1], "qdd": [1, 1]}),
+        ),
+        ("/gravity", json!({"robot": id, "q": [0.3, 0.2]})),
+        ("/mass-matrix", json!({"robot": id, "q": [0.3, 0.2]})),
+    ] {
+        let problem = refused(&app, path, body, "invalid_request").await;
+        assert_eq!(problem["errors"][0]["name"], "robot", "{path}: {problem}");
+        assert!(
+            problem["detail"].as_str().unwrap().contains("<inertial>"),
+            "{path}: {problem}"
+        );
+    }
     app.stop().await;
 }
 

@@ -381,26 +381,22 @@ fn evaluate(
         }
     }
     if !answer.is_finite() {
-        return Err(ApiError::invalid(
-            format!("{prefix}{}", {
-                let reads = ctx.quantity.reads();
-                fn read(on: bool, v: &[f64]) -> &[f64] {
-                    if on {
-                        v
-                    } else {
-                        &[]
-                    }
-                }
-                overflow_culprit(
-                    ctx.chain,
-                    &state.q,
-                    read(reads[0], &state.qd),
-                    read(reads[1], &state.qdd),
-                    read(reads[2], &state.tau),
-                )
-            }),
-            "the values are so large that the answer overflows",
-        ));
+        let reads = ctx.quantity.reads();
+        fn read(on: bool, v: &[f64]) -> &[f64] {
+            if on {
+                v
+            } else {
+                &[]
+            }
+        }
+        let culprit = overflow_culprit(
+            ctx.chain,
+            &state.q,
+            read(reads[0], &state.qd),
+            read(reads[1], &state.qdd),
+            read(reads[2], &state.tau),
+        );
+        return Err(overflow(prefix, culprit));
     }
     limit_warnings(
         ctx.robot,
@@ -421,10 +417,15 @@ fn evaluate(
     Ok(answer)
 }
 
+/// Values up to this size (qd², qdd, tau, prismatic q) cannot overflow an answer on their
+/// own: with them, the robot's masses, inertias or lengths did.
+const MODEST_VALUES: f64 = 1e6;
+
 /// The field whose size most likely overflowed an answer: the rates and torques scale it
 /// (squared, for `qd`), prismatic positions move lever arms; gravity and the payload were
-/// bounded when read. Fields an endpoint does not read are empty.
-pub(crate) fn overflow_culprit(chain: &Chain, q: &[f64], qd: &[f64], qdd: &[f64], tau: &[f64]) -> &'static str {
+/// bounded when read. Fields an endpoint does not read are empty. `None` when every value is
+/// modest: the robot's own numbers overflowed (a URDF may give masses up to 1.8e308 kg).
+pub(crate) fn overflow_culprit(chain: &Chain, q: &[f64], qd: &[f64], qdd: &[f64], tau: &[f64]) -> Option<&'static str> {
     let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let prismatic = q
         .iter()
@@ -437,13 +438,27 @@ pub(crate) fn overflow_culprit(chain: &Chain, q: &[f64], qd: &[f64], qdd: &[f64]
         ("tau", largest(tau)),
         ("q", prismatic),
     ];
-    candidates
-        .iter()
-        .fold(
-            ("q", 0.0),
-            |best, &(name, size)| if size > best.1 { (name, size) } else { best },
-        )
-        .0
+    let (name, size) = candidates.iter().fold(
+        ("q", 0.0),
+        |best, &(name, size)| if size > best.1 { (name, size) } else { best },
+    );
+    (size > MODEST_VALUES).then_some(name)
+}
+
+/// The problem of an answer that overflowed: the field `culprit` names (after `prefix`, an
+/// entry's path in a batch), or the robot.
+pub(crate) fn overflow(prefix: impl std::fmt::Display, culprit: Option<&str>) -> ApiError {
+    match culprit {
+        Some(field) => ApiError::invalid(
+            format!("{prefix}{field}"),
+            "the values are so large that the answer overflows",
+        ),
+        None => ApiError::invalid(
+            "robot",
+            "the robot's masses, inertias or link lengths are so large that the answer overflows, even at these \
+             modest values: check the URDF's <inertial> elements and origins",
+        ),
+    }
 }
 
 /// A singular `M` as the problem naming its joint and the likely cause.

@@ -20,7 +20,7 @@ use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{batch_room, parse_json, ApiJson, JsonBody, RequestHints, INLINE_PARSE_BYTES};
 use crate::api::grade_formats::{self, render, GradeFormat};
-use crate::api::routes::dynamics::overflow_culprit;
+use crate::api::routes::dynamics::{overflow, overflow_culprit};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 use crate::dynamics::{self, Data, Dynamics, JointState, Payload};
@@ -400,10 +400,7 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
                 dynamics::gravity_torques(&ctx.dynamics, data, &q, &mut expected);
             }
             if !expected.iter().all(|t| t.is_finite()) {
-                return Err(ApiError::invalid(
-                    field(culprit),
-                    "the values are so large that the answer overflows",
-                ));
+                return Err(overflow(prefix, culprit));
             }
             let submitted = match s.submitted {
                 Submitted::Vector(v) => v,
@@ -432,10 +429,7 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
             let q = ctx.joint_values(field("q"), s.q)?;
             dynamics::crba(&ctx.dynamics, data, &q);
             if !data.mass_matrix.iter().all(|m| m.is_finite()) {
-                return Err(ApiError::invalid(
-                    field("q"),
-                    "the values are so large that the answer overflows",
-                ));
+                return Err(overflow(prefix, overflow_culprit(ctx.chain, &q, &[], &[], &[])));
             }
             let rows = matrix(&field("submitted"), s.submitted, n, n)?;
             let expected: Vec<f64> = (0..n * n).map(|k| data.mass_matrix[(k / n, k % n)]).collect();
