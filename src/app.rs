@@ -139,12 +139,12 @@ pub struct Config {
     #[arg(long, env = "URDFKIN_SEND_TIMEOUT_SECS", default_value_t = 60)]
     pub send_timeout_secs: u64,
     /// Most bytes of answers the server holds for clients that have not read them yet, all
-    /// clients together (each answer of 64 KiB or more counts until the kernel has taken
-    /// it); an answer beyond gets 503 with `Retry-After`.
+    /// clients together (each answer of 64 KiB or more counts whole until its last byte is
+    /// written to the socket); an answer beyond gets 503 with `Retry-After`. 0: no limit.
     #[arg(long, env = "URDFKIN_MAX_UNREAD_BYTES", default_value_t = 1 << 30)]
     pub max_unread_bytes: u64,
-    /// The same, for the answers of one client address; an answer beyond gets 429. A client
-    /// with nothing unread always gets its answer.
+    /// The same, for the answers of one client address; an answer beyond gets 429 (a client
+    /// with nothing unread gets its answer, however large). 0: no limit.
     #[arg(long, env = "URDFKIN_MAX_UNREAD_BYTES_PER_CLIENT", default_value_t = 256 << 20)]
     pub max_unread_bytes_per_client: u64,
     /// Seconds a client has to send a request's body once its headers are in; beyond, 408.
@@ -279,6 +279,8 @@ async fn docs_policy(request: Request, next: axum::middleware::Next) -> Response
     let docs = request.uri().path().starts_with("/docs");
     let mut response = next.run(request).await;
     if docs {
+        // Its files are the binary's own bytes, not a copy per answer.
+        response.extensions_mut().insert(crate::api::unread::SharedBytes);
         response.headers_mut().insert(
             header::CONTENT_SECURITY_POLICY,
             HeaderValue::from_static(
@@ -358,14 +360,6 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
         .layer(ObserveLayer {
             trust_proxy: config.trust_proxy,
         })
-        // Inside the log, which then shows its refusals.
-        .layer(crate::api::unread::UnreadLayer {
-            answers: crate::api::unread::UnreadAnswers::new(
-                config.max_unread_bytes,
-                config.max_unread_bytes_per_client,
-            ),
-            trust_proxy: config.trust_proxy,
-        })
         // Outside everything that may answer before reading the body.
         .layer(axum::middleware::from_fn_with_state(
             crate::api::linger::Linger {
@@ -378,6 +372,14 @@ fn with_layers(routes: Router, doc: utoipa::openapi::OpenApi, config: &Config) -
         ))
         .layer(CatchPanicLayer::custom(panic_response))
         .map_response(security_headers)
+        // Inside the log, which shows its refusals, and the security headers, which they get.
+        .layer(crate::api::unread::UnreadLayer {
+            answers: crate::api::unread::UnreadAnswers::new(
+                config.max_unread_bytes,
+                config.max_unread_bytes_per_client,
+            ),
+            trust_proxy: config.trust_proxy,
+        })
         .layer(axum::middleware::from_fn_with_state(
             RateLimits::new(config.uploads_per_minute, config.batches_per_minute, config.trust_proxy),
             crate::api::rate::limit,

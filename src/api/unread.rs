@@ -1,17 +1,18 @@
 //! Answers held in memory for clients that have not read them yet, bounded per client and
 //! for all clients together.
 //!
-//! An answer stays in the server's memory from when it is made until the kernel has taken
-//! its last bytes. `--max-response-bytes` bounds one answer and the connection limits bound
-//! how many there are, but a client that asks for large answers and does not read them holds
-//! their product (64 connections × 64 MB per address, 900 × 64 MB for all) until the send
-//! timeout cuts it off. This layer bounds the sum instead: an answer of [`COUNTED_FROM`]
-//! bytes or more is counted from when its head is ready, and counted down as hyper takes its
-//! body, in parts of at most [`PART_BYTES`]. Hyper takes the next part only once the socket
-//! has taken most of the one before, so the count follows what the client has read, to
-//! within a part per connection. An answer that would take its client over its share is
-//! refused with 429; one that would take all clients over the total, with 503. A client
-//! holding nothing always gets its answer, however large (`--max-response-bytes` bounds it).
+//! An answer stays in the server's memory from when it is made until its last byte has been
+//! written to the socket. `--max-response-bytes` bounds one answer and the connection limits
+//! bound how many there are, but a client that asks for large answers and reads them slowly,
+//! or not at all, holds their product (64 connections × 64 MB per address, 900 × 64 MB for
+//! all) until the send timeout cuts it off. This layer bounds the sum instead: an answer of
+//! [`COUNTED_FROM`] bytes or more counts whole from when its head is ready until neither its
+//! body nor any of the frames hyper took from it is left, which is when its buffers are
+//! freed (a frame is a slice that keeps its whole buffer alive, so counting an answer down
+//! as its frames go would count memory that is still held). An answer that would take its
+//! client over its share is refused with 429; one that would take all clients over the
+//! total, with 503. A client holding nothing always gets its answer however large, unless
+//! the total is full (`--max-response-bytes` bounds one answer).
 //!
 //! Smaller answers are not counted: they pass through untouched, without a lock or an
 //! allocation, and the connection limit bounds them (900 × 64 KiB).
@@ -34,10 +35,6 @@ use super::{rate, ApiError};
 
 /// Answers of at least this many bytes are counted.
 pub const COUNTED_FROM: u64 = 64 * 1024;
-
-/// The largest part hyper is handed at a time: it asks for the next once the bytes it holds
-/// fall under about 400 KiB, so it never holds much more than one part.
-pub const PART_BYTES: usize = 1 << 20;
 
 /// A response extension for an answer whose bytes are not its own copy (a static asset): it
 /// holds no memory the answer's client could pile up, and is not counted.
@@ -70,11 +67,13 @@ pub enum Refusal {
 }
 
 impl UnreadAnswers {
-    /// Bounds of `max_total` bytes for all clients and `max_per_client` for each.
+    /// Bounds of `max_total` bytes for all clients and `max_per_client` for each; 0 is no
+    /// bound (as for the rate limits).
     pub fn new(max_total: u64, max_per_client: u64) -> Arc<UnreadAnswers> {
+        let unbounded_at_zero = |max: u64| if max == 0 { u64::MAX } else { max };
         Arc::new(UnreadAnswers {
-            max_total,
-            max_per_client,
+            max_total: unbounded_at_zero(max_total),
+            max_per_client: unbounded_at_zero(max_per_client),
             held: Mutex::new(Held::default()),
         })
     }
@@ -137,8 +136,8 @@ impl UnreadAnswers {
     }
 }
 
-/// An answer's bytes still counted; what is left is released when it is dropped (the
-/// answer sent, or its connection closed).
+/// An answer's bytes, counted until this is dropped: when neither its body nor any frame
+/// taken from it is left (shared by them, see [`HeldBody`]), or when it is refused.
 #[derive(Debug)]
 pub struct Hold {
     answers: Arc<UnreadAnswers>,
@@ -146,31 +145,32 @@ pub struct Hold {
     bytes: u64,
 }
 
-impl Hold {
-    fn release(&mut self, bytes: u64) {
-        let bytes = bytes.min(self.bytes);
-        if bytes > 0 {
-            self.bytes -= bytes;
-            self.answers.release(self.client, bytes);
-        }
+impl Drop for Hold {
+    fn drop(&mut self) {
+        self.answers.release(self.client, self.bytes);
     }
 }
 
-impl Drop for Hold {
-    fn drop(&mut self) {
-        self.release(self.bytes);
+/// A data frame's bytes that keep their answer's [`Hold`] until hyper has written and
+/// dropped them.
+struct HeldBytes {
+    bytes: Bytes,
+    _hold: Arc<Hold>,
+}
+
+impl AsRef<[u8]> for HeldBytes {
+    fn as_ref(&self) -> &[u8] {
+        &self.bytes
     }
 }
 
 pin_project_lite::pin_project! {
-    /// A counted answer's body, handed on in parts of at most [`PART_BYTES`], each counted
-    /// down as it goes.
+    /// A counted answer's body: it and each data frame it hands on share the answer's hold,
+    /// which is released when the last of them is dropped.
     pub struct HeldBody {
         #[pin]
         inner: Body,
-        // What is left of the inner body's last frame.
-        part: Bytes,
-        hold: Hold,
+        hold: Arc<Hold>,
     }
 }
 
@@ -179,8 +179,7 @@ impl HeldBody {
     pub fn new(inner: Body, hold: Hold) -> HeldBody {
         HeldBody {
             inner,
-            part: Bytes::new(),
-            hold,
+            hold: Arc::new(hold),
         }
     }
 }
@@ -191,33 +190,26 @@ impl http_body::Body for HeldBody {
 
     fn poll_frame(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<Option<Result<Frame<Bytes>, axum::Error>>> {
         let this = self.project();
-        if this.part.is_empty() {
-            match ready!(this.inner.poll_frame(cx)) {
-                Some(Ok(frame)) => match frame.into_data() {
-                    Ok(data) => *this.part = data,
-                    Err(frame) => return Poll::Ready(Some(Ok(frame))),
-                },
-                ended => return Poll::Ready(ended),
-            }
-        }
-        let data = this.part.split_to(this.part.len().min(PART_BYTES));
-        this.hold.release(data.len() as u64);
-        Poll::Ready(Some(Ok(Frame::data(data))))
+        let frame = ready!(this.inner.poll_frame(cx));
+        let hold = this.hold;
+        Poll::Ready(frame.map(|frame| {
+            frame.map(|frame| {
+                frame.map_data(|bytes| {
+                    Bytes::from_owner(HeldBytes {
+                        bytes,
+                        _hold: hold.clone(),
+                    })
+                })
+            })
+        }))
     }
 
     fn is_end_stream(&self) -> bool {
-        self.part.is_empty() && self.inner.is_end_stream()
+        self.inner.is_end_stream()
     }
 
     fn size_hint(&self) -> SizeHint {
-        let inner = self.inner.size_hint();
-        let part = self.part.len() as u64;
-        let mut hint = SizeHint::new();
-        hint.set_lower(inner.lower().saturating_add(part));
-        if let Some(upper) = inner.upper() {
-            hint.set_upper(upper.saturating_add(part));
-        }
-        hint
+        self.inner.size_hint()
     }
 }
 
@@ -349,6 +341,14 @@ mod tests {
     }
 
     #[test]
+    fn zero_is_no_bound() {
+        let answers = UnreadAnswers::new(0, 0);
+        let holds: Vec<Hold> = (0..3).map(|_| answers.hold(ip(1), u64::MAX / 4).unwrap()).collect();
+        assert_eq!(answers.counted(ip(1)).1, 3 * (u64::MAX / 4));
+        drop(holds);
+    }
+
+    #[test]
     fn a_client_is_held_to_its_share_and_all_clients_to_the_total() {
         let answers = UnreadAnswers::new(250, 100);
         // Nothing held: any answer goes, even one over the share.
@@ -386,30 +386,35 @@ mod tests {
     }
 
     #[tokio::test]
-    async fn a_counted_body_goes_out_whole_in_parts_and_is_counted_down_as_each_goes() {
+    async fn an_answer_is_counted_until_its_body_and_every_frame_taken_from_it_are_gone() {
         let answers = UnreadAnswers::new(u64::MAX, u64::MAX);
-        let bytes: Vec<u8> = (0..(2 * PART_BYTES + 12_345)).map(|i| (i % 251) as u8).collect();
+        let bytes: Vec<u8> = (0..300_000).map(|i| (i % 251) as u8).collect();
+        let chunks = [&bytes[..100_000], &bytes[100_000..]].map(|c| Ok::<_, std::io::Error>(Bytes::copy_from_slice(c)));
+        let hold = answers.hold(ip(1), bytes.len() as u64).unwrap();
+        let mut body = HeldBody::new(Body::from_stream(futures_util::stream::iter(chunks)), hold);
+        let first = next_frame(&mut body).await.unwrap().unwrap().into_data().unwrap();
+        let second = next_frame(&mut body).await.unwrap().unwrap().into_data().unwrap();
+        assert!(next_frame(&mut body).await.is_none());
+        assert_eq!([&first[..], &second[..]].concat(), bytes);
+        // The body is done, but hyper still holds frames it has not written: still counted.
+        drop(body);
+        let whole = (bytes.len() as u64, bytes.len() as u64);
+        assert_eq!(answers.counted(ip(1)), whole);
+        // A part of a frame keeps it too (hyper writes a frame in pieces).
+        let rest = second.slice(50_000..);
+        drop((first, second));
+        assert_eq!(answers.counted(ip(1)), whole);
+        drop(rest);
+        assert_eq!(answers.counted(ip(1)), (0, 0));
+
+        // Dropped before its end (the connection closed), with a frame still out.
         let hold = answers.hold(ip(1), bytes.len() as u64).unwrap();
         let mut body = HeldBody::new(Body::from(bytes.clone()), hold);
         assert_eq!(body.size_hint().exact(), Some(bytes.len() as u64));
-        let mut received = Vec::new();
-        while let Some(frame) = next_frame(&mut body).await {
-            let data = frame.unwrap().into_data().unwrap();
-            assert!(data.len() <= PART_BYTES, "{}", data.len());
-            received.extend_from_slice(&data);
-            let left = (bytes.len() - received.len()) as u64;
-            assert_eq!(answers.counted(ip(1)), (left, left));
-            assert_eq!(body.size_hint().exact(), Some(left));
-        }
-        assert_eq!(received, bytes);
-        assert!(body.is_end_stream());
-
-        // Dropped part-way (the connection closed): the rest is released.
-        let hold = answers.hold(ip(1), bytes.len() as u64).unwrap();
-        let mut body = HeldBody::new(Body::from(bytes.clone()), hold);
-        next_frame(&mut body).await.unwrap().unwrap();
-        assert_eq!(answers.counted(ip(1)).1, (bytes.len() - PART_BYTES) as u64);
+        let frame = next_frame(&mut body).await.unwrap().unwrap();
         drop(body);
+        assert_eq!(answers.counted(ip(1)).1, bytes.len() as u64);
+        drop(frame);
         assert_eq!(answers.counted(ip(1)), (0, 0));
     }
 

@@ -473,16 +473,32 @@ async fn answers_a_client_has_not_read_are_bounded_per_client_and_in_all() {
     config.max_unread_bytes_per_client = 1_000_000;
     config.batches_per_minute = 0;
     let app = spawn_app_with(config).await;
-    // A client that reads only the head of its answer: most of it stays in the server,
-    // counted as unread.
+    // A client that reads all of its answer but the last 3 MB: the rest stays in the
+    // server, and with it the whole answer's buffer (its parts are slices of it), all counted.
     let mut unread = ask_without_reading(&app, &huge_fk_body()).await;
-    let mut start = [0u8; 64];
-    unread.read_exact(&mut start).await.unwrap();
-    assert!(
-        start.starts_with(b"HTTP/1.1 200"),
-        "{}",
-        String::from_utf8_lossy(&start)
-    );
+    let mut received = Vec::new();
+    let mut buffer = vec![0u8; 1 << 16];
+    let length = loop {
+        let n = unread.read(&mut buffer).await.unwrap();
+        assert!(n > 0, "closed after {} bytes", received.len());
+        received.extend_from_slice(&buffer[..n]);
+        if let Some(end) = received.windows(4).position(|w| w == b"\r\n\r\n") {
+            let head = String::from_utf8_lossy(&received[..end]).to_ascii_lowercase();
+            assert!(head.starts_with("http/1.1 200"), "{head}");
+            let length: usize = head
+                .lines()
+                .find_map(|l| l.strip_prefix("content-length: "))
+                .unwrap()
+                .parse()
+                .unwrap();
+            break end + 4 + length;
+        }
+    };
+    while received.len() < length - 3_000_000 {
+        let n = unread.read(&mut buffer).await.unwrap();
+        assert!(n > 0, "closed after {} bytes", received.len());
+        received.extend_from_slice(&buffer[..n]);
+    }
 
     // About 0.5 MB: counted, where the per-client share is 1 MB and the total 2 MB.
     let rows = vec!["[0.1,0.2,0.3,0.4,0.5,0.6]"; 1_000].join(",");
@@ -490,6 +506,9 @@ async fn answers_a_client_has_not_read_are_bounded_per_client_and_in_all() {
     let refused = app.post_text("/fk", batch.clone()).await;
     assert_eq!(refused.status(), 429);
     assert_eq!(refused.headers()["retry-after"], "1");
+    // The security headers of every answer.
+    assert_eq!(refused.headers()["x-content-type-options"], "nosniff");
+    assert!(refused.headers().contains_key("content-security-policy"));
     let problem: Value = refused.json().await.unwrap();
     assert_eq!(problem["code"], "unread_answers", "{problem}");
     let detail = problem["detail"].as_str().unwrap();
