@@ -134,10 +134,18 @@ pub struct Config {
     pub header_timeout_secs: u64,
     /// Seconds a response waits for the kernel to take more of it; beyond, the connection is
     /// closed (a client that asks for a large answer and never reads it holds its memory).
-    /// The kernel takes more once about a third of the socket's send buffer (up to a few MB)
-    /// has drained, so a client reading slower than that per timeout is cut off too.
+    /// The kernel takes more once about a third of the socket's send buffer (twice
+    /// `--send-buffer-bytes`) has drained, so a client reading slower than that per timeout
+    /// is cut off too.
     #[arg(long, env = "URDFKIN_SEND_TIMEOUT_SECS", default_value_t = 60)]
     pub send_timeout_secs: u64,
+    /// Each connection's socket send buffer, in bytes (the kernel doubles it); 0 leaves the
+    /// kernel's autotuning, which grows it to 4 MB on Linux. What a client does not read
+    /// waits there, uncounted by `--max-unread-bytes`: 900 connections of 4 MB are more than
+    /// many hosts let all TCP sockets together hold. The default still allows about 10 MB/s
+    /// (half a megabyte per round trip) to a client 50 ms away.
+    #[arg(long, env = "URDFKIN_SEND_BUFFER_BYTES", default_value_t = 512 << 10)]
+    pub send_buffer_bytes: usize,
     /// Most bytes of answers the server holds for clients that have not read them yet, all
     /// clients together (each answer of 64 KiB or more counts whole until its last byte is
     /// written to the socket); an answer beyond gets 503 with `Retry-After`. 0: no limit.
@@ -230,6 +238,7 @@ impl Config {
             header_timeout: Duration::from_secs(self.header_timeout_secs.max(1)),
             send_timeout: Duration::from_secs(self.send_timeout_secs.max(1)),
             shutdown_grace: Duration::from_secs(self.shutdown_grace_secs),
+            send_buffer_bytes: self.send_buffer_bytes,
         }
     }
 

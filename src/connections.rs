@@ -39,6 +39,9 @@ pub struct ConnectionLimits {
     pub send_timeout: Duration,
     /// Time in-flight requests get after shutdown begins.
     pub shutdown_grace: Duration,
+    /// Each connection's socket send buffer (`SO_SNDBUF`), in bytes; 0 leaves the kernel's
+    /// autotuning, which grows it to a few MB that a client not reading holds in the kernel.
+    pub send_buffer_bytes: usize,
 }
 
 /// Open connections per client address.
@@ -225,6 +228,10 @@ pub async fn serve(
             continue;
         };
         let _ = stream.set_nodelay(true);
+        if limits.send_buffer_bytes > 0 {
+            // A hint the kernel may round (it doubles it for its bookkeeping).
+            let _ = socket2::SockRef::from(&stream).set_send_buffer_size(limits.send_buffer_bytes);
+        }
         let app = app.clone();
         let service = hyper::service::service_fn(move |mut request: hyper::Request<Incoming>| {
             request.extensions_mut().insert(ConnectInfo(peer));

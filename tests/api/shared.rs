@@ -562,6 +562,53 @@ async fn answers_a_client_has_not_read_are_bounded_per_client_and_in_all() {
     app.stop().await;
 }
 
+/// Bytes queued in the kernel to send from local port `port` (IPv4), per socket: the
+/// `tx_queue` column of `/proc/net/tcp`.
+#[cfg(target_os = "linux")]
+fn send_queues(port: u16) -> Vec<u64> {
+    let table = std::fs::read_to_string("/proc/net/tcp").unwrap();
+    table
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let fields: Vec<&str> = line.split_whitespace().collect();
+            let local_port = u16::from_str_radix(fields[1].rsplit(':').next()?, 16).ok()?;
+            let tx_queue = u64::from_str_radix(fields[4].split(':').next()?, 16).ok()?;
+            (local_port == port).then_some(tx_queue)
+        })
+        .collect()
+}
+
+#[cfg(target_os = "linux")]
+#[tokio::test]
+async fn a_client_that_does_not_read_holds_little_in_the_kernel() {
+    use std::time::Duration;
+    let dir = tempfile::tempdir().unwrap();
+    let config = Config::with_data_dir(dir.path());
+    let bound = 2 * config.send_buffer_bytes as u64;
+    assert!(bound > 0);
+    let app = spawn_app_with(config).await;
+    let port: u16 = app.base.rsplit(':').next().unwrap().parse().unwrap();
+    let _unread = ask_without_reading(&app, &huge_fk_body()).await;
+    // Until the answer is made (seconds in a debug build), then while the kernel fills the
+    // send buffer: its largest queue is what a client that never reads holds there. The
+    // kernel's own autotuning lets it grow to 4 MB.
+    let waited = std::time::Instant::now();
+    let mut largest = 0;
+    while waited.elapsed() < Duration::from_secs(120) {
+        largest = largest.max(send_queues(port).into_iter().max().unwrap_or(0));
+        if largest > 0 && waited.elapsed() > Duration::from_secs(3) {
+            tokio::time::sleep(Duration::from_secs(1)).await;
+            largest = largest.max(send_queues(port).into_iter().max().unwrap_or(0));
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert!(largest > 0, "the answer never reached the kernel");
+    assert!(largest <= bound, "{largest} bytes queued, above {bound}");
+    app.stop().await;
+}
+
 /// Against the binary in its own process: in-process, the answer was written before the
 /// server read on and saw the end of the request, so the test passed either way.
 #[test]
