@@ -50,16 +50,15 @@ pub async fn serve_asset(method: Method, uri: Uri, headers: HeaderMap) -> Respon
     let mut response = if not_modified {
         StatusCode::NOT_MODIFIED.into_response()
     } else {
-        match asset.data {
-            // The binary's own bytes (release builds): sent from where they are, not copied,
-            // and not counted as an answer its client could pile up unread.
-            std::borrow::Cow::Borrowed(bytes) => {
-                let mut response = axum::body::Bytes::from_static(bytes).into_response();
-                response.extensions_mut().insert(crate::api::unread::SharedBytes);
-                response
-            }
-            std::borrow::Cow::Owned(bytes) => bytes.into_response(),
+        // The binary's own bytes (release builds) are sent from where they are, not copied
+        // (axum's answer for a borrowed `Cow`), and not counted as an answer its client could
+        // pile up unread.
+        let shared = matches!(asset.data, std::borrow::Cow::Borrowed(_));
+        let mut response = asset.data.into_response();
+        if shared {
+            response.extensions_mut().insert(crate::api::unread::SharedBytes);
         }
+        response
     };
     let h = response.headers_mut();
     h.insert(header::CONTENT_TYPE, content_type);

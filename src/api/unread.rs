@@ -41,8 +41,8 @@ pub const COUNTED_FROM: u64 = 64 * 1024;
 #[derive(Debug, Clone, Copy)]
 pub struct SharedBytes;
 
-/// The bytes of counted answers not yet handed to hyper, per client and in all, and their
-/// bounds.
+/// The bytes of counted answers not yet written to their sockets, per client and in all, and
+/// their bounds.
 #[derive(Debug)]
 pub struct UnreadAnswers {
     max_total: u64,
@@ -303,8 +303,12 @@ fn count(answers: &Arc<UnreadAnswers>, client: Option<IpAddr>, response: Respons
 }
 
 /// Bytes as the messages write them: `12.3 MB`.
-pub fn megabytes(bytes: u64) -> String {
-    format!("{:.1} MB", bytes as f64 / 1e6)
+struct Megabytes(u64);
+
+impl std::fmt::Display for Megabytes {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.1} MB", self.0 as f64 / 1e6)
+    }
 }
 
 impl std::fmt::Display for Refusal {
@@ -314,17 +318,17 @@ impl std::fmt::Display for Refusal {
                 f,
                 "this client has not yet read {} of earlier answers (its connections hold them), and this answer's {} \
                  would take it over its {}: read them first, or ask for less at a time (other clients are not affected)",
-                megabytes(held),
-                megabytes(bytes),
-                megabytes(max)
+                Megabytes(held),
+                Megabytes(bytes),
+                Megabytes(max)
             ),
             Refusal::Server { held, bytes, max } => write!(
                 f,
                 "the server holds {} of answers its clients have not read yet, and this answer's {} would take it over \
                  {}: try again shortly",
-                megabytes(held),
-                megabytes(bytes),
-                megabytes(max)
+                Megabytes(held),
+                Megabytes(bytes),
+                Megabytes(max)
             ),
         }
     }

@@ -440,7 +440,7 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
                 &expected,
                 &flat,
                 |k| format!("{},{}", k / n, k % n),
-                |k| format!("{},{}", k / n, k % n).len(),
+                |k| decimal_len(k / n) + 1 + decimal_len(k % n),
             )?;
             v.expected = Some(Value::from(
                 (0..n)
@@ -452,6 +452,11 @@ fn grade_one(ctx: &Context, prefix: &str, s: Submission, ws: &mut Workspace) -> 
     };
     verdict.id = s.id;
     Ok(verdict)
+}
+
+/// Digits of `k` in decimal.
+fn decimal_len(k: usize) -> usize {
+    k.checked_ilog10().map_or(1, |d| d as usize + 1)
 }
 
 /// Bytes `strings` take in a JSON list (before any escaping).
@@ -1018,6 +1023,13 @@ mod tests {
     use super::*;
     use crate::kinematics::RobotKinematics;
     use crate::model::{urdf, ScanLimits};
+
+    #[test]
+    fn a_decimal_length_is_that_of_the_written_number() {
+        for k in (0..2000).chain([usize::MAX / 10, usize::MAX]) {
+            assert_eq!(decimal_len(k), k.to_string().len(), "{k}");
+        }
+    }
 
     fn graded(body: &str, max_answer_bytes: usize) -> Result<GradeResponse, ApiError> {
         let kin =
