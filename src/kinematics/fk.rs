@@ -28,13 +28,14 @@ const SIGN_BIT: u64 = 1 << 63;
 /// each waiting on the product before it (README, Performance, gives the FK bench's figures).
 #[inline(always)]
 fn apply_steps(t: &mut IsometryMatrix3<f64>, steps: &[Step], q: &[f64], starts_at_first_pre: bool) {
-    let mut sin_cos = [(0.0, 1.0); SIN_COS_AHEAD];
-    for (sc, step) in sin_cos.iter_mut().zip(steps) {
+    let mut angles = [0.0; SIN_COS_AHEAD];
+    for (angle, step) in angles.iter_mut().zip(steps) {
         if step.motion == Motion::Rotation {
-            *sc = super::geometry::sin_cos(step.source.value(q));
+            *angle = step.source.value(q);
         }
     }
-    for (i, (step, &(s, c))) in steps.iter().zip(&sin_cos).enumerate() {
+    let (sin, cos) = super::geometry::sin_cos_first(&angles, steps.len());
+    for (i, ((step, &s), &c)) in steps.iter().zip(&sin).zip(&cos).enumerate() {
         if i > 0 || !starts_at_first_pre {
             step.pre.post_multiply(t);
         }

@@ -126,6 +126,75 @@ pub const SIN_COS_ODD: std::ops::RangeInclusive<f64> = -1e6..=1e6;
 /// NaN, go to the standard library.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
+    // NaN is outside too.
+    if !SIN_COS_ODD.contains(&x) {
+        return x.sin_cos();
+    }
+    // sin x = x and cos x = 1 once rounded (x²/2 is under half an ulp of 1), and −0 stays −0.
+    if x.abs() < SIN_COS_TINY {
+        return (x, 1.0);
+    }
+    reduced_sin_cos(x)
+}
+
+/// Below it, [`sin_cos`] answers `(x, 1)`: 2^-27.
+const SIN_COS_TINY: f64 = 1.0 / 134_217_728.0;
+
+/// [`sin_cos`] of each of `x`, the same doubles, with no branch between one lane and the
+/// next, so that the compiler computes two lanes at once in one vector register (SSE2), where
+/// [`sin_cos`]'s tests of its argument kept each call on its own. FK takes one per step: a
+/// UR5 pose took 1,457 instructions with a call per step, 1,294 in lanes (README, Performance).
+#[inline(always)]
+pub(crate) fn sin_cos_lanes<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
+    let mut sin = [0.0; N];
+    let mut cos = [0.0; N];
+    let mut outside = false;
+    for i in 0..N {
+        let v = x[i];
+        // As `sin_cos`'s two tests, taken after the fact: a select rather than a branch.
+        outside |= !SIN_COS_ODD.contains(&v);
+        let (s, c) = reduced_sin_cos(v);
+        let tiny = v.abs() < SIN_COS_TINY;
+        sin[i] = if tiny { v } else { s };
+        cos[i] = if tiny { 1.0 } else { c };
+    }
+    if outside {
+        // Cold: a lane beyond ±1e6, infinite or NaN.
+        for i in 0..N {
+            if !SIN_COS_ODD.contains(&x[i]) {
+                (sin[i], cos[i]) = x[i].sin_cos();
+            }
+        }
+    }
+    (sin, cos)
+}
+
+/// [`sin_cos_lanes`] of the first `len` of `x`, in as few lanes as hold them: 4, 6 or 8 (a
+/// 6-joint chain's FK took 1,422 instructions in 8, 1,283 in 6). What follows the first `len`
+/// is of no meaning.
+#[inline(always)]
+pub(crate) fn sin_cos_first(x: &[f64; 8], len: usize) -> ([f64; 8], [f64; 8]) {
+    #[inline(always)]
+    fn padded<const N: usize>(x: &[f64; 8]) -> ([f64; 8], [f64; 8]) {
+        let mut head = [0.0; N];
+        head.copy_from_slice(&x[..N]);
+        let (s, c) = sin_cos_lanes(&head);
+        let (mut sin, mut cos) = ([0.0; 8], [1.0; 8]);
+        sin[..N].copy_from_slice(&s);
+        cos[..N].copy_from_slice(&c);
+        (sin, cos)
+    }
+    match len {
+        0..=4 => padded::<4>(x),
+        5..=6 => padded::<6>(x),
+        _ => sin_cos_lanes(x),
+    }
+}
+
+/// [`sin_cos`] for `2^-27 ≤ |x| ≤ 1e6`, without a branch; any other `x` gives doubles of no
+/// meaning, which its callers replace.
+#[inline(always)]
+fn reduced_sin_cos(x: f64) -> (f64, f64) {
     // π/2 = PIO2_1 + PIO2_2 + PIO2_3 to about 2^-119.
     const PIO2_1: f64 = f64::from_bits(0x3ff9_21fb_5440_0000);
     const PIO2_2: f64 = f64::from_bits(0x3dd0_b461_1a60_0000);
@@ -159,14 +228,6 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         let b_part = s - a;
         (s, (a - (s - b_part)) + (b - b_part))
     };
-    // NaN is outside too.
-    if !SIN_COS_ODD.contains(&x) {
-        return x.sin_cos();
-    }
-    // sin x = x and cos x = 1 once rounded (x²/2 is under half an ulp of 1), and −0 stays −0.
-    if x.abs() < 1.0 / 134_217_728.0 {
-        return (x, 1.0);
-    }
     let shifted = x * std::f64::consts::FRAC_2_PI + ROUND;
     let k = shifted - ROUND;
     // The quadrant, k mod 4: the low bits of the shifted sum are k's (two's complement).
@@ -416,6 +477,51 @@ mod tests {
             );
         }
         assert_eq!(sin_cos(-0.0).0.to_bits(), (-0.0f64).to_bits(), "sin(−0) is −0");
+    }
+
+    #[test]
+    fn sin_cos_in_lanes_is_sin_cos_to_the_bit() {
+        // Joint angles, and every case `sin_cos` takes apart, mixed in the same lanes.
+        let special = [
+            0.0,
+            -0.0,
+            5e-324,
+            -1e-300,
+            1.0 / 134_217_728.0,
+            -0.9 / 134_217_728.0,
+            1e6,
+            -1e6,
+            1.0000001e6,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        let mut next = uniform(0x9e37_79b9_7f4a_7c15);
+        let mut angle = |i: usize| {
+            if i % 7 == 3 {
+                special[(next() * special.len() as f64) as usize]
+            } else {
+                (next() - 0.5) * 4.0 * PI
+            }
+        };
+        let same = |x: f64, (s, c): (f64, f64)| {
+            let (want_s, want_c) = sin_cos(x);
+            let bits = |v: f64| if v.is_nan() { u64::MAX } else { v.to_bits() };
+            assert_eq!((bits(s), bits(c)), (bits(want_s), bits(want_c)), "at {x:e}");
+        };
+        for round in 0..50_000 {
+            let x: [f64; 8] = std::array::from_fn(|i| angle(round * 8 + i));
+            let (s, c) = sin_cos_lanes(&x);
+            for i in 0..8 {
+                same(x[i], (s[i], c[i]));
+            }
+            let len = round % 9;
+            let (s, c) = sin_cos_first(&x, len);
+            for i in 0..len {
+                same(x[i], (s[i], c[i]));
+            }
+        }
     }
 
     #[test]
