@@ -7,9 +7,10 @@ use crate::model::{JointKind, Robot};
 
 /// Post-multiplies `t` by `Rz(angle)`: only the first two rotation columns change.
 ///
-/// For one step at a time (dynamics, the Jacobian) the standard library's `sin_cos` stays:
+/// For one step at a time (dynamics) the standard library's `sin_cos` stays:
 /// [`super::geometry::sin_cos`] inlined into those loops made RNEA and CRBA 7–26% slower
-/// in alternated bench runs; it pays where many are computed together ([`apply_steps`]).
+/// in alternated bench runs; it pays where many are computed together ([`apply_steps`], and
+/// the Jacobian's sweep, which computes them in lanes first as FK does).
 #[inline(always)]
 pub(crate) fn rotate_z(t: &mut IsometryMatrix3<f64>, angle: f64) {
     let (s, c) = angle.sin_cos();
@@ -17,7 +18,7 @@ pub(crate) fn rotate_z(t: &mut IsometryMatrix3<f64>, angle: f64) {
 }
 
 /// How many steps' sines and cosines [`Chain::tip_pose`] computes before their products.
-const SIN_COS_AHEAD: usize = 8;
+pub(crate) const SIN_COS_AHEAD: usize = 8;
 
 /// An f64's sign bit.
 const SIGN_BIT: u64 = 1 << 63;
@@ -48,7 +49,7 @@ fn apply_steps(t: &mut IsometryMatrix3<f64>, steps: &[Step], q: &[f64], starts_a
 
 /// [`rotate_z`] from the angle's cosine and sine.
 #[inline(always)]
-fn rotate_z_cos_sin(t: &mut IsometryMatrix3<f64>, c: f64, s: f64) {
+pub(crate) fn rotate_z_cos_sin(t: &mut IsometryMatrix3<f64>, c: f64, s: f64) {
     let m = t.rotation.matrix_mut_unchecked();
     for row in 0..3 {
         let x = m[(row, 0)];

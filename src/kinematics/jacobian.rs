@@ -7,7 +7,8 @@
 use nalgebra::{DMatrix, IsometryMatrix3, Vector3};
 
 use super::chain::{Chain, Motion, Source};
-use super::fk::{rotate_z, translate_z, without_negative_zeros};
+use super::fk::{rotate_z_cos_sin, translate_z, without_negative_zeros, SIN_COS_AHEAD};
+use super::geometry::sin_cos_first;
 
 /// The frame a Jacobian's rows are expressed in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -30,30 +31,39 @@ pub enum JacobianFrame {
 pub fn tip_pose_and_jacobian(chain: &Chain, q: &[f64], columns: &mut [[f64; 6]]) -> IsometryMatrix3<f64> {
     columns.fill([0.0; 6]);
     let mut t = IsometryMatrix3::identity();
-    for step in &chain.steps {
-        step.pre.post_multiply(&mut t);
-        let (column, factor) = match step.source {
-            Source::Independent(i) => (i, 1.0),
-            Source::Mimic { index, multiplier, .. } => (index, multiplier),
-        };
-        let m = t.rotation.matrix();
-        let z = Vector3::new(m[(0, 2)], m[(1, 2)], m[(2, 2)]);
-        let column = &mut columns[column];
-        let value = step.source.value(q);
-        match step.motion {
-            Motion::Rotation => {
-                let moment = z.cross(&t.translation.vector);
-                for r in 0..3 {
-                    column[r] -= factor * moment[r];
-                    column[r + 3] += factor * z[r];
-                }
-                rotate_z(&mut t, value);
+    for chunk in chain.steps.chunks(SIN_COS_AHEAD) {
+        // The sines and cosines first, in lanes, as FK computes them (the same doubles).
+        let mut angles = [0.0; SIN_COS_AHEAD];
+        for (angle, step) in angles.iter_mut().zip(chunk) {
+            if step.motion == Motion::Rotation {
+                *angle = step.source.value(q);
             }
-            Motion::Translation => {
-                for r in 0..3 {
-                    column[r] += factor * z[r];
+        }
+        let (sin, cos) = sin_cos_first(&angles, chunk.len());
+        for (k, step) in chunk.iter().enumerate() {
+            step.pre.post_multiply(&mut t);
+            let (column, factor) = match step.source {
+                Source::Independent(i) => (i, 1.0),
+                Source::Mimic { index, multiplier, .. } => (index, multiplier),
+            };
+            let m = t.rotation.matrix();
+            let z = Vector3::new(m[(0, 2)], m[(1, 2)], m[(2, 2)]);
+            let column = &mut columns[column];
+            match step.motion {
+                Motion::Rotation => {
+                    let moment = z.cross(&t.translation.vector);
+                    for r in 0..3 {
+                        column[r] -= factor * moment[r];
+                        column[r + 3] += factor * z[r];
+                    }
+                    rotate_z_cos_sin(&mut t, cos[k], sin[k]);
                 }
-                translate_z(&mut t, value);
+                Motion::Translation => {
+                    for r in 0..3 {
+                        column[r] += factor * z[r];
+                    }
+                    translate_z(&mut t, step.source.value(q));
+                }
             }
         }
     }
@@ -130,6 +140,34 @@ mod tests {
 
     use super::*;
     use crate::kinematics::testing::load;
+
+    #[test]
+    fn the_sweeps_pose_is_fks_to_the_bit_at_any_q() {
+        // Joint values drawn over several turns: FK's sines and cosines, not the standard
+        // library's, which differ in the last place for some 6% of angles.
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for (path, base, tip) in [
+            ("tests/fixtures/ur5_robot.urdf", "base_link", "tool0"),
+            ("tests/fixtures/panda.urdf", "panda_link0", "panda_rightfinger"),
+        ] {
+            let kin = load(path);
+            let chain = kin.chain(Some(base), Some(tip)).unwrap();
+            let mut columns = vec![[0.0; 6]; chain.dof()];
+            for _ in 0..2_000 {
+                let q: Vec<f64> = (0..chain.dof()).map(|_| (next() - 0.5) * 12.0).collect();
+                let sweep = tip_pose_and_jacobian(&chain, &q, &mut columns).to_homogeneous();
+                let fk = chain.tip_pose(&q).to_homogeneous();
+                let bits = |m: &nalgebra::Matrix4<f64>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&sweep), bits(&fk), "{path} at {q:?}");
+            }
+        }
+    }
 
     /// Central differences of FK: the linear part from positions, the angular part from
     /// the rotation between the two perturbed orientations.
