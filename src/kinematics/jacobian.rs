@@ -145,13 +145,7 @@ mod tests {
     fn the_sweeps_pose_is_fks_to_the_bit_at_any_q() {
         // Joint values drawn over several turns: FK's sines and cosines, not the standard
         // library's, which differ in the last place for some 6% of angles.
-        let mut state = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut random = crate::kinematics::testing::XorShift(0x2545_f491_4f6c_dd1d);
         for (path, base, tip) in [
             ("tests/fixtures/ur5_robot.urdf", "base_link", "tool0"),
             ("tests/fixtures/panda.urdf", "panda_link0", "panda_rightfinger"),
@@ -160,7 +154,7 @@ mod tests {
             let chain = kin.chain(Some(base), Some(tip)).unwrap();
             let mut columns = vec![[0.0; 6]; chain.dof()];
             for _ in 0..2_000 {
-                let q: Vec<f64> = (0..chain.dof()).map(|_| (next() - 0.5) * 12.0).collect();
+                let q: Vec<f64> = (0..chain.dof()).map(|_| (random.unit() - 0.5) * 12.0).collect();
                 let sweep = tip_pose_and_jacobian(&chain, &q, &mut columns).to_homogeneous();
                 let fk = chain.tip_pose(&q).to_homogeneous();
                 let bits = |m: &nalgebra::Matrix4<f64>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
