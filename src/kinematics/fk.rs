@@ -29,13 +29,7 @@ const SIGN_BIT: u64 = 1 << 63;
 /// each waiting on the product before it (README, Performance, gives the FK bench's figures).
 #[inline(always)]
 fn apply_steps(t: &mut IsometryMatrix3<f64>, steps: &[Step], q: &[f64], starts_at_first_pre: bool) {
-    let mut angles = [0.0; SIN_COS_AHEAD];
-    for (angle, step) in angles.iter_mut().zip(steps) {
-        if step.motion == Motion::Rotation {
-            *angle = step.source.value(q);
-        }
-    }
-    let (sin, cos) = super::geometry::sin_cos_first(&angles, steps.len());
+    let (sin, cos) = steps_sin_cos(steps, q);
     for (i, ((step, &s), &c)) in steps.iter().zip(&sin).zip(&cos).enumerate() {
         if i > 0 || !starts_at_first_pre {
             step.pre.post_multiply(t);
@@ -45,6 +39,20 @@ fn apply_steps(t: &mut IsometryMatrix3<f64>, steps: &[Step], q: &[f64], starts_a
             Motion::Translation => translate_z(t, step.source.value(q)),
         }
     }
+}
+
+/// The sines and cosines of `steps`' rotations at `q` (at most [`SIN_COS_AHEAD`] steps; a
+/// translation's entry is of no meaning), computed together in lanes: FK's and the Jacobian
+/// sweep's, so that both poses are the same doubles.
+#[inline(always)]
+pub(crate) fn steps_sin_cos(steps: &[Step], q: &[f64]) -> ([f64; SIN_COS_AHEAD], [f64; SIN_COS_AHEAD]) {
+    let mut angles = [0.0; SIN_COS_AHEAD];
+    for (angle, step) in angles.iter_mut().zip(steps) {
+        if step.motion == Motion::Rotation {
+            *angle = step.source.value(q);
+        }
+    }
+    super::geometry::sin_cos_first(&angles, steps.len())
 }
 
 /// [`rotate_z`] from the angle's cosine and sine.

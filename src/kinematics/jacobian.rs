@@ -7,8 +7,7 @@
 use nalgebra::{DMatrix, IsometryMatrix3, Vector3};
 
 use super::chain::{Chain, Motion, Source};
-use super::fk::{rotate_z_cos_sin, translate_z, without_negative_zeros, SIN_COS_AHEAD};
-use super::geometry::sin_cos_first;
+use super::fk::{rotate_z_cos_sin, steps_sin_cos, translate_z, without_negative_zeros, SIN_COS_AHEAD};
 
 /// The frame a Jacobian's rows are expressed in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -32,14 +31,8 @@ pub fn tip_pose_and_jacobian(chain: &Chain, q: &[f64], columns: &mut [[f64; 6]])
     columns.fill([0.0; 6]);
     let mut t = IsometryMatrix3::identity();
     for chunk in chain.steps.chunks(SIN_COS_AHEAD) {
-        // The sines and cosines first, in lanes, as FK computes them (the same doubles).
-        let mut angles = [0.0; SIN_COS_AHEAD];
-        for (angle, step) in angles.iter_mut().zip(chunk) {
-            if step.motion == Motion::Rotation {
-                *angle = step.source.value(q);
-            }
-        }
-        let (sin, cos) = sin_cos_first(&angles, chunk.len());
+        // The sines and cosines first, as FK computes them (the same doubles).
+        let (sin, cos) = steps_sin_cos(chunk, q);
         for (k, step) in chunk.iter().enumerate() {
             step.pre.post_multiply(&mut t);
             let (column, factor) = match step.source {
