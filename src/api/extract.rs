@@ -43,6 +43,12 @@ pub trait RequestHints: Sized {
         None
     }
 
+    /// Extra words for a value of the wrong type at `path`, `found` in the words of JSON
+    /// (`an array`): an array inside `q`'s numbers is a batch sent as a single input.
+    fn wrong_type_hint(_path: &str, _found: &str) -> Option<&'static str> {
+        None
+    }
+
     /// The top-level array of entries kept as text (`targets`), if the type has one.
     const BATCH_ENTRIES: Option<&'static str> = None;
 
@@ -219,6 +225,18 @@ fn plain_words(message: &str, hint_for: impl Fn(&str) -> Option<&'static str>) -
     message.replace('`', "\"")
 }
 
+/// What a serde "invalid type" message says was found, in the words of JSON (`an array`).
+fn wrong_type_found(message: &str) -> Option<String> {
+    let rest = without_position(message).strip_prefix("invalid type: ")?;
+    let (found, _) = rest.split_once(", expected ")?;
+    Some(json_words(found))
+}
+
+/// Whether `path` is inside an element of the array `field` (`q[0]`, `target[1][2]`).
+pub fn in_element_of(path: &str, field: &str) -> bool {
+    path.strip_prefix(field).is_some_and(|rest| rest.starts_with('['))
+}
+
 /// Parses a JSON body into `T`, mapping every failure to the problem a client should see.
 pub fn parse_json<T: DeserializeOwned + RequestHints>(body: &[u8]) -> Result<T, ApiError> {
     // A UTF-8 byte-order mark (PowerShell writes one) is not JSON, but means no harm.
@@ -254,11 +272,11 @@ pub fn parse_json<T: DeserializeOwned + RequestHints>(body: &[u8]) -> Result<T, 
     let mut deserializer = serde_json::Deserializer::from_slice(body);
     let value = serde_path_to_error::deserialize::<_, T>(&mut deserializer).map_err(|e| {
         let path = e.path().to_string();
-        json_error(e.inner(), &path, body, T::unknown_field_hint)
+        json_error(e.inner(), &path, body, T::unknown_field_hint, T::wrong_type_hint)
     })?;
     deserializer
         .end()
-        .map_err(|e| json_error(&e, "", body, T::unknown_field_hint))?;
+        .map_err(|e| json_error(&e, "", body, T::unknown_field_hint, T::wrong_type_hint))?;
     Ok(value)
 }
 
@@ -290,14 +308,17 @@ pub fn parse_batch_json<T: DeserializeOwned + RequestHints>(body: Bytes) -> Resu
     }
 }
 
-/// Maps a serde_json error at `path` (empty or `.` for the whole body) to a problem.
+/// Maps a serde_json error at `path` (empty or `.` for the whole body) to a problem, with
+/// the request type's words for an unknown field (`hint_for`) and a value of the wrong type
+/// (`type_hint`, see [`RequestHints::wrong_type_hint`]).
 pub fn json_error(
     e: &serde_json::Error,
     path: &str,
     body: &[u8],
     hint_for: impl Fn(&str) -> Option<&'static str>,
+    type_hint: impl Fn(&str, &str) -> Option<&'static str>,
 ) -> ApiError {
-    json_error_in(e, path, body, hint_for, None)
+    json_error_in(e, path, body, (hint_for, type_hint), None)
 }
 
 /// [`json_error`] for an error in the batch entry `item` (`targets[3]`), parsed from its own
@@ -308,14 +329,23 @@ pub fn item_json_error(
     (item, text): (&str, &str),
     hint_for: impl Fn(&str) -> Option<&'static str>,
 ) -> ApiError {
-    json_error_in(e, path, text.as_bytes(), hint_for, Some(item))
+    json_error_in(
+        e,
+        path,
+        text.as_bytes(),
+        (hint_for, |_: &str, _: &str| None),
+        Some(item),
+    )
 }
 
 fn json_error_in(
     e: &serde_json::Error,
     path: &str,
     body: &[u8],
-    hint_for: impl Fn(&str) -> Option<&'static str>,
+    (hint_for, type_hint): (
+        impl Fn(&str) -> Option<&'static str>,
+        impl Fn(&str, &str) -> Option<&'static str>,
+    ),
     item: Option<&str>,
 ) -> ApiError {
     let message = e.to_string();
@@ -344,6 +374,10 @@ fn json_error_in(
         let mut reason = plain_words(&message, hint_for);
         if field == "body" && message.starts_with("invalid type") {
             reason.push_str("; the body must be a JSON object");
+        }
+        if let Some(hint) = wrong_type_found(&message).and_then(|found| type_hint(field, &found)) {
+            reason.push_str("; ");
+            reason.push_str(hint);
         }
         if !e.is_data() {
             // serde_json reports these as syntax errors at the value's position.

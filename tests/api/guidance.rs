@@ -202,6 +202,33 @@ async fn usual_mistakes_get_hints() {
     let (_, reason) = invalid_field(&app, "/fk", json!({"target": [[1, 0, 0, 0]]})).await;
     assert!(reason.contains("did you mean POST /ik?"), "{reason}");
 
+    // A batch sent in the single input's field points to the batch's.
+    let (name, reason) = invalid_field(&app, "/fk", json!({"q": [COURSE_Q, COURSE_Q]})).await;
+    assert_eq!(name, "q[0]");
+    assert_eq!(
+        reason,
+        "expected a number, got an array; q is one configuration; send several as \"qs\": [[…], …]"
+    );
+    let pose = json!([[1, 0, 0, 0.5], [0, 1, 0, 0], [0, 0, 1, 0.5], [0, 0, 0, 1]]);
+    let position_rpy = json!({"position": [0.5, 0, 0.5], "rpy": [0, 0, 0]});
+    for (target, field) in [(json!([pose]), "target[0][0]"), (json!([position_rpy]), "target[0]")] {
+        let (name, reason) = invalid_field(&app, "/ik", json!({ "target": target })).await;
+        assert_eq!(name, field);
+        assert!(reason.ends_with("; send several as \"targets\": [pose, …]"), "{reason}");
+    }
+    let zeros = [0.0; 6];
+    let (name, reason) = invalid_field(&app, "/id", json!({"q": zeros, "qd": [zeros], "qdd": zeros})).await;
+    assert_eq!(name, "qd[0]");
+    assert!(reason.contains("\"samples\": [{\"q\": […], …}, …]"), "{reason}");
+    // Other wrong types get no such hint: a batch row with an array in it, a string in q.
+    let (name, reason) = invalid_field(&app, "/fk", json!({"qs": [[COURSE_Q]]})).await;
+    assert_eq!(
+        (name.as_str(), reason.as_str()),
+        ("qs[0][0]", "expected a number, got an array")
+    );
+    let (_, reason) = invalid_field(&app, "/jacobian", json!({"q": [COURSE_Q]})).await;
+    assert_eq!(reason, "expected a number, got an array");
+
     // 415 says what was received and what is accepted.
     let response = app
         .client

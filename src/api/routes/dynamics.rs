@@ -13,7 +13,7 @@ use crate::api::dto::dynamics::{
 use crate::api::dto::input::JointValues;
 use crate::api::dto::AngleUnit;
 use crate::api::error::{clip, ApiError, Problem, SingularCause};
-use crate::api::extract::{ApiJson, RequestHints};
+use crate::api::extract::{in_element_of, ApiJson, RequestHints};
 use crate::api::routes::fk::{limit_warnings, MAX_WARNINGS};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
@@ -34,6 +34,11 @@ impl RequestHints for DynamicsRequest {
             "g" => Some("gravity is \"gravity\": [gx, gy, gz]"),
             _ => None,
         }
+    }
+
+    fn wrong_type_hint(path: &str, found: &str) -> Option<&'static str> {
+        (found == "an array" && ["q", "qd", "qdd", "tau"].iter().any(|field| in_element_of(path, field)))
+            .then_some("one state's values are numbers; a batch of states is \"samples\": [{\"q\": […], …}, …]")
     }
 }
 

@@ -11,7 +11,7 @@ use crate::api::dto::fk::{FkItem, FkPose, FkRequest, FkResponse, LinkFrame};
 use crate::api::dto::input::{JointRows, JointValues};
 use crate::api::dto::{read, write, AngleUnit, Pose};
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{parse_json, ApiJson, RequestHints};
+use crate::api::extract::{in_element_of, parse_json, ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 use crate::kinematics::{fk, Chain, PreparedChain};
@@ -22,6 +22,11 @@ impl RequestHints for FkRequest {
     fn unknown_field_hint(field: &str) -> Option<&'static str> {
         matches!(field, "target" | "targets" | "seed" | "limits")
             .then_some("did you mean POST /ik? (/fk takes q or qs, joint values)")
+    }
+
+    fn wrong_type_hint(path: &str, found: &str) -> Option<&'static str> {
+        (found == "an array" && in_element_of(path, "q"))
+            .then_some("q is one configuration; send several as \"qs\": [[…], …]")
     }
 
     const BATCH_ENTRIES: Option<&'static str> = Some("qs");

@@ -13,7 +13,7 @@ use crate::api::dto::ik::{
 use crate::api::dto::input::{JointValues, Target, TARGET_SHAPES};
 use crate::api::dto::{read, write, AngleUnit};
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{parse_json, ApiJson, RequestHints};
+use crate::api::extract::{in_element_of, parse_json, ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::{AppState, IkMethod, IkMethodChoice};
 use crate::kinematics::ik::numeric::{self, NumericOptions, Orientation};
@@ -26,6 +26,13 @@ impl RequestHints for IkRequest {
     fn unknown_field_hint(field: &str) -> Option<&'static str> {
         matches!(field, "q" | "qs" | "frames")
             .then_some("did you mean POST /fk? (/ik takes target or targets, tip poses)")
+    }
+
+    /// A list of poses sent as `target`: 4×4s (an array where a row's number goes) or
+    /// objects (one where a row goes).
+    fn wrong_type_hint(path: &str, found: &str) -> Option<&'static str> {
+        (matches!(found, "an array" | "an object") && in_element_of(path, "target"))
+            .then_some("target is one pose; send several as \"targets\": [pose, …]")
     }
 
     const BATCH_ENTRIES: Option<&'static str> = Some("targets");
