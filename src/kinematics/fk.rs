@@ -207,29 +207,53 @@ pub fn joint_values(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<f64> {
     values
 }
 
-/// Pose of every link (indexed by `LinkId`) in the chain's base frame at `q`.
+/// Pose of every link (indexed by `LinkId`) in the chain's base frame at `q`, each from the
+/// URDF's joints one product at a time (`origin · motion`): the reference the chain's
+/// folded products are tested against.
 pub fn link_poses(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<IsometryMatrix3<f64>> {
     let values = joint_values(robot, chain, q);
     let mut root_poses = vec![IsometryMatrix3::identity(); robot.links.len()];
     for &j in robot.joints_top_down() {
         let joint = &robot.joints[j];
-        let motion = match joint.kind {
-            JointKind::Revolute | JointKind::Continuous => IsometryMatrix3::from_parts(
-                Translation3::identity(),
-                Rotation3::from_axis_angle(&joint.axis, values[j]),
-            ),
-            JointKind::Prismatic => IsometryMatrix3::from_parts(
-                Translation3::from(joint.axis.into_inner() * values[j]),
-                Rotation3::identity(),
-            ),
-            JointKind::Fixed | JointKind::Floating | JointKind::Planar | JointKind::Spherical => {
-                IsometryMatrix3::identity()
-            }
-        };
-        root_poses[joint.child] = root_poses[joint.parent] * joint.origin.transform * motion;
+        root_poses[joint.child] = root_poses[joint.parent] * joint.origin.transform * joint_motion(joint, values[j]);
     }
     let base_inv = root_poses[chain.base].inverse();
     root_poses.iter().map(|p| base_inv * p).collect()
+}
+
+/// Every link's pose in the chain's base frame at `q`, as `/fk` answers its frames: those of
+/// [`link_poses`], but the tip's is [`Chain::tip_pose`]'s (the answer's `pose`, the same
+/// doubles) and the links below the tip are posed from it.
+pub fn link_frames(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<IsometryMatrix3<f64>> {
+    let mut poses = link_poses(robot, chain, q);
+    poses[chain.tip] = chain.tip_pose(q);
+    let values = joint_values(robot, chain, q);
+    let mut below_tip = vec![false; robot.links.len()];
+    below_tip[chain.tip] = true;
+    for &j in robot.joints_top_down() {
+        let joint = &robot.joints[j];
+        if below_tip[joint.parent] {
+            below_tip[joint.child] = true;
+            poses[joint.child] = poses[joint.parent] * joint.origin.transform * joint_motion(joint, values[j]);
+        }
+    }
+    poses
+}
+
+/// The joint's motion at `value`: a turn about its axis, a move along it, or none.
+fn joint_motion(joint: &crate::model::Joint, value: f64) -> IsometryMatrix3<f64> {
+    match joint.kind {
+        JointKind::Revolute | JointKind::Continuous => {
+            IsometryMatrix3::from_parts(Translation3::identity(), Rotation3::from_axis_angle(&joint.axis, value))
+        }
+        JointKind::Prismatic => IsometryMatrix3::from_parts(
+            Translation3::from(joint.axis.into_inner() * value),
+            Rotation3::identity(),
+        ),
+        JointKind::Fixed | JointKind::Floating | JointKind::Planar | JointKind::Spherical => {
+            IsometryMatrix3::identity()
+        }
+    }
 }
 
 #[cfg(test)]
@@ -474,6 +498,48 @@ mod tests {
             let want = chain.tip_pose(&q).to_homogeneous();
             assert!((poses[chain.tip].to_homogeneous() - want).abs().max() < 1e-14);
         }
+    }
+
+    /// `/fk`'s frames give the tip the answer's pose to the bit, and every link, those below
+    /// the tip included, the pose of the joint-by-joint products within rounding.
+    #[test]
+    fn link_frames_give_the_tip_its_pose_to_the_bit() {
+        let mut random = crate::kinematics::testing::XorShift(0x6a09_e667_f3bc_c908);
+        let mut children = 0;
+        for (path, base, tip) in [
+            ("tests/fixtures/ur5_robot.urdf", "base_link", "wrist_3_link"),
+            ("tests/fixtures/panda.urdf", "panda_link0", "panda_link8"),
+            ("tests/fixtures/irb120_reframed.urdf", "", ""),
+        ] {
+            let kin = crate::kinematics::testing::load(path);
+            let robot = kin.robot();
+            let chain = if base.is_empty() {
+                kin.default_chain().unwrap().clone()
+            } else {
+                kin.chain(Some(base), Some(tip)).unwrap()
+            };
+            let mut differed = 0;
+            for _ in 0..500 {
+                let q: Vec<f64> = (0..chain.dof()).map(|_| 6.0 * random.unit() - 3.0).collect();
+                let frames = link_frames(robot, &chain, &q);
+                let reference = link_poses(robot, &chain, &q);
+                let bits = |t: &IsometryMatrix3<f64>| t.to_homogeneous().map(f64::to_bits);
+                assert_eq!(bits(&frames[chain.tip]), bits(&chain.tip_pose(&q)), "{path} at {q:?}");
+                differed += usize::from(bits(&reference[chain.tip]) != bits(&chain.tip_pose(&q)));
+                for (frame, want) in frames.iter().zip(&reference) {
+                    assert!((frame.to_homogeneous() - want.to_homogeneous()).abs().max() < 1e-14);
+                }
+                // A link fixed to the tip is posed from the tip's frame.
+                for joint in robot.joints.iter().filter(|j| j.parent == chain.tip) {
+                    let want = frames[chain.tip] * joint.origin.transform * IsometryMatrix3::identity();
+                    assert_eq!(bits(&frames[joint.child]), bits(&want), "{path}: {}", joint.name);
+                    children += 1;
+                }
+            }
+            // The two formulas do differ in the last place (so the tip's pose is not theirs by luck).
+            assert!(differed > 0, "{path}");
+        }
+        assert!(children >= 1000, "{children}");
     }
 
     #[test]

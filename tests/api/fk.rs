@@ -187,7 +187,11 @@ async fn default_chain_of_a_real_urdf_and_mimic_fingers() {
     let frames = answer["frames"].as_array().unwrap();
     assert_eq!(frames.len(), 13);
     let frame = |name: &str| matrix(&frames.iter().find(|f| f["link"] == name).unwrap()["pose"]);
-    assert!(max_abs_diff(&frame("panda_leftfinger"), &matrix(&answer["pose"])) < 1e-12);
+    // The tip's frame is the answer's pose, to the last digit.
+    let tip = frames.iter().find(|f| f["link"] == "panda_leftfinger").unwrap();
+    for field in ["pose", "position", "quaternion", "rpy"] {
+        assert_eq!(tip[field], answer[field], "{field}");
+    }
     // The right finger mimics the left one: same opening, opposite axis, so the fingers are 2·q apart.
     let (l, r) = (frame("panda_leftfinger"), frame("panda_rightfinger"));
     let gap = ((0..3).map(|i| (l[i][3] - r[i][3]).powi(2)).sum::<f64>()).sqrt();

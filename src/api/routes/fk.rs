@@ -152,7 +152,7 @@ fn evaluate(
         ));
     }
     let frames = frames.then(|| {
-        fk::link_poses(robot, chain, q)
+        fk::link_frames(robot, chain, q)
             .iter()
             .zip(&robot.links)
             .map(|(t, link)| LinkFrame {
