@@ -67,11 +67,12 @@ pub enum ApiError {
         hint: String,
         source: KinematicsError,
     },
-    /// `named`: ids of robots whose *name* is the id asked for.
+    /// `named`: ids of robots whose *name* is the id asked for, or the id itself without the
+    /// white space around it, when that is a robot's.
     #[error(
         "no robot with id '{}'{}; GET /robots lists every robot's id and name",
         clip(id, 80),
-        named_hint(named)
+        named_hint(id, named)
     )]
     RobotNotFound { id: String, named: Vec<String> },
     /// The request body is empty.
@@ -410,9 +411,12 @@ fn singular_cause(cause: SingularCause) -> &'static str {
     }
 }
 
-fn named_hint(named: &[String]) -> String {
+fn named_hint(id: &str, named: &[String]) -> String {
     match named {
         [] => String::new(),
+        [one] if one != id && one == id.trim() => {
+            format!("; without the white space around it, '{one}' is a robot's id")
+        }
         [one] => format!("; a robot with that name has id '{one}': send that as \"robot\""),
         many => format!(
             "; robots with that name have ids {}: send one of them as \"robot\"",

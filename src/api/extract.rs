@@ -44,7 +44,8 @@ pub trait RequestHints: Sized {
     }
 
     /// Extra words for a value of the wrong type at `path`, `found` in the words of JSON
-    /// (`an array`): an array inside `q`'s numbers is a batch sent as a single input.
+    /// (`an array`; `nothing` for a required field left out): an array inside `q`'s numbers
+    /// is a batch sent as a single input.
     fn wrong_type_hint(_path: &str, _found: &str) -> Option<&'static str> {
         None
     }
@@ -370,8 +371,29 @@ fn json_error_in(
     let valid_json = || serde_json::from_slice::<serde::de::IgnoredAny>(body).is_ok();
     let non_finite = message.contains("number out of range") || has_non_finite_token(body);
     if e.is_data() || (!non_finite && !body.is_empty() && e.is_syntax() && valid_json()) {
-        let field = if path.is_empty() || path == "." { "body" } else { path };
+        let top = path.is_empty() || path == ".";
+        // A missing field is named by its own path, not its object's (`kind`, `target.rpy`).
+        let missing = without_position(&message)
+            .strip_prefix("missing field `")
+            .and_then(|rest| rest.strip_suffix('`'));
+        let named;
+        let field = match (missing, top) {
+            (Some(name), true) => name,
+            (Some(name), false) => {
+                named = format!("{path}.{name}");
+                &named
+            }
+            (None, true) => "body",
+            (None, false) => path,
+        };
         let mut reason = plain_words(&message, hint_for);
+        if missing.is_some() {
+            reason = "this field is required".to_string();
+            if let Some(hint) = type_hint(field, "nothing") {
+                reason.push_str("; ");
+                reason.push_str(hint);
+            }
+        }
         if field == "body" && message.starts_with("invalid type") {
             reason.push_str("; the body must be a JSON object");
         }

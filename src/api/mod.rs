@@ -138,9 +138,15 @@ impl AppState {
     }
 
     fn not_found(&self, id: &str) -> ApiError {
+        let trimmed = id.trim();
+        let named = if trimmed != id && !trimmed.is_empty() && self.store.cached(trimmed).is_some() {
+            vec![trimmed.to_string()]
+        } else {
+            self.store.ids_named(id)
+        };
         ApiError::RobotNotFound {
             id: id.to_string(),
-            named: self.store.ids_named(id),
+            named,
         }
     }
 

@@ -119,7 +119,13 @@ pub fn generate(chain: &Chain, kind: &str, seed: u64, count: usize, categories: 
             let mut q: Vec<f64> = (0..n)
                 .map(|i| {
                     let (lo, hi) = range(i);
-                    lo + (hi - lo) * (0.1 + 0.8 * rng.unit())
+                    let t = 0.1 + 0.8 * rng.unit();
+                    if (hi - lo).is_finite() {
+                        lo + (hi - lo) * t
+                    } else {
+                        // Limits beyond ±f64::MAX / 2: their span overflows, each term does not.
+                        lo * (1.0 - t) + hi * t
+                    }
                 })
                 .collect();
             let pick = rng.unit();

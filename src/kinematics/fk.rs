@@ -82,7 +82,10 @@ impl Chain {
     pub fn tip_pose(&self, q: &[f64]) -> IsometryMatrix3<f64> {
         let mut chunks = self.steps.chunks(SIN_COS_AHEAD);
         let Some(first) = chunks.next() else {
-            return *self.tail;
+            // A chain of fixed joints (or none: base = tip).
+            let mut t = *self.tail;
+            without_negative_zeros(&mut t);
+            return t;
         };
         // The first step starts from its own fixed transform rather than the identity times it.
         let mut t = *first[0].pre;
@@ -222,10 +225,12 @@ pub fn link_poses(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<IsometryMatrix
 }
 
 /// Every link's pose in the chain's base frame at `q`, as `/fk` answers its frames: those of
-/// [`link_poses`], but the tip's is [`Chain::tip_pose`]'s (the answer's `pose`, the same
-/// doubles) and the links below the tip are posed from it.
+/// [`link_poses`], but the base's is the identity, the tip's is [`Chain::tip_pose`]'s (the
+/// answer's `pose`, the same doubles) and the links below the tip are posed from it.
 pub fn link_frames(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<IsometryMatrix3<f64>> {
     let mut poses = link_poses(robot, chain, q);
+    // The base's own frame is the identity exactly (`base⁻¹ · base` is within rounding of it).
+    poses[chain.base] = IsometryMatrix3::identity();
     poses[chain.tip] = chain.tip_pose(q);
     let values = joint_values(robot, chain, q);
     let mut below_tip = vec![false; robot.links.len()];
@@ -509,6 +514,9 @@ mod tests {
         for (path, base, tip) in [
             ("tests/fixtures/ur5_robot.urdf", "base_link", "wrist_3_link"),
             ("tests/fixtures/panda.urdf", "panda_link0", "panda_link8"),
+            // A base in the middle of the arm, whose inverse's product with itself is not
+            // the identity to the bit.
+            ("tests/fixtures/panda.urdf", "panda_link4", "panda_link8"),
             ("tests/fixtures/irb120_reframed.urdf", "", ""),
         ] {
             let kin = crate::kinematics::testing::load(path);
@@ -525,6 +533,7 @@ mod tests {
                 let reference = link_poses(robot, &chain, &q);
                 let bits = |t: &IsometryMatrix3<f64>| t.to_homogeneous().map(f64::to_bits);
                 assert_eq!(bits(&frames[chain.tip]), bits(&chain.tip_pose(&q)), "{path} at {q:?}");
+                assert_eq!(bits(&frames[chain.base]), bits(&IsometryMatrix3::identity()), "{path}");
                 differed += usize::from(bits(&reference[chain.tip]) != bits(&chain.tip_pose(&q)));
                 for (frame, want) in frames.iter().zip(&reference) {
                     assert!((frame.to_homogeneous() - want.to_homogeneous()).abs().max() < 1e-14);
@@ -540,6 +549,12 @@ mod tests {
             assert!(differed > 0, "{path}");
         }
         assert!(children >= 1000, "{children}");
+        // A chain of no joint at all (base = tip) answers the identity, without −0 entries.
+        let kin = crate::kinematics::testing::load("tests/fixtures/panda.urdf");
+        let chain = kin.chain(Some("panda_link3"), Some("panda_link3")).unwrap();
+        let pose = chain.tip_pose(&[]).to_homogeneous();
+        assert!(pose.iter().all(|v| !(*v == 0.0 && v.is_sign_negative())), "{pose}");
+        assert_eq!(pose, nalgebra::Matrix4::identity());
     }
 
     #[test]

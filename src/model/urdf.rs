@@ -103,7 +103,10 @@ fn geometry(element: &str, g: &urdf_rs::Geometry) -> Result<Geometry, UrdfError>
         if v.is_finite() && v > 0.0 {
             Ok(v)
         } else {
-            Err(UrdfError::invalid(element, format!("{what} must be positive, got {v}")))
+            Err(UrdfError::invalid(
+                element,
+                format!("{what} must be positive, got {v:?}"),
+            ))
         }
     };
     Ok(match g {
@@ -157,7 +160,7 @@ fn inertial(element: &str, i: &urdf_rs::Inertial, warnings: &mut Vec<String>) ->
     if i.mass.value < 0.0 {
         return Err(UrdfError::invalid(
             element,
-            format!("mass must not be negative, got {}", i.mass.value),
+            format!("mass must not be negative, got {:?}", i.mass.value),
         ));
     }
     let diagonal = [("ixx", t.ixx), ("iyy", t.iyy), ("izz", t.izz)];
@@ -166,7 +169,7 @@ fn inertial(element: &str, i: &urdf_rs::Inertial, warnings: &mut Vec<String>) ->
     if let Some((what, v)) = diagonal.iter().find(|(_, v)| *v < -tolerance) {
         return Err(UrdfError::invalid(
             element,
-            format!("inertia {what} must not be negative (a moment of inertia about an axis), got {v}"),
+            format!("inertia {what} must not be negative (a moment of inertia about an axis), got {v:?}"),
         ));
     }
     let mut inertia = Matrix3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
@@ -218,7 +221,7 @@ fn limits(
         if v < 0.0 {
             Err(UrdfError::invalid(
                 element,
-                format!("limit {what} must not be negative, got {v}"),
+                format!("limit {what} must not be negative, got {v:?}"),
             ))
         } else {
             Ok(bounded(v))

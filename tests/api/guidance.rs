@@ -226,8 +226,87 @@ async fn usual_mistakes_get_hints() {
         (name.as_str(), reason.as_str()),
         ("qs[0][0]", "expected a number, got an array")
     );
+    // /jacobian has no batch: it says so.
     let (_, reason) = invalid_field(&app, "/jacobian", json!({"q": [COURSE_Q]})).await;
-    assert_eq!(reason, "expected a number, got an array");
+    assert!(reason.contains("/jacobian takes one configuration"), "{reason}");
+    // A required field left out is named by its own path, with what it takes.
+    let (name, reason) = invalid_field(&app, "/grade", json!({"q": COURSE_Q, "submitted": [[1, 0, 0, 0]]})).await;
+    assert_eq!(name, "kind");
+    assert!(
+        reason.starts_with("this field is required; ") && reason.contains("\"mass_matrix\""),
+        "{reason}"
+    );
+    let (name, reason) = invalid_field(&app, "/exercises", json!({"kind": "fk", "count": 2})).await;
+    assert_eq!(
+        (name.as_str(), reason.as_str()),
+        (
+            "seed",
+            "this field is required; any whole number from 0: the same seed gives the same set"
+        )
+    );
+    let (name, reason) = invalid_field(&app, "/ik", json!({"target": {"rpy": [0, 0, 0]}})).await;
+    assert_eq!(
+        (name.as_str(), reason.as_str()),
+        ("target.position", "this field is required")
+    );
+    // Numbers a message echoes are written short: 1e308, not its 309 digits.
+    let body = json!({"method": "numeric", "target": {"position": [0.5, 0, 0.5]}, "numeric": {"tolerance": 1e308}});
+    let (_, reason) = invalid_field(&app, "/ik", body).await;
+    assert_eq!(reason, "must be 1e-12 to 1e-3, got 1e308");
+    // GET /robots' limit, named, with its range.
+    let problem = expect_problem(app.get("/robots?limit=abc").await, 422, "invalid_request").await;
+    assert_eq!(problem["errors"][0]["name"], "limit");
+    assert_eq!(
+        problem["errors"][0]["reason"],
+        "a whole number of robots per page, from 1 to 1000; got 'abc'"
+    );
+    // An id with white space around it.
+    let problem = expect_problem(
+        app.post_json("/fk", &json!({"robot": "cobot ", "q": COURSE_Q})).await,
+        404,
+        "robot_not_found",
+    )
+    .await;
+    assert!(
+        problem["detail"]
+            .as_str()
+            .unwrap()
+            .contains("without the white space around it, 'cobot' is a robot's id"),
+        "{problem}"
+    );
+    // A URDF sent as JSON, and JSON sent as XML.
+    let response = app
+        .client
+        .post(app.url("/robots"))
+        .header("content-type", "application/json")
+        .body(crate::helpers::fixture("irb120.urdf"))
+        .send()
+        .await
+        .unwrap();
+    let problem = expect_problem(response, 400, "malformed_json").await;
+    assert!(
+        problem["detail"]
+            .as_str()
+            .unwrap()
+            .contains("content-type: application/xml"),
+        "{problem}"
+    );
+    let response = app
+        .client
+        .post(app.url("/robots"))
+        .header("content-type", "application/xml")
+        .body(r#"{"urdf": "<robot name='a'><link name='b'/></robot>"}"#)
+        .send()
+        .await
+        .unwrap();
+    let problem = expect_problem(response, 422, "invalid_request").await;
+    assert!(
+        problem["detail"]
+            .as_str()
+            .unwrap()
+            .contains("the body is JSON but was sent as XML"),
+        "{problem}"
+    );
 
     // 415 says what was received and what is accepted.
     let response = app

@@ -244,3 +244,35 @@ async fn a_request_that_times_out_gets_a_problem_document() {
     );
     app.stop().await;
 }
+
+/// A URDF whose limits reach ±1e308 uploads (they are numbers), and its exercises are numbers
+/// too: drawn without overflowing, or refused by name when a pose would overflow, never
+/// answered with `null`s nobody could solve.
+#[tokio::test]
+async fn exercises_of_a_robot_with_limits_near_f64_max_are_numbers_or_refused() {
+    let (app, _dir) = crate::helpers::spawn_app().await;
+    let urdf = r#"<robot name="huge"><link name="a"/><link name="b"/>
+        <joint name="slide" type="prismatic"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+        <limit lower="-1e308" upper="1e308" effort="1" velocity="1"/></joint></robot>"#;
+    let response = app.post_urdf(urdf).await;
+    assert!(response.status().is_success(), "{}", response.status());
+    let id = response.json::<serde_json::Value>().await.unwrap()["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    for kind in ["fk", "ik", "id"] {
+        let body =
+            serde_json::json!({"kind": kind, "robot": id, "count": 6, "seed": 1, "include": ["generic", "boundary"]});
+        let response = app.post_json("/exercises", &body).await;
+        assert_eq!(response.status(), 200, "{kind}");
+        let text = response.text().await.unwrap();
+        assert!(!text.contains("null"), "{kind}: {text}");
+    }
+    // Twice the reach is beyond f64: refused, naming the exercise.
+    let body = serde_json::json!({"kind": "ik", "robot": id, "count": 2, "seed": 1, "include": ["unreachable"]});
+    let problem =
+        crate::helpers::expect_problem(app.post_json("/exercises", &body).await, 422, "invalid_request").await;
+    let detail = problem["detail"].as_str().unwrap();
+    assert!(detail.contains("exercise ik-1-0000 overflows"), "{detail}");
+    app.stop().await;
+}

@@ -704,6 +704,26 @@ pub struct Exercise {
     pub answer: Option<serde_json::Value>,
 }
 
+impl Exercise {
+    /// Whether every number is finite: JSON would write the others as `null` (in an answer,
+    /// which holds numbers only, a `null` is one of them).
+    pub fn is_finite(&self) -> bool {
+        fn no_null(v: &serde_json::Value) -> bool {
+            match v {
+                serde_json::Value::Null => false,
+                serde_json::Value::Array(items) => items.iter().all(no_null),
+                _ => true,
+            }
+        }
+        let finite = |v: &Vec<f64>| v.iter().all(|x| x.is_finite());
+        self.q.as_ref().is_none_or(finite)
+            && self.qd.as_ref().is_none_or(finite)
+            && self.qdd.as_ref().is_none_or(finite)
+            && self.target.is_none_or(|t| t.iter().flatten().all(|x| x.is_finite()))
+            && self.answer.as_ref().is_none_or(no_null)
+    }
+}
+
 /// `POST /exercises` answer.
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct ExercisesResponse {

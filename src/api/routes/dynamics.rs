@@ -561,7 +561,7 @@ fn request_warnings(ctx: &Context, gravity: &Vector3<f64>, payload: Option<&Payl
     let magnitude = gravity.norm();
     if gravity.z > 0.0 && gravity.z >= 0.9 * magnitude {
         out.push(format!(
-            "gravity [{}, {}, {}] points up the base's Z axis: it is the acceleration of free fall, [0, 0, -9.81] for a \
+            "gravity [{:?}, {:?}, {:?}] points up the base's Z axis: it is the acceleration of free fall, [0, 0, -9.81] for a \
              robot standing on a Z-up floor (ignore this for a robot hanging from a ceiling)",
             gravity.x, gravity.y, gravity.z
         ));

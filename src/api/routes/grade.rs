@@ -40,6 +40,18 @@ impl RequestHints for GradeRequest {
             _ => None,
         }
     }
+
+    fn wrong_type_hint(path: &str, found: &str) -> Option<&'static str> {
+        match (path, found) {
+            ("kind", "nothing") => {
+                Some("what \"submitted\" answers: \"fk\", \"ik\", \"id\", \"gravity\" or \"mass_matrix\"")
+            }
+            ("q" | "qd" | "qdd", "an array") => {
+                Some("one question's values are numbers; a batch is \"submissions\": [{\"id\", …, \"submitted\"}, …]")
+            }
+            _ => None,
+        }
+    }
 }
 
 /// Bytes of one verdict in JSON, roughly (an IK verdict with 8 rows and 8 references): the
@@ -682,7 +694,7 @@ pub fn grade_request(
         if value.is_nan() || value <= 0.0 {
             return Err(ApiError::invalid(
                 name,
-                format!("a tolerance must be positive, got {value}"),
+                format!("a tolerance must be positive, got {value:?}"),
             ));
         }
     }
@@ -700,7 +712,7 @@ pub fn grade_request(
         return Err(ApiError::invalid(
             "tolerance.relative",
             format!(
-                "a relative tolerance is from 0 to 1 (1e-3 is 0.1 %), got {}",
+                "a relative tolerance is from 0 to 1 (1e-3 is 0.1 %), got {:?}",
                 tolerance.relative
             ),
         ));
@@ -806,7 +818,16 @@ pub fn grade_request(
     Ok(response)
 }
 
-impl RequestHints for ExercisesRequest {}
+impl RequestHints for ExercisesRequest {
+    fn wrong_type_hint(path: &str, found: &str) -> Option<&'static str> {
+        match (path, found) {
+            ("kind", "nothing") => Some("\"fk\", \"ik\" or \"id\""),
+            ("count", "nothing") => Some("how many exercises, 1 to 1000"),
+            ("seed", "nothing") => Some("any whole number from 0: the same seed gives the same set"),
+            _ => None,
+        }
+    }
+}
 
 /// Most exercises in one set.
 const MAX_EXERCISES: usize = 1000;
@@ -826,7 +847,7 @@ const MAX_EXERCISES: usize = 1000;
         (status = 403, description = "`with_answers` on a server without grader or admin tokens", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body larger than the configured limit", body = Problem, content_type = "application/problem+json"),
         (status = 415, description = "Not JSON", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "An unknown kind or category, `unreachable` for a kind other than `ik`, a count out of range, an invalid chain, a set whose answer would exceed the size limit (`response_too_large`)", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "An unknown kind or category, `unreachable` for a kind other than `ik`, a count out of range, an invalid chain, a set whose answer would exceed the size limit (`response_too_large`), a robot whose limits or origins (near ±1e308) make an exercise overflow", body = Problem, content_type = "application/problem+json"),
         BodyProblems,
         BusyProblems,
     ),
@@ -907,17 +928,19 @@ pub async fn exercises(
     state
         .pools
         .batches
-        .run(move || serialized(&exercise_set(id, &chain, request, &categories)))
+        .run(move || serialized(&exercise_set(id, &chain, request, &categories)?))
         .await?
 }
 
-/// The exercise set `request` asks of `chain` (of the robot stored as `id`), in `categories`.
+/// The exercise set `request` asks of `chain` (of the robot stored as `id`), in `categories`;
+/// refused when an exercise's numbers overflow (a URDF's limits or origins near ±1e308),
+/// since nobody could answer or grade it.
 fn exercise_set(
     id: String,
     chain: &PreparedChain,
     request: ExercisesRequest,
     categories: &[crate::grading::exercises::Category],
-) -> ExercisesResponse {
+) -> Result<ExercisesResponse, ApiError> {
     use crate::grading::exercises::{generate, Category};
     let ChainNames { base, tip, joints } = chain.names().clone();
     let unit = request.angle_unit;
@@ -993,7 +1016,7 @@ fn exercise_set(
                 _ => (Some(in_unit(&question.q)), None),
             };
             let id = request.kind == "id";
-            Exercise {
+            let exercise = Exercise {
                 id: question.id,
                 category: question.category.as_str(),
                 q,
@@ -1001,10 +1024,22 @@ fn exercise_set(
                 qdd: id.then(|| in_unit(&question.qdd)),
                 target,
                 answer,
+            };
+            if exercise.is_finite() {
+                Ok(exercise)
+            } else {
+                Err(ApiError::invalid(
+                    "robot",
+                    format!(
+                        "exercise {} overflows: this robot's joint limits or origins are too large (near ±1e308) \
+                         for its joint values, poses or torques to be numbers",
+                        exercise.id
+                    ),
+                ))
             }
         })
-        .collect();
-    ExercisesResponse {
+        .collect::<Result<_, _>>()?;
+    Ok(ExercisesResponse {
         robot: id,
         base,
         tip,
@@ -1015,7 +1050,7 @@ fn exercise_set(
         service_version: env!("CARGO_PKG_VERSION"),
         exercises,
         notes,
-    }
+    })
 }
 
 #[cfg(test)]

@@ -203,7 +203,7 @@ fn numeric_options(
                 if !(value.is_finite() && value > 0.0) {
                     return Err(ApiError::invalid(
                         name,
-                        format!("must be a positive number, got {value}"),
+                        format!("must be a positive number, got {value:?}"),
                     ));
                 }
             }
@@ -228,7 +228,7 @@ fn numeric_options(
         Some(t) => {
             return Err(ApiError::invalid(
                 "numeric.tolerance",
-                format!("must be 1e-12 to 1e-3, got {t}"),
+                format!("must be 1e-12 to 1e-3, got {t:?}"),
             ))
         }
     };

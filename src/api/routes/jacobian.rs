@@ -4,13 +4,18 @@ use axum::Json;
 use crate::api::dto::input::JointValues;
 use crate::api::dto::jacobian::{FrameDto, JacobianRequest, JacobianResponse};
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{ApiJson, RequestHints};
+use crate::api::extract::{in_element_of, ApiJson, RequestHints};
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 use crate::kinematics::jacobian::{geometric_jacobian, manipulability, JacobianFrame};
 use crate::kinematics::prepared::ChainNames;
 
-impl RequestHints for JacobianRequest {}
+impl RequestHints for JacobianRequest {
+    fn wrong_type_hint(path: &str, found: &str) -> Option<&'static str> {
+        (found == "an array" && in_element_of(path, "q"))
+            .then_some("/jacobian takes one configuration, q: [joint values]; send one request per configuration")
+    }
+}
 
 /// The geometric Jacobian of the tip at `q`, with its singular values, manipulability and
 /// condition number.

@@ -1,4 +1,5 @@
 use axum::extract::rejection::{PathRejection, QueryRejection};
+use axum::extract::RawQuery;
 use axum::extract::{FromRequest, Path, Query, Request, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -67,6 +68,29 @@ pub async fn create_robot(State(state): State<AppState>, mut request: Request) -
         request.extensions_mut().insert(BodyRules { limit, ..rules });
     }
     let RawBody(body) = RawBody::from_request(request, &state).await?;
+    // The other type's body under this type's header: said so, with the header to send.
+    let first = body
+        .iter()
+        .copied()
+        .find(|b| !b.is_ascii_whitespace() && !b"\xEF\xBB\xBF".contains(b));
+    match (json, first) {
+        (true, Some(b'<')) => {
+            return Err(ApiError::MalformedJson(
+                "the body is XML (a URDF itself?) but was sent as application/json: send it with \
+                 content-type: application/xml (curl -H 'content-type: application/xml' --data-binary @robot.urdf), \
+                 or as JSON {\"urdf\": \"<robot …>\"}"
+                    .into(),
+            ))
+        }
+        (false, Some(b'{')) => {
+            return Err(ApiError::invalid(
+                "urdf",
+                "the body is JSON but was sent as XML: send {\"urdf\": \"…\"} with content-type: application/json, \
+                 or the URDF itself as application/xml",
+            ))
+        }
+        _ => {}
+    }
     let urdf: Vec<u8> = if json {
         parse_json::<UploadRobot>(&body)?.urdf.into_bytes()
     } else {
@@ -106,6 +130,26 @@ pub async fn create_robot(State(state): State<AppState>, mut request: Request) -
     Ok(response)
 }
 
+/// The problem of a query `GET /robots` cannot read: a `limit` that is no whole number is
+/// named, with its range and the text sent (the extractor's message names the type instead).
+fn page_problem(query: Option<&str>, e: &QueryRejection) -> ApiError {
+    let message = e.body_text();
+    let sent = query
+        .unwrap_or("")
+        .split('&')
+        .find_map(|pair| pair.strip_prefix("limit="));
+    match sent {
+        Some(sent) if message.contains("limit") => ApiError::invalid(
+            "limit",
+            format!(
+                "a whole number of robots per page, from 1 to {MAX_PAGE}; got '{}'",
+                clip(sent, 40)
+            ),
+        ),
+        _ => ApiError::invalid("query", clip(&message, 200)),
+    }
+}
+
 /// List the stored robots, a page at a time.
 #[utoipa::path(get, path = "/robots", operation_id = "list_robots", tag = "robots",
     params(RobotPage),
@@ -117,9 +161,10 @@ pub async fn create_robot(State(state): State<AppState>, mut request: Request) -
     ))]
 pub async fn list_robots(
     State(state): State<AppState>,
+    RawQuery(query): RawQuery,
     page: Result<Query<RobotPage>, QueryRejection>,
 ) -> Result<Json<RobotList>, ApiError> {
-    let Query(page) = page.map_err(|e| ApiError::invalid("query", clip(&e.body_text(), 200)))?;
+    let Query(page) = page.map_err(|e| page_problem(query.as_deref(), &e))?;
     let limit = page.limit.unwrap_or(DEFAULT_PAGE);
     if !(1..=MAX_PAGE).contains(&limit) {
         return Err(ApiError::invalid(
