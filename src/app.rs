@@ -286,7 +286,21 @@ fn security_headers(mut response: Response) -> Response {
 /// its pages (`/docs…`), not on the document it serves beside them (`/openapi.json`).
 async fn docs_policy(request: Request, next: axum::middleware::Next) -> Response {
     let docs = request.uri().path().starts_with("/docs");
+    let route = docs.then(|| {
+        format!(
+            "{} {}",
+            request.method(),
+            crate::api::error::clip(request.uri().path(), 200)
+        )
+    });
     let mut response = next.run(request).await;
+    // Swagger UI's file server answers an unknown file with an empty 404: a problem document
+    // like every other.
+    if let Some(route) = route.filter(|_| {
+        response.status() == StatusCode::NOT_FOUND && !response.headers().contains_key(header::CONTENT_TYPE)
+    }) {
+        return crate::api::ApiError::NoRoute(format!("{route} (Swagger UI is at /docs/)")).into_response();
+    }
     if docs {
         // Its files are the binary's own bytes, not a copy per answer.
         response.extensions_mut().insert(crate::api::unread::SharedBytes);

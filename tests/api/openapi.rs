@@ -61,6 +61,12 @@ async fn swagger_ui_is_served_without_external_assets() {
             "an external asset is referenced"
         );
     }
+    // A file Swagger UI does not have is a problem document, as every other 404.
+    let problem = crate::helpers::expect_problem(app.get("/docs/nonexistent.js").await, 404, "not_found").await;
+    assert!(
+        problem["detail"].as_str().unwrap().contains("Swagger UI is at /docs/"),
+        "{problem}"
+    );
     app.stop().await;
 }
 
