@@ -405,6 +405,8 @@ fn json_error_in(
             // serde_json reports these as syntax errors at the value's position.
             reason = if message.starts_with("trailing characters") {
                 "too many values in this array (see the schema at /openapi.json)".into()
+            } else if message.starts_with("recursion limit exceeded") {
+                "nested too deeply: JSON is read to 127 levels of arrays and objects".into()
             } else if message.contains("surrogate") || message.contains("hex escape") {
                 // JSON's grammar allows `\ud800` alone; it is half of a pair, no character.
                 "a string with a \\u escape from \\ud800 to \\udfff without its other half, which is no character: \

@@ -253,6 +253,21 @@ async fn usual_mistakes_get_hints() {
     let body = json!({"method": "numeric", "target": {"position": [0.5, 0, 0.5]}, "numeric": {"tolerance": 1e308}});
     let (_, reason) = invalid_field(&app, "/ik", body).await;
     assert_eq!(reason, "must be 1e-12 to 1e-3, got 1e308");
+    // Nesting beyond serde_json's depth is said to be that, not a wrong type.
+    let mut weights = json!(1);
+    for _ in 0..200 {
+        weights = json!({ "x": weights });
+    }
+    let (_, reason) = invalid_field(
+        &app,
+        "/ik",
+        json!({"target": {"position": [0.5, 0, 0.5]}, "weights": weights}),
+    )
+    .await;
+    assert_eq!(
+        reason,
+        "nested too deeply: JSON is read to 127 levels of arrays and objects"
+    );
     // GET /robots' limit, named, with its range.
     let problem = expect_problem(app.get("/robots?limit=abc").await, 422, "invalid_request").await;
     assert_eq!(problem["errors"][0]["name"], "limit");
