@@ -290,38 +290,34 @@ async fn usual_mistakes_get_hints() {
         "{problem}"
     );
     // A URDF sent as JSON, and JSON sent as XML.
-    let response = app
-        .client
-        .post(app.url("/robots"))
-        .header("content-type", "application/json")
-        .body(crate::helpers::fixture("irb120.urdf"))
-        .send()
-        .await
-        .unwrap();
-    let problem = expect_problem(response, 400, "malformed_json").await;
-    assert!(
-        problem["detail"]
-            .as_str()
-            .unwrap()
-            .contains("content-type: application/xml"),
-        "{problem}"
-    );
-    let response = app
-        .client
-        .post(app.url("/robots"))
-        .header("content-type", "application/xml")
-        .body(r#"{"urdf": "<robot name='a'><link name='b'/></robot>"}"#)
-        .send()
-        .await
-        .unwrap();
-    let problem = expect_problem(response, 422, "invalid_request").await;
-    assert!(
-        problem["detail"]
-            .as_str()
-            .unwrap()
-            .contains("the body is JSON but was sent as XML"),
-        "{problem}"
-    );
+    let json_urdf = r#"{"urdf": "<robot name='a'><link name='b'/></robot>"}"#.to_string();
+    for (content_type, body, status, code, says) in [
+        (
+            "application/json",
+            crate::helpers::fixture("irb120.urdf"),
+            400,
+            "malformed_json",
+            "content-type: application/xml",
+        ),
+        (
+            "application/xml",
+            json_urdf,
+            422,
+            "invalid_request",
+            "the body is JSON but was sent as XML",
+        ),
+    ] {
+        let response = app
+            .client
+            .post(app.url("/robots"))
+            .header("content-type", content_type)
+            .body(body)
+            .send()
+            .await
+            .unwrap();
+        let problem = expect_problem(response, status, code).await;
+        assert!(problem["detail"].as_str().unwrap().contains(says), "{problem}");
+    }
 
     // 415 says what was received and what is accepted.
     let response = app
