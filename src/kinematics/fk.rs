@@ -214,7 +214,11 @@ pub fn joint_values(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<f64> {
 /// URDF's joints one product at a time (`origin · motion`): the reference the chain's
 /// folded products are tested against.
 pub fn link_poses(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<IsometryMatrix3<f64>> {
-    let values = joint_values(robot, chain, q);
+    link_poses_at(robot, chain, &joint_values(robot, chain, q))
+}
+
+/// [`link_poses`] from every joint's value ([`joint_values`]).
+fn link_poses_at(robot: &Robot, chain: &Chain, values: &[f64]) -> Vec<IsometryMatrix3<f64>> {
     let mut root_poses = vec![IsometryMatrix3::identity(); robot.links.len()];
     for &j in robot.joints_top_down() {
         let joint = &robot.joints[j];
@@ -228,11 +232,11 @@ pub fn link_poses(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<IsometryMatrix
 /// [`link_poses`], but the base's is the identity, the tip's is [`Chain::tip_pose`]'s (the
 /// answer's `pose`, the same doubles) and the links below the tip are posed from it.
 pub fn link_frames(robot: &Robot, chain: &Chain, q: &[f64]) -> Vec<IsometryMatrix3<f64>> {
-    let mut poses = link_poses(robot, chain, q);
+    let values = joint_values(robot, chain, q);
+    let mut poses = link_poses_at(robot, chain, &values);
     // The base's own frame is the identity exactly (`base⁻¹ · base` is within rounding of it).
     poses[chain.base] = IsometryMatrix3::identity();
     poses[chain.tip] = chain.tip_pose(q);
-    let values = joint_values(robot, chain, q);
     let mut below_tip = vec![false; robot.links.len()];
     below_tip[chain.tip] = true;
     for &j in robot.joints_top_down() {
