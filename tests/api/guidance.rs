@@ -375,6 +375,21 @@ async fn degrees_are_opt_in_and_stated_and_limits_are_warned() {
             .any(|w| w.as_str().unwrap().contains("is it in degrees?")),
         "{warnings:?}"
     );
+    // /jacobian warns alike, and not in degrees.
+    let jacobian: Value = app
+        .post_json("/jacobian", &json!({"q": degrees}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert_eq!(jacobian["warnings"], answer["warnings"]);
+    let jacobian: Value = app
+        .post_json("/jacobian", &json!({"q": degrees, "angle_unit": "deg"}))
+        .await
+        .json()
+        .await
+        .unwrap();
+    assert!(jacobian.get("warnings").is_none(), "{jacobian}");
     // With angle_unit deg, the same pose, RPY in degrees.
     let answer: Value = app
         .post_json("/fk", &json!({"q": degrees, "angle_unit": "deg"}))

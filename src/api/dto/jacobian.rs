@@ -62,4 +62,7 @@ pub struct JacobianResponse {
     pub manipulability: f64,
     /// Largest over smallest singular value; `null` at a singular configuration.
     pub condition_number: Option<f64>,
+    /// Joint values outside the URDF limits (degrees sent as radians?), as `/fk` warns.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }

@@ -5,6 +5,7 @@ use crate::api::dto::input::JointValues;
 use crate::api::dto::jacobian::{FrameDto, JacobianRequest, JacobianResponse};
 use crate::api::error::{ApiError, Problem};
 use crate::api::extract::{in_element_of, ApiJson, RequestHints};
+use crate::api::routes::fk::limit_warnings;
 use crate::api::routes::{BodyProblems, BusyProblems};
 use crate::api::AppState;
 use crate::kinematics::jacobian::{geometric_jacobian, manipulability, JacobianFrame};
@@ -65,6 +66,8 @@ pub async fn compute_jacobian(
         ));
     }
     let measures = manipulability(&j);
+    let mut warnings = Vec::new();
+    limit_warnings(robot, &chain, &q, request.angle_unit, "q", &mut warnings);
     let ChainNames { base, tip, joints } = chain.names().clone();
     Ok(Json(JacobianResponse {
         robot: stored.id.clone(),
@@ -76,5 +79,6 @@ pub async fn compute_jacobian(
         singular_values: measures.singular_values,
         manipulability: measures.measure,
         condition_number: measures.condition_number,
+        warnings,
     }))
 }
