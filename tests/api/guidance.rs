@@ -236,6 +236,13 @@ async fn usual_mistakes_get_hints() {
         reason.starts_with("this field is required; ") && reason.contains("\"mass_matrix\""),
         "{reason}"
     );
+    let body = json!({"kind": "fk", "q": [COURSE_Q], "submitted": [[1, 0, 0, 0]]});
+    let (name, reason) = invalid_field(&app, "/grade", body).await;
+    assert_eq!(name, "q[0]");
+    assert!(
+        reason.ends_with("a batch is \"submissions\": [{\"id\", …, \"submitted\"}, …]"),
+        "{reason}"
+    );
     let (name, reason) = invalid_field(&app, "/exercises", json!({"kind": "fk", "count": 2})).await;
     assert_eq!(
         (name.as_str(), reason.as_str()),

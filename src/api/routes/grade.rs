@@ -18,7 +18,7 @@ use crate::api::dto::ik::BranchDto;
 use crate::api::dto::input::JointValues;
 use crate::api::dto::AngleUnit;
 use crate::api::error::{ApiError, Problem};
-use crate::api::extract::{batch_room, parse_json, ApiJson, JsonBody, RequestHints, INLINE_PARSE_BYTES};
+use crate::api::extract::{batch_room, in_element_of, parse_json, ApiJson, JsonBody, RequestHints, INLINE_PARSE_BYTES};
 use crate::api::grade_formats::{self, render, GradeFormat};
 use crate::api::routes::dynamics::{overflow, overflow_culprit};
 use crate::api::routes::{BodyProblems, BusyProblems};
@@ -46,7 +46,7 @@ impl RequestHints for GradeRequest {
             ("kind", "nothing") => {
                 Some("what \"submitted\" answers: \"fk\", \"ik\", \"id\", \"gravity\" or \"mass_matrix\"")
             }
-            ("q" | "qd" | "qdd", "an array") => {
+            (path, "an array") if ["q", "qd", "qdd"].iter().any(|field| in_element_of(path, field)) => {
                 Some("one question's values are numbers; a batch is \"submissions\": [{\"id\", …, \"submitted\"}, …]")
             }
             _ => None,
