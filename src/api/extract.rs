@@ -233,9 +233,11 @@ fn wrong_type_found(message: &str) -> Option<String> {
     Some(json_words(found))
 }
 
-/// Whether `path` is inside an element of the array `field` (`q[0]`, `target[1][2]`).
-pub fn in_element_of(path: &str, field: &str) -> bool {
-    path.strip_prefix(field).is_some_and(|rest| rest.starts_with('['))
+/// Whether `path` is inside an element of one of the arrays `fields` (`q[0]`, `target[1][2]`).
+pub fn in_element_of(path: &str, fields: &[&str]) -> bool {
+    fields
+        .iter()
+        .any(|field| path.strip_prefix(field).is_some_and(|rest| rest.starts_with('[')))
 }
 
 /// Parses a JSON body into `T`, mapping every failure to the problem a client should see.
@@ -386,14 +388,16 @@ fn json_error_in(
             (None, true) => "body",
             (None, false) => path,
         };
-        let mut reason = plain_words(&message, hint_for);
-        if missing.is_some() {
-            reason = "this field is required".to_string();
+        let mut reason = if missing.is_some() {
+            let mut reason = "this field is required".to_string();
             if let Some(hint) = type_hint(field, "nothing") {
                 reason.push_str("; ");
                 reason.push_str(hint);
             }
-        }
+            reason
+        } else {
+            plain_words(&message, hint_for)
+        };
         if field == "body" && message.starts_with("invalid type") {
             reason.push_str("; the body must be a JSON object");
         }

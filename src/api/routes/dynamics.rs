@@ -37,7 +37,7 @@ impl RequestHints for DynamicsRequest {
     }
 
     fn wrong_type_hint(path: &str, found: &str) -> Option<&'static str> {
-        (found == "an array" && ["q", "qd", "qdd", "tau"].iter().any(|field| in_element_of(path, field)))
+        (found == "an array" && in_element_of(path, &["q", "qd", "qdd", "tau"]))
             .then_some("one state's values are numbers; a batch of states is \"samples\": [{\"q\": […], …}, …]")
     }
 }

@@ -25,7 +25,7 @@ impl RequestHints for FkRequest {
     }
 
     fn wrong_type_hint(path: &str, found: &str) -> Option<&'static str> {
-        (found == "an array" && in_element_of(path, "q"))
+        (found == "an array" && in_element_of(path, &["q"]))
             .then_some("q is one configuration; send several as \"qs\": [[…], …]")
     }
 

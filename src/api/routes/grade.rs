@@ -46,7 +46,7 @@ impl RequestHints for GradeRequest {
             ("kind", "nothing") => {
                 Some("what \"submitted\" answers: \"fk\", \"ik\", \"id\", \"gravity\" or \"mass_matrix\"")
             }
-            (path, "an array") if ["q", "qd", "qdd"].iter().any(|field| in_element_of(path, field)) => {
+            (path, "an array") if in_element_of(path, &["q", "qd", "qdd"]) => {
                 Some("one question's values are numbers; a batch is \"submissions\": [{\"id\", …, \"submitted\"}, …]")
             }
             _ => None,

@@ -31,7 +31,7 @@ impl RequestHints for IkRequest {
     /// A list of poses sent as `target`: 4×4s (an array where a row's number goes) or
     /// objects (one where a row goes).
     fn wrong_type_hint(path: &str, found: &str) -> Option<&'static str> {
-        (matches!(found, "an array" | "an object") && in_element_of(path, "target"))
+        (matches!(found, "an array" | "an object") && in_element_of(path, &["target"]))
             .then_some("target is one pose; send several as \"targets\": [pose, …]")
     }
 

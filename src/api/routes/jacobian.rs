@@ -13,7 +13,7 @@ use crate::kinematics::prepared::ChainNames;
 
 impl RequestHints for JacobianRequest {
     fn wrong_type_hint(path: &str, found: &str) -> Option<&'static str> {
-        (found == "an array" && in_element_of(path, "q"))
+        (found == "an array" && in_element_of(path, &["q"]))
             .then_some("/jacobian takes one configuration, q: [joint values]; send one request per configuration")
     }
 }
